@@ -1,0 +1,56 @@
+cmake_minimum_required(VERSION 3.18)
+project(skinlod LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+# System libraries: one clear sentence each when missing, instead of CMake's search report.
+find_package(Eigen3 3.3 CONFIG QUIET)
+if(NOT TARGET Eigen3::Eigen)
+  message(FATAL_ERROR
+    "skinlod needs Eigen 3 (headers and CMake config), which was not found. "
+    "Install it with:  apt-get install libeigen3-dev")
+endif()
+# Debian's OpenMesh 9.0 ships a config with targets but no version file: no version argument.
+find_package(OpenMesh CONFIG QUIET)
+if(NOT TARGET OpenMeshCore OR NOT TARGET OpenMeshTools)
+  message(FATAL_ERROR
+    "skinlod needs OpenMesh 9 (OpenMeshCore and OpenMeshTools), which was not found. "
+    "Install it with:  apt-get install libopenmesh-dev")
+endif()
+
+# The core: plain C++ on OpenMesh + Eigen, no Python.
+add_library(skinlod_core STATIC
+  cpp/skinlod/mesh_build.cc
+  cpp/skinlod/pose_quadrics.cc
+  cpp/skinlod/weight_solver.cc
+  cpp/skinlod/vertex_fit.cc
+  cpp/skinlod/simplify.cc
+  cpp/skinlod/stock_decimate.cc
+)
+target_include_directories(skinlod_core PUBLIC cpp)
+target_link_libraries(skinlod_core PUBLIC Eigen3::Eigen OpenMeshTools OpenMeshCore)
+target_compile_definitions(skinlod_core PUBLIC _USE_MATH_DEFINES)
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  target_compile_options(skinlod_core PRIVATE -Wall -Wextra -Wno-unused-parameter)
+endif()
+
+# The Python extension, only when built by scikit-build-core (or with -DSKINLOD_PYTHON=ON).
+if(DEFINED SKBUILD)
+  set(SKINLOD_PYTHON ON)
+endif()
+option(SKINLOD_PYTHON "Build the pybind11 extension" OFF)
+if(SKINLOD_PYTHON)
+  find_package(Python 3.9 REQUIRED COMPONENTS Interpreter Development.Module)
+  find_package(pybind11 CONFIG REQUIRED)
+  pybind11_add_module(_core MODULE cpp/bindings.cpp)
+  target_link_libraries(_core PRIVATE skinlod_core)
+  # Debian's OpenMesh lives in the system library path; keep that path in the module's RPATH anyway
+  # so a non-default prefix (e.g. /usr/local) also loads without LD_LIBRARY_PATH.
+  set_target_properties(_core PROPERTIES INSTALL_RPATH_USE_LINK_PATH ON)
+  install(TARGETS _core DESTINATION skinlod)
+endif()

@@ -1,0 +1,218 @@
+// pybind11 bindings of the skinlod core: the only file that knows about Python.
+// The Python wrapper (skinlod.api) validates and documents; these functions check shapes, release
+// the GIL while C++ works, and turn C++ exceptions into Python ones (InputError -> ValueError).
+#include "skinlod/simplify.hh"
+#include "skinlod/stock_decimate.hh"
+#include "skinlod/weight_solver.hh"
+
+#include <pybind11/functional.h>
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <optional>
+
+namespace py = pybind11;
+using namespace skinlod;
+
+namespace {
+
+template <class T>
+using CArray = py::array_t<T, py::array::c_style | py::array::forcecast>;
+
+void require_shape(const py::array& a, const char* name, std::initializer_list<py::ssize_t> shape) {
+  bool ok = a.ndim() == static_cast<py::ssize_t>(shape.size());
+  int i = 0;
+  for (py::ssize_t s : shape) {
+    if (ok && s >= 0 && a.shape(i) != s) ok = false;
+    ++i;
+  }
+  if (!ok) {
+    std::string want = "(";
+    i = 0;
+    for (py::ssize_t s : shape) want += (i++ ? ", " : "") + (s < 0 ? std::string("*") : std::to_string(s));
+    throw InputError(std::string(name) + " must have shape " + want + ")");
+  }
+}
+
+template <class T>
+py::array_t<T> to_numpy(const std::vector<T>& v, std::vector<py::ssize_t> shape) {
+  py::array_t<T> out(shape);
+  std::copy(v.begin(), v.end(), out.mutable_data());
+  return out;
+}
+
+py::dict level_to_dict(const Level& l) {
+  const py::ssize_t n = static_cast<py::ssize_t>(l.source_vertex.size());
+  const py::ssize_t m = static_cast<py::ssize_t>(l.source_face.size());
+  py::dict d;
+  d["target_faces"] = l.target_faces;
+  d["vertices"] = to_numpy(l.vertices, {n, 3});
+  d["faces"] = to_numpy(l.faces, {m, 3});
+  d["joints"] = to_numpy(l.joints, {n, l.width});
+  d["weights"] = to_numpy(l.weights, {n, l.width});
+  d["source_vertex"] = to_numpy(l.source_vertex, {n});
+  d["source_face"] = to_numpy(l.source_face, {m});
+  d["vertex_map"] = to_numpy(l.vertex_map, {static_cast<py::ssize_t>(l.vertex_map.size())});
+  d["max_collapse_error"] = l.max_collapse_error;
+  d["collapses"] = l.collapses;
+  return d;
+}
+
+BonePoses read_poses(const CArray<double>& poses) {
+  require_shape(poses, "poses", {-1, -1, 3, 4});
+  BonePoses out;
+  out.n_poses = static_cast<int>(poses.shape(0));
+  out.n_bones = static_cast<int>(poses.shape(1));
+  out.data.assign(poses.data(), poses.data() + poses.size());
+  return out;
+}
+
+Placement placement_from(const std::string& s) {
+  if (s == "optimal") return Placement::Optimal;
+  if (s == "endpoint") return Placement::Endpoint;
+  throw InputError("placement must be 'optimal' or 'endpoint', not '" + s + "'");
+}
+
+WeightMode weight_mode_from(const std::string& s) {
+  if (s == "solve") return WeightMode::Solve;
+  if (s == "endpoint") return WeightMode::Endpoint;
+  throw InputError("weight_mode must be 'solve' or 'endpoint', not '" + s + "'");
+}
+
+py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>& faces,
+                      const CArray<std::int64_t>& joints, const CArray<double>& weights,
+                      const CArray<double>& poses, std::vector<std::size_t> face_targets,
+                      int max_influences, const std::string& placement, const std::string& weight_mode,
+                      int max_rounds, double weight_regularization, double boundary_weight,
+                      double max_error, bool check_flips, double flip_min_cos, bool guard_slivers,
+                      double min_quality, int max_valence, std::optional<py::function> progress,
+                      int progress_interval) {
+  require_shape(vertices, "vertices", {-1, 3});
+  require_shape(faces, "faces", {-1, 3});
+  require_shape(joints, "joints", {vertices.shape(0), -1});
+  require_shape(weights, "weights", {vertices.shape(0), joints.shape(1)});
+
+  SkinnedMeshInput in;
+  in.vertices = vertices.data();
+  in.n_vertices = static_cast<std::size_t>(vertices.shape(0));
+  in.faces = faces.data();
+  in.n_faces = static_cast<std::size_t>(faces.shape(0));
+  in.joints = joints.data();
+  in.weights = weights.data();
+  in.influences = static_cast<int>(joints.shape(1));
+  in.poses = read_poses(poses);
+
+  SimplifyParams params;
+  params.fit.max_influences = max_influences;
+  params.fit.placement = placement_from(placement);
+  params.fit.weights = weight_mode_from(weight_mode);
+  params.fit.max_rounds = max_rounds;
+  params.fit.weight_regularization = weight_regularization;
+  params.quadrics.boundary_weight = boundary_weight;
+  params.max_error = max_error;
+  params.check_flips = check_flips;
+  params.flip_min_cos = flip_min_cos;
+  params.guard_slivers = guard_slivers;
+  params.min_quality = min_quality;
+  params.max_valence = max_valence;
+  params.progress_interval = progress_interval;
+
+  // Progress runs with the GIL re-acquired; a Python exception in it (KeyboardInterrupt from
+  // Ctrl-C included) cancels the run and is re-raised once the GIL is back.
+  std::optional<py::error_already_set> pending;
+  ProgressCallback callback = [&](std::size_t done, std::size_t expected) {
+    py::gil_scoped_acquire gil;
+    try {
+      if (PyErr_CheckSignals() != 0) throw py::error_already_set();
+      if (progress) (*progress)(done, expected);
+      return true;
+    } catch (py::error_already_set& e) {
+      pending.emplace(std::move(e));
+      return false;
+    }
+  };
+
+  std::vector<Level> levels;
+  SimplifyReport report;
+  {
+    py::gil_scoped_release release;
+    levels = simplify(in, face_targets, params, callback, &report);
+  }
+  if (pending) throw std::move(*pending);
+
+  py::list out_levels;
+  for (const Level& l : levels) out_levels.append(level_to_dict(l));
+  py::dict r;
+  r["split_vertices"] = report.build.split_vertices;
+  r["degenerate_faces"] = report.build.degenerate_faces;
+  r["duplicate_faces"] = report.build.duplicate_faces;
+  r["unreferenced_vertices"] = report.build.unreferenced_vertices;
+  r["capped_input_vertices"] = report.capped_input_vertices;
+  r["collapses"] = report.collapses;
+  r["solves"] = report.solves;
+  r["seconds_setup"] = report.seconds_setup;
+  r["seconds_decimate"] = report.seconds_decimate;
+  return py::make_tuple(out_levels, r);
+}
+
+py::tuple solve_simplex_qp_py(const CArray<double>& H, const CArray<double>& a0, double lambda,
+                              std::optional<CArray<double>> start) {
+  const py::ssize_t n = a0.size();
+  require_shape(H, "H", {n, n});
+  if (n < 1 || n > kMaxBones) throw InputError("problem size must be 1.." + std::to_string(kMaxBones));
+  if (!(lambda > 0.0)) throw InputError("lambda must be positive");
+  BoneMatrix h(n, n);
+  BoneVector target(n), a(n);
+  for (py::ssize_t r = 0; r < n; ++r) {
+    target[r] = a0.data()[r];
+    for (py::ssize_t c = 0; c < n; ++c) h(r, c) = H.data()[r * n + c];
+  }
+  const CArray<double>& s = start ? *start : a0;
+  if (s.size() != n) throw InputError("start must have the size of a0");
+  for (py::ssize_t r = 0; r < n; ++r) a[r] = s.data()[r];
+  if ((a.array() < 0.0).any() || std::abs(a.sum() - 1.0) > 1e-9)
+    throw InputError("the starting point must be non-negative and sum to one");
+  const WeightSolveStats stats = solve_simplex_qp(h, target, lambda, a);
+  py::array_t<double> out(n);
+  std::copy(a.data(), a.data() + n, out.mutable_data());
+  return py::make_tuple(out, stats.iterations, stats.converged);
+}
+
+py::dict stock_decimate_py(const CArray<double>& vertices, const CArray<std::int64_t>& faces,
+                           std::size_t target_faces) {
+  require_shape(vertices, "vertices", {-1, 3});
+  require_shape(faces, "faces", {-1, 3});
+  StockResult r;
+  {
+    py::gil_scoped_release release;
+    r = stock_decimate(vertices.data(), vertices.shape(0), faces.data(), faces.shape(0), target_faces);
+  }
+  py::dict d;
+  d["vertices"] = to_numpy(r.vertices, {static_cast<py::ssize_t>(r.vertices.size() / 3), 3});
+  d["faces"] = to_numpy(r.faces, {static_cast<py::ssize_t>(r.faces.size() / 3), 3});
+  d["collapses"] = r.collapses;
+  d["seconds_decimate"] = r.seconds_decimate;
+  return d;
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_core, m) {
+  m.doc() = "skinlod C++ core (OpenMesh + Eigen). Use skinlod.simplify rather than these directly.";
+  m.def("simplify", &simplify_py, py::arg("vertices"), py::arg("faces"), py::arg("joints"),
+        py::arg("weights"), py::arg("poses"), py::arg("face_targets"), py::kw_only(),
+        py::arg("max_influences") = 4, py::arg("placement") = "optimal", py::arg("weight_mode") = "solve",
+        py::arg("max_rounds") = 8, py::arg("weight_regularization") = 1e-4,
+        py::arg("boundary_weight") = 1.0, py::arg("max_error") = std::numeric_limits<double>::infinity(),
+        py::arg("check_flips") = true, py::arg("flip_min_cos") = 0.0, py::arg("guard_slivers") = true,
+        py::arg("min_quality") = 0.1, py::arg("max_valence") = 12, py::arg("progress") = py::none(),
+        py::arg("progress_interval") = 2000,
+        "Greedy skinned-quadric decimation to each face target; returns (levels, report).");
+  m.def("solve_simplex_qp", &solve_simplex_qp_py, py::arg("H"), py::arg("a0"), py::arg("lam"),
+        py::arg("start") = py::none(),
+        "argmin a^T H a + lam |a - a0|^2 s.t. sum(a) = 1, a >= 0 (active set); returns (a, iterations, converged).");
+  m.def("stock_decimate", &stock_decimate_py, py::arg("vertices"), py::arg("faces"), py::arg("target_faces"),
+        "OpenMesh DecimaterT + ModQuadricT on the rest mesh (benchmark reference).");
+  m.attr("MAX_BONES_PER_SOLVE") = kMaxBones;
+}

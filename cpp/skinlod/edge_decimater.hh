@@ -1,0 +1,164 @@
+// A decimater of OpenMesh's framework (modules, CollapseInfo, topology checks, observer) for
+// collapses that MOVE the surviving vertex. OpenMesh's DecimaterT assumes a halfedge collapse that
+// leaves v1 in place: after a collapse it re-ranks only the one-ring of the removed vertex and it
+// checks the binary (legality) modules only when an entry is ranked, so with a moving v1 entries
+// of v1's other neighbours keep stale legality and can flip triangles. This one
+//   - keeps one heap entry per edge (the optimal-placement cost is symmetric),
+//   - checks legality when an edge is popped (lazily), and parks an illegal edge until a
+//     collapse touches its neighbourhood,
+//   - after each collapse re-ranks every edge of the merged vertex and un-parks the edges of its
+//     new one-ring.
+#pragma once
+
+#include <OpenMesh/Tools/Decimater/BaseDecimaterT.hh>
+
+#include <functional>
+#include <queue>
+#include <vector>
+
+namespace skinlod {
+
+template <class MeshT>
+class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
+ public:
+  using Base = OpenMesh::Decimater::BaseDecimaterT<MeshT>;
+  using Module = OpenMesh::Decimater::ModBaseT<MeshT>;
+  using CollapseInfo = OpenMesh::Decimater::CollapseInfoT<MeshT>;
+  using EdgeHandle = typename MeshT::EdgeHandle;
+
+  explicit EdgeDecimaterT(MeshT& mesh) : Base(mesh) {}
+
+  // Registers a module (OpenMesh's add) and remembers it, to split priority from legality.
+  template <class M>
+  bool add(OpenMesh::Decimater::ModHandleT<M>& handle) {
+    if (!Base::add(handle)) return false;
+    modules_.push_back(&Base::module(handle));
+    return true;
+  }
+
+  // Current number of faces (kept up to date across calls).
+  std::size_t n_faces() const { return n_faces_; }
+  std::size_t n_collapses() const { return n_collapses_; }
+
+  // Collapses the cheapest legal edge until at most `target_faces` faces remain or no legal
+  // collapse is left. Returns the number of collapses done by this call.
+  std::size_t decimate_to_faces(std::size_t target_faces) {
+    MeshT& mesh = Base::mesh();
+    if (!started_ && !(started_ = start())) return 0;
+    rebuild_heap();
+    const std::size_t before = n_collapses_;
+    while (n_faces_ > target_faces && !heap_.empty()) {
+      const Entry top = heap_.top();
+      heap_.pop();
+      const EdgeHandle e(top.edge);
+      if (mesh.status(e).deleted() || top.version != version_[top.edge]) continue;
+      const auto heh = legal_direction(e);
+      if (!heh.is_valid()) {
+        parked_[top.edge] = 1;
+        continue;
+      }
+      CollapseInfo ci(mesh, heh);
+      const std::size_t removed = (ci.fl.is_valid() ? 1 : 0) + (ci.fr.is_valid() ? 1 : 0);
+      Base::preprocess_collapse(ci);
+      mesh.collapse(ci.v0v1);
+      Base::postprocess_collapse(ci);
+      n_faces_ -= removed;
+      ++n_collapses_;
+      requeue_around(ci.v1);
+      if (!Base::notify_observer(n_collapses_)) break;
+    }
+    return n_collapses_ - before;
+  }
+
+ private:
+  struct Entry {
+    float priority;
+    int edge;
+    unsigned version;
+    bool operator>(const Entry& o) const {
+      return priority > o.priority || (priority == o.priority && edge > o.edge);
+    }
+  };
+
+  bool start() {
+    if (!Base::initialize()) return false;
+    priority_ = nullptr;
+    legality_.clear();
+    for (Module* m : modules_) {
+      if (m->is_binary())
+        legality_.push_back(m);
+      else
+        priority_ = m;
+    }
+    if (priority_ == nullptr) return false;
+    MeshT& mesh = Base::mesh();
+    n_faces_ = 0;
+    for (const auto fh : mesh.faces()) n_faces_ += !mesh.status(fh).deleted();
+    version_.assign(mesh.n_edges(), 0);
+    parked_.assign(mesh.n_edges(), 0);
+    return true;
+  }
+
+  void rebuild_heap() {
+    heap_ = decltype(heap_)();
+    MeshT& mesh = Base::mesh();
+    for (const auto e : mesh.edges()) {
+      if (mesh.status(e).deleted()) continue;
+      parked_[e.idx()] = 0;
+      push(e);
+    }
+  }
+
+  void push(EdgeHandle e) {
+    MeshT& mesh = Base::mesh();
+    const unsigned v = ++version_[e.idx()];
+    CollapseInfo ci(mesh, mesh.halfedge_handle(e, 0));
+    const float p = priority_->collapse_priority(ci);
+    if (p >= 0.0f)
+      heap_.push({p, e.idx(), v});
+    else
+      parked_[e.idx()] = 1;
+  }
+
+  // Picks a direction OpenMesh accepts topologically (the merged vertex is the same either way),
+  // then asks every legality module.
+  // Returns the halfedge to collapse, or an invalid handle when the edge may not collapse now.
+  typename MeshT::HalfedgeHandle legal_direction(EdgeHandle e) {
+    MeshT& mesh = Base::mesh();
+    for (int side = 0; side < 2; ++side) {
+      const auto heh = mesh.halfedge_handle(e, side);
+      CollapseInfo ci(mesh, heh);
+      if (!Base::is_collapse_legal(ci)) continue;
+      for (Module* m : legality_)
+        if (m->collapse_priority(ci) < 0.0f) return typename MeshT::HalfedgeHandle();
+      return heh;
+    }
+    return typename MeshT::HalfedgeHandle();
+  }
+
+  void requeue_around(typename MeshT::VertexHandle v1) {
+    MeshT& mesh = Base::mesh();
+    for (const auto heh : mesh.voh_range(v1)) push(mesh.edge_handle(heh));
+    for (const auto r : mesh.vv_range(v1)) {
+      for (const auto heh : mesh.voh_range(r)) {
+        const auto e = mesh.edge_handle(heh);
+        if (parked_[e.idx()] && mesh.to_vertex_handle(heh) != v1) {
+          parked_[e.idx()] = 0;
+          push(e);
+        }
+      }
+    }
+  }
+
+  std::vector<Module*> modules_;
+  Module* priority_ = nullptr;
+  std::vector<Module*> legality_;
+  std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> heap_;
+  std::vector<unsigned> version_;
+  std::vector<char> parked_;
+  std::size_t n_faces_ = 0;
+  std::size_t n_collapses_ = 0;
+  bool started_ = false;
+};
+
+}  // namespace skinlod

@@ -1,0 +1,79 @@
+// Legality: a collapse may not flip (or collapse to zero area) any surviving triangle around the
+// merged vertex, in the rest pose or in ANY example pose, with the merged vertex at its new rest
+// position and new weights.
+#pragma once
+
+#include "skinlod/simplify_context.hh"
+
+#include <OpenMesh/Tools/Decimater/ModBaseT.hh>
+
+namespace skinlod {
+
+template <class MeshT>
+class ModPoseFlipT : public OpenMesh::Decimater::ModBaseT<MeshT> {
+ public:
+  DECIMATING_MODULE(ModPoseFlipT, MeshT, PoseFlip);
+
+  explicit ModPoseFlipT(MeshT& mesh) : Base(mesh, true) {}
+
+  // A face is flipped when cos(angle between old and new normal) <= min_cos.
+  void set_min_cos(double c) { min_cos_ = c; }
+
+  void initialize() override { context_ = &SimplifyContext::of(Base::mesh()); }
+
+  float collapse_priority(const CollapseInfo& ci) override {
+    SimplifyContext& c = *context_;
+    MeshT& mesh = Base::mesh();
+    const CollapseCandidate& cand = c.candidate(mesh.edge_handle(ci.v0v1));
+    const int P = c.state.n_poses;
+    posed_new_.resize(P);
+    for (int j = 0; j < P; ++j) posed_new_[j] = skin_point(c.poses, j, cand.fit.weights, cand.fit.position);
+
+    const int v0 = ci.v0.idx(), v1 = ci.v1.idx();
+    for (const auto end : {ci.v0, ci.v1}) {
+      for (const auto fh : mesh.vf_range(end)) {
+        int idx[3];
+        int k = 0, moved = -1, others = 0;
+        for (const auto vh : mesh.fv_range(fh)) {
+          idx[k] = vh.idx();
+          if (idx[k] == v0 || idx[k] == v1) {
+            moved = k;
+            ++others;
+          }
+          ++k;
+        }
+        if (others != 1) continue;  // the faces on the collapsing edge disappear
+        // Rest pose.
+        Vec3 x[3];
+        for (int i = 0; i < 3; ++i) x[i] = mesh.point(typename MeshT::VertexHandle(idx[i]));
+        if (flips(x, moved, cand.fit.position)) return float(Base::ILLEGAL_COLLAPSE);
+        for (int j = 0; j < P; ++j) {
+          for (int i = 0; i < 3; ++i) x[i] = c.state.posed_point(idx[i], j);
+          if (flips(x, moved, posed_new_[j])) return float(Base::ILLEGAL_COLLAPSE);
+        }
+      }
+    }
+    return float(Base::LEGAL_COLLAPSE);
+  }
+
+ private:
+  // Does moving corner `moved` of triangle x to `to` turn its normal by more than acos(min_cos)?
+  bool flips(const Vec3 x[3], int moved, const Vec3& to) const {
+    const Vec3 before = (x[1] - x[0]) % (x[2] - x[0]);
+    const double before_len2 = before.sqrnorm();
+    if (!(before_len2 > 0.0)) return false;  // no orientation to lose in this pose
+    Vec3 y[3] = {x[0], x[1], x[2]};
+    y[moved] = to;
+    const Vec3 after = (y[1] - y[0]) % (y[2] - y[0]);
+    const double after_len2 = after.sqrnorm();
+    if (!(after_len2 > 1e-24 * before_len2)) return true;  // collapses to (near) zero area
+    const double d = before | after;
+    return d <= min_cos_ * std::sqrt(before_len2 * after_len2);
+  }
+
+  SimplifyContext* context_ = nullptr;
+  std::vector<Vec3> posed_new_;
+  double min_cos_ = 0.0;
+};
+
+}  // namespace skinlod

@@ -1,0 +1,201 @@
+#include "skinlod/simplify.hh"
+
+#include "skinlod/edge_decimater.hh"
+#include "skinlod/mod_collapse_record.hh"
+#include "skinlod/mod_pose_flip.hh"
+#include "skinlod/mod_skinned_quadric.hh"
+#include "skinlod/mod_sliver_guard.hh"
+#include "skinlod/simplify_context.hh"
+
+#include <OpenMesh/Tools/Decimater/Observer.hh>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+namespace skinlod {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+// Row `row` of the (n, k) joint/weight arrays as sorted sparse influences summing to one.
+Influences read_influences(const SkinnedMeshInput& in, std::size_t row, int n_bones) {
+  Influences w;
+  for (int c = 0; c < in.influences; ++c) {
+    const double x = in.weights[row * in.influences + c];
+    const std::int64_t bone = in.joints[row * in.influences + c];
+    if (!(x >= 0.0) || !std::isfinite(x))
+      throw InputError("weights[" + std::to_string(row) + "] has a negative or non-finite value");
+    if (x == 0.0) continue;
+    if (bone < 0 || bone >= n_bones)
+      throw InputError("joints[" + std::to_string(row) + "] refers to bone " + std::to_string(bone) +
+                       " but the poses have " + std::to_string(n_bones) + " bones");
+    auto it = std::find_if(w.begin(), w.end(), [&](const Influence& i) { return i.bone == bone; });
+    if (it != w.end())
+      it->weight += x;
+    else
+      w.push_back({static_cast<int>(bone), x});
+  }
+  double sum = 0.0;
+  for (const Influence& i : w) sum += i.weight;
+  if (!(sum > 0.0)) throw InputError("weights[" + std::to_string(row) + "] are all zero");
+  for (Influence& i : w) i.weight /= sum;
+  std::sort(w.begin(), w.end(), [](const Influence& a, const Influence& b) { return a.bone < b.bone; });
+  return w;
+}
+
+class ProgressObserver : public OpenMesh::Decimater::Observer {
+ public:
+  ProgressObserver(std::size_t interval, std::size_t expected, const ProgressCallback& cb)
+      : Observer(interval), expected_(expected), callback_(cb) {}
+  void notify(size_t step) override {
+    if (callback_ && !callback_(step, expected_)) abort_ = true;
+  }
+  bool abort() const override { return abort_; }
+  bool aborted() const { return abort_; }
+
+ private:
+  std::size_t expected_;
+  const ProgressCallback& callback_;
+  bool abort_ = false;
+};
+
+}  // namespace
+
+std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size_t> face_targets,
+                            const SimplifyParams& params, const ProgressCallback& progress,
+                            SimplifyReport* report_out) {
+  const auto t0 = Clock::now();
+  const BonePoses& poses = input.poses;
+  if (poses.n_poses < 1 || poses.n_bones < 1 ||
+      poses.data.size() != static_cast<std::size_t>(poses.n_poses) * poses.n_bones * 12)
+    throw InputError("poses must hold at least one pose of at least one bone");
+  if (input.n_vertices == 0 || input.n_faces == 0) throw InputError("the mesh is empty");
+
+  SimplifyReport report;
+  BuiltMesh built = build_mesh(input.vertices, input.n_vertices, input.faces, input.n_faces);
+  report.build = built.report;
+  Mesh& mesh = built.mesh;
+  if (mesh.n_faces() == 0) throw InputError("the mesh has no usable (non-degenerate) face");
+
+  SimplifyContext context(mesh, poses, params.fit);
+  std::vector<Influences> weights(mesh.n_vertices());
+  for (const auto vh : mesh.vertices())
+    weights[vh.idx()] = read_influences(input, built.source_vertex[vh.idx()], poses.n_bones);
+  context.state = compute_posed_state(mesh, weights, poses, params.quadrics);
+  // Every level obeys the cap, the first one (the input itself) included.
+  for (const auto vh : mesh.vertices()) {
+    Influences& w = weights[vh.idx()];
+    if (static_cast<int>(w.size()) <= params.fit.max_influences) continue;
+    w = context.fitter.cap_weights(context.state.quadric(vh.idx()), mesh.point(vh), w);
+    ++report.capped_input_vertices;
+  }
+  mesh.add_property(context.weights, "skinlod:weights");
+  for (const auto vh : mesh.vertices()) {
+    mesh.property(context.weights, vh) = std::move(weights[vh.idx()]);
+    context.update_posed(vh);
+  }
+  context.candidates.resize(mesh.n_edges());
+  context.changed_at.assign(mesh.n_vertices(), 0);
+  OpenMesh::MPropHandleT<SimplifyContext*> context_handle;
+  mesh.add_property(context_handle, SimplifyContext::kPropertyName);
+  mesh.property(context_handle) = &context;
+  report.seconds_setup = seconds_since(t0);
+
+  EdgeDecimaterT<Mesh> decimater(mesh);
+  ModSkinnedQuadricT<Mesh>::Handle quadric;
+  ModCollapseRecordT<Mesh>::Handle record;
+  ModPoseFlipT<Mesh>::Handle flip;
+  ModSliverGuardT<Mesh>::Handle sliver;
+  decimater.add(quadric);
+  decimater.module(quadric).set_max_error(params.max_error);
+  decimater.add(record);
+  if (params.check_flips) {
+    decimater.add(flip);
+    decimater.module(flip).set_min_cos(params.flip_min_cos);
+  }
+  if (params.guard_slivers) {
+    decimater.add(sliver);
+    decimater.module(sliver).set_min_quality(params.min_quality);
+    decimater.module(sliver).set_max_valence(params.max_valence);
+  }
+
+  std::sort(face_targets.begin(), face_targets.end(), std::greater<>());
+  const std::size_t start_faces = mesh.n_faces();
+  const std::size_t lowest = face_targets.empty() ? start_faces : face_targets.back();
+  ProgressObserver observer(std::max(1, params.progress_interval),
+                            start_faces > lowest ? (start_faces - lowest) / 2 : 0, progress);
+  decimater.set_observer(&observer);
+
+  auto snapshot = [&](std::size_t target) {
+    Level level;
+    level.target_faces = target;
+    std::vector<std::int64_t> out_index(mesh.n_vertices(), -1);
+    std::int64_t n_out = 0;
+    for (const auto fh : mesh.faces()) {
+      if (mesh.status(fh).deleted()) continue;
+      for (const auto vh : mesh.fv_range(fh)) {
+        if (out_index[vh.idx()] < 0) out_index[vh.idx()] = n_out++;
+      }
+    }
+    level.vertices.resize(3 * n_out);
+    level.source_vertex.resize(n_out);
+    std::vector<const Influences*> influences(n_out);
+    for (const auto vh : mesh.vertices()) {
+      const std::int64_t o = out_index[vh.idx()];
+      if (o < 0) continue;
+      const Vec3& p = mesh.point(vh);
+      std::copy(p.data(), p.data() + 3, &level.vertices[3 * o]);
+      level.source_vertex[o] = built.source_vertex[vh.idx()];
+      influences[o] = &mesh.property(context.weights, vh);
+      level.width = std::max(level.width, static_cast<int>(influences[o]->size()));
+    }
+    level.joints.assign(static_cast<std::size_t>(n_out) * level.width, 0);
+    level.weights.assign(static_cast<std::size_t>(n_out) * level.width, 0.0);
+    for (std::int64_t o = 0; o < n_out; ++o) {
+      int slot = 0;
+      for (const Influence& inf : *influences[o]) {
+        level.joints[o * level.width + slot] = inf.bone;
+        level.weights[o * level.width + slot] = inf.weight;
+        ++slot;
+      }
+    }
+    for (const auto fh : mesh.faces()) {
+      if (mesh.status(fh).deleted()) continue;
+      for (const auto vh : mesh.fv_range(fh)) level.faces.push_back(out_index[vh.idx()]);
+      level.source_face.push_back(built.source_face[fh.idx()]);
+    }
+    level.vertex_map.assign(input.n_vertices, -1);
+    auto& rec = decimater.module(record);
+    for (std::size_t i = 0; i < input.n_vertices; ++i) {
+      const int p = built.primary_vertex[i];
+      if (p >= 0) level.vertex_map[i] = out_index[rec.survivor(p)];
+    }
+    level.max_collapse_error = decimater.module(quadric).max_cost_done();
+    level.collapses = decimater.n_collapses();
+    return level;
+  };
+
+  const auto t1 = Clock::now();
+  std::vector<Level> levels;
+  decimater.initialize();
+  for (const std::size_t target : face_targets) {
+    if (!observer.aborted()) decimater.decimate_to_faces(target);
+    if (observer.aborted()) break;
+    levels.push_back(snapshot(target));
+  }
+  report.seconds_decimate = seconds_since(t1);
+  report.collapses = decimater.n_collapses();
+  report.solves = context.solves;
+  mesh.remove_property(context_handle);
+  mesh.remove_property(context.weights);
+  if (report_out) *report_out = report;
+  return levels;
+}
+
+}  // namespace skinlod

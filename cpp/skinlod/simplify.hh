@@ -1,0 +1,72 @@
+// The whole simplification: arrays in, one decimation run, several levels out.
+#pragma once
+
+#include "skinlod/mesh_build.hh"
+#include "skinlod/pose_quadrics.hh"
+#include "skinlod/types.hh"
+#include "skinlod/vertex_fit.hh"
+
+#include <cstdint>
+#include <functional>
+#include <limits>
+#include <vector>
+
+namespace skinlod {
+
+struct SimplifyParams {
+  FitParams fit;
+  PoseQuadricParams quadrics;
+  double max_error = std::numeric_limits<double>::infinity();  // E bound: stop before exceeding it
+  bool check_flips = true;    // ModPoseFlip: no triangle flips in any example pose
+  double flip_min_cos = 0.0;
+  bool guard_slivers = true;  // ModSliverGuard
+  double min_quality = 0.1;
+  int max_valence = 12;
+  int progress_interval = 2000;  // collapses between progress callbacks
+};
+
+struct SkinnedMeshInput {
+  const double* vertices = nullptr;     // (n, 3)
+  std::size_t n_vertices = 0;
+  const std::int64_t* faces = nullptr;  // (m, 3)
+  std::size_t n_faces = 0;
+  const std::int64_t* joints = nullptr; // (n, k) bone indices
+  const double* weights = nullptr;      // (n, k) non-negative, rows summing to one
+  int influences = 0;                   // k
+  BonePoses poses;
+};
+
+struct Level {
+  std::size_t target_faces = 0;
+  std::vector<double> vertices;        // (n', 3)
+  std::vector<std::int64_t> faces;     // (m', 3)
+  int width = 0;                       // influence slots per vertex (<= max_influences)
+  std::vector<std::int64_t> joints;    // (n', width), unused slots 0
+  std::vector<double> weights;         // (n', width), unused slots 0, rows sum to one
+  std::vector<std::int64_t> source_vertex;  // (n',) the input vertex each output vertex grew from
+  std::vector<std::int64_t> source_face;    // (m',) the input face each output face is
+  std::vector<std::int64_t> vertex_map;     // (n,) the output vertex each input vertex merged into, -1 if unused
+  double max_collapse_error = 0.0;     // the largest collapse cost paid to reach this level
+  std::size_t collapses = 0;
+};
+
+struct SimplifyReport {
+  MeshBuildReport build;
+  int capped_input_vertices = 0;  // input vertices with more influences than the cap, reduced
+  std::size_t collapses = 0;
+  std::size_t solves = 0;         // vertex fits computed (cache misses)
+  double seconds_setup = 0.0;     // mesh build + pose quadrics
+  double seconds_decimate = 0.0;
+};
+
+// Called every params.progress_interval collapses with (collapses done, collapses expected);
+// returning false cancels the run (the levels reached so far are returned).
+using ProgressCallback = std::function<bool(std::size_t, std::size_t)>;
+
+// face_targets: the levels wanted, any order; each is reached (or as close as the legality checks
+// allow) by ONE greedy run, and returned in decreasing face count.
+std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size_t> face_targets,
+                            const SimplifyParams& params, const ProgressCallback& progress = {},
+                            SimplifyReport* report = nullptr);
+
+}  // namespace skinlod

@@ -1,0 +1,78 @@
+// State shared by the decimater modules of one simplification: the example poses, the per-pose
+// quadrics and posed positions, the skin weights (a mesh property) and the per-edge cache of
+// solved collapses. The modules find it through the mesh property "skinlod:context".
+#pragma once
+
+#include "skinlod/pose_quadrics.hh"
+#include "skinlod/types.hh"
+#include "skinlod/vertex_fit.hh"
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace skinlod {
+
+struct CollapseCandidate {
+  VertexFit fit;
+  std::uint32_t solved_at = 0;  // context step when solved; 0 = never
+  int a = -1, b = -1;           // the endpoints it was solved for
+};
+
+struct SimplifyContext {
+  static constexpr const char* kPropertyName = "skinlod:context";
+
+  SimplifyContext(Mesh& mesh, const BonePoses& poses, const FitParams& fit)
+      : mesh(mesh), poses(poses), fitter(poses, fit) {}
+
+  Mesh& mesh;
+  const BonePoses& poses;
+  PosedState state;
+  OpenMesh::VPropHandleT<Influences> weights;  // current skin weights of every vertex
+  VertexFitter fitter;
+  std::vector<CollapseCandidate> candidates;   // per edge index
+  // Per vertex: the step at which its position, weights or quadrics last changed. A cached
+  // candidate is valid while neither endpoint changed after it was solved.
+  std::vector<std::uint32_t> changed_at;
+  std::uint32_t step = 1;
+  std::size_t solves = 0;
+  std::vector<double> merged_quadric;  // scratch, P x 10
+
+  // The solved collapse of edge e, from the cache when its endpoints are unchanged.
+  const CollapseCandidate& candidate(Mesh::EdgeHandle e) {
+    CollapseCandidate& c = candidates[e.idx()];
+    const auto h = mesh.halfedge_handle(e, 0);
+    const int a = mesh.from_vertex_handle(h).idx();
+    const int b = mesh.to_vertex_handle(h).idx();
+    const bool same = (c.a == a && c.b == b) || (c.a == b && c.b == a);
+    if (c.solved_at != 0 && same && changed_at[a] < c.solved_at && changed_at[b] < c.solved_at) return c;
+    const int P = state.n_poses;
+    merged_quadric.assign(state.quadric(a), state.quadric(a) + 10 * P);
+    const double* qb = state.quadric(b);
+    for (int i = 0; i < 10 * P; ++i) merged_quadric[i] += qb[i];
+    const auto va = Mesh::VertexHandle(a), vb = Mesh::VertexHandle(b);
+    c.fit = fitter.fit(merged_quadric.data(), mesh.point(va), mesh.property(weights, va), mesh.point(vb),
+                       mesh.property(weights, vb));
+    c.a = a;
+    c.b = b;
+    c.solved_at = step;
+    ++solves;
+    return c;
+  }
+
+  // Posed positions of vertex v from its current position and weights.
+  void update_posed(Mesh::VertexHandle v) {
+    const Influences& w = mesh.property(weights, v);
+    for (int j = 0; j < state.n_poses; ++j)
+      state.set_posed_point(v.idx(), j, skin_point(poses, j, w, mesh.point(v)));
+  }
+
+  static SimplifyContext& of(Mesh& mesh) {
+    OpenMesh::MPropHandleT<SimplifyContext*> h;
+    if (!mesh.get_property_handle(h, kPropertyName) || mesh.property(h) == nullptr)
+      throw std::logic_error("skinlod decimater module used without a SimplifyContext on the mesh");
+    return *mesh.property(h);
+  }
+};
+
+}  // namespace skinlod

@@ -1,0 +1,78 @@
+// The merged vertex of an edge collapse: its rest position AND its skin weights, found by
+// alternating the two quadratic minimisations of method.md over the example poses.
+#pragma once
+
+#include "skinlod/types.hh"
+#include "skinlod/weight_solver.hh"
+
+namespace skinlod {
+
+enum class Placement {
+  Optimal,   // the method: solve for the rest position
+  Endpoint,  // baselines (static QEM, Mohr & Gleicher): the better of the two endpoints
+};
+
+enum class WeightMode {
+  Solve,     // the method: active-set QP over the union of the endpoints' bones
+  Endpoint,  // baselines: the weights of the endpoint the vertex lands on
+};
+
+struct FitParams {
+  Placement placement = Placement::Optimal;
+  WeightMode weights = WeightMode::Solve;
+  int max_influences = 4;              // n: at most n bones per vertex (1..32)
+  int max_rounds = 8;                  // alternations of position and weight steps
+  double tolerance = 1e-4;             // stop when E decreases by less than this fraction
+  double weight_regularization = 1e-4; // lambda relative to mean diagonal of H (method.md)
+  double placement_rank_tolerance = 1e-3;  // eigenvalues below this x largest are dropped
+};
+
+struct VertexFit {
+  Vec3 position;
+  Influences weights;
+  double error = 0.0;  // E(v, alpha): sum over poses of the merged quadric at the posed vertex
+  int rounds = 0;
+};
+
+// Holds the poses and scratch space; one per thread.
+class VertexFitter {
+ public:
+  VertexFitter(const BonePoses& poses, const FitParams& params);
+
+  // Q: the merged per-pose quadrics (P x 10). pa/wa, pb/wb: the endpoints' rest positions and weights.
+  VertexFit fit(const double* Q, const Vec3& pa, const Influences& wa, const Vec3& pb,
+                const Influences& wb);
+
+  // Weights of a single vertex held at `p`, reduced to at most n bones by the method's rule
+  // (minimise, keep the n largest, minimise again) against its own quadrics. Used on input
+  // vertices that carry more influences than the cap.
+  Influences cap_weights(const double* Q, const Vec3& p, const Influences& w);
+
+  // E(v, w) summed over the poses.
+  double error(const double* Q, const Vec3& v, const Influences& w) const;
+
+ private:
+  // The candidate's bones and their matrices in every pose, gathered contiguously.
+  void set_support(const int* bones, int count);
+  const double* support_matrix(int k, int pose) const { return &support_m_[(k * n_poses_ + pose) * 12]; }
+  Vec3 position_step(const double* Q, const BoneVector& alpha, const Vec3& ref) const;
+  void weight_hessian(const double* Q, const Vec3& v, BoneMatrix& H) const;
+  BoneVector edge_interpolation(const Vec3& v, const Vec3& pa, const Influences& wa, const Vec3& pb,
+                                const Influences& wb) const;
+  double support_error(const double* Q, const Vec3& v, const BoneVector& alpha) const;
+  // Alternating minimisation on the current support; returns E and updates v, alpha.
+  double alternate(const double* Q, const Vec3& pa, const Influences& wa, const Vec3& pb,
+                   const Influences& wb, Vec3& v, BoneVector& alpha, int& rounds) const;
+  Influences support_influences(const BoneVector& alpha) const;
+  // Restrict the support to the n largest weights of alpha (renormalised).
+  void keep_largest(BoneVector& alpha, int n);
+
+  const BonePoses& poses_;
+  FitParams params_;
+  int n_poses_;
+  int support_size_ = 0;
+  int support_bones_[kMaxBones];
+  std::vector<double> support_m_;
+};
+
+}  // namespace skinlod
