@@ -1,0 +1,305 @@
+"""``skinlod.simplify``: arrays in, levels of detail out. Validation here, the work in C++.
+
+    result = skinlod.simplify(vertices, faces, joints, weights, poses, ratio=0.1)
+    result.vertices, result.faces, result.joints, result.weights
+
+    chain = skinlod.simplify(..., levels=[0.5, 0.25, 0.1, 0.05])   # one decimation run
+    for level in chain.levels: ...
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+
+from skinlod.errors import InputError
+
+__all__ = ["simplify", "SimplifyResult", "Level", "METHODS", "prepare_skin", "prepare_poses"]
+
+# Each method is the same decimater with a different cost and placement, so only the method differs.
+#   poses:     which poses the quadrics are summed over ("examples" or just the rest pose)
+#   placement: "optimal" (solve the rest position) or "endpoint" (halfedge collapse)
+#   weights:   "solve" (active-set QP over the union of bones) or "endpoint" (keep the survivor's)
+METHODS: dict[str, dict[str, str]] = {
+    "skinlod": {"poses": "examples", "placement": "optimal", "weights": "solve"},
+    "static": {"poses": "rest", "placement": "endpoint", "weights": "endpoint"},
+    "static-optimal": {"poses": "rest", "placement": "optimal", "weights": "solve"},
+    "mohr-gleicher": {"poses": "examples", "placement": "endpoint", "weights": "endpoint"},
+}
+
+# Influence slots when the cap is lifted (max_influences=None): the solver's half-width.
+UNCAPPED_INFLUENCES = 32
+
+
+@dataclass
+class Level:
+    """One level of detail. Shapes: n' vertices, m' faces, q = max_influences (or widest used)."""
+
+    vertices: np.ndarray  # (n', 3) float64 rest positions
+    faces: np.ndarray  # (m', 3) int64
+    joints: np.ndarray  # (n', q) int64 bone indices, unused slots 0
+    weights: np.ndarray  # (n', q) float64, rows sum to one, unused slots 0
+    source_vertex: np.ndarray  # (n',) int64: the input vertex each output vertex grew from
+    source_face: np.ndarray  # (m',) int64: the input face each output face is
+    vertex_map: np.ndarray  # (n,) int64: output vertex each input vertex merged into (-1: unused)
+    target_faces: int
+    max_collapse_error: float  # largest collapse cost (quadric error over poses) paid so far
+
+    @property
+    def n_faces(self) -> int:
+        return len(self.faces)
+
+
+@dataclass
+class SimplifyResult:
+    """All requested levels (largest first); the attributes of the smallest are exposed directly."""
+
+    levels: list[Level]
+    method: str
+    report: list[str] = field(default_factory=list)  # repairs done to the input, in words
+    stats: dict = field(default_factory=dict)  # counts and timings
+
+    @property
+    def final(self) -> Level:
+        return self.levels[-1]
+
+    @property
+    def vertices(self) -> np.ndarray:
+        return self.final.vertices
+
+    @property
+    def faces(self) -> np.ndarray:
+        return self.final.faces
+
+    @property
+    def joints(self) -> np.ndarray:
+        return self.final.joints
+
+    @property
+    def weights(self) -> np.ndarray:
+        return self.final.weights
+
+
+def _array(name: str, value, dtype, ndim: int) -> np.ndarray:
+    try:
+        arr = np.asarray(value)
+    except Exception as exc:  # ragged lists and the like
+        raise InputError(f"{name} is not an array: {exc}") from None
+    if arr.ndim != ndim:
+        raise InputError(f"{name} must be a {ndim}-D array, got shape {arr.shape}")
+    if np.issubdtype(dtype, np.integer):
+        if arr.size and not np.issubdtype(arr.dtype, np.integer):
+            if not np.issubdtype(arr.dtype, np.floating) or not np.all(np.isfinite(arr)) or np.any(arr != np.round(arr)):
+                raise InputError(f"{name} must hold integers, got dtype {arr.dtype}")
+        return np.ascontiguousarray(arr, dtype=dtype)
+    if arr.size and not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
+        raise InputError(f"{name} must be numeric, got dtype {arr.dtype}")
+    arr = np.ascontiguousarray(arr, dtype=dtype)
+    if not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        raise InputError(f"{name} has a NaN or infinite value at index {tuple(int(i) for i in bad)}")
+    return arr
+
+
+def prepare_poses(poses, n_bones_needed: int) -> np.ndarray:
+    """(P, B, 4, 4) or (P, B, 3, 4) bone matrices -> contiguous (P, B, 3, 4) float64, checked."""
+    p = _array("poses", poses, np.float64, 4)
+    if p.shape[0] < 1 or p.shape[1] < 1 or p.shape[2:] not in ((4, 4), (3, 4)):
+        raise InputError(f"poses must have shape (P, B, 4, 4) or (P, B, 3, 4) with P, B >= 1, got {p.shape}")
+    if p.shape[2] == 4:
+        bottom = p[:, :, 3, :]
+        if not np.allclose(bottom, [0.0, 0.0, 0.0, 1.0], atol=1e-6):
+            raise InputError("poses must be affine: the last row of every 4x4 bone matrix must be [0, 0, 0, 1]")
+        p = np.ascontiguousarray(p[:, :, :3, :])
+    if p.shape[1] < n_bones_needed:
+        raise InputError(
+            f"joints refer to bone {n_bones_needed - 1} but poses have only {p.shape[1]} bones (poses.shape[1])"
+        )
+    return p
+
+
+def prepare_skin(vertices, faces, joints, weights) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[str]]:
+    """Checks and normalises the skinned mesh arrays; returns them with a list of repairs made."""
+    report: list[str] = []
+    v = _array("vertices", vertices, np.float64, 2)
+    if v.shape[0] == 0:
+        raise InputError("the mesh is empty: vertices has no rows")
+    if v.shape[1] != 3:
+        raise InputError(f"vertices must have shape (n, 3), got {v.shape}")
+    f = _array("faces", faces, np.int64, 2)
+    if f.shape[0] == 0:
+        raise InputError("the mesh is empty: faces has no rows")
+    if f.shape[1] != 3:
+        raise InputError(f"faces must have shape (m, 3) (triangles), got {f.shape}")
+    if f.min() < 0 or f.max() >= len(v):
+        bad = int(np.argmax((f < 0).any(axis=1) | (f >= len(v)).any(axis=1)))
+        raise InputError(f"faces[{bad}] = {f[bad].tolist()} refers to a vertex outside 0..{len(v) - 1}")
+    j = _array("joints", joints, np.int64, 2)
+    w = _array("weights", weights, np.float64, 2)
+    if j.shape[0] != len(v) or w.shape != j.shape:
+        raise InputError(
+            f"joints and weights must both have shape (n, k) with n = {len(v)} vertices; "
+            f"got joints {j.shape} and weights {w.shape}"
+        )
+    if j.shape[1] == 0:
+        raise InputError("joints and weights have no influence columns (k = 0)")
+    if (j < 0).any():
+        row = int(np.argmax((j < 0).any(axis=1)))
+        raise InputError(f"joints[{row}] has a negative bone index: {j[row].tolist()}")
+    if (w < 0).any():
+        row = int(np.argmax((w < 0).any(axis=1)))
+        raise InputError(f"weights[{row}] has a negative weight: {w[row].tolist()}")
+    sums = w.sum(axis=1)
+    if (sums <= 0).any():
+        row = int(np.argmax(sums <= 0))
+        raise InputError(f"weights[{row}] are all zero: vertex {row} is bound to no bone")
+    off = np.abs(sums - 1.0) > 1e-6
+    if off.any():
+        report.append(
+            f"renormalised weights on {int(off.sum())} of {len(v)} vertices (sums {sums.min():.3f}-{sums.max():.3f})"
+        )
+        w = w / sums[:, None]
+    return v, f, j, w, report
+
+
+def _face_targets(n_faces: int, target_faces, ratio, levels) -> list[int]:
+    """Face counts wanted: floats are ratios of the input's faces, integers are face counts."""
+    if sum(x is not None for x in (target_faces, ratio, levels)) != 1:
+        raise InputError("give exactly one of target_faces, ratio or levels")
+    if target_faces is not None:
+        items = [_as_count(target_faces)]
+    elif ratio is not None:
+        items = [float(ratio)]
+    else:
+        if isinstance(levels, (int, float, str)) or len(levels) == 0:
+            raise InputError("levels must be a non-empty sequence of ratios in (0, 1] or face counts")
+        items = [_as_count(x) if isinstance(x, (int, np.integer)) else float(x) for x in levels]
+    targets = []
+    for item in items:
+        if isinstance(item, float):
+            if not (0.0 < item <= 1.0):
+                raise InputError(f"ratio must be in (0, 1], got {item}")
+            item = max(1, int(round(item * n_faces)))
+        targets.append(item)
+    return targets
+
+
+def _as_count(x) -> int:
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, np.integer)) or x < 1:
+        raise InputError(f"a target face count must be an integer of at least 1, got {x!r}")
+    return int(x)
+
+
+def simplify(
+    vertices,
+    faces,
+    joints,
+    weights,
+    poses,
+    *,
+    target_faces: int | None = None,
+    ratio: float | None = None,
+    levels: Sequence[float | int] | None = None,
+    max_influences: int | None = 4,
+    method: str = "skinlod",
+    weight_regularization: float = 1e-4,
+    boundary_weight: float = 1.0,
+    max_error: float | None = None,
+    check_flips: bool = True,
+    guard_slivers: bool = True,
+    min_quality: float = 0.1,
+    max_valence: int = 12,
+    progress: Callable[[int, int], None] | None = None,
+) -> SimplifyResult:
+    """Simplify a skinned mesh so that it stays close to the original in the example poses.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float -- rest positions.
+    faces : (m, 3) int -- triangles.
+    joints : (n, k) int -- bone indices of each vertex's k influences (zero-padded).
+    weights : (n, k) float -- skin weights, non-negative; rows not summing to one are renormalised
+        (and reported in ``result.report``).
+    poses : (P, B, 4, 4) or (P, B, 3, 4) float -- bone matrices M_b of P example poses
+        (glTF: global joint matrix times inverse bind matrix).
+    target_faces, ratio, levels : exactly one. ``levels`` (a list of ratios in (0, 1] or of face
+        counts) returns every level from ONE decimation run.
+    max_influences : at most this many bones per output vertex (1..16; None lifts the cap).
+    method : "skinlod" (Landreneau & Schaefer), "static" (rest-pose QEM, halfedge collapse, weights of
+        the surviving endpoint), "static-optimal" (rest-pose QEM with optimal placement),
+        "mohr-gleicher" (quadrics over the poses, endpoint placement and weights).
+    weight_regularization : Tikhonov weight (relative to H's mean diagonal) pulling the solved weights
+        toward the endpoints' weights interpolated along the edge; makes the solve unique.
+    boundary_weight : weight of the planes holding open borders (0 lets them erode).
+    max_error : stop before a collapse costs more than this (quadric error summed over poses).
+    check_flips, guard_slivers, min_quality, max_valence : legality checks (see README).
+    progress : called as ``progress(done, expected)`` collapses every few thousand collapses.
+
+    Returns
+    -------
+    SimplifyResult with ``levels`` (largest first); ``.vertices/.faces/.joints/.weights`` are
+    those of the smallest level. ``joints``/``weights`` have ``max_influences`` columns.
+    """
+    from skinlod import _core  # the compiled core; imported here so io/poses work without it
+
+    if method not in METHODS:
+        raise InputError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
+    if max_influences is not None and not (isinstance(max_influences, (int, np.integer)) and 1 <= max_influences <= 16):
+        raise InputError(f"max_influences must be an integer from 1 to 16 (or None), got {max_influences!r}")
+    v, f, j, w, report = prepare_skin(vertices, faces, joints, weights)
+    used_bones = int(j[w > 0].max()) + 1
+    example_poses = prepare_poses(poses, used_bones)
+    targets = _face_targets(len(f), target_faces, ratio, levels)
+    preset = METHODS[method]
+    if preset["poses"] == "rest":
+        example_poses = np.ascontiguousarray(
+            np.broadcast_to(np.eye(4)[:3], (1, example_poses.shape[1], 3, 4))
+        )
+    cap = UNCAPPED_INFLUENCES if max_influences is None else int(max_influences)
+
+    raw_levels, stats = _core.simplify(
+        v, f, j, w, example_poses, targets,
+        max_influences=cap,
+        placement=preset["placement"],
+        weight_mode=preset["weights"],
+        weight_regularization=float(weight_regularization),
+        boundary_weight=float(boundary_weight),
+        max_error=math.inf if max_error is None else float(max_error),
+        check_flips=bool(check_flips),
+        guard_slivers=bool(guard_slivers),
+        min_quality=float(min_quality),
+        max_valence=int(max_valence),
+        progress=progress,
+    )
+    stats = dict(stats)
+    for key, label in (
+        ("split_vertices", "duplicated {} vertices so that non-manifold faces could be kept"),
+        ("degenerate_faces", "removed {} degenerate faces (repeated corner or zero area)"),
+        ("duplicate_faces", "removed {} duplicate faces"),
+        ("unreferenced_vertices", "left out {} vertices used by no face"),
+        ("capped_input_vertices", f"reduced {{}} input vertices to {cap} influences"),
+    ):
+        if stats.get(key):
+            report.append(label.format(stats[key]))
+    width = cap if max_influences is not None else max(lv["joints"].shape[1] for lv in raw_levels)
+    out_levels = []
+    for lv in raw_levels:
+        pad = width - lv["joints"].shape[1]
+        out_levels.append(
+            Level(
+                vertices=lv["vertices"],
+                faces=lv["faces"],
+                joints=np.pad(lv["joints"], ((0, 0), (0, pad))),
+                weights=np.pad(lv["weights"], ((0, 0), (0, pad))),
+                source_vertex=lv["source_vertex"],
+                source_face=lv["source_face"],
+                vertex_map=lv["vertex_map"],
+                target_faces=int(lv["target_faces"]),
+                max_collapse_error=float(lv["max_collapse_error"]),
+            )
+        )
+    stats["n_poses"] = int(example_poses.shape[0])
+    stats["input_faces"] = int(len(f))
+    return SimplifyResult(levels=out_levels, method=method, report=report, stats=stats)
