@@ -1,0 +1,210 @@
+"""Loading a glTF 2.0 file into its JSON document and its binary buffers (``.glb`` or ``.gltf``).
+
+Everything here works on the raw JSON dictionary: the writer edits a copy of it, so that every
+property this library does not know about (extensions, extras, unknown keys) passes through.
+"""
+from __future__ import annotations
+
+import base64
+import json
+import struct
+import urllib.parse
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from skinlod.errors import InputError
+
+GLB_MAGIC = b"glTF"
+GLB_CHUNK_JSON = 0x4E4F534A
+GLB_CHUNK_BIN = 0x004E4942
+
+# Extensions that change how geometry bytes must be decoded: reading through them would be silently wrong.
+COMPRESSION_EXTENSIONS = ("KHR_draco_mesh_compression", "EXT_meshopt_compression", "KHR_meshopt_compression")
+
+# First bytes of files people rename by mistake, to say what the file actually is.
+_KNOWN_MAGICS = (
+    (b"\x89PNG", "a PNG image"),
+    (b"\xff\xd8\xff", "a JPEG image"),
+    (b"PK\x03\x04", "a ZIP archive"),
+    (b"Kaydara FBX Binary", "an FBX file"),
+    (b"\x1f\x8b", "a gzip file"),
+    (b"RIFF", "a RIFF (e.g. WebP) file"),
+)
+
+
+@dataclass
+class GltfSource:
+    """A parsed glTF file: JSON document, buffer bytes, and where relative URIs resolve."""
+
+    path: Path
+    gltf: dict
+    buffers: list[bytes]
+    base_dir: Path
+    is_glb: bool
+    resources: list[Path] = field(default_factory=list)  # external files that were read (never written)
+
+    def buffer_view_bytes(self, view_index: int, what: str) -> memoryview:
+        """Bytes of bufferView ``view_index`` (range-checked); ``what`` names the user for errors."""
+        views = self.gltf.get("bufferViews", [])
+        if not isinstance(view_index, int) or not 0 <= view_index < len(views):
+            raise InputError(f"{self.path.name}: {what} refers to bufferView {view_index}, "
+                             f"but the file has {len(views)} bufferViews")
+        view = views[view_index]
+        buffer_index = view.get("buffer")
+        if not isinstance(buffer_index, int) or not 0 <= buffer_index < len(self.buffers):
+            raise InputError(f"{self.path.name}: bufferView {view_index} refers to buffer {buffer_index}, "
+                             f"but the file has {len(self.buffers)} buffers")
+        data = self.buffers[buffer_index]
+        offset = int(view.get("byteOffset", 0))
+        length = view.get("byteLength")
+        if not isinstance(length, int) or length < 0 or offset < 0 or offset + length > len(data):
+            raise InputError(f"{self.path.name}: bufferView {view_index} (bytes {offset}..{offset}+{length}) "
+                             f"lies outside buffer {buffer_index} ({len(data)} bytes); truncated or corrupt file?")
+        return memoryview(data)[offset:offset + length]
+
+
+def _describe_non_gltf(head: bytes) -> str:
+    for magic, kind in _KNOWN_MAGICS:
+        if head.startswith(magic):
+            return f"it looks like {kind}"
+    return "it starts with bytes " + " ".join(f"{b:02x}" for b in head[:8])
+
+
+def _parse_json(text_bytes: bytes, path: Path) -> dict:
+    try:
+        document = json.loads(text_bytes.decode("utf-8-sig"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(f"{path}: the glTF JSON cannot be parsed ({exc})") from None
+    if not isinstance(document, dict):
+        raise InputError(f"{path}: the glTF JSON is not an object")
+    version = str(document.get("asset", {}).get("version", "")) if isinstance(document.get("asset"), dict) else ""
+    if not version.startswith("2."):
+        raise InputError(f"{path}: not a glTF 2.0 file (asset.version is {version or 'missing'!r})")
+    return document
+
+
+def _split_glb(data: bytes, path: Path) -> tuple[dict, bytes | None]:
+    """Header and chunks of a binary glTF, checked for truncation."""
+    if len(data) < 20:
+        raise InputError(f"{path}: truncated .glb ({len(data)} bytes, smaller than the GLB header)")
+    _, version, total_length = struct.unpack_from("<4sII", data, 0)
+    if version != 2:
+        raise InputError(f"{path}: GLB container version {version} is not supported (glTF 2.0 only)")
+    if total_length > len(data):
+        raise InputError(f"{path}: truncated .glb: the header says {total_length} bytes, the file has {len(data)}")
+    offset = 12
+    json_chunk: bytes | None = None
+    bin_chunk: bytes | None = None
+    while offset + 8 <= total_length:
+        chunk_length, chunk_type = struct.unpack_from("<II", data, offset)
+        offset += 8
+        if offset + chunk_length > total_length:
+            raise InputError(f"{path}: truncated .glb: a chunk of {chunk_length} bytes at byte {offset} "
+                             f"runs past the end ({total_length} bytes)")
+        chunk = data[offset:offset + chunk_length]
+        if json_chunk is None:
+            if chunk_type != GLB_CHUNK_JSON:
+                raise InputError(f"{path}: malformed .glb: the first chunk is not JSON")
+            json_chunk = chunk
+        elif chunk_type == GLB_CHUNK_BIN and bin_chunk is None:
+            bin_chunk = chunk
+        offset += chunk_length
+    if json_chunk is None:
+        raise InputError(f"{path}: malformed .glb: no JSON chunk")
+    return _parse_json(json_chunk, path), bin_chunk
+
+
+def decode_data_uri(uri: str, what: str) -> tuple[bytes, str | None]:
+    """Bytes and MIME type of a ``data:`` URI (base64 or percent-encoded)."""
+    header, sep, payload = uri.partition(",")
+    if not sep:
+        raise InputError(f"{what}: malformed data URI")
+    mime = header[5:].split(";")[0] or None
+    try:
+        if header.endswith(";base64"):
+            return base64.b64decode(payload, validate=False), mime
+        return urllib.parse.unquote_to_bytes(payload), mime
+    except ValueError as exc:
+        raise InputError(f"{what}: undecodable data URI ({exc})") from None
+
+
+def resolve_uri(base_dir: Path, uri: str) -> Path:
+    """File path of a relative URI (percent-decoded, as the spec requires)."""
+    return base_dir / urllib.parse.unquote(uri)
+
+
+def load_source(path: str | Path) -> GltfSource:
+    """Read ``path`` (``.glb`` or ``.gltf``) and all its buffers; the file is only read, never written."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"{path}: no such file")
+    if not path.is_file():
+        raise InputError(f"{path}: not a file")
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise InputError(f"{path}: cannot be read ({exc.strerror})") from None
+    is_glb = data[:4] == GLB_MAGIC
+    bin_chunk = None
+    if is_glb:
+        document, bin_chunk = _split_glb(data, path)
+    else:
+        stripped = data.lstrip(b"\xef\xbb\xbf \t\r\n")
+        if not stripped.startswith(b"{"):
+            raise InputError(f"{path}: not a glTF file ({_describe_non_gltf(data)})")
+        document = _parse_json(data, path)
+
+    base_dir = path.parent
+    buffers: list[bytes] = []
+    resources: list[Path] = []
+    for index, buffer in enumerate(document.get("buffers", [])):
+        what = f"{path.name}: buffer {index}"
+        uri = buffer.get("uri")
+        if uri is None:
+            if not is_glb or index != 0:
+                raise InputError(f"{what} has no uri and is not the GLB binary chunk")
+            if bin_chunk is None:
+                raise InputError(f"{what}: the .glb has no BIN chunk (truncated file?)")
+            content = bin_chunk
+        elif uri.startswith("data:"):
+            content, _ = decode_data_uri(uri, what)
+        else:
+            file = resolve_uri(base_dir, uri)
+            if not file.is_file():
+                raise InputError(f"{what}: external file {uri!r} not found next to {path.name}")
+            content = file.read_bytes()
+            resources.append(file)
+        declared = buffer.get("byteLength")
+        if not isinstance(declared, int) or declared < 0:
+            raise InputError(f"{what}: byteLength missing or invalid ({declared!r})")
+        if len(content) < declared:
+            raise InputError(f"{what} holds {len(content)} bytes, fewer than its byteLength {declared} "
+                             "(truncated file?)")
+        # Views are checked against the declared length (the BIN chunk may carry padding past it).
+        buffers.append(content if len(content) == declared else content[:declared])
+    for image in document.get("images", []):
+        uri = image.get("uri")
+        if isinstance(uri, str) and not uri.startswith("data:"):
+            file = resolve_uri(base_dir, uri)
+            if file.is_file():
+                resources.append(file)
+    return GltfSource(path=path, gltf=document, buffers=buffers, base_dir=base_dir, is_glb=is_glb,
+                      resources=resources)
+
+
+def check_no_compression(source: GltfSource) -> None:
+    """Refuse files whose geometry is stored compressed (decoding them raw would be garbage)."""
+    name = source.path.name
+    for mesh_index, mesh in enumerate(source.gltf.get("meshes", [])):
+        for prim_index, prim in enumerate(mesh.get("primitives", [])):
+            for ext in (prim.get("extensions") or {}):
+                if ext in COMPRESSION_EXTENSIONS:
+                    raise InputError(
+                        f"{name}: mesh {mesh_index} ({mesh.get('name', 'unnamed')!r}) primitive {prim_index} is "
+                        f"compressed with {ext}, which skinlod does not decode; decompress it first "
+                        "(e.g. `gltf-transform copy` or Blender re-export without compression)")
+    for view_index, view in enumerate(source.gltf.get("bufferViews", [])):
+        for ext in (view.get("extensions") or {}):
+            if ext in COMPRESSION_EXTENSIONS:
+                raise InputError(f"{name}: bufferView {view_index} is compressed with {ext}, which skinlod does "
+                                 "not decode; decompress it first (e.g. `gltfpack` without -c)")

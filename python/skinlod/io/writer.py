@@ -1,0 +1,560 @@
+"""``write_gltf``: a read Asset plus simplified geometry -> a new ``.glb`` / ``.gltf`` file.
+
+The output is the input's JSON with the replaced meshes' triangle primitives rebuilt; everything else
+(scene graph, skins, animations, materials, textures, cameras, extras, extensions) is carried over.
+The binary buffer is rebuilt: data only the replaced geometry used is dropped, indices are remapped.
+"""
+from __future__ import annotations
+
+import copy
+import json
+import os
+import struct
+from pathlib import Path
+from typing import Iterator, Mapping, Sequence
+
+import numpy as np
+
+from skinlod.errors import InputError
+
+from ._container import COMPRESSION_EXTENSIONS, GLB_CHUNK_BIN, GLB_CHUNK_JSON, GLB_MAGIC, decode_data_uri, resolve_uri
+from .accessors import COMPONENT_DTYPES, FLOAT, UNSIGNED_BYTE, UNSIGNED_INT, UNSIGNED_SHORT
+from .model import Asset, MeshGeometry, SkinnedMesh
+from .reader import compact_influences
+
+ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
+LAYOUTS = ("replace", "lod_siblings")
+WEIGHT_TYPES = ("float", "u8", "u16")
+NORMAL_MODES = ("recompute", "copy")
+_IMAGE_MIME = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".webp": "image/webp",
+               ".ktx2": "image/ktx2", ".avif": "image/avif"}
+_TYPE_OF_WIDTH = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4"}
+
+
+def write_gltf(asset: Asset, out_path: str | Path,
+               replacements: Mapping[int, MeshGeometry | Sequence[MeshGeometry]], *,
+               layout: str = "replace", weights_type: str = "float", normals: str = "recompute") -> list[str]:
+    """Write ``asset`` to ``out_path`` (``.glb`` embeds everything; ``.gltf`` writes a sibling ``.bin``).
+
+    ``replacements`` maps a skinned mesh's ``mesh_index`` to one level or a list of levels of geometry.
+    ``layout="replace"`` writes level 0 in place of the mesh's triangle primitives; ``"lod_siblings"``
+    renames the mesh and its nodes ``*_LOD0`` (level 0) and adds, for each level i >= 1, a mesh
+    ``<name>_LOD<i>`` instanced by a node ``<node>_LOD<i>`` (same skin, parent and transform).
+    ``weights_type``: float32, or normalized u8/u16 whose rows sum exactly to 255/65535.
+    ``normals``: "recompute" (area-weighted over the new geometry, hard edges kept; TANGENT dropped) or
+    "copy" (from the source wedges). Returns the report lines. The input file is never written.
+    """
+    if layout not in LAYOUTS:
+        raise InputError(f"layout must be one of {LAYOUTS}, not {layout!r}")
+    if weights_type not in WEIGHT_TYPES:
+        raise InputError(f"weights_type must be one of {WEIGHT_TYPES}, not {weights_type!r}")
+    if normals not in NORMAL_MODES:
+        raise InputError(f"normals must be one of {NORMAL_MODES}, not {normals!r}")
+    out_path = Path(out_path)
+    suffix = out_path.suffix.lower()
+    if suffix not in (".glb", ".gltf"):
+        raise InputError(f"{out_path}: output must end in .glb or .gltf")
+    bin_path = out_path.with_suffix(".bin") if suffix == ".gltf" else None
+    protected = {asset.path.resolve(), *(p.resolve() for p in asset.source.resources)}
+    for target in (out_path, bin_path):
+        if target is not None and target.resolve() in protected:
+            raise InputError(f"{target}: refusing to overwrite the input file {asset.path} or one of its resources")
+
+    levels_by_mesh = _normalise_replacements(asset, replacements)
+    source = asset.source
+    doc = copy.deepcopy(source.gltf)
+    builder = _BufferBuilder(doc, buffer_index=len(source.buffers))
+    report: list[str] = []
+
+    for mesh_index, levels in levels_by_mesh.items():
+        mesh = asset.mesh(mesh_index)
+        if layout == "replace" and len(levels) > 1:
+            report.append(f"mesh {mesh.name!r}: layout 'replace' writes level 0 only; {len(levels) - 1} "
+                          "other level(s) ignored")
+        built = [_build_primitives(asset, mesh, geometry, level, builder, weights_type, normals, report)
+                 for level, geometry in enumerate(levels[:1] if layout == "replace" else levels)]
+        original_primitives = doc["meshes"][mesh_index]["primitives"]
+        for level, primitives in enumerate(built):
+            merged = _merge_primitives(original_primitives, primitives, mesh)
+            if level == 0:
+                doc["meshes"][mesh_index]["primitives"] = merged
+            else:
+                _add_lod_sibling(doc, mesh, level, merged)
+        if layout == "lod_siblings":
+            doc["meshes"][mesh_index]["name"] = f"{mesh.name}_LOD0"
+            for node_index in mesh.node_indices:
+                node = doc["nodes"][node_index]
+                node["name"] = f"{node.get('name') or f'node{node_index}'}_LOD0"
+        report.append(f"mesh {mesh.name!r}: wrote " + ", ".join(
+            f"level {i} {len(g.faces)} triangles" for i, g in enumerate(levels[:len(built)])))
+
+    report.extend(_embed_images(doc, source, builder, embed_data_uris=suffix == ".glb"))
+    _compact(doc, source.gltf)
+    blob = _rebuild_buffer(doc, [*source.buffers, bytes(builder.blob)])
+    buffer: dict = {"byteLength": len(blob)}
+    if bin_path is not None:
+        buffer["uri"] = bin_path.name
+    doc["buffers"] = [buffer] if blob else []
+    if not blob:
+        doc.pop("buffers")
+    text = json.dumps(doc, separators=(",", ":"), allow_nan=False, ensure_ascii=False).encode("utf-8")
+    if suffix == ".glb":
+        _atomic_write(out_path, _glb_bytes(text, blob))
+    else:
+        _atomic_write(bin_path, blob)
+        _atomic_write(out_path, text)
+    return report
+
+
+# ---------------------------------------------------------------------------------------------- input checks
+
+def _normalise_replacements(asset: Asset, replacements) -> dict[int, list[MeshGeometry]]:
+    if not isinstance(replacements, Mapping):
+        raise InputError("replacements must map mesh_index -> MeshGeometry or a list of them")
+    out = {}
+    for mesh_index, value in replacements.items():
+        asset.mesh(mesh_index)  # raises when not a skinned mesh
+        levels = [value] if isinstance(value, MeshGeometry) else list(value)
+        if not levels or not all(isinstance(g, MeshGeometry) for g in levels):
+            raise InputError(f"replacement for mesh {mesh_index} must be a MeshGeometry or a non-empty list of them")
+        out[int(mesh_index)] = levels
+    return out
+
+
+def _checked_geometry(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, level: int) -> tuple:
+    """Validated float64/int64 copies of a level's arrays (weights renormalised, influences compacted)."""
+    where = f"replacement for mesh {mesh.mesh_index} ({mesh.name!r}) level {level}"
+    try:
+        vertices = np.asarray(geometry.vertices, dtype=np.float64)
+        faces = np.asarray(geometry.faces)
+        joints = np.asarray(geometry.joints)
+        weights = np.asarray(geometry.weights, dtype=np.float64)
+        face_primitive = np.asarray(geometry.face_primitive)
+        face_wedges = np.asarray(geometry.face_wedges)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{where}: arrays cannot be converted ({exc})") from None
+    n = len(vertices)
+    if vertices.ndim != 2 or vertices.shape[1] != 3 or not np.all(np.isfinite(vertices)):
+        raise InputError(f"{where}: vertices must be a finite (n,3) array, got shape {vertices.shape}")
+    m = len(faces)
+    if faces.ndim != 2 or faces.shape[1] != 3 or faces.dtype.kind not in "iu":
+        raise InputError(f"{where}: faces must be an (m,3) integer array, got {faces.shape} {faces.dtype}")
+    if m == 0:
+        raise InputError(f"{where}: no faces")
+    if faces.min() < 0 or faces.max() >= n:
+        raise InputError(f"{where}: face index out of range [0, {n})")
+    if joints.shape != weights.shape or joints.ndim != 2 or len(joints) != n or joints.dtype.kind not in "iu":
+        raise InputError(f"{where}: joints (int) and weights must both be (n={n}, q) arrays, "
+                         f"got {joints.shape} and {weights.shape}")
+    bone_count = asset.skeletons[mesh.skin_index].bone_count
+    if joints.size and (joints.min() < 0 or joints.max() >= bone_count):
+        raise InputError(f"{where}: joint index out of range [0, {bone_count})")
+    if not np.all(np.isfinite(weights)) or weights.min(initial=0) < -1e-9:
+        raise InputError(f"{where}: weights must be finite and non-negative")
+    if face_primitive.shape != (m,) or face_primitive.dtype.kind not in "iu":
+        raise InputError(f"{where}: face_primitive must be an (m,) integer array")
+    bad_prims = np.setdiff1d(np.unique(face_primitive), list(mesh.primitive_attributes))
+    if bad_prims.size:
+        raise InputError(f"{where}: face_primitive {int(bad_prims[0])} is not a triangle primitive of the mesh")
+    wedge_count = len(mesh.wedge_vertex)
+    if face_wedges.shape != (m, 3) or face_wedges.dtype.kind not in "iu" or face_wedges.min() < 0 \
+            or face_wedges.max() >= wedge_count:
+        raise InputError(f"{where}: face_wedges must be (m,3) indices into the {wedge_count} source wedges")
+    joints, weights, counts, _ = compact_influences(joints.astype(np.int64), np.clip(weights, 0, None))
+    if np.any(counts == 0):
+        raise InputError(f"{where}: {int((counts == 0).sum())} vertices have all-zero weights")
+    weights /= weights.sum(axis=1, keepdims=True)
+    return vertices, faces.astype(np.int64), joints, weights, face_primitive.astype(np.int64), \
+        face_wedges.astype(np.int64)
+
+
+# ---------------------------------------------------------------------------------------------- geometry
+
+def quantize_weights(weights: np.ndarray, total: int) -> np.ndarray:
+    """(n,q) rows summing to 1 -> (n,q) int64 rows summing exactly to ``total`` (largest remainder)."""
+    scaled = weights * total
+    base = np.floor(scaled).astype(np.int64)
+    deficit = total - base.sum(axis=1)
+    remainder = scaled - base
+    order = np.argsort(-remainder, axis=1, kind="stable")
+    rank = np.empty_like(order)
+    np.put_along_axis(rank, order, np.arange(weights.shape[1])[None, :].repeat(len(weights), 0), axis=1)
+    return base + (rank < deficit[:, None])
+
+
+def encode_components(values: np.ndarray, component_type: int, normalized: bool) -> np.ndarray:
+    """Float values (count,c) -> array of ``component_type`` (the inverse of the reader's decoding)."""
+    if component_type == FLOAT:
+        return values.astype(np.float32)
+    dtype = COMPONENT_DTYPES[component_type]
+    info = np.iinfo(dtype)
+    scaled = values * (info.max if normalized else 1.0)
+    low = -info.max if normalized and info.min < 0 else info.min  # normalized signed: -max..max
+    return np.clip(np.rint(scaled), low, info.max).astype(dtype)
+
+
+def recomputed_normals(vertices: np.ndarray, faces: np.ndarray, corner_source_normals: np.ndarray) -> np.ndarray:
+    """Area-weighted corner normals (m*3, 3), smoothed only among corners of one vertex whose source
+    normals were equal (so hard edges stay hard). ``corner_source_normals`` (m*3,3) may hold NaN rows."""
+    a, b, c = (vertices[faces[:, i]] for i in range(3))
+    face_normals = np.cross(b - a, c - a)  # length = twice the area: area weighting for free
+    corner_vertex = faces.ravel().astype(np.float64)
+    keys = np.ascontiguousarray(np.column_stack([corner_vertex, np.nan_to_num(corner_source_normals + 0.0,
+                                                                               nan=9.0)]))
+    _, group = np.unique(keys.view(np.dtype((np.void, 32))).ravel(), return_inverse=True)
+    group = group.ravel()
+    corner_face_normals = np.repeat(face_normals, 3, axis=0)
+    sums = np.stack([np.bincount(group, weights=corner_face_normals[:, i]) for i in range(3)], axis=1)
+    normal = sums[group]
+    length = np.linalg.norm(normal, axis=1, keepdims=True)
+    fallback = np.where(np.isfinite(corner_source_normals), corner_source_normals, 0.0)
+    fallback[~np.any(fallback != 0, axis=1)] = (0.0, 0.0, 1.0)
+    return np.where(length > 1e-30, normal / np.where(length > 0, length, 1.0), fallback)
+
+
+def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, level: int,
+                      builder: "_BufferBuilder", weights_type: str, normals: str, report: list[str]) -> dict[int, dict]:
+    """glTF primitive dicts (by original primitive index) for one level."""
+    vertices, faces, joints, weights, face_primitive, face_wedges = _checked_geometry(asset, mesh, geometry, level)
+    source_prims = builder.doc["meshes"][mesh.mesh_index]["primitives"]
+    wedge_count = len(mesh.wedge_vertex)
+    bone_count = asset.skeletons[mesh.skin_index].bone_count
+    recompute = normals == "recompute" and any("NORMAL" in a for a in mesh.primitive_attributes.values())
+    corner_normals = None
+    if recompute:
+        source_normals = mesh.wedge_attributes.get("NORMAL")
+        corner_source = source_normals[face_wedges.ravel()][:, :3] if source_normals is not None \
+            else np.full((faces.size, 3), np.nan)
+        corner_normals = recomputed_normals(vertices, faces, corner_source)
+    if recompute and any("TANGENT" in a for a in mesh.primitive_attributes.values()) and level == 0:
+        report.append(f"mesh {mesh.name!r}: dropped TANGENT (normals were recomputed, so the stored tangent "
+                      "frames no longer match; renderers derive tangents, e.g. MikkTSpace)")
+    weight_columns = _encode_weights(joints, weights, weights_type, bone_count)
+    filled_missing = 0
+    out: dict[int, dict] = {}
+    for prim_index in sorted(mesh.primitive_attributes):
+        face_ids = np.nonzero(face_primitive == prim_index)[0]
+        if face_ids.size == 0:
+            continue
+        corner_vertex = faces[face_ids].ravel()
+        corner_wedge = face_wedges[face_ids].ravel()
+        keys = corner_vertex * wedge_count + corner_wedge
+        unique_keys, first_corner, local = np.unique(keys, return_index=True, return_inverse=True)
+        # Number glTF vertices in order of first use (keeps the face order's cache locality).
+        order = np.argsort(first_corner, kind="stable")
+        renumber = np.empty(len(order), dtype=np.int64)
+        renumber[order] = np.arange(len(order))
+        local = renumber[local.ravel()]
+        unique_keys, first_corner = unique_keys[order], first_corner[order]
+        out_vertex, out_wedge = unique_keys // wedge_count, unique_keys % wedge_count
+        count = len(unique_keys)
+
+        attributes: dict[str, int] = {"POSITION": builder.add(vertices[out_vertex].astype(np.float32), "VEC3",
+                                                              target=ARRAY_BUFFER, bounds=True)}
+        for name, width in sorted(mesh.primitive_attributes[prim_index].items()):
+            if name == "TANGENT" and recompute:
+                continue
+            if name == "NORMAL" and recompute:
+                corners = face_ids.repeat(3) * 3 + np.tile(np.arange(3), len(face_ids))
+                values = corner_normals[corners[first_corner]]
+                attributes[name] = builder.add(values, _TYPE_OF_WIDTH[width], target=ARRAY_BUFFER)
+                continue
+            values = mesh.wedge_attributes[name][out_wedge, :width]
+            missing = ~np.isfinite(values).all(axis=1)
+            if missing.any():  # corner wedges taken from a primitive lacking this attribute
+                filled_missing += int(missing.sum())
+                values = np.where(missing[:, None], 0.0, values)
+            component_type, normalized = mesh.primitive_attribute_formats.get(prim_index, {}).get(name, (FLOAT, False))
+            attributes[name] = builder.add(encode_components(values, component_type, normalized),
+                                           _TYPE_OF_WIDTH[width], component_type, normalized=normalized,
+                                           target=ARRAY_BUFFER)
+        for set_number, (joint_column, weight_column, weight_ctype, joint_ctype) in enumerate(weight_columns):
+            attributes[f"JOINTS_{set_number}"] = builder.add(joint_column[out_vertex], "VEC4", joint_ctype,
+                                                             target=ARRAY_BUFFER)
+            attributes[f"WEIGHTS_{set_number}"] = builder.add(weight_column[out_vertex], "VEC4", weight_ctype,
+                                                              normalized=weight_ctype != FLOAT, target=ARRAY_BUFFER)
+        targets = []
+        for target_index, names in enumerate(mesh.primitive_target_attributes.get(prim_index, [])):
+            target = {}
+            for name in names:
+                if name == "TANGENT" and recompute:
+                    continue
+                deltas = mesh.morph_targets[target_index][name][out_wedge].astype(np.float32)
+                target[name] = builder.add(deltas, "VEC3", target=ARRAY_BUFFER, bounds=name == "POSITION")
+            targets.append(target)
+        index_type = UNSIGNED_SHORT if count <= 65535 else UNSIGNED_INT  # 65535 is the u16 restart value
+        index_dtype = np.uint16 if index_type == UNSIGNED_SHORT else np.uint32
+        primitive: dict = {"attributes": attributes,
+                           "indices": builder.add(local.astype(index_dtype)[:, None], "SCALAR", index_type,
+                                                  target=ELEMENT_ARRAY_BUFFER),
+                           "mode": 4}
+        original = source_prims[prim_index]
+        for key in ("material", "extras"):
+            if key in original:
+                primitive[key] = copy.deepcopy(original[key])
+        extensions = {k: copy.deepcopy(v) for k, v in (original.get("extensions") or {}).items()
+                      if k not in COMPRESSION_EXTENSIONS}
+        if extensions:
+            primitive["extensions"] = extensions
+        if targets:
+            primitive["targets"] = targets
+        out[prim_index] = primitive
+    if filled_missing:
+        report.append(f"mesh {mesh.name!r} level {level}: {filled_missing} vertices took attributes from a wedge "
+                      "of a primitive without them; filled with zeros")
+    if not out:
+        raise InputError(f"replacement for mesh {mesh.mesh_index} ({mesh.name!r}) level {level}: no faces")
+    return out
+
+
+def _encode_weights(joints: np.ndarray, weights: np.ndarray, weights_type: str,
+                    bone_count: int) -> list[tuple[np.ndarray, np.ndarray, int, int]]:
+    """(joints, weights, weight componentType, joint componentType) per JOINTS_i/WEIGHTS_i set."""
+    if weights_type == "float":
+        values, weight_ctype = weights.astype(np.float32), FLOAT
+    else:
+        total = 255 if weights_type == "u8" else 65535
+        quantized = quantize_weights(weights, total)
+        values = quantized.astype(np.uint8 if total == 255 else np.uint16)
+        weight_ctype = UNSIGNED_BYTE if total == 255 else UNSIGNED_SHORT
+    joints = np.where(values > 0, joints, 0)  # unused slots point at joint 0
+    used = max(int((values > 0).sum(axis=1).max(initial=1)), 1)
+    # Quantization can zero a small weight; compaction already sorted rows by decreasing weight.
+    width = -(-used // 4) * 4
+    pad = width - joints.shape[1]
+    if pad > 0:
+        joints = np.pad(joints, ((0, 0), (0, pad)))
+        values = np.pad(values, ((0, 0), (0, pad)))
+    joints, values = joints[:, :width], values[:, :width]
+    joint_dtype, joint_ctype = (np.uint8, UNSIGNED_BYTE) if bone_count <= 256 else (np.uint16, UNSIGNED_SHORT)
+    joints = joints.astype(joint_dtype)
+    return [(joints[:, i:i + 4], values[:, i:i + 4], weight_ctype, joint_ctype) for i in range(0, width, 4)]
+
+
+def _merge_primitives(original: list[dict], rebuilt: dict[int, dict], mesh: SkinnedMesh) -> list[dict]:
+    """Original primitive order: triangle primitives replaced (or dropped when empty), others kept."""
+    merged = []
+    for index, primitive in enumerate(original):
+        if index in rebuilt:
+            merged.append(rebuilt[index])
+        elif index in mesh.other_primitives:
+            merged.append(copy.deepcopy(primitive))
+    return merged
+
+
+def _add_lod_sibling(doc: dict, mesh: SkinnedMesh, level: int, primitives: list[dict]) -> None:
+    """A new mesh ``<name>_LOD<level>`` and, per instancing node, a sibling node using it."""
+    source_mesh = doc["meshes"][mesh.mesh_index]
+    new_mesh: dict = {"name": f"{mesh.name}_LOD{level}", "primitives": primitives}
+    for key in ("weights", "extras"):
+        if key in source_mesh:
+            new_mesh[key] = copy.deepcopy(source_mesh[key])
+    doc["meshes"].append(new_mesh)
+    new_mesh_index = len(doc["meshes"]) - 1
+    nodes = doc["nodes"]
+    for node_index in mesh.node_indices:
+        node = nodes[node_index]
+        base = node.get("name") or f"node{node_index}"
+        if base.endswith("_LOD0"):
+            base = base[:-len("_LOD0")]
+        sibling = {"name": f"{base}_LOD{level}", "mesh": new_mesh_index}
+        for key in ("skin", "translation", "rotation", "scale", "matrix", "weights", "extras"):
+            if key in node:
+                sibling[key] = copy.deepcopy(node[key])
+        nodes.append(sibling)
+        sibling_index = len(nodes) - 1
+        parents = [n for n in nodes[:sibling_index] if node_index in (n.get("children") or [])]
+        if parents:
+            parents[0]["children"].append(sibling_index)
+        else:
+            for scene in doc.get("scenes", []):
+                if node_index in (scene.get("nodes") or []):
+                    scene["nodes"].append(sibling_index)
+        # The sibling follows the same animation channels (transform, morph weights) as its original.
+        for animation in doc.get("animations", []):
+            extra = [copy.deepcopy(c) for c in animation.get("channels", [])
+                     if (c.get("target") or {}).get("node") == node_index]
+            for channel in extra:
+                channel["target"]["node"] = sibling_index
+            animation.get("channels", []).extend(extra)
+
+
+# ---------------------------------------------------------------------------------------------- buffers
+
+class _BufferBuilder:
+    """Appends new accessors (one bufferView each) into a new buffer of index ``buffer_index``."""
+
+    def __init__(self, doc: dict, buffer_index: int):
+        self.doc = doc
+        self.buffer_index = buffer_index
+        self.blob = bytearray()
+
+    def add_view(self, data: bytes, target: int | None = None) -> int:
+        self.blob += b"\0" * (-len(self.blob) % 4)
+        view: dict = {"buffer": self.buffer_index, "byteOffset": len(self.blob), "byteLength": len(data)}
+        if target is not None:
+            view["target"] = target
+        self.blob += data
+        views = self.doc.setdefault("bufferViews", [])
+        views.append(view)
+        return len(views) - 1
+
+    def add(self, values: np.ndarray, type_: str, component_type: int = FLOAT, *, normalized: bool = False,
+            target: int | None = None, bounds: bool = False) -> int:
+        values = np.ascontiguousarray(values)
+        values = values.astype(COMPONENT_DTYPES[component_type], copy=False)
+        accessor: dict = {"bufferView": self.add_view(values.tobytes(), target), "componentType": component_type,
+                          "count": len(values), "type": type_}
+        if normalized:
+            accessor["normalized"] = True
+        if bounds and len(values):
+            accessor["min"] = [float(x) for x in values.min(axis=0)]
+            accessor["max"] = [float(x) for x in values.max(axis=0)]
+        accessors = self.doc.setdefault("accessors", [])
+        accessors.append(accessor)
+        return len(accessors) - 1
+
+
+def _accessor_slots(doc: dict) -> Iterator[tuple[dict, str]]:
+    """(container, key) of every accessor reference skinlod knows about."""
+    for mesh in doc.get("meshes", []):
+        for prim in mesh.get("primitives", []):
+            attributes = prim.get("attributes") or {}
+            for key in attributes:
+                yield attributes, key
+            if "indices" in prim:
+                yield prim, "indices"
+            for target in prim.get("targets") or []:
+                for key in target:
+                    yield target, key
+    for skin in doc.get("skins", []):
+        if "inverseBindMatrices" in skin:
+            yield skin, "inverseBindMatrices"
+    for animation in doc.get("animations", []):
+        for sampler in animation.get("samplers", []):
+            for key in ("input", "output"):
+                if key in sampler:
+                    yield sampler, key
+    for node in doc.get("nodes", []):
+        instancing = (node.get("extensions") or {}).get("EXT_mesh_gpu_instancing") or {}
+        attributes = instancing.get("attributes") or {}
+        for key in attributes:
+            yield attributes, key
+
+
+def _view_slots(doc: dict) -> Iterator[tuple[dict, str]]:
+    """(container, key) of every bufferView reference skinlod knows about."""
+    for accessor in doc.get("accessors", []):
+        if "bufferView" in accessor:
+            yield accessor, "bufferView"
+        sparse = accessor.get("sparse") or {}
+        for part in ("indices", "values"):
+            if "bufferView" in (sparse.get(part) or {}):
+                yield sparse[part], "bufferView"
+    for image in doc.get("images", []):
+        if "bufferView" in image:
+            yield image, "bufferView"
+
+
+def _compact(doc: dict, original: dict) -> None:
+    """Drop accessors / bufferViews that only the replaced geometry used, and remap references.
+
+    Objects the original already left unreferenced are kept: an extension skinlod does not know may
+    use them.
+    """
+    def referenced(slots) -> set[int]:
+        return {c[k] for c, k in slots if isinstance(c[k], int)}
+
+    old_accessor_count = len(original.get("accessors", []))
+    orphaned = {i for i in referenced(_accessor_slots(original)) - referenced(_accessor_slots(doc))
+                if i < old_accessor_count}
+    accessors = doc.get("accessors", [])
+    remap = {}
+    kept = []
+    for i, accessor in enumerate(accessors):
+        if i not in orphaned:
+            remap[i] = len(kept)
+            kept.append(accessor)
+    doc["accessors"] = kept
+    for container, key in _accessor_slots(doc):
+        container[key] = remap[container[key]]
+
+    old_view_count = len(original.get("bufferViews", []))
+    orphaned_views = {i for i in referenced(_view_slots(original)) - referenced(_view_slots(doc))
+                      if i < old_view_count}
+    views = doc.get("bufferViews", [])
+    view_remap = {}
+    kept_views = []
+    for i, view in enumerate(views):
+        if i not in orphaned_views:
+            view_remap[i] = len(kept_views)
+            kept_views.append(view)
+    doc["bufferViews"] = kept_views
+    for container, key in _view_slots(doc):
+        container[key] = view_remap[container[key]]
+    for key in ("accessors", "bufferViews"):
+        if not doc[key]:
+            doc.pop(key)
+
+
+def _rebuild_buffer(doc: dict, buffers: list[bytes]) -> bytes:
+    """One buffer holding every remaining bufferView; views re-pointed at buffer 0."""
+    blob = bytearray()
+    for view in doc.get("bufferViews", []):
+        offset = int(view.get("byteOffset", 0))
+        data = buffers[view["buffer"]][offset:offset + view["byteLength"]]
+        # Keep each view's offset modulo 4 so accessors inside it stay aligned as before.
+        blob += b"\0" * ((offset - len(blob)) % 4)
+        view["buffer"] = 0
+        view["byteOffset"] = len(blob)
+        blob += data
+    blob += b"\0" * (-len(blob) % 4)
+    return bytes(blob)
+
+
+def _embed_images(doc: dict, source, builder: _BufferBuilder, embed_data_uris: bool) -> list[str]:
+    """Move external image files (and, for .glb, data URIs) into bufferViews so the output stands alone."""
+    report = []
+    for index, image in enumerate(doc.get("images", [])):
+        uri = image.get("uri")
+        if not isinstance(uri, str):
+            continue
+        if uri.startswith("data:"):
+            if not embed_data_uris:
+                continue
+            data, mime = decode_data_uri(uri, f"image {index}")
+        else:
+            file = resolve_uri(source.base_dir, uri)
+            mime = image.get("mimeType") or _IMAGE_MIME.get(file.suffix.lower())
+            if not file.is_file():
+                report.append(f"image {index}: {uri!r} not found next to the input; kept as an external URI")
+                continue
+            data = file.read_bytes()
+        mime = image.get("mimeType") or mime
+        if not mime:
+            report.append(f"image {index}: unknown MIME type; kept as a URI")
+            continue
+        image.pop("uri")
+        image["mimeType"] = mime
+        image["bufferView"] = builder.add_view(data)
+    return report
+
+
+def _glb_bytes(json_bytes: bytes, blob: bytes) -> bytes:
+    json_bytes += b" " * (-len(json_bytes) % 4)
+    chunks = struct.pack("<II", len(json_bytes), GLB_CHUNK_JSON) + json_bytes
+    if blob:
+        chunks += struct.pack("<II", len(blob), GLB_CHUNK_BIN) + blob
+    return GLB_MAGIC + struct.pack("<II", 2, 12 + len(chunks)) + chunks
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    """Write via a temporary file in the same folder, so a failure never leaves half a file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = path.with_name(path.name + ".tmp")
+    try:
+        temporary.write_bytes(data)
+        os.replace(temporary, path)
+    except OSError as exc:
+        temporary.unlink(missing_ok=True)
+        raise InputError(f"{path}: cannot write ({exc.strerror})") from None
