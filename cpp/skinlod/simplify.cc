@@ -12,6 +12,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <exception>
+#include <thread>
 
 namespace skinlod {
 
@@ -67,6 +69,31 @@ class ProgressObserver : public OpenMesh::Decimater::Observer {
 
 }  // namespace
 
+void SimplifyContext::prefill_candidates(int threads) {
+  const int n_edges = static_cast<int>(mesh.n_edges());
+  threads = std::max(1, std::min(threads, n_edges / 1000 + 1));
+  std::vector<std::exception_ptr> errors(threads);
+  auto work = [&](int t) {
+    try {
+      VertexFitter local(poses, fit_params);
+      std::vector<double> scratch;
+      for (int e = t; e < n_edges; e += threads) {
+        const auto h = mesh.halfedge_handle(Mesh::EdgeHandle(e), 0);
+        solve(candidates[e], mesh.from_vertex_handle(h).idx(), mesh.to_vertex_handle(h).idx(), local, scratch);
+      }
+    } catch (...) {
+      errors[t] = std::current_exception();
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(work, t);
+  work(0);
+  for (auto& th : pool) th.join();
+  for (auto& e : errors)
+    if (e) std::rethrow_exception(e);
+  solves += n_edges;
+}
+
 std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size_t> face_targets,
                             const SimplifyParams& params, const ProgressCallback& progress,
                             SimplifyReport* report_out) {
@@ -102,6 +129,9 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
   }
   context.candidates.resize(mesh.n_edges());
   context.changed_at.assign(mesh.n_vertices(), 0);
+  const int threads = params.threads > 0 ? params.threads
+                                         : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  context.prefill_candidates(threads);
   OpenMesh::MPropHandleT<SimplifyContext*> context_handle;
   mesh.add_property(context_handle, SimplifyContext::kPropertyName);
   mesh.property(context_handle) = &context;

@@ -23,6 +23,7 @@ struct SimplifyParams {
   double min_quality = 0.1;
   int max_valence = 12;
   int progress_interval = 2000;  // collapses between progress callbacks
+  int threads = 0;               // for the first solve of every edge; 0 = all hardware threads
 };
 
 struct SkinnedMeshInput {

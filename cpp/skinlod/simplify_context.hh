@@ -23,10 +23,11 @@ struct SimplifyContext {
   static constexpr const char* kPropertyName = "skinlod:context";
 
   SimplifyContext(Mesh& mesh, const BonePoses& poses, const FitParams& fit)
-      : mesh(mesh), poses(poses), fitter(poses, fit) {}
+      : mesh(mesh), poses(poses), fit_params(fit), fitter(poses, fit) {}
 
   Mesh& mesh;
   const BonePoses& poses;
+  FitParams fit_params;
   PosedState state;
   OpenMesh::VPropHandleT<Influences> weights;  // current skin weights of every vertex
   VertexFitter fitter;
@@ -46,18 +47,26 @@ struct SimplifyContext {
     const int b = mesh.to_vertex_handle(h).idx();
     const bool same = (c.a == a && c.b == b) || (c.a == b && c.b == a);
     if (c.solved_at != 0 && same && changed_at[a] < c.solved_at && changed_at[b] < c.solved_at) return c;
+    solve(c, a, b, fitter, merged_quadric);
+    ++solves;
+    return c;
+  }
+
+  // Solves every edge's candidate before decimation starts, on `threads` threads: the first
+  // ranking of all edges is a third of the work, and its solves are independent.
+  void prefill_candidates(int threads);
+
+  void solve(CollapseCandidate& c, int a, int b, VertexFitter& with, std::vector<double>& scratch) const {
     const int P = state.n_poses;
-    merged_quadric.assign(state.quadric(a), state.quadric(a) + 10 * P);
+    scratch.assign(state.quadric(a), state.quadric(a) + 10 * P);
     const double* qb = state.quadric(b);
-    for (int i = 0; i < 10 * P; ++i) merged_quadric[i] += qb[i];
+    for (int i = 0; i < 10 * P; ++i) scratch[i] += qb[i];
     const auto va = Mesh::VertexHandle(a), vb = Mesh::VertexHandle(b);
-    c.fit = fitter.fit(merged_quadric.data(), mesh.point(va), mesh.property(weights, va), mesh.point(vb),
-                       mesh.property(weights, vb));
+    c.fit = with.fit(scratch.data(), mesh.point(va), mesh.property(weights, va), mesh.point(vb),
+                     mesh.property(weights, vb));
     c.a = a;
     c.b = b;
     c.solved_at = step;
-    ++solves;
-    return c;
   }
 
   // Posed positions of vertex v from its current position and weights.

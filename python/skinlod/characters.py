@@ -27,6 +27,7 @@ class Character:
     faces: np.ndarray  # (m, 3) int64, outward-facing, closed components
     joints: np.ndarray  # (n, 4) int64 bone indices, zero-padded
     weights: np.ndarray  # (n, 4) float64, rows sum to one
+    corner_uvs: np.ndarray  # (m, 3, 2) float64 texture coordinates per face corner (seams split)
     bone_names: list[str]
     parents: np.ndarray  # (B,) int64, -1 for the root
     heads: np.ndarray  # (B, 3) float64 rest positions of the bone heads (joints)
@@ -118,7 +119,7 @@ def _tube(
 
     Segment i is driven by ``bones[i]``; weights cross-fade over ``blend`` of a segment on each
     side of every inner joint, and from ``parent_bone`` at the start when given (a limb's root).
-    Returns vertices, faces, joints (n, 2), weights (n, 2).
+    Returns vertices, faces, joints (n, 2), weights (n, 2), corner texture coordinates (m, 3, 2).
     """
     points = np.asarray(points, dtype=np.float64)
     n_seg = len(points) - 1
@@ -151,23 +152,34 @@ def _tube(
     verts = np.concatenate([ring.reshape(-1, 3), points[[0]], points[[-1]]])
     start_cap, end_cap = n_rings * around, n_rings * around + 1
 
-    faces = []
+    # Texture coordinates per corner: u around (a seam where j wraps to 0), v along the tube;
+    # the caps get a planar disc in their own corner of the texture.
+    faces, uvs = [], []
+    vs = np.linspace(0.0, 1.0, n_rings)
     for i in range(n_rings - 1):
         for j in range(around):
             a = i * around + j
             b = i * around + (j + 1) % around
             c = (i + 1) * around + (j + 1) % around
             d = (i + 1) * around + j
+            ua, ub = j / around, (j + 1) / around
             faces += [(a, b, c), (a, c, d)]
+            uvs += [((ua, vs[i]), (ub, vs[i]), (ub, vs[i + 1])), ((ua, vs[i]), (ub, vs[i + 1]), (ua, vs[i + 1]))]
+    disc = 0.1 * np.stack([np.cos(phi), np.sin(phi)], axis=1)
+    last = (n_rings - 1) * around
     for j in range(around):
-        faces.append((start_cap, (j + 1) % around, j))
-        last = (n_rings - 1) * around
-        faces.append((end_cap, last + j, last + (j + 1) % around))
+        jn = (j + 1) % around
+        faces.append((start_cap, jn, j))
+        uvs.append(((0.1, 0.1), tuple(disc[jn] + 0.1), tuple(disc[j] + 0.1)))
+        faces.append((end_cap, last + j, last + jn))
+        uvs.append(((0.9, 0.9), tuple(disc[j] + 0.9), tuple(disc[jn] + 0.9)))
     faces = np.array(faces, dtype=np.int64)
+    uvs = np.array(uvs, dtype=np.float64)
     # Orient outward: the tube frame's handedness decides; flip all if the first face points in.
     a, b, c = verts[faces[0, 0]], verts[faces[0, 1]], verts[faces[0, 2]]
     if np.dot(np.cross(b - a, c - a), a - centers[0]) < 0:
         faces = faces[:, ::-1].copy()
+        uvs = uvs[:, ::-1].copy()
 
     # Weights per ring: own bone, blended with the neighbour across the nearest joint.
     ring_joints = np.zeros((n_rings, 2), dtype=np.int64)
@@ -188,13 +200,14 @@ def _tube(
         ring_weights[k] = (1.0 - w_other, w_other)
     joints = np.concatenate([np.repeat(ring_joints, around, axis=0), ring_joints[[0, -1]]])
     weights = np.concatenate([np.repeat(ring_weights, around, axis=0), ring_weights[[0, -1]]])
-    return verts, faces, joints, weights
+    return verts, faces, joints, weights, uvs
 
 
 def _assemble(name, parts, bone_names, parents, heads, swing_axes, swing_amp, swing_phase) -> Character:
-    verts, faces, joints, weights = [], [], [], []
+    verts, faces, joints, weights, uvs = [], [], [], [], []
     offset = 0
-    for v, f, j, w in parts:
+    for v, f, j, w, uv in parts:
+        uvs.append(uv)
         verts.append(v)
         faces.append(f + offset)
         joints.append(np.pad(j, ((0, 0), (0, 4 - j.shape[1]))))
@@ -206,6 +219,7 @@ def _assemble(name, parts, bone_names, parents, heads, swing_axes, swing_amp, sw
         faces=np.concatenate(faces),
         joints=np.concatenate(joints),
         weights=np.concatenate(weights),
+        corner_uvs=np.concatenate(uvs),
         bone_names=list(bone_names),
         parents=np.asarray(parents, dtype=np.int64),
         heads=np.asarray(heads, dtype=np.float64),
@@ -263,7 +277,7 @@ def creature(detail: int = 1) -> Character:
     parts = []
     body_pts = np.array([heads[hips], heads[spine], heads[chest], heads[neck]])
     parts.append(_tube(body_pts, np.array([0.28, 0.32, 0.3, 0.2]), [hips, spine, chest], None, rings * 2, around * 2))
-    neck_pts = np.array([heads[neck], heads[head], (1.95, 1.35, 0.0)])
+    neck_pts = np.array([np.add(heads[neck], (-0.05, -0.02, 0.0)), heads[head], (1.95, 1.35, 0.0)])
     parts.append(_tube(neck_pts, np.array([0.14, 0.16, 0.08]), [neck, head], chest, rings * 2, around))
     tail_pts = np.array([heads[tail[0]], heads[tail[1]], heads[tail[2]], (-1.2, 1.45, 0.0)])
     parts.append(_tube(tail_pts, np.array([0.09, 0.07, 0.05, 0.02]), tail, hips, rings, around // 2 + 2))

@@ -1,0 +1,338 @@
+"""The ``skinlod`` command line: simplify, lod, inspect, evaluate, demo.
+
+Exit codes: 0 success, 1 bad input (one line on stderr says why), 2 bad usage.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Sequence
+
+from skinlod.errors import InputError, SkinlodError
+
+PROG = "skinlod"
+
+EPILOG_SIMPLIFY = """\
+examples:
+  skinlod simplify CesiumMan.glb -o CesiumMan_10.glb --ratio 0.1
+  skinlod simplify Fox.glb -o fox_lo.glb --target-faces 200 --poses distinct:24
+  skinlod simplify body.glb -o body_lo.glb --ratio 0.05 --poses random:32:40 --weights-type u8
+
+pose specs (--poses): 'anim:N' N frames uniform in time over all clips; 'distinct:N' the N most
+distinct frames; 'random:N[:DEG[:SEED]]' seeded random joint rotations up to DEG degrees;
+'rest'; join with '+', e.g. 'anim:16+random:8'. Default 'auto': anim:16, or random:16:45 for
+files without animation.
+"""
+
+EPILOG_LOD = """\
+examples:
+  skinlod lod CesiumMan.glb -o CesiumMan.glb --ratios 0.5,0.25,0.1     # CesiumMan_LOD0.glb ... _LOD3.glb
+  skinlod lod Fox.glb -o Fox_lods.glb --ratios 0.5,0.2 --layout single  # one file, meshes <name>_LOD0..2
+
+LOD0 is the input at full detail (with the influence cap applied); LOD1.. are the ratios, all from
+one decimation run per mesh.
+"""
+
+
+class ProgressBar:
+    """A one-line progress bar on stderr; silent when stderr is not a terminal or with --quiet."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled and sys.stderr.isatty()
+        self._last = 0.0
+
+    def __call__(self, label: str, done: int, total: int) -> None:
+        if not self.enabled:
+            return
+        now = time.monotonic()
+        if now - self._last < 0.1 and done < total:
+            return
+        self._last = now
+        frac = min(1.0, done / total) if total else 1.0
+        bar = "#" * int(30 * frac)
+        sys.stderr.write(f"\r{label[:24]:<24} [{bar:<30}] {100 * frac:5.1f}%")
+        sys.stderr.flush()
+
+    def done(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\r" + " " * 70 + "\r")
+            sys.stderr.flush()
+
+
+def _ratio(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 0.0 < value <= 1.0:
+        raise argparse.ArgumentTypeError(f"a ratio must be in (0, 1], got {text}")
+    return value
+
+
+def _ratios(text: str) -> list[float]:
+    return [_ratio(t) for t in text.split(",") if t.strip()]
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {text}")
+    return value
+
+
+def _influences(text: str) -> int | None:
+    if text in ("none", "uncapped"):
+        return None
+    value = _positive_int(text)
+    if value > 16:
+        raise argparse.ArgumentTypeError("at most 16 influences (or 'none' to lift the cap)")
+    return value
+
+
+def _add_simplify_options(p: argparse.ArgumentParser) -> None:
+    from skinlod.api import METHODS
+
+    p.add_argument("--max-influences", type=_influences, default=4, metavar="N",
+                   help="at most N bones per vertex on every level, 1..16 or 'none' (default 4)")
+    p.add_argument("--poses", default="auto", metavar="SPEC", help="example poses (see below; default auto)")
+    p.add_argument("--method", choices=list(METHODS), default="skinlod",
+                   help="skinlod (default: Landreneau & Schaefer), or a baseline for comparison")
+    p.add_argument("--weights-type", choices=["float", "u8", "u16"], default="float",
+                   help="storage of WEIGHTS_n: float, or normalized u8/u16 summing exactly to 1")
+    p.add_argument("--normals", choices=["recompute", "copy"], default="recompute",
+                   help="recompute normals from the simplified surface (keeping hard edges) or copy them")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no report")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog=PROG,
+        description="Levels of detail for skinned glTF characters that still look right when they animate "
+        "(Landreneau & Schaefer 2009: per-pose quadrics, new rest positions AND new skin weights).",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="run 'skinlod COMMAND --help' for a command's options and examples",
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    p = sub.add_parser("simplify", help="simplify every skinned mesh of a file to one level",
+                       formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG_SIMPLIFY)
+    p.add_argument("input", type=Path, help="input .glb or .gltf")
+    p.add_argument("-o", "--output", type=Path, required=True, help="output .glb or .gltf (never the input)")
+    target = p.add_mutually_exclusive_group(required=True)
+    target.add_argument("--ratio", type=_ratio, help="keep this fraction of the triangles, in (0, 1]")
+    target.add_argument("--target-faces", type=_positive_int, help="keep about this many triangles")
+    _add_simplify_options(p)
+
+    p = sub.add_parser("lod", help="write an LOD chain from one decimation run",
+                       formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG_LOD + "\n" + EPILOG_SIMPLIFY.split("\n\n", 1)[1])
+    p.add_argument("input", type=Path, help="input .glb or .gltf")
+    p.add_argument("-o", "--output", type=Path, required=True,
+                   help="output path; with --layout files, LOD i is written to <stem>_LOD<i><suffix>")
+    p.add_argument("--ratios", type=_ratios, default=[0.5, 0.25, 0.1, 0.05], metavar="R1,R2,...",
+                   help="triangle ratios of LOD1, LOD2, ... (default 0.5,0.25,0.1,0.05)")
+    p.add_argument("--layout", choices=["files", "single"], default="files",
+                   help="one file per level (default) or all levels in one file as sibling meshes _LOD0, _LOD1, ...")
+    _add_simplify_options(p)
+
+    p = sub.add_parser("inspect", help="what a skinned file holds: triangles, joints, influences, weights, topology")
+    p.add_argument("input", type=Path)
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+
+    p = sub.add_parser("evaluate", help="surface error of a simplified file against its original, over poses",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       epilog="examples:\n  skinlod evaluate CesiumMan.glb CesiumMan_LOD2.glb --poses anim:32\n"
+                              "  skinlod evaluate body.glb body_lo.glb --poses random:16:40:7 --json\n")
+    p.add_argument("original", type=Path)
+    p.add_argument("simplified", type=Path)
+    p.add_argument("--poses", default="auto", metavar="SPEC",
+                   help="test poses (default: 32 held-out animation frames, or 32 random poses with seed 1000)")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.add_argument("--plot", type=Path, metavar="PNG", help="write the error per pose as a plot (needs matplotlib)")
+
+    p = sub.add_parser("demo", help="build the project's procedural creature, simplify it into an LOD chain, report")
+    p.add_argument("-o", "--output", type=Path, default=Path("demo_out"), help="output folder (default demo_out)")
+    p.add_argument("-q", "--quiet", action="store_true")
+    return parser
+
+
+def _version() -> str:
+    from skinlod import __version__
+
+    return __version__
+
+
+def _check_io_paths(input_path: Path, output: Path) -> None:
+    if not input_path.exists():
+        raise InputError(f"{input_path}: no such file")
+    if output.suffix.lower() not in (".glb", ".gltf"):
+        raise InputError(f"{output}: the output must end in .glb or .gltf")
+    if output.exists() and output.resolve() == input_path.resolve():
+        raise InputError(f"{output}: refusing to overwrite the input file")
+
+
+def _lod_paths(output: Path, count: int) -> list[Path]:
+    return [output.with_name(f"{output.stem}_LOD{i}{output.suffix}") for i in range(count)]
+
+
+def _print_report(run, paths: Sequence[Path], quiet: bool) -> None:
+    if quiet:
+        return
+    for line in run.report:
+        print(f"note: {line}")
+    counts = run.triangle_counts()
+    for path, ratio, count in zip(paths, run.ratios, counts):
+        print(f"{path}: {count} triangles (ratio {ratio:g})")
+    print("time: " + ", ".join(f"{k} {v:.2f} s" for k, v in run.seconds.items()))
+
+
+def cmd_simplify(args, ratios: list[float], paths: list[Path], layout: str) -> int:
+    from skinlod.io import read_gltf, write_gltf
+    from skinlod.pipeline import simplify_asset
+
+    _check_io_paths(args.input, args.output)
+    for path in paths:
+        if path.exists() and path.resolve() == args.input.resolve():
+            raise InputError(f"{path}: refusing to overwrite the input file")
+    t0 = time.perf_counter()
+    asset = read_gltf(args.input)
+    t_read = time.perf_counter() - t0
+    if getattr(args, "target_faces", None):
+        total = sum(len(m.faces) for m in asset.meshes)
+        ratios = [min(1.0, args.target_faces / total)]
+    bar = ProgressBar(not args.quiet)
+    try:
+        run = simplify_asset(asset, ratios, poses=args.poses, method=args.method,
+                             max_influences=args.max_influences, progress=bar)
+    finally:
+        bar.done()
+    run.seconds = {"read": t_read, **run.seconds}
+    t0 = time.perf_counter()
+    replacements = run.replacements()
+    if layout == "single":
+        write_gltf(asset, paths[0], replacements, layout="lod_siblings", weights_type=args.weights_type,
+                   normals=args.normals)
+    else:
+        for i, path in enumerate(paths):
+            write_gltf(asset, path, {k: [v[i]] for k, v in replacements.items()}, layout="replace",
+                       weights_type=args.weights_type, normals=args.normals)
+    run.seconds["write"] = time.perf_counter() - t0
+    _print_report(run, paths if layout != "single" else paths * len(ratios), args.quiet)
+    return 0
+
+
+def cmd_inspect(args) -> int:
+    from skinlod.io import inspect, read_gltf
+
+    if not args.input.exists():
+        raise InputError(f"{args.input}: no such file")
+    info = inspect(read_gltf(args.input))
+    if args.json:
+        print(json.dumps(info, indent=2, default=_json_default))
+    else:
+        _print_tree(info)
+    return 0
+
+
+def _json_default(x):
+    import numpy as np
+
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, Path):
+        return str(x)
+    raise TypeError(type(x))
+
+
+def _print_tree(value, indent: int = 0) -> None:
+    pad = "  " * indent
+    if isinstance(value, dict):
+        for k, v in value.items():
+            if isinstance(v, (dict, list)) and v and not all(isinstance(x, (int, float, str)) for x in v):
+                print(f"{pad}{k}:")
+                _print_tree(v, indent + 1)
+            else:
+                print(f"{pad}{k}: {_json_default(v) if not isinstance(v, (int, float, str, list, dict, type(None))) else v}")
+    elif isinstance(value, list):
+        for item in value:
+            if isinstance(item, dict):
+                _print_tree(item, indent)
+                print()
+            else:
+                print(f"{pad}- {item}")
+
+
+def cmd_evaluate(args) -> int:
+    from skinlod.evaluate import evaluate_files
+
+    for path in (args.original, args.simplified):
+        if not path.exists():
+            raise InputError(f"{path}: no such file")
+    table = evaluate_files(args.original, args.simplified, poses=args.poses)
+    if args.json:
+        print(json.dumps(table, indent=2, default=_json_default))
+    else:
+        for mesh in table["meshes"]:
+            print(f"{mesh['name']}: {mesh['original_faces']} -> {mesh['simplified_faces']} triangles, "
+                  f"{len(mesh['rms_percent'])} poses ({table['poses']})")
+            print(f"  RMS  mean {mesh['mean_rms_percent']:.4f} %  max {max(mesh['rms_percent']):.4f} % of the bbox diagonal")
+            print(f"  Hausdorff mean {mesh['mean_max_percent']:.4f} %  max {max(mesh['max_percent']):.4f} %")
+    if args.plot:
+        from skinlod.evaluate import plot_pose_errors
+
+        plot_pose_errors(table, args.plot)
+    return 0
+
+
+def cmd_demo(args) -> int:
+    from skinlod.demo import run_demo
+
+    return run_demo(args.output, quiet=args.quiet)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    try:
+        if args.command == "simplify":
+            return cmd_simplify(args, [args.ratio] if args.ratio else [1.0], [args.output], "files")
+        if args.command == "lod":
+            ratios = list(args.ratios)
+            if not ratios:
+                parser.error("--ratios needs at least one ratio")
+            if ratios[0] != 1.0:
+                ratios = [1.0] + ratios
+            paths = [args.output] if args.layout == "single" else _lod_paths(args.output, len(ratios))
+            return cmd_simplify(args, ratios, paths, args.layout)
+        if args.command == "inspect":
+            return cmd_inspect(args)
+        if args.command == "evaluate":
+            return cmd_evaluate(args)
+        if args.command == "demo":
+            return cmd_demo(args)
+    except (InputError, SkinlodError, ValueError) as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 1
+    except OSError as exc:
+        print(f"{PROG}: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
+    parser.error(f"unknown command {args.command}")
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
