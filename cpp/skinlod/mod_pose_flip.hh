@@ -1,6 +1,6 @@
 // Legality: a collapse may not flip (or collapse to zero area) any surviving triangle around the
 // merged vertex, in the rest pose or in ANY example pose, with the merged vertex at its new rest
-// position and new weights.
+// position and new weights. In a pose, faces that the pose itself crushes are exempt (see below).
 #pragma once
 
 #include "skinlod/simplify_context.hh"
@@ -18,6 +18,8 @@ class ModPoseFlipT : public OpenMesh::Decimater::ModBaseT<MeshT> {
 
   // A face is flipped when cos(angle between old and new normal) <= min_cos.
   void set_min_cos(double c) { min_cos_ = c; }
+  // In an example pose, faces posed to less than this fraction of their rest area are exempt.
+  void set_crushed_area_ratio(double r) { crushed_area_ratio_ = r; }
 
   void initialize() override { context_ = &SimplifyContext::of(Base::mesh()); }
 
@@ -46,10 +48,14 @@ class ModPoseFlipT : public OpenMesh::Decimater::ModBaseT<MeshT> {
         // Rest pose.
         Vec3 x[3];
         for (int i = 0; i < 3; ++i) x[i] = mesh.point(typename MeshT::VertexHandle(idx[i]));
-        if (flips(x, moved, cand.fit.position)) return float(Base::ILLEGAL_COLLAPSE);
+        if (flips(x, moved, cand.fit.position, 0.0)) return float(Base::ILLEGAL_COLLAPSE);
+        // A face that a pose crushes (linear blend skinning folds it at a sharp bend) has no
+        // reliable orientation there; only faces keeping a fair share of their rest area count.
+        const double rest_area2 = ((x[1] - x[0]) % (x[2] - x[0])).sqrnorm();
+        const double min_area2 = crushed_area_ratio_ * crushed_area_ratio_ * rest_area2;
         for (int j = 0; j < P; ++j) {
           for (int i = 0; i < 3; ++i) x[i] = c.state.posed_point(idx[i], j);
-          if (flips(x, moved, posed_new_[j])) return float(Base::ILLEGAL_COLLAPSE);
+          if (flips(x, moved, posed_new_[j], min_area2)) return float(Base::ILLEGAL_COLLAPSE);
         }
       }
     }
@@ -58,10 +64,11 @@ class ModPoseFlipT : public OpenMesh::Decimater::ModBaseT<MeshT> {
 
  private:
   // Does moving corner `moved` of triangle x to `to` turn its normal by more than acos(min_cos)?
-  bool flips(const Vec3 x[3], int moved, const Vec3& to) const {
+  // Faces whose squared doubled area is at most min_area2 before the move are not tested.
+  bool flips(const Vec3 x[3], int moved, const Vec3& to, double min_area2) const {
     const Vec3 before = (x[1] - x[0]) % (x[2] - x[0]);
     const double before_len2 = before.sqrnorm();
-    if (!(before_len2 > 0.0)) return false;  // no orientation to lose in this pose
+    if (!(before_len2 > min_area2) || !(before_len2 > 0.0)) return false;
     Vec3 y[3] = {x[0], x[1], x[2]};
     y[moved] = to;
     const Vec3 after = (y[1] - y[0]) % (y[2] - y[0]);
@@ -74,6 +81,7 @@ class ModPoseFlipT : public OpenMesh::Decimater::ModBaseT<MeshT> {
   SimplifyContext* context_ = nullptr;
   std::vector<Vec3> posed_new_;
   double min_cos_ = 0.0;
+  double crushed_area_ratio_ = 0.25;
 };
 
 }  // namespace skinlod

@@ -73,6 +73,7 @@ void SimplifyContext::prefill_candidates(int threads) {
   const int n_edges = static_cast<int>(mesh.n_edges());
   threads = std::max(1, std::min(threads, n_edges / 1000 + 1));
   std::vector<std::exception_ptr> errors(threads);
+  std::vector<std::size_t> thread_rounds(threads, 0);
   auto work = [&](int t) {
     try {
       VertexFitter local(poses, fit_params);
@@ -80,6 +81,7 @@ void SimplifyContext::prefill_candidates(int threads) {
       for (int e = t; e < n_edges; e += threads) {
         const auto h = mesh.halfedge_handle(Mesh::EdgeHandle(e), 0);
         solve(candidates[e], mesh.from_vertex_handle(h).idx(), mesh.to_vertex_handle(h).idx(), local, scratch);
+        thread_rounds[t] += candidates[e].fit.rounds;
       }
     } catch (...) {
       errors[t] = std::current_exception();
@@ -92,6 +94,7 @@ void SimplifyContext::prefill_candidates(int threads) {
   for (auto& e : errors)
     if (e) std::rethrow_exception(e);
   solves += n_edges;
+  for (std::size_t r : thread_rounds) rounds += r;
 }
 
 std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size_t> face_targets,
@@ -222,6 +225,7 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
   report.seconds_decimate = seconds_since(t1);
   report.collapses = decimater.n_collapses();
   report.solves = context.solves;
+  report.rounds = context.rounds;
   mesh.remove_property(context_handle);
   mesh.remove_property(context.weights);
   if (report_out) *report_out = report;

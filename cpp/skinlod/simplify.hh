@@ -56,6 +56,7 @@ struct SimplifyReport {
   int capped_input_vertices = 0;  // input vertices with more influences than the cap, reduced
   std::size_t collapses = 0;
   std::size_t solves = 0;         // vertex fits computed (cache misses)
+  std::size_t rounds = 0;         // alternation rounds over all fits
   double seconds_setup = 0.0;     // mesh build + pose quadrics
   double seconds_decimate = 0.0;
 };

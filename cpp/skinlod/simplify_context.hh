@@ -37,6 +37,7 @@ struct SimplifyContext {
   std::vector<std::uint32_t> changed_at;
   std::uint32_t step = 1;
   std::size_t solves = 0;
+  std::size_t rounds = 0;  // alternations of position and weight steps, over all solves
   std::vector<double> merged_quadric;  // scratch, P x 10
 
   // The solved collapse of edge e, from the cache when its endpoints are unchanged.
@@ -49,6 +50,7 @@ struct SimplifyContext {
     if (c.solved_at != 0 && same && changed_at[a] < c.solved_at && changed_at[b] < c.solved_at) return c;
     solve(c, a, b, fitter, merged_quadric);
     ++solves;
+    rounds += c.fit.rounds;
     return c;
   }
 

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numeric>
 
 namespace skinlod {
@@ -43,6 +44,8 @@ VertexFitter::VertexFitter(const BonePoses& poses, const FitParams& params)
   if (params_.max_influences < 1 || params_.max_influences > kMaxBones / 2)
     throw InputError("max_influences must be between 1 and " + std::to_string(kMaxBones / 2));
   support_m_.resize(static_cast<std::size_t>(kMaxBones) * n_poses_ * 12);
+  stacked_c_.resize(4 * n_poses_, kMaxBones);
+  stacked_qc_.resize(4 * n_poses_, kMaxBones);
 }
 
 void VertexFitter::set_support(const int* bones, int count) {
@@ -117,21 +120,24 @@ Vec3 VertexFitter::position_step(const double* Q, const BoneVector& alpha, const
 }
 
 // Position fixed: E = alpha^T H alpha, H = sum_j A_j^T Q_j A_j, A_j = [M_k^j [v;1] ; 1]_k.
+// The poses are stacked so that H is one matrix product (4P x s)^T (4P x s).
 void VertexFitter::weight_hessian(const double* Q, const Vec3& v, BoneMatrix& H) const {
   const int s = support_size_;
-  H.setZero(s, s);
-  Eigen::Matrix<double, 4, Eigen::Dynamic, 0, 4, kMaxBones> C(4, s), QC(4, s);
+  const int rows = 4 * n_poses_;
+  auto C = stacked_c_.topLeftCorner(rows, s);
+  auto D = stacked_qc_.topLeftCorner(rows, s);
   for (int j = 0; j < n_poses_; ++j) {
     for (int k = 0; k < s; ++k) {
       const double* m = support_matrix(k, j);
-      C(0, k) = m[0] * v[0] + m[1] * v[1] + m[2] * v[2] + m[3];
-      C(1, k) = m[4] * v[0] + m[5] * v[1] + m[6] * v[2] + m[7];
-      C(2, k) = m[8] * v[0] + m[9] * v[1] + m[10] * v[2] + m[11];
-      C(3, k) = 1.0;
+      C(4 * j, k) = m[0] * v[0] + m[1] * v[1] + m[2] * v[2] + m[3];
+      C(4 * j + 1, k) = m[4] * v[0] + m[5] * v[1] + m[6] * v[2] + m[7];
+      C(4 * j + 2, k) = m[8] * v[0] + m[9] * v[1] + m[10] * v[2] + m[11];
+      C(4 * j + 3, k) = 1.0;
     }
-    QC.noalias() = quadric_matrix(Q + 10 * j) * C;
-    H.noalias() += C.transpose() * QC;
+    D.middleRows<4>(4 * j).noalias() = quadric_matrix(Q + 10 * j) * C.middleRows<4>(4 * j);
   }
+  H.resize(s, s);
+  H.noalias() = C.transpose() * D;
 }
 
 // Regularisation target: the endpoints' weights interpolated at v's place along the edge.
@@ -156,9 +162,10 @@ double VertexFitter::alternate(const double* Q, const Vec3& pa, const Influences
                                const Influences& wb, Vec3& v, BoneVector& alpha, int& rounds) const {
   const Vec3 mid = 0.5 * (pa + pb);
   const double reach = 3.0 * (pb - pa).norm();
+  const bool solve_weights = params_.weights == WeightMode::Solve && support_size_ > 1;
   Vec3 best_v = v;
   BoneVector best_alpha = alpha;
-  double best = support_error(Q, v, alpha);
+  double best = std::numeric_limits<double>::infinity();
   BoneMatrix H;
   for (int r = 0; r < params_.max_rounds; ++r) {
     ++rounds;
@@ -166,24 +173,26 @@ double VertexFitter::alternate(const double* Q, const Vec3& pa, const Influences
     // A position far beyond the edge means a nearly singular system; the midpoint is safer.
     if (!std::isfinite(nv[0] + nv[1] + nv[2]) || (nv - mid).norm() > reach) nv = mid;
     BoneVector na = alpha;
-    if (params_.weights == WeightMode::Solve && support_size_ > 1) {
+    double e;
+    if (solve_weights) {
       weight_hessian(Q, nv, H);
       const double mean_diag = H.trace() / support_size_;
       const double lambda = mean_diag > 0.0 ? params_.weight_regularization * mean_diag : 1.0;
       solve_simplex_qp(H, edge_interpolation(nv, pa, wa, pb, wb), lambda, na);
+      e = std::max(0.0, na.dot(H * na));  // E(nv, na) exactly: H was built at nv
+    } else {
+      e = support_error(Q, nv, na);
     }
-    const double e = support_error(Q, nv, na);
     v = nv;
     alpha = na;
-    const bool improved = e < best;
     const double previous = best;
-    if (improved) {
+    if (e < best) {
       best = e;
       best_v = nv;
       best_alpha = na;
     }
-    if (!improved || previous - e <= params_.tolerance * previous) break;
-    if (params_.weights != WeightMode::Solve) break;  // weights fixed: one position step is exact
+    if (!solve_weights) break;  // weights fixed: one position step is exact
+    if (r > 0 && !(previous - e > params_.tolerance * previous)) break;
   }
   v = best_v;
   alpha = best_alpha;

@@ -73,6 +73,8 @@ class VertexFitter {
   int support_size_ = 0;
   int support_bones_[kMaxBones];
   std::vector<double> support_m_;
+  // Scratch for weight_hessian: poses stacked, allocated once.
+  mutable Eigen::MatrixXd stacked_c_, stacked_qc_;
 };
 
 }  // namespace skinlod

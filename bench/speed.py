@@ -1,0 +1,192 @@
+"""Speed and memory of the skinned decimater, against OpenMesh's stock decimater and gltfpack.
+
+    python bench/speed.py                 # the full suite (about 10 minutes on 2 cores)
+    python bench/speed.py --quick         # main case only, one repeat
+    python bench/speed.py --out bench/results/speed.json
+
+Every measurement runs in a fresh worker process so that its peak memory (ru_maxrss) is its own.
+The machines are noisy: each case is repeated (--repeat, default 3) and the median is reported, and
+the skinned run is reported as a ratio to the stock DecimaterT + ModQuadricT run on the same rest
+mesh to the same triangle count, measured in the same session.
+
+Cases
+  main     MakeHuman subdiv2 (428k triangles, 163 bones, up to 12 influences) -> 10,000 triangles,
+           16 seeded random poses, 4 influences: skinlod, static-optimal, stock, gltfpack
+  poses    MakeHuman subdiv1 (107k) -> 10,000 triangles with 1, 4, 16, 64 poses
+  size     MakeHuman base / subdiv1 / subdiv2 -> 10 % with 16 poses, skinlod and stock
+  cap      MakeHuman subdiv1 -> 10,000 with 16 poses and 1, 2, 4, 8 influences or none
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+DATA = Path(os.environ.get("SKINLOD_DATA", REPO.parent / "shared" / "data"))
+MAKEHUMAN = {
+    "base": DATA / "makehuman" / "MakeHuman_default_body.glb",
+    "subdiv1": DATA / "makehuman" / "derived" / "MakeHuman_default_body_subdiv1.glb",
+    "subdiv2": DATA / "makehuman" / "derived" / "MakeHuman_default_body_subdiv2.glb",
+}
+GLTFPACK = REPO / "tools" / "node_modules" / "gltfpack" / "cli.js"
+
+
+def worker(job: dict) -> dict:
+    """One measurement in this (fresh) process."""
+    import numpy as np
+
+    from skinlod import _core, simplify
+    from skinlod.io import read_gltf
+    from skinlod.poses import random_poses
+
+    t0 = time.perf_counter()
+    asset = read_gltf(job["file"])
+    mesh = asset.meshes[0]
+    out = {"read_s": time.perf_counter() - t0, "input_triangles": int(len(mesh.faces))}
+    target = job["target"] if job["target"] > 1 else int(round(job["target"] * len(mesh.faces)))
+    out["target"] = target
+    rss_before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    if job["kind"] == "stock":
+        t0 = time.perf_counter()
+        r = _core.stock_decimate(mesh.vertices, mesh.faces, target)
+        out["seconds"] = time.perf_counter() - t0
+        out["collapses"] = int(r["collapses"])
+        out["triangles"] = int(len(r["faces"]))
+    else:
+        poses = random_poses(asset, mesh.skin_index, job["poses"], max_angle_deg=45.0, seed=0).matrices
+        t0 = time.perf_counter()
+        r = simplify(mesh.vertices, mesh.faces, mesh.joints, mesh.weights, poses, target_faces=target,
+                     method=job["kind"], max_influences=job.get("cap", 4))
+        out["seconds"] = time.perf_counter() - t0
+        out["collapses"] = int(r.stats["collapses"])
+        out["solves"] = int(r.stats["solves"])
+        out["seconds_setup"] = float(r.stats["seconds_setup"])
+        out["triangles"] = int(len(r.faces))
+    out["collapses_per_second"] = out["collapses"] / out["seconds"]
+    out["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    out["rss_after_read_mb"] = rss_before / 1024.0
+    del np
+    return out
+
+
+def run_worker(job: dict) -> dict:
+    proc = subprocess.run([sys.executable, __file__, "--worker", json.dumps(job)], capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"worker failed for {job}:\n{proc.stderr}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def run_gltfpack(file: Path, ratio: float) -> dict:
+    """gltfpack -si R (what game developers use today), timed as a whole command."""
+    node = shutil.which("node")
+    if node is None or not GLTFPACK.exists():
+        return {"skipped": "node or tools/node_modules/gltfpack missing (scripts/dev setup installs it)"}
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "out.glb"
+        t0 = time.perf_counter()
+        proc = subprocess.run([node, str(GLTFPACK), "-i", str(file), "-o", str(out), "-si", f"{ratio:.6f}", "-noq"],
+                              capture_output=True, text=True)
+        seconds = time.perf_counter() - t0
+        if proc.returncode != 0:
+            return {"error": proc.stderr.strip()[-400:]}
+        return {"seconds": seconds, "bytes": out.stat().st_size}
+
+
+def median_of(job: dict, repeat: int) -> dict:
+    runs = [run_worker(job) for _ in range(repeat)]
+    med = dict(runs[0])
+    for key in ("seconds", "collapses_per_second", "peak_rss_mb", "read_s", "seconds_setup"):
+        if key in med:
+            med[key] = statistics.median(r[key] for r in runs)
+    med["runs_seconds"] = [round(r["seconds"], 3) for r in runs]
+    med["job"] = job
+    return med
+
+
+def fmt(r: dict) -> str:
+    return (f"{r['seconds']:7.2f} s  {r['collapses_per_second']:9.0f} collapses/s  peak {r['peak_rss_mb']:6.0f} MB"
+            f"  -> {r['triangles']} triangles")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--worker", help=argparse.SUPPRESS)
+    ap.add_argument("--quick", action="store_true", help="main case only, one repeat")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--cases", default="main,poses,size,cap")
+    ap.add_argument("--out", type=Path, default=REPO / "bench" / "results" / "speed.json")
+    args = ap.parse_args()
+    if args.worker:
+        print(json.dumps(worker(json.loads(args.worker))))
+        return 0
+    missing = [str(p) for p in MAKEHUMAN.values() if not p.exists()]
+    if missing:
+        print(f"speed.py: data not found: {', '.join(missing)} (set SKINLOD_DATA)", file=sys.stderr)
+        return 2
+    repeat = 1 if args.quick else args.repeat
+    cases = ["main"] if args.quick else args.cases.split(",")
+    results: dict = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
+                                 "platform": platform.platform()}, "repeat": repeat}
+
+    if "main" in cases:
+        f = str(MAKEHUMAN["subdiv2"])
+        main_case = {}
+        for kind in ("stock", "skinlod", "static-optimal"):
+            main_case[kind] = median_of({"file": f, "kind": kind, "target": 10000, "poses": 16}, repeat)
+            print(f"main {kind:15s} {fmt(main_case[kind])}", flush=True)
+        stock = main_case["stock"]["seconds"]
+        main_case["skinlod_over_stock"] = main_case["skinlod"]["seconds"] / stock
+        main_case["static_over_stock"] = main_case["static-optimal"]["seconds"] / stock
+        ratio = 10000 / main_case["stock"]["input_triangles"]
+        main_case["gltfpack"] = run_gltfpack(MAKEHUMAN["subdiv2"], ratio)
+        print(f"main skinlod / stock = {main_case['skinlod_over_stock']:.2f}x (target <= 5), "
+              f"static / stock = {main_case['static_over_stock']:.2f}x (target <= 1), "
+              f"gltfpack {main_case['gltfpack']}", flush=True)
+        results["main"] = main_case
+
+    if "poses" in cases:
+        f = str(MAKEHUMAN["subdiv1"])
+        sweep = {}
+        for p in (1, 4, 16, 64):
+            sweep[p] = median_of({"file": f, "kind": "skinlod", "target": 10000, "poses": p}, repeat)
+            print(f"poses {p:3d}   {fmt(sweep[p])}", flush=True)
+        sweep["stock"] = median_of({"file": f, "kind": "stock", "target": 10000, "poses": 1}, repeat)
+        print(f"poses stock {fmt(sweep['stock'])}", flush=True)
+        results["poses"] = sweep
+
+    if "size" in cases:
+        sizes = {}
+        for name, path in MAKEHUMAN.items():
+            sizes[name] = {kind: median_of({"file": str(path), "kind": kind, "target": 0.1, "poses": 16}, repeat)
+                           for kind in ("skinlod", "stock")}
+            s = sizes[name]
+            print(f"size {name:8s} skinlod {fmt(s['skinlod'])} | stock {s['stock']['seconds']:.2f} s "
+                  f"| ratio {s['skinlod']['seconds'] / s['stock']['seconds']:.2f}x", flush=True)
+        results["size"] = sizes
+
+    if "cap" in cases:
+        f = str(MAKEHUMAN["subdiv1"])
+        caps = {}
+        for cap in (1, 2, 4, 8, None):
+            caps[str(cap)] = median_of({"file": f, "kind": "skinlod", "target": 10000, "poses": 16, "cap": cap}, repeat)
+            print(f"cap {str(cap):5s} {fmt(caps[str(cap)])}", flush=True)
+        results["cap"] = caps
+
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(results, indent=2))
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
