@@ -220,3 +220,18 @@ def skinned_cube(path: Path, *, hard: bool = True) -> Path:
     b.gltf["scenes"] = [{"nodes": [0, 1]}]
     b.gltf["skins"] = [{"joints": [0]}]
     return b.finish_glb(path)
+
+
+def run_gltfpack(source: Path, target: Path, *args: str) -> Path:
+    """``gltfpack -i source -o target args`` from tools/node_modules (pytest-skips when unavailable)."""
+    import shutil
+    import subprocess
+
+    import pytest
+
+    cli = Path(__file__).resolve().parents[1] / "tools" / "node_modules" / "gltfpack" / "cli.js"
+    if shutil.which("node") is None or not cli.is_file():
+        pytest.skip("node or tools/node_modules/gltfpack missing (run npm ci in tools/)")
+    subprocess.run(["node", str(cli), "-i", str(source), "-o", str(target), *args], check=True,
+                   capture_output=True, timeout=120)
+    return target

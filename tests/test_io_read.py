@@ -3,16 +3,14 @@ from __future__ import annotations
 
 import hashlib
 import json
-import shutil
 import struct
-import subprocess
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import REPO, data_file
-from synthetic_gltf import Builder, add_two_bone_rig, skinned_strip, strip_geometry
+from conftest import data_file
+from synthetic_gltf import Builder, add_two_bone_rig, run_gltfpack, skinned_strip, strip_geometry
 
 from skinlod.errors import InputError
 from skinlod.io import inspect, read_gltf
@@ -123,12 +121,7 @@ def test_gltfpack_quantized_file_reads_like_the_original(tmp_path):
     """gltfpack (no -c) writes KHR_mesh_quantization: integer positions, normalized u16 UVs, interleaved
     (strided) vertex data and normalized int16 rotation keys. Posed vertices must match the original."""
     original_path = data_file("khronos/Fox.glb")
-    cli = REPO / "tools" / "node_modules" / "gltfpack" / "cli.js"
-    if shutil.which("node") is None or not cli.is_file():
-        pytest.skip("node or tools/node_modules/gltfpack missing (run npm ci in tools/)")
-    packed = tmp_path / "fox_packed.glb"
-    subprocess.run(["node", str(cli), "-i", str(original_path), "-o", str(packed), "-vi", "-af", "0"],
-                   check=True, capture_output=True, timeout=60)
+    packed = run_gltfpack(original_path, tmp_path / "fox_packed.glb", "-vi", "-af", "0")
     gltf = read_gltf(packed)
     assert "KHR_mesh_quantization" in gltf.gltf["extensionsUsed"]
     assert any(v.get("byteStride") for v in gltf.gltf["bufferViews"])
@@ -468,3 +461,75 @@ def test_missing_external_buffer(tmp_path):
     path = skinned_strip(tmp_path / "strip.gltf")
     (tmp_path / "strip data.bin").unlink()
     _expect_error(path, "buffer 0", "not found")
+
+
+# ---------------------------------------------------------------------------------------------- fuzzing
+
+def _mutations(document, rng):
+    """A copy of ``document`` with one to three properties replaced by wrong-typed / out-of-range values."""
+    import copy
+
+    values = [None, -1, 0, 1, 7, 10**9, 2.5, "x", [], {}, [1], {"a": 1}, True, "VEC3", 5126]
+    doc = copy.deepcopy(document)
+
+    def paths(node, prefix=()):
+        items = node.items() if isinstance(node, dict) else enumerate(node) if isinstance(node, list) else []
+        for key, value in items:
+            yield prefix + (key,)
+            yield from paths(value, prefix + (key,))
+
+    for _ in range(rng.choice([1, 2, 3])):
+        path = rng.choice(list(paths(doc)))
+        parent = doc
+        for key in path[:-1]:
+            parent = parent[key]
+        if isinstance(parent, dict) and rng.random() < 0.15:
+            parent.pop(path[-1])
+        else:
+            parent[path[-1]] = rng.choice(values)
+    return doc
+
+
+def _read_pose_write(path: Path, out: Path) -> None:
+    asset = read_gltf(path)
+    for skin in asset.skeletons:
+        asset.bone_matrices_at(skin, [(None, None)] + [(c.index, 0.7) for c in asset.animations])
+    from skinlod.io import write_gltf
+
+    write_gltf(asset, out, {m.mesh_index: [m.geometry()] * 2 for m in asset.meshes}, layout="lod_siblings",
+               weights_type="u8")
+
+
+def test_malformed_json_never_escapes_as_a_raw_exception(tmp_path):
+    import random
+
+    rng = random.Random(1)
+    base = skinned_strip(tmp_path / "base.glb", interpolation="CUBICSPLINE")
+    document = read_gltf(base).gltf
+    for trial in range(150):
+        path = _rewrite_json(base, tmp_path / "mutated.glb", _mutations(document, rng))
+        try:
+            _read_pose_write(path, tmp_path / "out.glb")
+        except InputError:
+            pass
+
+
+def test_corrupted_bytes_never_escape_as_a_raw_exception(tmp_path):
+    import random
+    import warnings
+
+    rng = random.Random(2)
+    whole = skinned_strip(tmp_path / "base.glb").read_bytes()
+    json_end = 20 + struct.unpack_from("<I", whole, 12)[0]
+    for trial in range(150):
+        data = bytearray(whole)
+        for _ in range(rng.choice([1, 4, 16])):
+            data[rng.randrange(json_end, len(data))] = rng.randrange(256)
+        path = tmp_path / "flipped.glb"
+        path.write_bytes(bytes(data))
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)  # NaN / overflow would mean silently bad numbers
+            try:
+                _read_pose_write(path, tmp_path / "out.glb")
+            except InputError:
+                pass

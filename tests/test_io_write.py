@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import data_file
-from synthetic_gltf import skinned_chain, skinned_cube, skinned_strip
+from synthetic_gltf import run_gltfpack, skinned_chain, skinned_cube, skinned_strip
 
 from skinlod.errors import InputError
 from skinlod.io import MeshGeometry, read_gltf, write_gltf
@@ -172,6 +172,19 @@ def test_synthetic_gltf_input_round_trip_and_extras(tmp_path):
         for key in ("asset", "cameras", "nodes", "scenes", "extensions", "extensionsUsed", "materials"):
             assert again[key] == text[key], key
         assert again["meshes"][0]["extras"] == {"lod_source": True}
+
+
+def test_quantized_input_keeps_its_attribute_encodings(tmp_path):
+    """gltfpack's KHR_mesh_quantization output (int8 normals: 3-byte elements that need a padded stride)."""
+    packed = run_gltfpack(data_file("threejs/RobotExpressive.glb"), tmp_path / "robot_packed.glb")
+    asset = read_gltf(packed)
+    out = tmp_path / "robot_out.glb"
+    write_gltf(asset, out, {m.mesh_index: m.geometry() for m in asset.meshes}, normals="copy")
+    assert_valid(out)
+    again = read_gltf(out)
+    for a, b in zip(asset.meshes, again.meshes):
+        assert b.primitive_attribute_formats == a.primitive_attribute_formats
+        assert_same_mesh(a, b, asset.skeletons[a.skin_index].bone_count, attributes=True)
 
 
 def test_external_image_is_embedded(tmp_path):

@@ -14,6 +14,8 @@ from pathlib import Path
 
 from skinlod.errors import InputError
 
+from ._structure import check_structure
+
 GLB_MAGIC = b"glTF"
 GLB_CHUNK_JSON = 0x4E4F534A
 GLB_CHUNK_BIN = 0x004E4942
@@ -70,16 +72,21 @@ def _describe_non_gltf(head: bytes) -> str:
     return "it starts with bytes " + " ".join(f"{b:02x}" for b in head[:8])
 
 
+def _reject_constant(name: str):
+    raise ValueError(f"{name} is not valid JSON")
+
+
 def _parse_json(text_bytes: bytes, path: Path) -> dict:
     try:
-        document = json.loads(text_bytes.decode("utf-8-sig"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        document = json.loads(text_bytes.decode("utf-8-sig"), parse_constant=_reject_constant)
+    except (UnicodeDecodeError, ValueError) as exc:  # JSONDecodeError is a ValueError
         raise InputError(f"{path}: the glTF JSON cannot be parsed ({exc})") from None
     if not isinstance(document, dict):
         raise InputError(f"{path}: the glTF JSON is not an object")
     version = str(document.get("asset", {}).get("version", "")) if isinstance(document.get("asset"), dict) else ""
     if not version.startswith("2."):
         raise InputError(f"{path}: not a glTF 2.0 file (asset.version is {version or 'missing'!r})")
+    check_structure(document, path.name)
     return document
 
 
@@ -172,7 +179,10 @@ def load_source(path: str | Path) -> GltfSource:
             file = resolve_uri(base_dir, uri)
             if not file.is_file():
                 raise InputError(f"{what}: external file {uri!r} not found next to {path.name}")
-            content = file.read_bytes()
+            try:
+                content = file.read_bytes()
+            except OSError as exc:
+                raise InputError(f"{what}: external file {uri!r} cannot be read ({exc.strerror})") from None
             resources.append(file)
         declared = buffer.get("byteLength")
         if not isinstance(declared, int) or declared < 0:

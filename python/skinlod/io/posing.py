@@ -159,6 +159,9 @@ class NodeGraph:
                     matrix[i] = compose_trs(translation[i], rotation[i], scale[i])
             except (ValueError, TypeError):
                 raise InputError(f"{name}: node {i} has a malformed matrix/translation/rotation/scale") from None
+        zero_rotation = np.linalg.norm(rotation, axis=1) < 1e-12
+        if zero_rotation.any():
+            raise InputError(f"{name}: node {int(np.argmax(zero_rotation))} has a zero-length rotation quaternion")
         if not (np.all(np.isfinite(matrix))):
             bad = int(np.nonzero(~np.isfinite(matrix).all(axis=(1, 2)))[0][0])
             raise InputError(f"{name}: node {bad} has a non-finite transform")
@@ -273,7 +276,10 @@ def _skinning(skeleton, graph: NodeGraph, subset, position, translation, rotatio
     if keep_matrix.any():
         local = np.where(keep_matrix[..., None, None], graph.matrix[subset][None], local)
     world = graph.global_matrices(local, subset)
-    return world[:, position[skeleton.joint_nodes]] @ skeleton.inverse_bind[None]
+    out = world[:, position[skeleton.joint_nodes]] @ skeleton.inverse_bind[None]
+    if not np.all(np.isfinite(out)):  # finite inputs overflowing, e.g. huge scales multiplied down a chain
+        raise InputError(f"skin {skeleton.skin_index}: posing produced non-finite matrices (degenerate transforms)")
+    return out
 
 
 def skin_matrices(asset: "Asset", skin_index: int,

@@ -29,6 +29,16 @@ def read_gltf(path: str | Path) -> Asset:
     the :class:`Skeleton` of every skin those use, and every animation clip. Raises
     :class:`skinlod.errors.InputError` naming the file / mesh / primitive / accessor on bad input.
     """
+    try:
+        return _read(path)
+    except InputError:
+        raise
+    except (TypeError, AttributeError, KeyError, IndexError, ValueError, OverflowError) as exc:
+        # Backstop: a malformed file that got past the structural checks is still an input error.
+        raise InputError(f"{path}: malformed glTF ({type(exc).__name__}: {exc})") from exc
+
+
+def _read(path: str | Path) -> Asset:
     source = load_source(path)
     check_no_compression(source)
     gltf = source.gltf
@@ -445,6 +455,10 @@ def _read_animation(source: GltfSource, animation_index: int) -> AnimationClip:
             shaped = values.reshape(keys, -1)
         else:
             continue  # unknown path (extension): nothing to pose
+        if path == "rotation":
+            keys = shaped.reshape(len(times), 3, 4)[:, 1] if interpolation == "CUBICSPLINE" else shaped
+            if np.any(np.linalg.norm(keys, axis=1) < 1e-12):
+                raise InputError(f"{where} channel {channel_index}: a rotation key is a zero-length quaternion")
         if interpolation == "CUBICSPLINE":
             shaped = shaped.reshape(len(times), 3, -1)
         channels.append(AnimationChannel(node=node, path=path, interpolation=interpolation, times=times,

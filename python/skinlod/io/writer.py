@@ -389,9 +389,11 @@ class _BufferBuilder:
         self.buffer_index = buffer_index
         self.blob = bytearray()
 
-    def add_view(self, data: bytes, target: int | None = None) -> int:
+    def add_view(self, data: bytes, target: int | None = None, stride: int | None = None) -> int:
         self.blob += b"\0" * (-len(self.blob) % 4)
         view: dict = {"buffer": self.buffer_index, "byteOffset": len(self.blob), "byteLength": len(data)}
+        if stride is not None:
+            view["byteStride"] = stride
         if target is not None:
             view["target"] = target
         self.blob += data
@@ -403,7 +405,15 @@ class _BufferBuilder:
             target: int | None = None, bounds: bool = False) -> int:
         values = np.ascontiguousarray(values)
         values = values.astype(COMPONENT_DTYPES[component_type], copy=False)
-        accessor: dict = {"bufferView": self.add_view(values.tobytes(), target), "componentType": component_type,
+        data, stride = values.tobytes(), None
+        element = values.itemsize * (values.shape[1] if values.ndim > 1 else 1)
+        if target == ARRAY_BUFFER and element % 4:
+            # Vertex attribute elements must start on 4-byte boundaries (e.g. int8 VEC3 normals): pad each.
+            stride = element + (-element % 4)
+            padded = np.zeros((len(values), stride), dtype=np.uint8)
+            padded[:, :element] = np.frombuffer(data, dtype=np.uint8).reshape(len(values), element)
+            data = padded.tobytes()
+        accessor: dict = {"bufferView": self.add_view(data, target, stride), "componentType": component_type,
                           "count": len(values), "type": type_}
         if normalized:
             accessor["normalized"] = True
