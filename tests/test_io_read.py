@@ -533,3 +533,12 @@ def test_corrupted_bytes_never_escape_as_a_raw_exception(tmp_path):
                 _read_pose_write(path, tmp_path / "out.glb")
             except InputError:
                 pass
+
+
+def test_absurd_count_without_buffer_view(tmp_path):
+    path = skinned_strip(tmp_path / "strip.glb")
+    gltf_json = read_gltf(path).gltf
+    position = gltf_json["accessors"][gltf_json["meshes"][0]["primitives"][0]["attributes"]["POSITION"]]
+    position.pop("bufferView")
+    position["count"] = 10**9
+    _expect_error(_rewrite_json(path, tmp_path / "huge.glb", gltf_json), "POSITION", "implausibly large")

@@ -92,7 +92,12 @@ def read_accessor(source: GltfSource, index: int, what: str) -> np.ndarray:
         raise InputError(f"{where}: invalid count {count!r}")
     view_index = acc.get("bufferView")
     if view_index is None:
-        values = np.zeros((count, n), dtype)  # spec: no bufferView means zeros (then sparse overrides)
+        # Spec: no bufferView means zeros (then sparse overrides). Nothing backs ``count`` then, so refuse
+        # absurd claims instead of allocating gigabytes.
+        limit = 64 * 2**20 + 64 * sum(len(b) for b in source.buffers)
+        if count * n * dtype.itemsize > limit:
+            raise InputError(f"{where}: count {count} is implausibly large for an accessor without bufferView")
+        values = np.zeros((count, n), dtype)
     else:
         stride = source.gltf.get("bufferViews", [])[view_index].get("byteStride") \
             if isinstance(view_index, int) and 0 <= view_index < len(source.gltf.get("bufferViews", [])) else None

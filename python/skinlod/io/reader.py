@@ -11,7 +11,6 @@ from skinlod.errors import InputError
 from ._container import GltfSource, check_no_compression, load_source
 from .accessors import FLOAT, UNSIGNED_BYTE, UNSIGNED_INT, UNSIGNED_SHORT, accessor_info, read_accessor, read_float
 from .model import AnimationChannel, AnimationClip, Asset, Skeleton, SkinnedMesh
-from .posing import gltf_matrix
 
 TRIANGLE_MODES = (4, 5, 6)       # TRIANGLES, TRIANGLE_STRIP, TRIANGLE_FAN
 _SKIN_ATTRIBUTE = re.compile(r"^(JOINTS|WEIGHTS)_(\d+)$")
