@@ -31,6 +31,7 @@ add_library(skinlod_core STATIC
   cpp/skinlod/vertex_fit.cc
   cpp/skinlod/simplify.cc
   cpp/skinlod/stock_decimate.cc
+  cpp/skinlod/closest_point.cc
 )
 target_include_directories(skinlod_core PUBLIC cpp)
 target_link_libraries(skinlod_core PUBLIC Eigen3::Eigen OpenMeshTools OpenMeshCore)

@@ -1,6 +1,7 @@
 // pybind11 bindings of the skinlod core: the only file that knows about Python.
 // The Python wrapper (skinlod.api) validates and documents; these functions check shapes, release
 // the GIL while C++ works, and turn C++ exceptions into Python ones (InputError -> ValueError).
+#include "skinlod/closest_point.hh"
 #include "skinlod/simplify.hh"
 #include "skinlod/stock_decimate.hh"
 #include "skinlod/weight_solver.hh"
@@ -196,6 +197,32 @@ py::dict stock_decimate_py(const CArray<double>& vertices, const CArray<std::int
   return d;
 }
 
+// ---- closest points on a triangle mesh (skinlod.evaluate, skinlod.baselines) ----
+
+py::tuple closest_points_py(const CArray<double>& vertices, const CArray<std::int64_t>& faces,
+                            const CArray<double>& queries) {
+  require_shape(vertices, "vertices", {-1, 3});
+  require_shape(faces, "faces", {-1, 3});
+  require_shape(queries, "queries", {-1, 3});
+  const py::ssize_t nq = queries.shape(0);
+  const double* q = queries.data();
+  for (py::ssize_t i = 0; i < 3 * nq; ++i)
+    if (!std::isfinite(q[i])) throw InputError("queries[" + std::to_string(i / 3) + "] is NaN or infinite");
+  py::array_t<double> sq_dist(nq);
+  py::array_t<std::int64_t> face(nq);
+  py::array_t<double> bary({nq, py::ssize_t{3}});
+  double* sq_out = sq_dist.mutable_data();
+  std::int64_t* face_out = face.mutable_data();
+  double* bary_out = bary.mutable_data();
+  {
+    py::gil_scoped_release release;
+    const TriangleTree tree(vertices.data(), static_cast<std::size_t>(vertices.shape(0)), faces.data(),
+                            static_cast<std::size_t>(faces.shape(0)));
+    tree.closest(q, static_cast<std::size_t>(nq), sq_out, face_out, bary_out);
+  }
+  return py::make_tuple(sq_dist, face, bary);
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_core, m) {
@@ -215,4 +242,6 @@ PYBIND11_MODULE(_core, m) {
   m.def("stock_decimate", &stock_decimate_py, py::arg("vertices"), py::arg("faces"), py::arg("target_faces"),
         "OpenMesh DecimaterT + ModQuadricT on the rest mesh (benchmark reference).");
   m.attr("MAX_BONES_PER_SOLVE") = kMaxBones;
+  m.def("closest_points", &closest_points_py, py::arg("vertices"), py::arg("faces"), py::arg("queries"),
+        "Exact closest points on the triangle mesh (AABB tree): returns (sq_dist (q,), face (q,), barycentric (q, 3)).");
 }
