@@ -78,7 +78,8 @@ Placement placement_from(const std::string& s) {
 WeightMode weight_mode_from(const std::string& s) {
   if (s == "solve") return WeightMode::Solve;
   if (s == "endpoint") return WeightMode::Endpoint;
-  throw InputError("weight_mode must be 'solve' or 'endpoint', not '" + s + "'");
+  if (s == "interpolate") return WeightMode::Interpolate;
+  throw InputError("weight_mode must be 'solve', 'endpoint' or 'interpolate', not '" + s + "'");
 }
 
 py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>& faces,
@@ -152,6 +153,7 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
   r["capped_input_vertices"] = report.capped_input_vertices;
   r["collapses"] = report.collapses;
   r["solves"] = report.solves;
+  r["rounds"] = report.rounds;
   r["seconds_setup"] = report.seconds_setup;
   r["seconds_decimate"] = report.seconds_decimate;
   return py::make_tuple(out_levels, r);

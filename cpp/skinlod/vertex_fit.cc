@@ -180,6 +180,10 @@ double VertexFitter::alternate(const double* Q, const Vec3& pa, const Influences
       const double lambda = mean_diag > 0.0 ? params_.weight_regularization * mean_diag : 1.0;
       solve_simplex_qp(H, edge_interpolation(nv, pa, wa, pb, wb), lambda, na);
       e = std::max(0.0, na.dot(H * na));  // E(nv, na) exactly: H was built at nv
+    } else if (params_.weights == WeightMode::Interpolate) {
+      na = edge_interpolation(nv, pa, wa, pb, wb);
+      zero_all_but_largest(na, params_.max_influences);
+      e = support_error(Q, nv, na);
     } else {
       e = support_error(Q, nv, na);
     }
@@ -191,7 +195,7 @@ double VertexFitter::alternate(const double* Q, const Vec3& pa, const Influences
       best_v = nv;
       best_alpha = na;
     }
-    if (!solve_weights) break;  // weights fixed: one position step is exact
+    if (params_.weights == WeightMode::Endpoint) break;  // weights fixed: one position step is exact
     if (r > 0 && !(previous - e > params_.tolerance * previous)) break;
   }
   v = best_v;
@@ -207,6 +211,16 @@ Influences VertexFitter::support_influences(const BoneVector& alpha) const {
   for (int k = 0; k < support_size_; ++k)
     if (alpha[k] > 1e-12) out.push_back({support_bones_[k], alpha[k] / sum});
   return out;
+}
+
+void VertexFitter::zero_all_but_largest(BoneVector& alpha, int n) {
+  const int size = static_cast<int>(alpha.size());
+  if (size <= n) return;
+  int order[kMaxBones];
+  std::iota(order, order + size, 0);
+  std::partial_sort(order, order + n, order + size, [&](int x, int y) { return alpha[x] > alpha[y]; });
+  for (int i = n; i < size; ++i) alpha[order[i]] = 0.0;
+  alpha /= alpha.sum();
 }
 
 void VertexFitter::keep_largest(BoneVector& alpha, int n) {

@@ -15,6 +15,7 @@ enum class Placement {
 enum class WeightMode {
   Solve,     // the method: active-set QP over the union of the endpoints' bones
   Endpoint,  // baselines: the weights of the endpoint the vertex lands on
+  Interpolate,  // baseline (DeCoro & Rusinkiewicz style): endpoints' weights interpolated along the edge
 };
 
 struct FitParams {
@@ -66,6 +67,8 @@ class VertexFitter {
   Influences support_influences(const BoneVector& alpha) const;
   // Restrict the support to the n largest weights of alpha (renormalised).
   void keep_largest(BoneVector& alpha, int n);
+  // Zero all but the n largest weights of alpha and renormalise, keeping the support.
+  static void zero_all_but_largest(BoneVector& alpha, int n);
 
   const BonePoses& poses_;
   FitParams params_;
