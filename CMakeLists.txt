@@ -34,7 +34,8 @@ add_library(skinlod_core STATIC
   cpp/skinlod/closest_point.cc
 )
 target_include_directories(skinlod_core PUBLIC cpp)
-target_link_libraries(skinlod_core PUBLIC Eigen3::Eigen OpenMeshTools OpenMeshCore)
+find_package(Threads REQUIRED)
+target_link_libraries(skinlod_core PUBLIC Eigen3::Eigen OpenMeshTools OpenMeshCore Threads::Threads)
 target_compile_definitions(skinlod_core PUBLIC _USE_MATH_DEFINES)
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   target_compile_options(skinlod_core PRIVATE -Wall -Wextra -Wno-unused-parameter)
