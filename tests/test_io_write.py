@@ -16,7 +16,7 @@ from skinlod.errors import InputError
 from skinlod.io import MeshGeometry, read_gltf, write_gltf
 from skinlod.io.accessors import read_accessor, read_float
 from skinlod.io.validator import ValidatorUnavailable, validate
-from skinlod.io.writer import quantize_weights
+from skinlod.io.writer import quantize_weights, recomputed_normals
 
 ROUND_TRIP_FILES = [
     "khronos/RiggedSimple.glb", "khronos/RiggedFigure.glb", "khronos/Fox.glb", "khronos/CesiumMan.glb",
@@ -361,6 +361,42 @@ def test_recomputed_normals_keep_hard_edges(tmp_path, hard):
         assert len(normals) == 8
         assert np.all(np.abs(normals).max(axis=1) < 0.99)  # smoothed across faces
         assert np.all(np.sum((positions - 0.5) * normals, axis=1) > 0.8 * np.linalg.norm(positions - 0.5, axis=1))
+
+
+def test_angle_weighted_normals_reproduce_the_exporters(tmp_path):
+    """COLLADA2GLTF wrote CesiumMan's normals with angle weighting: recomputing them that way on the
+    unsimplified mesh gives them back; area weighting stays close."""
+    asset = read_gltf(data_file("khronos/CesiumMan.glb"))
+    mesh = asset.meshes[0]
+    stored = mesh.wedge_attributes["NORMAL"][mesh.face_wedges.ravel()]
+    for weighting, p99_degrees in (("angle", 0.1), ("area", 15.0)):
+        normals = recomputed_normals(mesh.vertices, mesh.faces, stored, weighting)
+        angle = np.degrees(np.arccos(np.clip(np.sum(normals * stored, axis=1), -1, 1)))
+        assert np.percentile(angle, 99) < p99_degrees, weighting
+    out = tmp_path / "angle.glb"
+    write_gltf(asset, out, {0: mesh.geometry()}, normal_weighting="angle")
+    again = read_gltf(out).meshes[0]
+
+    def by_key(m):  # wedge -> its normal, keyed by (position, UV)
+        keys = np.column_stack([m.vertices[m.wedge_vertex], m.wedge_attributes["TEXCOORD_0"]])
+        return {tuple(k): n for k, n in zip(keys, m.wedge_attributes["NORMAL"])}
+
+    before, after = by_key(mesh), by_key(again)
+    assert set(after) <= set(before)
+    cosines = [float(np.dot(before[k], n)) for k, n in after.items()]
+    assert np.degrees(np.arccos(np.clip(min(cosines), -1, 1))) < 1.0
+
+
+def test_back_to_back_faces_do_not_cancel():
+    """A double-sided card: two faces on the same corners, opposite windings, one source normal."""
+    vertices = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], dtype=np.float64)
+    faces = np.array([[0, 1, 2], [0, 2, 1]])
+    source = np.tile([0.0, 0.0, 1.0], (6, 1))
+    for weighting in ("area", "angle"):
+        np.testing.assert_allclose(recomputed_normals(vertices, faces, source, weighting), source, atol=1e-12)
+    # Without source normals the winding decides; cancelled sums fall back to +z, never NaN.
+    result = recomputed_normals(vertices, faces, np.full((6, 3), np.nan))
+    assert np.all(np.isfinite(result))
 
 
 def test_tangents_dropped_with_recomputed_normals_and_kept_when_copied(tmp_path):

@@ -26,6 +26,7 @@ ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
 LAYOUTS = ("replace", "lod_siblings")
 WEIGHT_TYPES = ("float", "u8", "u16")
 NORMAL_MODES = ("recompute", "copy")
+NORMAL_WEIGHTINGS = ("area", "angle")
 _IMAGE_MIME = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".webp": "image/webp",
                ".ktx2": "image/ktx2", ".avif": "image/avif"}
 _TYPE_OF_WIDTH = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4"}
@@ -33,7 +34,8 @@ _TYPE_OF_WIDTH = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4"}
 
 def write_gltf(asset: Asset, out_path: str | Path,
                replacements: Mapping[int, MeshGeometry | Sequence[MeshGeometry]], *,
-               layout: str = "replace", weights_type: str = "float", normals: str = "recompute") -> list[str]:
+               layout: str = "replace", weights_type: str = "float", normals: str = "recompute",
+               normal_weighting: str = "area") -> list[str]:
     """Write ``asset`` to ``out_path`` (``.glb`` embeds everything; ``.gltf`` writes a sibling ``.bin``).
 
     ``replacements`` maps a skinned mesh's ``mesh_index`` to one level or a list of levels of geometry.
@@ -42,7 +44,9 @@ def write_gltf(asset: Asset, out_path: str | Path,
     ``<name>_LOD<i>`` instanced by a node ``<node>_LOD<i>`` (same skin, parent and transform).
     ``weights_type``: float32, or normalized u8/u16 whose rows sum exactly to 255/65535.
     ``normals``: "recompute" (area-weighted over the new geometry, hard edges kept; TANGENT dropped) or
-    "copy" (from the source wedges). Returns the report lines. The input file is never written.
+    "copy" (from the source wedges); ``normal_weighting`` "area" or "angle" for recomputed normals (angle
+    reproduces COLLADA2GLTF / Blender normals, see :func:`recomputed_normals`). Returns the report lines.
+    The input file is never written.
     """
     if layout not in LAYOUTS:
         raise InputError(f"layout must be one of {LAYOUTS}, not {layout!r}")
@@ -50,6 +54,8 @@ def write_gltf(asset: Asset, out_path: str | Path,
         raise InputError(f"weights_type must be one of {WEIGHT_TYPES}, not {weights_type!r}")
     if normals not in NORMAL_MODES:
         raise InputError(f"normals must be one of {NORMAL_MODES}, not {normals!r}")
+    if normal_weighting not in NORMAL_WEIGHTINGS:
+        raise InputError(f"normal_weighting must be one of {NORMAL_WEIGHTINGS}, not {normal_weighting!r}")
     out_path = Path(out_path)
     suffix = out_path.suffix.lower()
     if suffix not in (".glb", ".gltf"):
@@ -71,7 +77,8 @@ def write_gltf(asset: Asset, out_path: str | Path,
         if layout == "replace" and len(levels) > 1:
             report.append(f"mesh {mesh.name!r}: layout 'replace' writes level 0 only; {len(levels) - 1} "
                           "other level(s) ignored")
-        built = [_build_primitives(asset, mesh, geometry, level, builder, weights_type, normals, report)
+        built = [_build_primitives(asset, mesh, geometry, level, builder, weights_type, normals, normal_weighting,
+                                   report)
                  for level, geometry in enumerate(levels[:1] if layout == "replace" else levels)]
         original_primitives = doc["meshes"][mesh_index]["primitives"]
         for level, primitives in enumerate(built):
@@ -193,27 +200,49 @@ def encode_components(values: np.ndarray, component_type: int, normalized: bool)
     return np.clip(np.rint(scaled), low, info.max).astype(dtype)
 
 
-def recomputed_normals(vertices: np.ndarray, faces: np.ndarray, corner_source_normals: np.ndarray) -> np.ndarray:
-    """Area-weighted corner normals (m*3, 3), smoothed only among corners of one vertex whose source
-    normals were equal (so hard edges stay hard). ``corner_source_normals`` (m*3,3) may hold NaN rows."""
+def recomputed_normals(vertices: np.ndarray, faces: np.ndarray, corner_source_normals: np.ndarray,
+                       weighting: str = "area") -> np.ndarray:
+    """Corner normals (m*3, 3) averaged over the faces around each vertex, smoothed only among corners
+    whose source normals were equal (so hard edges stay hard), each face oriented like its corner's
+    source normal. ``corner_source_normals`` (m*3,3) may hold NaN rows (no source normal: the face's
+    winding decides). ``weighting``: "area" (face area) or "angle" (the corner's angle: independent of
+    how polygons were triangulated; what COLLADA2GLTF and Blender use)."""
     a, b, c = (vertices[faces[:, i]] for i in range(3))
-    face_normals = np.cross(b - a, c - a)  # length = twice the area: area weighting for free
+    face_normals = np.cross(b - a, c - a)  # length = twice the area
+    if weighting == "angle":
+        unit = face_normals / np.maximum(np.linalg.norm(face_normals, axis=1, keepdims=True), 1e-300)
+        corners = np.stack([a, b, c], axis=1)
+        to_next = np.roll(corners, -1, axis=1) - corners
+        to_prev = np.roll(corners, 1, axis=1) - corners
+        cosine = np.sum(to_next * to_prev, axis=2) / np.maximum(
+            np.linalg.norm(to_next, axis=2) * np.linalg.norm(to_prev, axis=2), 1e-300)
+        corner_weight = np.arccos(np.clip(cosine, -1.0, 1.0)).ravel()
+        corner_face_normals = np.repeat(unit, 3, axis=0) * corner_weight[:, None]
+    else:
+        corner_face_normals = np.repeat(face_normals, 3, axis=0)
     corner_vertex = faces.ravel().astype(np.float64)
     keys = np.ascontiguousarray(np.column_stack([corner_vertex, np.nan_to_num(corner_source_normals + 0.0,
                                                                                nan=9.0)]))
     _, group = np.unique(keys.view(np.dtype((np.void, 32))).ravel(), return_inverse=True)
     group = group.ravel()
-    corner_face_normals = np.repeat(face_normals, 3, axis=0)
+    # A face wound against its corner's source normal (back-to-back double-sided cards, flipped authoring)
+    # counts with that normal's orientation, so such contributions do not cancel or flip the result.
+    against = np.sum(corner_face_normals * np.nan_to_num(corner_source_normals), axis=1) < 0
+    corner_face_normals[against] *= -1
     sums = np.stack([np.bincount(group, weights=corner_face_normals[:, i]) for i in range(3)], axis=1)
+    magnitude = np.bincount(group, weights=np.linalg.norm(corner_face_normals, axis=1))
     normal = sums[group]
     length = np.linalg.norm(normal, axis=1, keepdims=True)
+    # Cancelled or degenerate (zero-area) neighbourhoods keep the source normal, else +z.
+    usable = (length[:, 0] > 1e-9 * magnitude[group]) & (length[:, 0] > 0)
     fallback = np.where(np.isfinite(corner_source_normals), corner_source_normals, 0.0)
     fallback[~np.any(fallback != 0, axis=1)] = (0.0, 0.0, 1.0)
-    return np.where(length > 1e-30, normal / np.where(length > 0, length, 1.0), fallback)
+    return np.where(usable[:, None], normal / np.where(length > 0, length, 1.0), fallback)
 
 
 def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, level: int,
-                      builder: "_BufferBuilder", weights_type: str, normals: str, report: list[str]) -> dict[int, dict]:
+                      builder: "_BufferBuilder", weights_type: str, normals: str, normal_weighting: str,
+                      report: list[str]) -> dict[int, dict]:
     """glTF primitive dicts (by original primitive index) for one level."""
     vertices, faces, joints, weights, face_primitive, face_wedges = _checked_geometry(asset, mesh, geometry, level)
     source_prims = builder.doc["meshes"][mesh.mesh_index]["primitives"]
@@ -225,7 +254,7 @@ def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
         source_normals = mesh.wedge_attributes.get("NORMAL")
         corner_source = source_normals[face_wedges.ravel()][:, :3] if source_normals is not None \
             else np.full((faces.size, 3), np.nan)
-        corner_normals = recomputed_normals(vertices, faces, corner_source)
+        corner_normals = recomputed_normals(vertices, faces, corner_source, normal_weighting)
     if recompute and any("TANGENT" in a for a in mesh.primitive_attributes.values()) and level == 0:
         report.append(f"mesh {mesh.name!r}: dropped TANGENT (normals were recomputed, so the stored tangent "
                       "frames no longer match; renderers derive tangents, e.g. MikkTSpace)")
