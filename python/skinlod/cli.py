@@ -106,7 +106,8 @@ def _add_simplify_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--weights-type", choices=["float", "u8", "u16"], default="float",
                    help="storage of WEIGHTS_n: float, or normalized u8/u16 summing exactly to 1")
     p.add_argument("--normals", choices=["recompute", "copy"], default="recompute",
-                   help="recompute normals from the simplified surface (keeping hard edges) or copy them")
+                   help="recompute normals from the simplified surface, angle-weighted, keeping hard edges "
+                        "(default), or copy each corner's source normal (custom-normal hard-surface models)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no report")
 
 
@@ -217,11 +218,11 @@ def cmd_simplify(args, ratios: list[float], paths: list[Path], layout: str) -> i
     replacements = run.replacements()
     if layout == "single":
         write_gltf(asset, paths[0], replacements, layout="lod_siblings", weights_type=args.weights_type,
-                   normals=args.normals)
+                   normals=args.normals, normal_weighting="angle")
     else:
         for i, path in enumerate(paths):
             write_gltf(asset, path, {k: [v[i]] for k, v in replacements.items()}, layout="replace",
-                       weights_type=args.weights_type, normals=args.normals)
+                       weights_type=args.weights_type, normals=args.normals, normal_weighting="angle")
     run.seconds["write"] = time.perf_counter() - t0
     _print_report(run, paths if layout != "single" else paths * len(ratios), args.quiet)
     return 0
