@@ -605,6 +605,12 @@ void TriangleTree::closest(const double* q, std::size_t nq, double* sq_dist, std
       }
       double d;
       const std::uint32_t slot = query(p, hint, d, bc);
+      if (slot == kNone) {  // every distance overflowed (coordinates near 1e154 or beyond)
+        sq_dist[i] = kInf;
+        face[i] = -1;
+        bc[0] = bc[1] = bc[2] = std::numeric_limits<double>::quiet_NaN();
+        continue;
+      }
       sq_dist[i] = d;
       face[i] = tris_[slot].id;
       hint = slot;

@@ -31,7 +31,8 @@ class TriangleTree {
 
   // For each of the nq points q (nq, 3): the squared distance to the mesh, the index of the closest
   // face (into F) and the barycentric coordinates (nq, 3) of the closest point on it (corner order of
-  // F's row). Ties between faces go to either. Non-finite queries give NaN distance and face -1.
+  // F's row). Ties between faces go to either. Non-finite queries give NaN distance and face -1
+  // (infinite distance and face -1 if every squared distance overflows).
   // threads = 0: std::thread::hardware_concurrency(); small batches run on the calling thread.
   void closest(const double* q, std::size_t nq, double* sq_dist, std::int64_t* face, double* bary,
                unsigned threads = 0) const;
@@ -41,7 +42,7 @@ class TriangleTree {
   int depth() const { return depth_; }
 
  private:
-  // 32 bytes; siblings are adjacent (left child at an even index), so one cache line holds both.
+  // 32 bytes; siblings are adjacent (left child at an even index): one 64-byte block holds both.
   // Boxes are float, rounded outward: the box distance stays a lower bound of the exact distance.
   struct alignas(32) Node {
     float lo[3];
