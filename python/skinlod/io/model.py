@@ -34,24 +34,33 @@ class Skeleton:
 
 @dataclass
 class MeshGeometry:
-    """One level of (simplified) geometry for a SkinnedMesh, in the terms the writer needs."""
+    """One level of (simplified) geometry for a SkinnedMesh, in the terms the writer needs.
+
+    For a rigid mesh (``skin_index is None``) ``joints`` / ``weights`` are ignored (may be None).
+    """
 
     vertices: np.ndarray        # (n,3) float
     faces: np.ndarray           # (m,3) int into vertices
-    joints: np.ndarray          # (n,q) int bone indices, unused slots 0
-    weights: np.ndarray         # (n,q) float, rows sum to 1
+    joints: np.ndarray | None   # (n,q) int bone indices, unused slots 0
+    weights: np.ndarray | None  # (n,q) float, rows sum to 1
     face_primitive: np.ndarray  # (m,) int, ORIGINAL primitive (material) of each face
     face_wedges: np.ndarray     # (m,3) int, ORIGINAL wedge whose attributes / morph deltas each corner copies
 
 
 @dataclass
 class SkinnedMesh:
-    """All triangle primitives of one glTF mesh instanced by skinned node(s), welded by position."""
+    """All triangle primitives of one glTF mesh instanced by skinned node(s), welded by position.
+
+    The same record describes a RIGID mesh (``skin_index is None``, in :attr:`Asset.rigid_meshes`): a mesh
+    instanced only by nodes without a skin, e.g. a part parented to a joint node. It moves rigidly with
+    its node, so it is one bone: ``joints`` is zeros (n,1) and ``weights`` ones (n,1); the writer emits its
+    primitives without JOINTS_n / WEIGHTS_n.
+    """
 
     mesh_index: int
     node_indices: list[int]
     name: str
-    skin_index: int
+    skin_index: int | None      # None: a rigid (unskinned) mesh
     vertices: np.ndarray        # (n,3) float64 welded rest positions (POSITION as stored)
     faces: np.ndarray           # (m,3) int64 into vertices (degenerate faces kept)
     joints: np.ndarray          # (n,k) int32 bone indices, zero-padded, k = max influences used
@@ -77,6 +86,10 @@ class SkinnedMesh:
     @property
     def max_influences(self) -> int:
         return int(self.joints.shape[1])
+
+    @property
+    def is_skinned(self) -> bool:
+        return self.skin_index is not None
 
     def geometry(self) -> MeshGeometry:
         """The unsimplified geometry as a writer replacement (a round trip writes the mesh back)."""
@@ -109,7 +122,11 @@ class AnimationClip:
 
 @dataclass
 class Asset:
-    """A glTF file read for simplification. Its ``source`` keeps the JSON and bytes for the writer."""
+    """A glTF file read for simplification. Its ``source`` keeps the JSON and bytes for the writer.
+
+    ``meshes`` are the skinned meshes; ``rigid_meshes`` the triangle meshes instanced only by nodes
+    without a skin (``skin_index is None``; empty when read with ``rigid=False``).
+    """
 
     path: Path
     source: GltfSource
@@ -117,6 +134,12 @@ class Asset:
     skeletons: dict[int, Skeleton]
     animations: list[AnimationClip]
     report: list[str] = field(default_factory=list)
+    rigid_meshes: list[SkinnedMesh] = field(default_factory=list)
+
+    @property
+    def all_meshes(self) -> list[SkinnedMesh]:
+        """Skinned then rigid meshes."""
+        return [*self.meshes, *self.rigid_meshes]
 
     @cached_property
     def document(self):
@@ -138,13 +161,15 @@ class Asset:
         return self.source.gltf
 
     def mesh(self, mesh_index: int) -> SkinnedMesh:
-        for mesh in self.meshes:
+        """The skinned or rigid mesh read from glTF mesh ``mesh_index``."""
+        for mesh in self.all_meshes:
             if mesh.mesh_index == mesh_index:
                 return mesh
         from skinlod.errors import InputError
 
+        rigid = f", rigid meshes: {[m.mesh_index for m in self.rigid_meshes]}" if self.rigid_meshes else ""
         raise InputError(f"{self.path.name}: mesh {mesh_index} is not a skinned mesh "
-                         f"(skinned meshes: {[m.mesh_index for m in self.meshes]})")
+                         f"(skinned meshes: {[m.mesh_index for m in self.meshes]}{rigid})")
 
     def animation(self, ref: int | str) -> AnimationClip:
         """A clip by index or name."""

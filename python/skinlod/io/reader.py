@@ -21,15 +21,18 @@ WEIGHT_SUM_TOLERANCE = 1e-4
 WEIGHT_CONFLICT_TOLERANCE = 1e-6
 
 
-def read_gltf(path: str | Path) -> Asset:
+def read_gltf(path: str | Path, *, rigid: bool = True) -> Asset:
     """Read a skinned ``.glb`` / ``.gltf`` file (never modified).
 
     Returns an :class:`Asset` with one :class:`SkinnedMesh` per glTF mesh instanced by a skinned node,
-    the :class:`Skeleton` of every skin those use, and every animation clip. Raises
-    :class:`skinlod.errors.InputError` naming the file / mesh / primitive / accessor on bad input.
+    the :class:`Skeleton` of every skin those use, and every animation clip. With ``rigid`` (default),
+    ``asset.rigid_meshes`` also holds every triangle mesh instanced only by nodes without a skin (as
+    one-bone records, ``skin_index=None``); a rigid mesh that cannot be read is left out with a note in
+    ``asset.report`` (the writer then copies it unchanged). Raises :class:`skinlod.errors.InputError`
+    naming the file / mesh / primitive / accessor on bad input.
     """
     try:
-        return _read(path)
+        return _read(path, rigid)
     except InputError:
         raise
     except (TypeError, AttributeError, KeyError, IndexError, ValueError, OverflowError) as exc:
@@ -37,7 +40,7 @@ def read_gltf(path: str | Path) -> Asset:
         raise InputError(f"{path}: malformed glTF ({type(exc).__name__}: {exc})") from exc
 
 
-def _read(path: str | Path) -> Asset:
+def _read(path: str | Path, rigid: bool = True) -> Asset:
     source = load_source(path)
     check_no_compression(source)
     gltf = source.gltf
@@ -84,8 +87,31 @@ def _read(path: str | Path) -> Asset:
     used_skins = {m.skin_index for m in skinned}
     skeletons = {k: v for k, v in skeletons.items() if k in used_skins}
     animations = [_read_animation(source, i) for i in range(len(gltf.get("animations", [])))]
+    rigid_meshes = _read_rigid_meshes(source, users, asset_report) if rigid else []
     return Asset(path=source.path, source=source, meshes=skinned, skeletons=skeletons,
-                 animations=animations, report=asset_report)
+                 animations=animations, report=asset_report, rigid_meshes=rigid_meshes)
+
+
+def _read_rigid_meshes(source: GltfSource, skinned_users: dict, asset_report: list[str]) -> list[SkinnedMesh]:
+    """Triangle meshes instanced only by nodes without a skin, as one-bone records (skin_index None)."""
+    meshes = source.gltf.get("meshes", [])
+    users: dict[int, list[int]] = {}
+    for node_index, node in enumerate(source.gltf.get("nodes", [])):
+        mesh_index = node.get("mesh")
+        if node.get("skin") is None and isinstance(mesh_index, int) and 0 <= mesh_index < len(meshes):
+            users.setdefault(mesh_index, []).append(node_index)
+    out = []
+    for mesh_index in sorted(users):
+        if mesh_index in skinned_users:
+            continue  # also instanced by a skinned node: simplified as a skinned mesh
+        try:
+            mesh = _read_mesh(source, mesh_index, users[mesh_index], None)
+        except InputError as exc:
+            asset_report.append(f"rigid mesh {mesh_index} left unchanged: {exc}")
+            continue
+        if mesh is not None:
+            out.append(mesh)
+    return out
 
 
 # ---------------------------------------------------------------------------------------------- skins
@@ -195,7 +221,9 @@ def _skin_sets(attributes: dict, where: str) -> list[tuple[int, int]]:
 
 
 def _read_mesh(source: GltfSource, mesh_index: int, node_indices: list[int],
-               skeleton: Skeleton) -> SkinnedMesh | None:
+               skeleton: Skeleton | None) -> SkinnedMesh | None:
+    """One mesh's triangle primitives, welded. ``skeleton`` None reads a rigid mesh: one bone, weight 1
+    (JOINTS_n / WEIGHTS_n, if present, are ignored: a node without a skin does not use them)."""
     gltf_mesh = source.gltf["meshes"][mesh_index]
     name = gltf_mesh.get("name") or f"mesh{mesh_index}"
     file_name = source.path.name
@@ -245,7 +273,13 @@ def _read_mesh(source: GltfSource, mesh_index: int, node_indices: list[int],
         triangles = triangles_from_mode(mode, indices)
 
         joint_cols, weight_cols = [], []
-        for set_number, (j_acc, w_acc) in enumerate(_skin_sets(attributes, where)):
+        if skeleton is None:
+            joint_cols.append(np.zeros((count, 1), dtype=np.int64))
+            weight_cols.append(np.ones((count, 1)))
+            if any(_SKIN_ATTRIBUTE.match(a) for a in attributes):
+                report.append(f"primitive {prim_index}: ignored JOINTS_n/WEIGHTS_n (no node instancing the mesh "
+                              "has a skin); written without them")
+        for set_number, (j_acc, w_acc) in enumerate(_skin_sets(attributes, where) if skeleton is not None else []):
             j_info = accessor_info(source, j_acc, f"{what} JOINTS_{set_number}")
             if j_info.get("componentType") == FLOAT or j_info.get("normalized"):
                 raise InputError(f"{where}: JOINTS_{set_number} must be unsigned integers (not float/normalized)")
@@ -317,7 +351,7 @@ def _read_mesh(source: GltfSource, mesh_index: int, node_indices: list[int],
         raw_weights = np.where(negative, 0.0, raw_weights)
     stored_sums = raw_weights.sum(axis=1)
     used = raw_weights > 0
-    bone_count = skeleton.bone_count
+    bone_count = skeleton.bone_count if skeleton is not None else 1
     out_of_range = used & (raw_joints >= bone_count)
     if out_of_range.any():
         first = int(np.argmax(out_of_range.any(axis=1)))
@@ -392,7 +426,8 @@ def _read_mesh(source: GltfSource, mesh_index: int, node_indices: list[int],
         morph_targets.append(deltas)
 
     return SkinnedMesh(
-        mesh_index=mesh_index, node_indices=node_indices, name=name, skin_index=skeleton.skin_index,
+        mesh_index=mesh_index, node_indices=node_indices, name=name,
+        skin_index=skeleton.skin_index if skeleton is not None else None,
         vertices=position[first_wedge], faces=wedge_vertex[face_wedges], joints=vertex_joints,
         weights=vertex_weights, face_primitive=face_primitive, face_wedges=face_wedges,
         wedge_vertex=wedge_vertex, wedge_primitive=wedge_primitive, wedge_attributes=wedge_attributes,

@@ -48,7 +48,26 @@ def mesh_summary(mesh: SkinnedMesh) -> dict:
     }
 
 
-def _all_triangles(gltf: dict) -> int:
+def rigid_summary(mesh: SkinnedMesh) -> dict:
+    """Numbers of one rigid (unskinned) mesh: geometry and topology only."""
+    boundary, non_manifold = edge_topology(mesh.faces)
+    return {
+        "mesh_index": mesh.mesh_index,
+        "name": mesh.name,
+        "nodes": list(mesh.node_indices),
+        "primitives": len(mesh.primitive_attributes),
+        "triangles": int(len(mesh.faces)),
+        "vertices_stored": int(len(mesh.wedge_vertex)),
+        "vertices_welded": int(len(mesh.vertices)),
+        "boundary_edges": boundary,
+        "non_manifold_edges": non_manifold,
+        "closed_manifold": boundary == 0 and non_manifold == 0,
+        "morph_targets": len(mesh.morph_targets),
+        "report": list(mesh.report),
+    }
+
+
+def all_triangles(gltf: dict) -> int:
     """Triangles of every triangle primitive of every mesh, from accessor counts (nothing decoded)."""
     accessors = gltf.get("accessors", [])
     total = 0
@@ -71,8 +90,13 @@ def inspect(asset: Asset) -> dict:
     ``weight_sum_min`` / ``max`` (as stored), ``boundary_edges`` / ``non_manifold_edges`` (after welding),
     ``morph_targets``; file-wide: ``meshes``, ``primitives``, ``all_triangles``, ``joints`` (distinct joint
     nodes of the skins in use), ``bones_per_skin``, ``skins``, ``animations`` (name, keys, duration, start, end).
+    Rigid (unskinned) meshes, when the asset was read with them: ``rigid_triangles``, ``rigid_meshes``
+    (per mesh), and over skinned + rigid meshes ``all_vertices_stored`` / ``all_vertices_welded`` /
+    ``all_boundary_edges`` / ``all_non_manifold_edges`` (each mesh welded on its own).
     """
     meshes = [mesh_summary(m) for m in asset.meshes]
+    rigid = [rigid_summary(m) for m in asset.rigid_meshes]
+    every = meshes + rigid
     width = max(len(m["influence_histogram"]) for m in meshes)
     histogram = np.zeros(width, dtype=np.int64)
     for m in meshes:
@@ -83,7 +107,7 @@ def inspect(asset: Asset) -> dict:
         "bytes": asset.path.stat().st_size if asset.path.exists() else None,
         "meshes": len(gltf.get("meshes", [])),
         "primitives": sum(len(m.get("primitives", [])) for m in gltf.get("meshes", [])),
-        "all_triangles": _all_triangles(gltf),
+        "all_triangles": all_triangles(gltf),
         "triangles": sum(m["triangles"] for m in meshes),
         "vertices_stored": sum(m["vertices_stored"] for m in meshes),
         "vertices_welded": sum(m["vertices_welded"] for m in meshes),
@@ -99,6 +123,64 @@ def inspect(asset: Asset) -> dict:
         "morph_targets": max(m["morph_targets"] for m in meshes),
         "animations": [{"name": c.name, "index": c.index, "keys": c.key_count, "duration": c.duration,
                         "start": c.start, "end": c.end} for c in asset.animations],
+        "rigid_triangles": sum(m["triangles"] for m in rigid),
+        "all_vertices_stored": sum(m["vertices_stored"] for m in every),
+        "all_vertices_welded": sum(m["vertices_welded"] for m in every),
+        "all_boundary_edges": sum(m["boundary_edges"] for m in every),
+        "all_non_manifold_edges": sum(m["non_manifold_edges"] for m in every),
         "skinned_meshes": meshes,
+        "rigid_meshes": rigid,
         "report": list(asset.report),
     }
+
+
+def _topology(boundary: int, non_manifold: int) -> str:
+    if boundary == 0 and non_manifold == 0:
+        return "closed 2-manifold"
+    return f"open: {boundary} boundary / {non_manifold} non-manifold edges"
+
+
+def format_inspect(info: dict) -> str:
+    """The :func:`inspect` summary as text, in the order of the data README's table."""
+    lines = []
+    size = f" ({info['bytes']:,} bytes)" if info.get("bytes") is not None else ""
+    lines.append(f"{info['file']}{size}: {info['meshes']} meshes / {info['primitives']} primitives")
+    rigid_meshes = info.get("rigid_meshes", [])
+    rigid = (f", {info['rigid_triangles']} rigid in {len(rigid_meshes)} unskinned meshes" if rigid_meshes else "")
+    lines.append(f"triangles:        {info['all_triangles']} ({info['triangles']} skinned{rigid})")
+    vertices = f"vertices:         {info['vertices_stored']} stored / {info['vertices_welded']} welded (skinned)"
+    if rigid_meshes:
+        vertices += f"; {info['all_vertices_stored']} / {info['all_vertices_welded']} over all meshes"
+    lines.append(vertices)
+    bones = ", ".join(f"skin {k}: {v}" for k, v in info["bones_per_skin"].items())
+    lines.append(f"joints:           {info['joints']} ({info['skins']} skin{'s' if info['skins'] != 1 else ''}; {bones})")
+    lines.append(f"max influences:   {info['max_influences']}")
+    lines.append("influences:       " + "/".join(str(c) for c in info["influence_histogram"])
+                 + " vertices with 1/2/... non-zero weights")
+    lines.append(f"weight sums:      {info['weight_sum_min']:.3f}-{info['weight_sum_max']:.3f} (as stored)")
+    clips = info["animations"]
+    if clips:
+        lines.append(f"animations:       {len(clips)} clip{'s' if len(clips) != 1 else ''}: " + "; ".join(
+            f"{c['name']} {c['keys']} keys {c['duration']:.2f} s" for c in clips))
+    else:
+        lines.append("animations:       none")
+    topology = f"topology:         {_topology(info['boundary_edges'], info['non_manifold_edges'])} (skinned, welded)"
+    if rigid_meshes:
+        topology += (f"; all meshes: {_topology(info['all_boundary_edges'], info['all_non_manifold_edges'])}")
+    lines.append(topology)
+    if info.get("morph_targets"):
+        lines.append(f"morph targets:    {info['morph_targets']} (skinned meshes)")
+    lines.append("meshes:")
+    for m in info["skinned_meshes"]:
+        lines.append(f"  {m['name']} (mesh {m['mesh_index']}, skin {m['skin_index']}, {m['primitives']} primitives): "
+                     f"{m['triangles']} triangles, {m['vertices_stored']} / {m['vertices_welded']} vertices, "
+                     f"max {m['max_influences']} influences, {_topology(m['boundary_edges'], m['non_manifold_edges'])}")
+    for m in rigid_meshes:
+        lines.append(f"  {m['name']} (mesh {m['mesh_index']}, rigid, {m['primitives']} primitives): "
+                     f"{m['triangles']} triangles, {m['vertices_stored']} / {m['vertices_welded']} vertices, "
+                     f"{_topology(m['boundary_edges'], m['non_manifold_edges'])}")
+    notes = list(info.get("report", [])) + [f"{m['name']}: {line}" for m in info["skinned_meshes"] + rigid_meshes
+                                            for line in m.get("report", [])]
+    for line in notes:
+        lines.append(f"note: {line}")
+    return "\n".join(lines)

@@ -38,7 +38,8 @@ def write_gltf(asset: Asset, out_path: str | Path,
                normal_weighting: str = "area") -> list[str]:
     """Write ``asset`` to ``out_path`` (``.glb`` embeds everything; ``.gltf`` writes a sibling ``.bin``).
 
-    ``replacements`` maps a skinned mesh's ``mesh_index`` to one level or a list of levels of geometry.
+    ``replacements`` maps a skinned or rigid mesh's ``mesh_index`` (see :attr:`Asset.rigid_meshes`) to one
+    level or a list of levels of geometry; rigid meshes are written without JOINTS_n / WEIGHTS_n.
     ``layout="replace"`` writes level 0 in place of the mesh's triangle primitives; ``"lod_siblings"``
     renames the mesh and its nodes ``*_LOD0`` (level 0) and adds, for each level i >= 1, a mesh
     ``<name>_LOD<i>`` instanced by a node ``<node>_LOD<i>`` (same skin, parent and transform).
@@ -120,7 +121,7 @@ def _normalise_replacements(asset: Asset, replacements) -> dict[int, list[MeshGe
         raise InputError("replacements must map mesh_index -> MeshGeometry or a list of them")
     out = {}
     for mesh_index, value in replacements.items():
-        asset.mesh(mesh_index)  # raises when not a skinned mesh
+        asset.mesh(mesh_index)  # raises when neither a skinned nor a rigid mesh that was read
         levels = [value] if isinstance(value, MeshGeometry) else list(value)
         if not levels or not all(isinstance(g, MeshGeometry) for g in levels):
             raise InputError(f"replacement for mesh {mesh_index} must be a MeshGeometry or a non-empty list of them")
@@ -134,8 +135,8 @@ def _checked_geometry(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
     try:
         vertices = np.asarray(geometry.vertices, dtype=np.float64)
         faces = np.asarray(geometry.faces)
-        joints = np.asarray(geometry.joints)
-        weights = np.asarray(geometry.weights, dtype=np.float64)
+        joints = np.asarray(geometry.joints if mesh.is_skinned else np.zeros((0, 1), dtype=np.int64))
+        weights = np.asarray(geometry.weights if mesh.is_skinned else np.zeros((0, 1)), dtype=np.float64)
         face_primitive = np.asarray(geometry.face_primitive)
         face_wedges = np.asarray(geometry.face_wedges)
     except (TypeError, ValueError) as exc:
@@ -150,10 +151,12 @@ def _checked_geometry(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
         raise InputError(f"{where}: no faces")
     if faces.min() < 0 or faces.max() >= n:
         raise InputError(f"{where}: face index out of range [0, {n})")
+    if not mesh.is_skinned:  # rigid: written without JOINTS/WEIGHTS, whatever the geometry holds
+        joints, weights = np.zeros((n, 1), dtype=np.int64), np.ones((n, 1))
     if joints.shape != weights.shape or joints.ndim != 2 or len(joints) != n or joints.dtype.kind not in "iu":
         raise InputError(f"{where}: joints (int) and weights must both be (n={n}, q) arrays, "
                          f"got {joints.shape} and {weights.shape}")
-    bone_count = asset.skeletons[mesh.skin_index].bone_count
+    bone_count = asset.skeletons[mesh.skin_index].bone_count if mesh.is_skinned else 1
     if joints.size and (joints.min() < 0 or joints.max() >= bone_count):
         raise InputError(f"{where}: joint index out of range [0, {bone_count})")
     if not np.all(np.isfinite(weights)) or weights.min(initial=0) < -1e-9:
@@ -247,7 +250,6 @@ def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
     vertices, faces, joints, weights, face_primitive, face_wedges = _checked_geometry(asset, mesh, geometry, level)
     source_prims = builder.doc["meshes"][mesh.mesh_index]["primitives"]
     wedge_count = len(mesh.wedge_vertex)
-    bone_count = asset.skeletons[mesh.skin_index].bone_count
     recompute = normals == "recompute" and any("NORMAL" in a for a in mesh.primitive_attributes.values())
     corner_normals = None
     if recompute:
@@ -258,7 +260,8 @@ def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
     if recompute and any("TANGENT" in a for a in mesh.primitive_attributes.values()) and level == 0:
         report.append(f"mesh {mesh.name!r}: dropped TANGENT (normals were recomputed, so the stored tangent "
                       "frames no longer match; renderers derive tangents, e.g. MikkTSpace)")
-    weight_columns = _encode_weights(joints, weights, weights_type, bone_count)
+    weight_columns = _encode_weights(joints, weights, weights_type, asset.skeletons[mesh.skin_index].bone_count) \
+        if mesh.is_skinned else []
     filled_missing = 0
     out: dict[int, dict] = {}
     for prim_index in sorted(mesh.primitive_attributes):
