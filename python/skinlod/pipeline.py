@@ -1,8 +1,19 @@
-"""File-level simplification: a read glTF asset -> LOD geometry for every skinned mesh, timed.
+"""File-level simplification: a read glTF asset -> LOD geometry for every mesh, timed.
 
 This is the glue the CLI and the benchmarks share: pose sampling per skin, one decimation run per
-mesh for all levels, and the mapping of every output corner to the input wedge (glTF vertex) whose
-attributes it carries (UVs, colours, morph deltas), so that the writer can emit real primitives.
+mesh for all levels, the file's triangle budget split over its meshes, and the mapping of every output
+corner to the input wedge (glTF vertex) whose attributes it carries (UVs, colours, morph deltas), so
+that the writer can emit real primitives.
+
+Rigid meshes (``asset.rigid_meshes``: unskinned parts, e.g. parented to joint nodes) are simplified too,
+as one-bone meshes in their rest pose: their motion is rigid, so their rest-space error is their error
+in every pose. The skinlod methods that solve positions use ``static-optimal`` for them, the endpoint
+methods ``static``.
+
+Budget: level i of the file should have ``ratio_i * (triangles of the simplified meshes)`` triangles.
+Each mesh gets its proportional share; a mesh can stop short of its share (every remaining collapse is
+illegal, e.g. a closed part of a few triangles), so what it could not remove is given to the meshes
+that reached theirs and those are decimated again (a few passes at most).
 """
 from __future__ import annotations
 
@@ -12,10 +23,14 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from skinlod.api import Level, SimplifyResult, simplify
+from skinlod.api import METHODS, Level, SimplifyResult, simplify
+from skinlod.errors import InputError
 from skinlod.io import Asset, MeshGeometry, SkinnedMesh
 
-__all__ = ["MeshLods", "LodRun", "simplify_asset", "corner_wedges", "uv_charts"]
+__all__ = ["MeshLods", "LodRun", "simplify_asset", "corner_wedges", "uv_charts", "split_budget", "rigid_method"]
+
+# Decimation passes at most: the first, then re-runs of the meshes that take over another mesh's shortfall.
+MAX_PASSES = 4
 
 
 @dataclass
@@ -23,6 +38,23 @@ class MeshLods:
     mesh: SkinnedMesh
     result: SimplifyResult
     geometries: list[MeshGeometry]  # one per level, largest first
+    targets: list[int] = field(default_factory=list)  # face budget of each level given to this mesh (final)
+    runs: int = 1  # decimation runs this mesh took (> 1: it absorbed another mesh's shortfall)
+
+    @property
+    def reached(self) -> list[int]:
+        return [len(g.faces) for g in self.geometries]
+
+    @property
+    def stalled(self) -> list[bool]:
+        """Per level: the decimater stopped above this mesh's target (no legal collapse was left)."""
+        return [r > t for r, t in zip(self.reached, self.targets)]
+
+    def summary(self) -> dict:
+        return {"mesh_index": self.mesh.mesh_index, "name": self.mesh.name,
+                "kind": "skinned" if self.mesh.is_skinned else "rigid", "method": self.result.method,
+                "input_triangles": int(len(self.mesh.faces)), "targets": list(self.targets),
+                "reached": self.reached, "stalled": self.stalled, "runs": self.runs}
 
 
 @dataclass
@@ -32,6 +64,9 @@ class LodRun:
     pose_labels: dict[int, list[str]]  # skin index -> labels of the example poses used
     seconds: dict[str, float] = field(default_factory=dict)  # poses, decimate
     report: list[str] = field(default_factory=list)
+    budgets: list[int] = field(default_factory=list)  # triangles wanted per level over the simplified meshes
+    untouched_triangles: int = 0  # triangles of the file's meshes not simplified (kept as they are)
+    passes: int = 1  # decimation passes the budget allocation took
 
     def replacements(self) -> dict[int, list[MeshGeometry]]:
         """What :func:`skinlod.io.write_gltf` takes: mesh index -> levels."""
@@ -40,6 +75,48 @@ class LodRun:
     def triangle_counts(self) -> list[int]:
         """Triangles of each level summed over the simplified meshes."""
         return [sum(len(m.geometries[i].faces) for m in self.meshes) for i in range(len(self.ratios))]
+
+    def file_triangle_counts(self) -> list[int]:
+        """Triangles of each level's whole file: simplified meshes plus the untouched ones."""
+        return [n + self.untouched_triangles for n in self.triangle_counts()]
+
+    def mesh_table(self) -> list[dict]:
+        """Per mesh: input triangles, target and reached triangles of every level, stalls, runs."""
+        return [m.summary() for m in self.meshes]
+
+
+def rigid_method(method: str) -> str:
+    """The rest-pose method for rigid meshes matching ``method``'s placement."""
+    return "static-optimal" if METHODS[method]["placement"] == "optimal" else "static"
+
+
+def split_budget(total: int, weights: Sequence[float], low: Sequence[int], high: Sequence[int]) -> np.ndarray:
+    """Integers x with low <= x <= high, summing to ``total`` when the bounds allow, proportional to
+    ``weights`` (largest remainder; what a clamped share cannot take goes to the others)."""
+    weights = np.asarray(weights, dtype=np.float64)
+    low = np.asarray(low, dtype=np.int64)
+    high = np.maximum(np.asarray(high, dtype=np.int64), low)
+    total = int(np.clip(total, low.sum(), high.sum()))
+    fixed = np.zeros(len(weights), dtype=bool)
+    x = low.copy()
+    for _ in range(len(weights) + 1):
+        free = ~fixed
+        rest = total - x[fixed].sum()
+        w = np.where(free, np.maximum(weights, 0.0), 0.0)
+        if w.sum() <= 0:
+            w = free.astype(np.float64)
+        exact = rest * w / w.sum()
+        share = np.floor(exact).astype(np.int64)
+        leftover = int(rest - share[free].sum())
+        order = [i for i in np.argsort(-(exact - share), kind="stable") if free[i]]
+        for i in order[:max(leftover, 0)]:
+            share[i] += 1
+        x = np.where(free, np.clip(share, low, high), x)
+        clamped = free & ((share < low) | (share > high))
+        if not clamped.any():
+            break
+        fixed |= clamped
+    return x
 
 
 def uv_charts(mesh: SkinnedMesh) -> np.ndarray:
@@ -106,7 +183,22 @@ def corner_wedges(mesh: SkinnedMesh, level: Level, charts: np.ndarray | None = N
     return np.where(found, key_wedge[pos], mesh.face_wedges[src_face])
 
 
+def is_full_detail(mesh: SkinnedMesh, level: Level) -> bool:
+    """The level asked for no decimation (its target is the mesh's whole face count)."""
+    return level.target_faces >= len(mesh.faces)
+
+
 def level_geometry(mesh: SkinnedMesh, level: Level, charts: np.ndarray) -> MeshGeometry:
+    """The writer's geometry of one level.
+
+    A full-detail level (ratio 1) is the input's own faces, vertices and wedges, with the level's
+    (capped) weights: the decimater drops degenerate and duplicate faces (e.g. the back faces of
+    double-sided cards) from the meshes it builds, which a level that asked for no decimation keeps.
+    """
+    if is_full_detail(mesh, level):
+        joints, weights = _input_weights_as_level(mesh, level)
+        return MeshGeometry(vertices=mesh.vertices, faces=mesh.faces, joints=joints, weights=weights,
+                            face_primitive=mesh.face_primitive, face_wedges=mesh.face_wedges)
     return MeshGeometry(
         vertices=level.vertices,
         faces=level.faces,
@@ -117,48 +209,208 @@ def level_geometry(mesh: SkinnedMesh, level: Level, charts: np.ndarray) -> MeshG
     )
 
 
+def _input_weights_as_level(mesh: SkinnedMesh, level: Level) -> tuple[np.ndarray, np.ndarray]:
+    """(n, q) joints / weights of every input vertex: the level's (capped) influences where the level
+    has the vertex, else the input's strongest q renormalised (vertices only degenerate faces used)."""
+    q = level.joints.shape[1]
+    n = len(mesh.vertices)
+    k = min(q, mesh.joints.shape[1])
+    joints = np.zeros((n, q), dtype=np.int64)
+    weights = np.zeros((n, q))
+    joints[:, :k] = mesh.joints[:, :k]
+    weights[:, :k] = mesh.weights[:, :k]  # sorted by decreasing weight
+    weights /= weights.sum(axis=1, keepdims=True)
+    mapped = level.vertex_map >= 0
+    joints[mapped] = level.joints[level.vertex_map[mapped]]
+    weights[mapped] = level.weights[level.vertex_map[mapped]]
+    return joints, weights
+
+
+def _reached(mesh: SkinnedMesh, result: SimplifyResult) -> list[int]:
+    return [len(mesh.faces) if is_full_detail(mesh, lv) else lv.n_faces for lv in result.levels]
+
+
+def _budgets(total_faces: int, levels: Sequence[float | int]) -> tuple[list[float], list[int]]:
+    """(ratios, triangle totals) of the levels; floats are ratios in (0, 1], integers face counts."""
+    ratios, totals = [], []
+    for item in levels:
+        if isinstance(item, (bool, np.bool_)):
+            raise InputError(f"a level must be a ratio in (0, 1] or a face count, got {item!r}")
+        if isinstance(item, (int, np.integer)):
+            if item < 1:
+                raise InputError(f"a target face count must be at least 1, got {item}")
+            count = min(int(item), total_faces)
+        else:
+            if not 0.0 < float(item) <= 1.0:
+                raise InputError(f"ratio must be in (0, 1], got {item}")
+            count = max(1, int(round(float(item) * total_faces)))
+        totals.append(count)
+        ratios.append(count / total_faces if isinstance(item, (int, np.integer)) else float(item))
+    return ratios, totals
+
+
+def _initial_targets(face_counts: np.ndarray, totals: list[int]) -> np.ndarray:
+    """(meshes, levels) proportional shares, at least 1 face each, non-increasing along the levels."""
+    targets = np.zeros((len(face_counts), len(totals)), dtype=np.int64)
+    for i, total in enumerate(totals):
+        targets[:, i] = split_budget(total, face_counts, np.ones_like(face_counts), face_counts)
+    return np.minimum.accumulate(targets, axis=1)
+
+
+def _rebalance(targets: np.ndarray, reached: np.ndarray, totals: list[int], face_counts: np.ndarray,
+               first: bool) -> np.ndarray:
+    """New targets moving each level's miss (reached total - budget) onto the meshes able to take it."""
+    new = targets.copy()
+    levels = targets.shape[1]
+    for i in range(levels):
+        miss = int(reached[:, i].sum()) - totals[i]
+        if abs(miss) <= max(1, totals[i] // 500):
+            continue
+        if miss > 0:  # meshes that reached their target can go lower (not below 1 or the next level's target)
+            able = reached[:, i] <= targets[:, i]
+            room = np.where(able, new[:, i] - 1, 0)
+        else:  # meshes below their share can go higher (not above the previous level or their faces)
+            ceiling = face_counts if i == 0 else new[:, i - 1]
+            room = np.maximum(np.minimum(ceiling, face_counts) - new[:, i], 0)
+            room = np.where(reached[:, i] <= targets[:, i], room, 0)
+        if room.sum() == 0:
+            continue
+        need = min(abs(miss), int(room.sum()))
+        if first:  # proportional to the shares, so that no mesh is decimated much more than the others
+            weights = np.where(room > 0, new[:, i], 0)
+        else:  # small residuals: to the largest able mesh, so that only one mesh is decimated again
+            weights = np.zeros(len(room))
+            weights[int(np.argmax(np.where(room > 0, new[:, i], -1)))] = 1.0
+        delta = split_budget(need, weights, np.zeros_like(room), room)
+        new[:, i] += -delta if miss > 0 else delta
+    # One decimation run per mesh needs non-increasing targets along the levels.
+    return np.minimum.accumulate(new, axis=1)
+
+
 def simplify_asset(
     asset: Asset,
-    ratios: Sequence[float],
+    ratios: Sequence[float | int],
     *,
     poses: str = "auto",
     method: str = "skinlod",
     max_influences: int | None = 4,
+    skinned_only: bool = False,
     progress: Callable[[str, int, int], None] | None = None,
     **options,
 ) -> LodRun:
-    """Simplify every skinned mesh of ``asset`` to each ratio in ONE decimation run per mesh.
+    """Simplify every mesh of ``asset`` (skinned, and rigid unless ``skinned_only``) to each level.
 
-    ``poses`` is a pose spec (see :func:`skinlod.poses.parse_pose_spec`); "auto" takes 16 frames of the
-    file's animations, or 16 seeded random poses (45 degrees) when it has none.
-    ``progress(mesh_name, done, expected)`` is forwarded from the decimater.
+    ``ratios``: per level, a ratio in (0, 1] of the simplified meshes' triangles, or an integer triangle
+    count. The file's budget of each level is split over the meshes in proportion to their triangles,
+    and what a mesh cannot remove is passed to the others (see the module docstring); every mesh takes
+    ONE decimation run for all levels per pass. ``poses`` is a pose spec (see
+    :func:`skinlod.poses.parse_pose_spec`); "auto" takes 16 frames of the file's animations, or 16 seeded
+    random poses (45 degrees) when it has none. Rigid meshes use :func:`rigid_method` of ``method`` in
+    their rest pose. ``progress(mesh_name, done, expected)`` is forwarded from the decimater.
     """
+    if method not in METHODS:
+        raise InputError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
     from skinlod.poses import parse_pose_spec
 
+    from .io.summary import all_triangles
+
+    t0 = time.perf_counter()
     spec = poses
     if spec == "auto":
         spec = "anim:16" if asset.animations else "random:16:45"
-    run = LodRun(meshes=[], ratios=[float(r) for r in ratios], pose_labels={})
-    t0 = time.perf_counter()
-    pose_sets = {}
+    pose_sets, pose_labels = {}, {}
     for mesh in asset.meshes:
         if mesh.skin_index not in pose_sets:
             pose_sets[mesh.skin_index] = parse_pose_spec(spec, asset, mesh.skin_index)
-            run.pose_labels[mesh.skin_index] = list(pose_sets[mesh.skin_index].labels)
-    run.seconds["poses"] = time.perf_counter() - t0
+            pose_labels[mesh.skin_index] = list(pose_sets[mesh.skin_index].labels)
+    pose_seconds = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    for mesh in asset.meshes:
+    notes: list[str] = []
+    if skinned_only and asset.rigid_meshes:
+        notes.append(f"left {len(asset.rigid_meshes)} rigid mesh(es) unchanged "
+                     f"({sum(len(m.faces) for m in asset.rigid_meshes)} triangles; skinned only)")
+    rigid = [] if skinned_only else [m for m in asset.rigid_meshes if len(m.faces)]
+    while True:  # restarts only when a rigid mesh turns out to have nothing to simplify
+        jobs = [*asset.meshes, *rigid]
+        try:
+            run = _allocate_and_decimate(asset, jobs, ratios, pose_sets, method, max_influences, progress, options)
+            break
+        except _RigidFailure as failure:
+            rigid.remove(failure.mesh)
+            notes.append(f"rigid mesh {failure.mesh.name!r} left unchanged: {failure.error}")
+    run.pose_labels = pose_labels
+    run.untouched_triangles = max(all_triangles(asset.gltf) - sum(len(m.faces) for m in jobs), 0)
+    run.report = notes + run.report
+    run.seconds = {"poses": pose_seconds, "decimate": time.perf_counter() - t0}
+    return run
+
+
+class _RigidFailure(Exception):
+    def __init__(self, mesh: SkinnedMesh, error: InputError):
+        super().__init__(str(error))
+        self.mesh, self.error = mesh, error
+
+
+def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_sets: dict, method: str,
+                           max_influences, progress, options: dict) -> LodRun:
+    face_counts = np.array([len(m.faces) for m in jobs], dtype=np.int64)
+    if len(jobs) == 0 or face_counts.sum() == 0:
+        raise InputError(f"{asset.path.name}: no triangles to simplify")
+    level_ratios, totals = _budgets(int(face_counts.sum()), ratios)
+    run = LodRun(meshes=[], ratios=level_ratios, pose_labels={}, budgets=totals)
+    identity = np.eye(4)[None, None]
+
+    def decimate(k: int, targets: np.ndarray) -> SimplifyResult:
+        mesh = jobs[k]
         callback = None
         if progress is not None:
             callback = lambda done, expected, name=mesh.name: progress(name, done, expected)  # noqa: E731
-        result = simplify(
-            mesh.vertices, mesh.faces, mesh.joints, mesh.weights, pose_sets[mesh.skin_index].matrices,
-            levels=list(run.ratios), method=method, max_influences=max_influences, progress=callback, **options,
-        )
-        charts = uv_charts(mesh)
-        geometries = [level_geometry(mesh, lv, charts) for lv in result.levels]
-        run.meshes.append(MeshLods(mesh=mesh, result=result, geometries=geometries))
+        levels = [int(t) for t in targets]
+        if mesh.is_skinned:
+            return simplify(mesh.vertices, mesh.faces, mesh.joints, mesh.weights, pose_sets[mesh.skin_index].matrices,
+                            levels=levels, method=method, max_influences=max_influences, progress=callback,
+                            **options)
+        n = len(mesh.vertices)
+        try:
+            return simplify(mesh.vertices, mesh.faces, np.zeros((n, 1), dtype=np.int64), np.ones((n, 1)), identity,
+                            levels=levels, method=rigid_method(method), max_influences=1, progress=callback,
+                            **options)
+        except InputError as exc:
+            raise _RigidFailure(mesh, exc) from None
+
+    targets = _initial_targets(face_counts, totals)
+    results: list[SimplifyResult] = [decimate(k, targets[k]) for k in range(len(jobs))]
+    runs = np.ones(len(jobs), dtype=np.int64)
+    reached = np.array([_reached(m, r) for m, r in zip(jobs, results)], dtype=np.int64).reshape(targets.shape)
+    for p in range(1, MAX_PASSES):
+        new = _rebalance(targets, reached, totals, face_counts, first=p == 1)
+        again = np.nonzero((new != targets).any(axis=1))[0]
+        if again.size == 0:
+            break
+        targets = new
+        run.passes = p + 1
+        for k in again:
+            results[k] = decimate(int(k), targets[k])
+            runs[k] += 1
+            reached[k] = _reached(jobs[k], results[k])
+
+    charts: dict[int, np.ndarray] = {}
+    for k, (mesh, result) in enumerate(zip(jobs, results)):
+        if mesh.mesh_index not in charts:
+            charts[mesh.mesh_index] = uv_charts(mesh)
+        geometries = [level_geometry(mesh, lv, charts[mesh.mesh_index]) for lv in result.levels]
+        lods = MeshLods(mesh=mesh, result=result, geometries=geometries, targets=[int(t) for t in targets[k]],
+                        runs=int(runs[k]))
+        run.meshes.append(lods)
         run.report += [f"{mesh.name}: {line}" for line in mesh.report + result.report]
-    run.seconds["decimate"] = time.perf_counter() - t0
+        stalls = [i for i, s in enumerate(lods.stalled) if s]
+        if stalls:
+            i = stalls[0]
+            run.report.append(f"{mesh.name}: no legal collapse left at {lods.reached[i]} triangles "
+                              f"(level {i}: target {lods.targets[i]})")
+    for i, (total, budget) in enumerate(zip(run.triangle_counts(), totals)):
+        if abs(total - budget) > 0.02 * budget:
+            run.report.append(f"level {i}: {total} triangles for a budget of {budget} "
+                              f"({100 * (total - budget) / budget:+.1f} %): the meshes could not remove more")
     return run
