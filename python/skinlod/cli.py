@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -20,6 +21,11 @@ examples:
   skinlod simplify CesiumMan.glb -o CesiumMan_10.glb --ratio 0.1
   skinlod simplify Fox.glb -o fox_lo.glb --target-faces 200 --poses distinct:24
   skinlod simplify body.glb -o body_lo.glb --ratio 0.05 --poses random:32:40 --weights-type u8
+  skinlod simplify robot.glb -o robot_lo.glb --ratio 0.25 --skinned-only --timings-json t.json
+
+Every triangle mesh is simplified: skinned meshes over the example poses, rigid (unskinned) parts in
+their rest pose; the file's triangle budget is shared by its meshes (a mesh that cannot go lower passes
+the rest to the others). --skinned-only leaves the rigid parts as they are.
 
 pose specs (--poses): 'anim:N' N frames uniform in time over all clips; 'distinct:N' the N most
 distinct frames; 'random:N[:DEG[:SEED]]' seeded random joint rotations up to DEG degrees;
@@ -29,8 +35,9 @@ files without animation.
 
 EPILOG_LOD = """\
 examples:
-  skinlod lod CesiumMan.glb -o CesiumMan.glb --ratios 0.5,0.25,0.1     # CesiumMan_LOD0.glb ... _LOD3.glb
+  skinlod lod CesiumMan.glb -o out/CesiumMan.glb --ratios 0.5,0.25,0.1  # out/CesiumMan_LOD0.glb ... _LOD3.glb
   skinlod lod Fox.glb -o Fox_lods.glb --ratios 0.5,0.2 --layout single  # one file, meshes <name>_LOD0..2
+  skinlod lod RobotExpressive.glb -o out/robot.glb --ratios 0.5,0.25,0.1 --timings-json out/t.json
 
 LOD0 is the input at full detail (with the influence cap applied); LOD1.. are the ratios, all from
 one decimation run per mesh.
@@ -108,6 +115,11 @@ def _add_simplify_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--normals", choices=["recompute", "copy"], default="recompute",
                    help="recompute normals from the simplified surface, angle-weighted, keeping hard edges "
                         "(default), or copy each corner's source normal (custom-normal hard-surface models)")
+    p.add_argument("--skinned-only", action="store_true",
+                   help="simplify only the skinned meshes; rigid (unskinned) meshes are copied unchanged")
+    p.add_argument("--timings-json", type=Path, metavar="PATH",
+                   help="write the seconds of read / poses / decimate / write, the triangles of every level "
+                        "and what each mesh reached, as JSON")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no report")
 
 
@@ -122,7 +134,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
-    p = sub.add_parser("simplify", help="simplify every skinned mesh of a file to one level",
+    p = sub.add_parser("simplify", help="simplify every mesh of a file to one level",
                        formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG_SIMPLIFY)
     p.add_argument("input", type=Path, help="input .glb or .gltf")
     p.add_argument("-o", "--output", type=Path, required=True, help="output .glb or .gltf (never the input)")
@@ -142,8 +154,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="one file per level (default) or all levels in one file as sibling meshes _LOD0, _LOD1, ...")
     _add_simplify_options(p)
 
-    p = sub.add_parser("inspect", help="what a skinned file holds: triangles, joints, influences, weights, topology")
-    p.add_argument("input", type=Path)
+    p = sub.add_parser("inspect", help="what a skinned file holds: triangles, joints, influences, weights, topology",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       epilog="examples:\n  skinlod inspect CesiumMan.glb\n"
+                              "  skinlod inspect RobotExpressive.glb --json > robot.json\n")
+    p.add_argument("input", type=Path, help="input .glb or .gltf")
     p.add_argument("--json", action="store_true", help="machine-readable output")
 
     p = sub.add_parser("evaluate", help="surface error of a simplified file against its original, over poses",
@@ -157,7 +172,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.add_argument("--plot", type=Path, metavar="PNG", help="write the error per pose as a plot (needs matplotlib)")
 
-    p = sub.add_parser("demo", help="build the project's procedural creature, simplify it into an LOD chain, report")
+    p = sub.add_parser("demo", help="build the project's procedural creature, simplify it into an LOD chain, report",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       epilog="examples:\n  skinlod demo\n  skinlod demo -o /tmp/creature --quiet\n")
     p.add_argument("-o", "--output", type=Path, default=Path("demo_out"), help="output folder (default demo_out)")
     p.add_argument("-q", "--quiet", action="store_true")
     return parser
@@ -169,17 +186,31 @@ def _version() -> str:
     return __version__
 
 
-def _check_io_paths(input_path: Path, output: Path) -> None:
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return a.exists() and b.exists() and os.path.samefile(a, b)
+    except OSError:
+        return a.resolve() == b.resolve()
+
+
+def _check_io_paths(input_path: Path, outputs: Sequence[Path]) -> None:
     if not input_path.exists():
         raise InputError(f"{input_path}: no such file")
-    if output.suffix.lower() not in (".glb", ".gltf"):
-        raise InputError(f"{output}: the output must end in .glb or .gltf")
-    if output.exists() and output.resolve() == input_path.resolve():
-        raise InputError(f"{output}: refusing to overwrite the input file")
+    if not input_path.is_file():
+        raise InputError(f"{input_path}: not a file")
+    for output in outputs:
+        if output.suffix.lower() not in (".glb", ".gltf"):
+            raise InputError(f"{output}: the output must end in .glb or .gltf")
+        if _same_file(output, input_path) or output.resolve() == input_path.resolve():
+            raise InputError(f"{output}: refusing to overwrite the input file")
 
 
 def _lod_paths(output: Path, count: int) -> list[Path]:
     return [output.with_name(f"{output.stem}_LOD{i}{output.suffix}") for i in range(count)]
+
+
+def _levels_text(values: Sequence[int]) -> str:
+    return "/".join(str(v) for v in values)
 
 
 def _print_report(run, paths: Sequence[Path], quiet: bool) -> None:
@@ -187,30 +218,50 @@ def _print_report(run, paths: Sequence[Path], quiet: bool) -> None:
         return
     for line in run.report:
         print(f"note: {line}")
-    counts = run.triangle_counts()
-    for path, ratio, count in zip(paths, run.ratios, counts):
-        print(f"{path}: {count} triangles (ratio {ratio:g})")
+    if len(run.meshes) > 1 or any(any(m.stalled) for m in run.meshes):
+        for m in run.meshes:
+            kind = "skinned" if m.mesh.is_skinned else "rigid"
+            stalled = "  (stalled)" if any(m.stalled) else ""
+            print(f"mesh {m.mesh.name} ({kind}, {len(m.mesh.faces)} triangles): reached "
+                  f"{_levels_text(m.reached)} for targets {_levels_text(m.targets)}{stalled}")
+    untouched = f", {run.untouched_triangles} of them untouched" if run.untouched_triangles else ""
+    for path, ratio, count, budget in zip(paths, run.ratios, run.file_triangle_counts(), run.budgets):
+        print(f"{path}: {count} triangles (ratio {ratio:g}, budget {budget + run.untouched_triangles}{untouched})")
     print("time: " + ", ".join(f"{k} {v:.2f} s" for k, v in run.seconds.items()))
 
 
-def cmd_simplify(args, ratios: list[float], paths: list[Path], layout: str) -> int:
+def _timings(args, run, paths: Sequence[Path], layout: str) -> dict:
+    return {
+        "file": str(args.input),
+        "command": args.command,
+        "layout": layout,
+        "outputs": [str(p) for p in paths],
+        "seconds": {**{k: round(v, 4) for k, v in run.seconds.items()},
+                    "total": round(sum(run.seconds.values()), 4)},
+        "ratios": run.ratios,
+        "budgets": [b + run.untouched_triangles for b in run.budgets],
+        "triangles": run.file_triangle_counts(),
+        "untouched_triangles": run.untouched_triangles,
+        "passes": run.passes,
+        "meshes": run.mesh_table(),
+    }
+
+
+def cmd_simplify(args, ratios: list[float | int], paths: list[Path], layout: str) -> int:
     from skinlod.io import read_gltf, write_gltf
     from skinlod.pipeline import simplify_asset
 
-    _check_io_paths(args.input, args.output)
-    for path in paths:
-        if path.exists() and path.resolve() == args.input.resolve():
-            raise InputError(f"{path}: refusing to overwrite the input file")
+    _check_io_paths(args.input, [args.output, *paths])
+    if args.timings_json is not None:
+        if _same_file(args.timings_json, args.input) or args.timings_json.resolve() in {p.resolve() for p in paths}:
+            raise InputError(f"{args.timings_json}: --timings-json must not be the input or an output")
     t0 = time.perf_counter()
-    asset = read_gltf(args.input)
+    asset = read_gltf(args.input, rigid=not args.skinned_only)
     t_read = time.perf_counter() - t0
-    if getattr(args, "target_faces", None):
-        total = sum(len(m.faces) for m in asset.meshes)
-        ratios = [min(1.0, args.target_faces / total)]
     bar = ProgressBar(not args.quiet)
     try:
         run = simplify_asset(asset, ratios, poses=args.poses, method=args.method,
-                             max_influences=args.max_influences, progress=bar)
+                             max_influences=args.max_influences, skinned_only=args.skinned_only, progress=bar)
     finally:
         bar.done()
     run.seconds = {"read": t_read, **run.seconds}
@@ -224,7 +275,10 @@ def cmd_simplify(args, ratios: list[float], paths: list[Path], layout: str) -> i
             write_gltf(asset, path, {k: [v[i]] for k, v in replacements.items()}, layout="replace",
                        weights_type=args.weights_type, normals=args.normals, normal_weighting="angle")
     run.seconds["write"] = time.perf_counter() - t0
-    _print_report(run, paths if layout != "single" else paths * len(ratios), args.quiet)
+    _print_report(run, paths if layout != "single" else paths * len(run.ratios), args.quiet)
+    if args.timings_json is not None:
+        args.timings_json.parent.mkdir(parents=True, exist_ok=True)
+        args.timings_json.write_text(json.dumps(_timings(args, run, paths, layout), indent=2) + "\n")
     return 0
 
 
@@ -237,7 +291,9 @@ def cmd_inspect(args) -> int:
     if args.json:
         print(json.dumps(info, indent=2, default=_json_default))
     else:
-        _print_tree(info)
+        from skinlod.io.summary import format_inspect
+
+        print(format_inspect(info))
     return 0
 
 
@@ -251,24 +307,6 @@ def _json_default(x):
     if isinstance(x, Path):
         return str(x)
     raise TypeError(type(x))
-
-
-def _print_tree(value, indent: int = 0) -> None:
-    pad = "  " * indent
-    if isinstance(value, dict):
-        for k, v in value.items():
-            if isinstance(v, (dict, list)) and v and not all(isinstance(x, (int, float, str)) for x in v):
-                print(f"{pad}{k}:")
-                _print_tree(v, indent + 1)
-            else:
-                print(f"{pad}{k}: {_json_default(v) if not isinstance(v, (int, float, str, list, dict, type(None))) else v}")
-    elif isinstance(value, list):
-        for item in value:
-            if isinstance(item, dict):
-                _print_tree(item, indent)
-                print()
-            else:
-                print(f"{pad}- {item}")
 
 
 def cmd_evaluate(args) -> int:
@@ -307,7 +345,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         if args.command == "simplify":
-            return cmd_simplify(args, [args.ratio] if args.ratio else [1.0], [args.output], "files")
+            level = args.ratio if args.ratio is not None else args.target_faces
+            return cmd_simplify(args, [level], [args.output], "files")
         if args.command == "lod":
             ratios = list(args.ratios)
             if not ratios:
@@ -325,8 +364,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (InputError, SkinlodError, ValueError) as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 1
+    except BrokenPipeError:  # e.g. `skinlod inspect x.glb | head`
+        try:
+            sys.stdout = open(os.devnull, "w")
+        except OSError:
+            pass
+        return 0
     except OSError as exc:
-        print(f"{PROG}: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"{PROG}: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
