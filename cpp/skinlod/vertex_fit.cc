@@ -291,6 +291,14 @@ VertexFit VertexFitter::fit(const double* Q, const Vec3& pa, const Influences& w
   }
   out.position = v;
   out.weights = support_influences(alpha);
+  // E is quartic in (v, alpha) jointly, so alternation can stop in a poor local minimum; keeping an
+  // endpoint with its own weights is always a candidate, and the merged vertex is never worse.
+  const double ea = error(Q, pa, wa), eb = error(Q, pb, wb);
+  if (std::min(ea, eb) < out.error) {
+    out.position = ea <= eb ? pa : pb;
+    out.weights = ea <= eb ? wa : wb;
+    out.error = std::min(ea, eb);
+  }
   return out;
 }
 

@@ -27,6 +27,7 @@ METHODS: dict[str, dict[str, str]] = {
     "static": {"poses": "rest", "placement": "endpoint", "weights": "endpoint"},
     "static-optimal": {"poses": "rest", "placement": "optimal", "weights": "solve"},
     "mohr-gleicher": {"poses": "examples", "placement": "endpoint", "weights": "endpoint"},
+    "decoro": {"poses": "examples", "placement": "optimal", "weights": "interpolate"},
 }
 
 # Influence slots when the cap is lifted (max_influences=None): the solver's half-width.
