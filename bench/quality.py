@@ -142,7 +142,17 @@ def evaluate_file(name: str, path: Path, ratios: list[float], methods: list[str]
     result: dict = {"file": str(path.relative_to(DATA)) if path.is_relative_to(DATA) else str(path),
                     "input_triangles": int(sum(len(m.faces) for m in asset.meshes)),
                     "examples": first[0].labels, "held_out": first[1].labels, "methods": {}}
-    packed = gltfpack_levels(path, ratios, asset) if "gltfpack" in methods else {}
+    packed = gltfpack_levels(path, [1.0] + ratios, asset) if "gltfpack" in methods else {}
+    if isinstance(packed, dict) and packed:
+        # gltfpack rewrites the scene (merges meshes, may bake transforms): compare only where its
+        # unsimplified output poses like the original.
+        for s in skins:
+            full = packed[1.0].get(s)
+            ok = full is not None and pose_errors(originals[s], full, poses[s][1].matrices[:4], samples_per_pose=2000,
+                                                  rest_pose=asset.bone_matrices(s)).mean_rms < 1e-3
+            if not ok:
+                packed = "gltfpack's unsimplified output does not pose like the input (not comparable)"
+                break
 
     for method in methods:
         if method == "gltfpack" and isinstance(packed, str):
@@ -164,7 +174,8 @@ def evaluate_file(name: str, path: Path, ratios: list[float], methods: list[str]
             for r, surface in zip(ratios, surfaces):
                 if surface is None:
                     continue
-                e = pose_errors(original, surface, held.matrices, samples_per_pose=args.samples, seed=1)
+                e = pose_errors(original, surface, held.matrices, samples_per_pose=args.samples, seed=1,
+                                rest_pose=asset.bone_matrices(s))
                 levels[r].append({"area": area, "rms": e.rms, "max": e.max, "triangles": len(surface[1])})
         result["methods"][method] = {str(r): combine(v) for r, v in levels.items() if len(v) == len(skins)}
         result["methods"][method]["seconds"] = round(time.perf_counter() - t0, 2)

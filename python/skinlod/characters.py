@@ -266,13 +266,13 @@ def creature(detail: int = 1) -> Character:
         return len(names) - 1
 
     hips = bone("hips", -1, (0.0, 1.0, 0.0))
-    spine = bone("spine", hips, (0.45, 1.02, 0.0), (0, 0, 1), 6, 0.25)
-    chest = bone("chest", spine, (0.9, 1.05, 0.0), (0, 1, 0), 8, 0.0)
-    neck = bone("neck", chest, (1.25, 1.15, 0.0), (0, 0, 1), 15, 0.1)
-    head = bone("head", neck, (1.55, 1.45, 0.0), (0, 1, 0), 20, 0.3)
-    tail = [bone("tail1", hips, (-0.15, 1.02, 0.0), (0, 1, 0), 25, 0.0)]
-    tail.append(bone("tail2", tail[-1], (-0.5, 1.1, 0.0), (0, 1, 0), 35, 0.1))
-    tail.append(bone("tail3", tail[-1], (-0.85, 1.25, 0.0), (0, 1, 0), 45, 0.2))
+    spine = bone("spine", hips, (0.45, 1.02, 0.0), (0, 0, 1), 12, 0.25)
+    chest = bone("chest", spine, (0.9, 1.05, 0.0), (0, 1, 0), 15, 0.0)
+    neck = bone("neck", chest, (1.25, 1.15, 0.0), (0, 0, 1), 30, 0.1)
+    head = bone("head", neck, (1.55, 1.45, 0.0), (0, 1, 0), 35, 0.3)
+    tail = [bone("tail1", hips, (-0.15, 1.02, 0.0), (0, 1, 0), 35, 0.0)]
+    tail.append(bone("tail2", tail[-1], (-0.5, 1.1, 0.0), (0, 1, 0), 50, 0.1))
+    tail.append(bone("tail3", tail[-1], (-0.85, 1.25, 0.0), (0, 1, 0), 60, 0.2))
 
     parts = []
     body_pts = np.array([heads[hips], heads[spine], heads[chest], heads[neck]])
@@ -285,9 +285,9 @@ def creature(detail: int = 1) -> Character:
     for side, z in (("L", 0.2), ("R", -0.2)):
         for end, x, parent, phase in (("front", 0.85, chest, 0.0), ("hind", 0.05, hips, 0.5)):
             ph = phase + (0.5 if side == "R" else 0.0)
-            upper = bone(f"{end}_upper_{side}", parent, (x, 0.95, z), (0, 0, 1), 30, ph)
-            lower = bone(f"{end}_lower_{side}", upper, (x + 0.05, 0.55, z), (0, 0, 1), 35, ph + 0.2)
-            foot = bone(f"{end}_foot_{side}", lower, (x - 0.05, 0.12, z), (0, 0, 1), 25, ph + 0.35)
+            upper = bone(f"{end}_upper_{side}", parent, (x, 0.95, z), (0, 0, 1), 45, ph)
+            lower = bone(f"{end}_lower_{side}", upper, (x + 0.05, 0.55, z), (0, 0, 1), 60, ph + 0.2)
+            foot = bone(f"{end}_foot_{side}", lower, (x - 0.05, 0.12, z), (0, 0, 1), 40, ph + 0.35)
             pts = np.array([heads[upper], heads[lower], heads[foot], (x + 0.12, 0.02, z)])
             parts.append(_tube(pts, np.array([0.11, 0.08, 0.06, 0.05]), [upper, lower, foot], parent, rings * 2,
                                around))

@@ -344,7 +344,7 @@ class PoseErrors:
 
 
 def pose_errors(original, simplified, poses, *, samples_per_pose: int = DEFAULT_SAMPLES,
-                seed: int = 0) -> PoseErrors:
+                seed: int = 0, rest_pose=None) -> PoseErrors:
     """How far the simplified skinned surface is from the original in each pose.
 
     Parameters
@@ -360,6 +360,10 @@ def pose_errors(original, simplified, poses, *, samples_per_pose: int = DEFAULT_
         (one standard deviation between seeds; 0.16 % for the mean over 8 poses). 5,000 still gives
         ~1 %.
     seed : seeds the sampling; the result is deterministic for a given seed.
+    rest_pose : (B, 4, 4) or (B, 3, 4) bone matrices of the file's rest pose, when it is not the bind
+        pose (RobotExpressive: its nodes carry a x100 scale that the inverse bind matrices absorb). The
+        diagonal is then taken of the original deformed into that pose, i.e. in the units the poses
+        produce. Default: the stored (bind-pose) positions.
 
     Returns
     -------
@@ -380,6 +384,8 @@ def pose_errors(original, simplified, poses, *, samples_per_pose: int = DEFAULT_
         raise InputError(f"seed must be an integer, got {seed!r}")
     used_a, used_b = np.unique(fa), np.unique(fb)
     rest = va[used_a]
+    if rest_pose is not None:
+        rest = _skin_pose(va, ja, wa, _poses(np.asarray(rest_pose)[None])[0])[used_a]
     diagonal = float(np.linalg.norm(rest.max(axis=0) - rest.min(axis=0)))
     if not diagonal > 0:
         raise InputError("the original rest mesh has a zero bounding-box diagonal")
