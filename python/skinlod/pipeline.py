@@ -162,25 +162,46 @@ def uv_charts(mesh: SkinnedMesh) -> np.ndarray:
 def corner_wedges(mesh: SkinnedMesh, level: Level, charts: np.ndarray | None = None) -> np.ndarray:
     """(m', 3) input wedge for every corner of the level's faces.
 
-    An output face is an input face whose corners moved to the surviving vertices. Each corner takes
-    the surviving vertex's wedge in the same chart as the face (so UVs stay continuous inside a chart
-    and seams stay seams); where the survivor has no wedge in that chart, the face's own original
-    corner wedge.
+    An output face is an input face whose corners moved to the surviving vertices. Each output vertex
+    stands for the input vertices merged into it (``level.vertex_map``); a corner takes, among those
+    that have a wedge in the face's chart, the wedge of the one NEAREST to the output vertex's (new)
+    position. So UVs stay continuous inside a chart (one wedge per output vertex and chart), seams
+    stay seams, and a vertex that optimal placement moved onto where another input vertex was takes
+    that vertex's UV rather than the UV of the vertex it grew from. Where no merged vertex has a wedge
+    in the chart (only after non-manifold splits), the survivor's wedge in the chart, else the face's
+    own original corner wedge.
     """
     if charts is None:
         charts = uv_charts(mesh)
     n_charts = int(charts.max()) + 1 if len(charts) else 1
-    # (vertex, chart) -> a wedge of that vertex in that chart.
-    corner_key = mesh.faces.ravel() * n_charts + np.repeat(charts, 3)
-    keys, first = np.unique(corner_key, return_index=True)
-    key_wedge = mesh.face_wedges.ravel()[first]
-
+    corner_vertex = mesh.faces.ravel()
+    corner_chart = np.repeat(charts, 3)
+    corner_wedge = mesh.face_wedges.ravel()
     src_face = level.source_face
-    survivor = level.source_vertex[level.faces]  # (m', 3) input vertex of each output corner
-    want = survivor * n_charts + charts[src_face][:, None]
-    pos = np.clip(np.searchsorted(keys, want), 0, len(keys) - 1)
-    found = keys[pos] == want
-    return np.where(found, key_wedge[pos], mesh.face_wedges[src_face])
+    want = level.faces * n_charts + charts[src_face][:, None]
+
+    # (output vertex, chart) -> wedge of the nearest merged input vertex with a corner in that chart.
+    out_vertex = level.vertex_map[corner_vertex]
+    merged = out_vertex >= 0
+    distance = np.linalg.norm(mesh.vertices[corner_vertex[merged]] - level.vertices[out_vertex[merged]], axis=1)
+    key = out_vertex[merged] * n_charts + corner_chart[merged]
+    order = np.lexsort((distance, key))
+    key_sorted = key[order]
+    first = np.concatenate([[True], key_sorted[1:] != key_sorted[:-1]]) if len(key_sorted) else np.zeros(0, bool)
+    near_keys, near_wedge = key_sorted[first], corner_wedge[merged][order][first]
+
+    # Fallback: (input vertex, chart) -> a wedge of that vertex in that chart, for the survivor.
+    input_key = corner_vertex * n_charts + corner_chart
+    keys, first_corner = np.unique(input_key, return_index=True)
+    key_wedge = corner_wedge[first_corner]
+    survivor_want = level.source_vertex[level.faces] * n_charts + charts[src_face][:, None]
+    pos = np.clip(np.searchsorted(keys, survivor_want), 0, len(keys) - 1)
+    fallback = np.where(keys[pos] == survivor_want, key_wedge[pos], mesh.face_wedges[src_face])
+
+    if len(near_keys) == 0:
+        return fallback
+    pos = np.clip(np.searchsorted(near_keys, want), 0, len(near_keys) - 1)
+    return np.where(near_keys[pos] == want, near_wedge[pos], fallback)
 
 
 def is_full_detail(mesh: SkinnedMesh, level: Level) -> bool:
@@ -327,9 +348,6 @@ def simplify_asset(
 
     t0 = time.perf_counter()
     notes: list[str] = []
-    if skinned_only and asset.rigid_meshes:
-        notes.append(f"left {len(asset.rigid_meshes)} rigid mesh(es) unchanged "
-                     f"({sum(len(m.faces) for m in asset.rigid_meshes)} triangles; skinned only)")
     rigid = [] if skinned_only else [m for m in asset.rigid_meshes if len(m.faces)]
     while True:  # restarts only when a rigid mesh turns out to have nothing to simplify
         jobs = [*asset.meshes, *rigid]
@@ -341,13 +359,16 @@ def simplify_asset(
             notes.append(f"rigid mesh {failure.mesh.name!r} left unchanged: {failure.error}")
     run.pose_labels = pose_labels
     run.untouched_triangles = max(all_triangles(asset.gltf) - sum(len(m.faces) for m in jobs), 0)
+    if run.untouched_triangles:
+        why = "rigid meshes, skinned only" if skinned_only else "meshes not simplified"
+        notes.append(f"kept {run.untouched_triangles} triangles as they are ({why})")
     run.report = notes + run.report
     run.seconds = {"poses": pose_seconds, "decimate": time.perf_counter() - t0}
     return run
 
 
 class _RigidFailure(Exception):
-    def __init__(self, mesh: SkinnedMesh, error: InputError):
+    def __init__(self, mesh: SkinnedMesh, error: Exception):
         super().__init__(str(error))
         self.mesh, self.error = mesh, error
 
@@ -376,7 +397,7 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
             return simplify(mesh.vertices, mesh.faces, np.zeros((n, 1), dtype=np.int64), np.ones((n, 1)), identity,
                             levels=levels, method=rigid_method(method), max_influences=1, progress=callback,
                             **options)
-        except InputError as exc:
+        except (InputError, ValueError) as exc:  # the core says ValueError for "no usable face"
             raise _RigidFailure(mesh, exc) from None
 
     targets = _initial_targets(face_counts, totals)

@@ -66,6 +66,8 @@ class GltfSource:
 
 
 def _describe_non_gltf(head: bytes) -> str:
+    if not head:
+        return "the file is empty"
     for magic, kind in _KNOWN_MAGICS:
         if head.startswith(magic):
             return f"it looks like {kind}"

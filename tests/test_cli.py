@@ -1,0 +1,476 @@
+"""The ``skinlod`` command line on the real data files and on bad input.
+
+Every data file goes through ``skinlod lod`` at 0.5 / 0.25 / 0.1 (in-process through
+``skinlod.cli.main``; once through the installed console script): exit 0, every output passes the
+Khronos validator, whole-file triangle counts within 2 % of ratio x input triangles, influences capped,
+UV sets kept, animations and skins untouched. Then the layouts, weight encodings, bad input (exit codes,
+one-line messages, the input never modified), ``--help``, ``inspect`` and ``simplify --target-faces``.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import struct
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import data_file
+from synthetic_gltf import Builder, skinned_strip, strip_geometry
+
+from skinlod.cli import main
+from skinlod.io._container import load_source
+from skinlod.io.accessors import read_accessor
+from skinlod.io.validator import ValidatorUnavailable, validate
+
+RATIOS = [0.5, 0.25, 0.1]
+SLOW = bool(os.environ.get("SKINLOD_SLOW"))
+# (file, ratios): subdiv1 (107k triangles) at one ratio only; subdiv2 (428k) only with SKINLOD_SLOW=1.
+LOD_CASES = [
+    ("khronos/RiggedSimple.glb", RATIOS),
+    ("khronos/RiggedFigure.glb", RATIOS),
+    ("khronos/Fox.glb", RATIOS),
+    ("orange_juice_games/male_base_mesh.glb", RATIOS),
+    ("threejs/RobotExpressive.glb", RATIOS),
+    ("khronos/CesiumMan.glb", RATIOS),
+    ("rocketbox/Male_Adult_08.glb", RATIOS),
+    ("godot_tps_demo/red_robot.glb", RATIOS),
+    ("makehuman/MakeHuman_default_body.glb", RATIOS),
+    ("makehuman/derived/MakeHuman_default_body_subdiv1.glb", RATIOS if SLOW else [0.1]),
+    pytest.param("makehuman/derived/MakeHuman_default_body_subdiv2.glb", RATIOS, marks=pytest.mark.skipif(
+        not SLOW, reason="428k triangles: set SKINLOD_SLOW=1 to run it")),
+]
+CASE_IDS = [Path(getattr(c, "values", c)[0]).stem for c in LOD_CASES]
+
+
+# ---------------------------------------------------------------------------------------------- helpers
+
+def sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def run_cli(capsys, *argv) -> tuple[int, str, str]:
+    """``skinlod argv`` in-process: (exit code, stdout, stderr); argparse's SystemExit becomes its code."""
+    try:
+        code = main([str(a) for a in argv])
+    except SystemExit as exc:
+        code = exc.code if isinstance(exc.code, int) else 1
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def assert_valid(path: Path) -> dict:
+    try:
+        result = validate(path)
+    except ValidatorUnavailable as exc:
+        pytest.skip(f"glTF validator unavailable: {exc}")
+    errors = [m for m in result["messages"] if m.startswith("error")]
+    assert result["errors"] == 0, f"{path.name}: {errors[:10]}"
+    return result
+
+
+def gltf_of(path: Path):
+    return load_source(path)
+
+
+def file_triangles(gltf: dict) -> int:
+    """Triangles of every TRIANGLES primitive, from index counts (the writer emits mode 4 only)."""
+    total = 0
+    for mesh in gltf["meshes"]:
+        for prim in mesh["primitives"]:
+            mode = prim.get("mode", 4)
+            ref = prim.get("indices", prim["attributes"]["POSITION"])
+            count = gltf["accessors"][ref]["count"]
+            total += count // 3 if mode == 4 else max(count - 2, 0)
+    return total
+
+
+def within_budget(count: int, target: int) -> bool:
+    """2 % of the target, or one triangle (a closed mesh has an even number of triangles)."""
+    return abs(count - target) <= max(0.02 * target, 1.0)
+
+
+def stored_influences(source, prim: dict) -> np.ndarray:
+    """Non-zero weights per stored vertex of one primitive, from the raw WEIGHTS_n accessors."""
+    sets = sorted(int(k.split("_")[1]) for k in prim["attributes"] if k.startswith("WEIGHTS_"))
+    raw = [read_accessor(source, prim["attributes"][f"WEIGHTS_{s}"], "weights") for s in sets]
+    return sum((w > 0).sum(axis=1) for w in raw)
+
+
+def skinned_nodes(gltf: dict) -> dict[int, int]:
+    """mesh index -> skin of the nodes instancing it (only skinned nodes)."""
+    return {n["mesh"]: n["skin"] for n in gltf["nodes"] if "mesh" in n and "skin" in n}
+
+
+def accessor_bytes(source, index: int) -> bytes:
+    return read_accessor(source, index, f"accessor {index}").tobytes()
+
+
+def animation_signature(source) -> list:
+    """Per clip: channel targets and the decoded sampler data (input times, output values)."""
+    out = []
+    for animation in source.gltf.get("animations", []):
+        samplers = [(s.get("interpolation", "LINEAR"), accessor_bytes(source, s["input"]),
+                     accessor_bytes(source, s["output"])) for s in animation["samplers"]]
+        channels = [((c["target"].get("node"), c["target"]["path"]), samplers[c["sampler"]])
+                    for c in animation["channels"]]
+        out.append((animation.get("name"), channels))
+    return out
+
+
+def skin_signature(source) -> list:
+    return [(s["joints"], s.get("skeleton"), accessor_bytes(source, s["inverseBindMatrices"])
+             if "inverseBindMatrices" in s else None) for s in source.gltf.get("skins", [])]
+
+
+_LOD_CACHE: dict = {}
+
+
+@pytest.fixture(scope="module")
+def lod_run(tmp_path_factory):
+    """Runs ``skinlod lod`` once per (file, ratios, options) for every test of the module."""
+
+    def run(relative: str, ratios, *options: str):
+        key = (relative, tuple(ratios), options)
+        if key not in _LOD_CACHE:
+            source = data_file(relative)
+            folder = tmp_path_factory.mktemp(Path(relative).stem)
+            out = folder / Path(relative).name
+            timings = folder / "timings.json"
+            digest = sha256(source)
+            code = main(["lod", str(source), "-o", str(out), "--ratios", ",".join(f"{r:g}" for r in ratios),
+                         "--timings-json", str(timings), "-q", *options])
+            assert sha256(source) == digest, "the input must never be modified"
+            paths = [folder / f"{out.stem}_LOD{i}{out.suffix}" for i in range(len(ratios) + 1)]
+            _LOD_CACHE[key] = (code, source, paths, json.loads(timings.read_text()) if code == 0 else None)
+        return _LOD_CACHE[key]
+
+    return run
+
+
+# ---------------------------------------------------------------------------------------------- every data file
+
+@pytest.mark.parametrize("relative, ratios", LOD_CASES, ids=CASE_IDS)
+def test_lod_triangle_budget(lod_run, relative, ratios):
+    code, source, paths, timings = lod_run(relative, ratios)
+    assert code == 0
+    total = file_triangles(gltf_of(source).gltf)
+    assert all(p.is_file() for p in paths)
+    for path, ratio in zip(paths, [1.0, *ratios]):
+        target = max(1, round(ratio * total))
+        count = file_triangles(gltf_of(path).gltf)
+        assert within_budget(count, target), f"{path.name}: {count} triangles for {target} ({ratio} x {total})"
+    # The timings file says what it did: seconds of each stage, counts, and every mesh's targets.
+    assert set(timings["seconds"]) >= {"read", "poses", "decimate", "write", "total"}
+    assert timings["triangles"] == [file_triangles(gltf_of(p).gltf) for p in paths]
+    for mesh in timings["meshes"]:
+        assert len(mesh["targets"]) == len(mesh["reached"]) == len(paths)
+
+
+@pytest.mark.parametrize("relative, ratios", LOD_CASES, ids=CASE_IDS)
+def test_lod_outputs_are_valid(lod_run, relative, ratios):
+    _, _, paths, _ = lod_run(relative, ratios)
+    for path in paths:
+        assert_valid(path)
+
+
+@pytest.mark.parametrize("relative, ratios", LOD_CASES, ids=CASE_IDS)
+def test_lod_keeps_influence_cap_uvs_animations_skins(lod_run, relative, ratios):
+    _, source_path, paths, _ = lod_run(relative, ratios)
+    source = gltf_of(source_path)
+    skinned = skinned_nodes(source.gltf)
+    for path in paths:
+        out = gltf_of(path)
+        assert skinned_nodes(out.gltf) == skinned
+        for mesh_index, (before, after) in enumerate(zip(source.gltf["meshes"], out.gltf["meshes"])):
+            for prim in after["primitives"]:
+                attributes = set(prim["attributes"])
+                if mesh_index in skinned:
+                    assert stored_influences(out, prim).max() <= 4
+                    assert "JOINTS_1" not in attributes and "WEIGHTS_1" not in attributes
+                # The input primitives of the same material: their UV and colour sets are all still there.
+                same = [p for p in before["primitives"] if p.get("material") == prim.get("material")]
+                assert same, f"{path.name}: mesh {mesh_index} has a primitive of a new material"
+                kept = {a for p in same for a in p["attributes"] if a.startswith(("TEXCOORD_", "COLOR_"))}
+                assert kept <= attributes, f"{path.name}: mesh {mesh_index} lost {kept - attributes}"
+        assert animation_signature(out) == animation_signature(source)
+        assert skin_signature(out) == skin_signature(source)
+
+
+def test_lod_through_the_console_script(tmp_path):
+    source = data_file("khronos/Fox.glb")
+    script = Path(sys.executable).parent / "skinlod"
+    if not script.is_file():
+        script = shutil.which("skinlod")
+        if script is None:
+            pytest.skip("the skinlod console script is not installed")
+    digest = sha256(source)
+    out = tmp_path / "fox.glb"
+    done = subprocess.run([str(script), "lod", str(source), "-o", str(out), "--ratios", "0.5,0.25,0.1"],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert sha256(source) == digest
+    lines = done.stdout.splitlines()
+    assert any(line.startswith("time: read") and "decimate" in line and "write" in line for line in lines)
+    for i, ratio in enumerate([1.0, 0.5, 0.25, 0.1]):
+        path = tmp_path / f"fox_LOD{i}.glb"
+        assert within_budget(file_triangles(gltf_of(path).gltf), round(576 * ratio))
+        assert_valid(path)
+
+
+def test_rigid_parts_follow_the_budget_or_stay(tmp_path, capsys, lod_run):
+    """RobotExpressive is mostly rigid parts parented to joints: they are simplified too (without
+    JOINTS/WEIGHTS), or left exactly as they were with --skinned-only."""
+    relative = "threejs/RobotExpressive.glb"
+    _, source_path, paths, timings = lod_run(relative, RATIOS)
+    source = gltf_of(source_path)
+    rigid = {m["mesh_index"] for m in timings["meshes"] if m["kind"] == "rigid"}
+    assert len(rigid) == 12 and all(m["method"] == "static-optimal" for m in timings["meshes"]
+                                    if m["kind"] == "rigid")
+    last = gltf_of(paths[-1]).gltf
+    for mesh_index in rigid:
+        for prim in last["meshes"][mesh_index]["primitives"]:
+            assert not any(a.startswith(("JOINTS_", "WEIGHTS_")) for a in prim["attributes"])
+    assert sum(m["reached"][-1] for m in timings["meshes"] if m["kind"] == "rigid") < 0.2 * 2693
+
+    out = tmp_path / "robot.glb"
+    code, stdout, _ = run_cli(capsys, "lod", source_path, "-o", out, "--ratios", "0.5,0.1", "--skinned-only")
+    assert code == 0
+    for i, ratio in enumerate([1.0, 0.5, 0.1]):
+        result = gltf_of(tmp_path / f"robot_LOD{i}.glb").gltf
+        skinned_triangles = sum(result["accessors"][p["indices"]]["count"] // 3
+                                for m in (12, 13) for p in result["meshes"][m]["primitives"])
+        assert within_budget(skinned_triangles, round(544 * ratio))
+        written = gltf_of(tmp_path / f"robot_LOD{i}.glb")
+        for mesh_index in rigid:  # rigid meshes: the input's primitives, data unchanged
+            before, after = source.gltf["meshes"][mesh_index], result["meshes"][mesh_index]
+            assert len(before["primitives"]) == len(after["primitives"])
+            for p, q in zip(before["primitives"], after["primitives"]):
+                assert p.get("material") == q.get("material") and p["attributes"].keys() == q["attributes"].keys()
+                for name in p["attributes"]:
+                    assert accessor_bytes(source, p["attributes"][name]) == \
+                        accessor_bytes(written, q["attributes"][name])
+                assert accessor_bytes(source, p["indices"]) == accessor_bytes(written, q["indices"])
+        assert file_triangles(result) == 2693 + skinned_triangles
+    assert "kept 2693 triangles as they are (rigid meshes, skinned only)" in stdout
+
+
+def test_budget_moves_to_meshes_that_can_take_it(lod_run):
+    """red_robot at 0.1: two small shells stall above their share; the body takes the difference."""
+    _, _, paths, timings = lod_run("godot_tps_demo/red_robot.glb", RATIOS)
+    meshes = {m["name"]: m for m in timings["meshes"]}
+    assert meshes["Sphere.000"]["stalled"][-1] and meshes["Sphere.006"]["stalled"][-1]
+    body = meshes["Sphere.002"]
+    assert body["runs"] >= 2 and body["targets"][-1] < round(0.1 * body["input_triangles"])
+    assert within_budget(timings["triangles"][-1], round(0.1 * 12836))
+    assert abs(timings["triangles"][-1] - 1284) <= 2
+
+
+# ---------------------------------------------------------------------------------------------- options
+
+def test_max_influences_two(tmp_path, capsys):
+    source = data_file("khronos/CesiumMan.glb")
+    out = tmp_path / "man.glb"
+    code, _, err = run_cli(capsys, "lod", source, "-o", out, "--ratios", "0.5,0.1", "--max-influences", "2", "-q")
+    assert code == 0, err
+    for i in range(3):
+        path = tmp_path / f"man_LOD{i}.glb"
+        result = gltf_of(path)
+        for prim in result.gltf["meshes"][0]["primitives"]:
+            assert stored_influences(result, prim).max() <= 2
+        assert_valid(path)
+
+
+def test_layout_single(tmp_path, capsys):
+    source = data_file("threejs/RobotExpressive.glb")
+    out = tmp_path / "robot_lods.glb"
+    code, stdout, err = run_cli(capsys, "lod", source, "-o", out, "--ratios", "0.5,0.25", "--layout", "single")
+    assert code == 0, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["robot_lods.glb"]
+    assert_valid(out)
+    original = gltf_of(source).gltf
+    result = gltf_of(out).gltf
+    names = [m["name"] for m in result["meshes"]]
+    for mesh in original["meshes"]:
+        for level in range(3):
+            assert names.count(f"{mesh['name']}_LOD{level}") == 1
+    # Each level of a skinned mesh is instanced with the original node's skin; rigid levels have none.
+    node_skin = {}
+    for node in result["nodes"]:
+        if "mesh" in node:
+            node_skin[result["meshes"][node["mesh"]]["name"]] = node.get("skin")
+    original_skin = {original["meshes"][n["mesh"]]["name"]: n.get("skin") for n in original["nodes"] if "mesh" in n}
+    for name, skin in original_skin.items():
+        assert [node_skin[f"{name}_LOD{level}"] for level in range(3)] == [skin] * 3
+    assert skin_signature(gltf_of(out)) == skin_signature(gltf_of(source))
+
+
+@pytest.mark.parametrize("weights_type, total", [("u8", 255), ("u16", 65535)])
+def test_quantized_weights_sum_exactly(tmp_path, capsys, weights_type, total):
+    source = data_file("khronos/CesiumMan.glb")
+    out = tmp_path / "man.glb"
+    code, _, err = run_cli(capsys, "simplify", source, "-o", out, "--ratio", "0.25", "--weights-type", weights_type,
+                           "-q")
+    assert code == 0, err
+    result = gltf_of(out)
+    prim = result.gltf["meshes"][0]["primitives"][0]
+    accessor = result.gltf["accessors"][prim["attributes"]["WEIGHTS_0"]]
+    assert accessor["componentType"] == (5121 if total == 255 else 5123) and accessor["normalized"]
+    raw = read_accessor(result, prim["attributes"]["WEIGHTS_0"], "weights").astype(np.int64)
+    assert np.all(raw.sum(axis=1) == total)
+    joints = read_accessor(result, prim["attributes"]["JOINTS_0"], "joints")
+    assert np.all(joints[raw == 0] == 0)
+    assert_valid(out)
+
+
+def test_simplify_target_faces(tmp_path, capsys):
+    for relative, target in (("khronos/CesiumMan.glb", 1000), ("threejs/RobotExpressive.glb", 700)):
+        source = data_file(relative)
+        out = tmp_path / f"{Path(relative).stem}_lo.glb"
+        timings = tmp_path / "t.json"
+        code, stdout, err = run_cli(capsys, "simplify", source, "-o", out, "--target-faces", target,
+                                    "--timings-json", timings)
+        assert code == 0, err
+        count = file_triangles(gltf_of(out).gltf)
+        assert within_budget(count, target), (relative, count)
+        assert f"{out}: {count} triangles" in stdout
+        assert json.loads(timings.read_text())["triangles"] == [count]
+        assert_valid(out)
+
+
+# ---------------------------------------------------------------------------------------------- inspect
+
+def test_inspect_text_and_json(capsys):
+    source = data_file("threejs/RobotExpressive.glb")
+    code, text, _ = run_cli(capsys, "inspect", source)
+    assert code == 0
+    for fragment in ("triangles:        3237 (544 skinned, 2693 rigid in 12 unskinned meshes)",
+                     "vertices:         1108 stored / 276 welded", "7214 / ",
+                     "joints:           43 (2 skins", "max influences:   4",
+                     "influences:       356/272/237/243", "weight sums:      1.000-1.755",
+                     "animations:       14 clips: Dance 81 keys 3.33 s", "232 boundary / 0 non-manifold edges"):
+        assert fragment in text, fragment
+    code, text, _ = run_cli(capsys, "inspect", source, "--json")
+    assert code == 0
+    info = json.loads(text)
+    assert info["all_triangles"] == 3237 and info["triangles"] == 544 and info["rigid_triangles"] == 2693
+    assert info["all_vertices_stored"] == 7214 and info["all_boundary_edges"] == 232
+    assert len(info["animations"]) == 14 and len(info["rigid_meshes"]) == 12
+
+
+def test_inspect_cesium_man(capsys):
+    code, text, _ = run_cli(capsys, "inspect", data_file("khronos/CesiumMan.glb"))
+    assert code == 0
+    for fragment in ("triangles:        4672 (4672 skinned)", "3273 stored / 2338 welded", "joints:           19",
+                     "458/1678/717/420", "weight sums:      0.185-1.000", "1 clip: animation0 49 keys 2.00 s",
+                     "closed 2-manifold", "renormalised weights on 210 of 3273 vertices"):
+        assert fragment in text, fragment
+
+
+# ---------------------------------------------------------------------------------------------- bad input
+
+def tiny_png() -> bytes:
+    import zlib
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+    header = struct.pack(">IIBBBBB", 1, 1, 8, 2, 0, 0, 0)
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(b"\0\0\0\0")) + \
+        chunk(b"IEND", b"")
+
+
+def unskinned_file(path: Path) -> Path:
+    positions, triangles, _, _ = strip_geometry(2)
+    b = Builder()
+    b.gltf["meshes"] = [{"name": "plain", "primitives": [{"attributes": {
+        "POSITION": b.accessor(positions, bounds=True)}, "indices": b.accessor(triangles.ravel())}]}]
+    b.gltf["nodes"] = [{"name": "plain", "mesh": 0}]
+    b.gltf["scenes"] = [{"nodes": [0]}]
+    return b.finish_glb(path)
+
+
+def bad_inputs(folder: Path) -> dict[str, Path]:
+    fox = data_file("khronos/Fox.glb").read_bytes()
+    truncated = folder / "truncated.glb"
+    truncated.write_bytes(fox[:len(fox) // 2])
+    png = folder / "picture.glb"
+    png.write_bytes(tiny_png())
+    empty = folder / "empty.glb"
+    empty.write_bytes(b"")
+    return {"truncated": truncated, "png": png, "no skin": unskinned_file(folder / "plain.glb"), "empty": empty}
+
+
+@pytest.mark.parametrize("command", ["simplify", "lod", "inspect"])
+def test_bad_files_exit_1_with_one_line(tmp_path, capsys, command):
+    for what, path in bad_inputs(tmp_path).items():
+        digest = sha256(path)
+        argv = {"simplify": ["simplify", path, "-o", tmp_path / "out.glb", "--ratio", "0.5"],
+                "lod": ["lod", path, "-o", tmp_path / "out.glb", "--ratios", "0.5"],
+                "inspect": ["inspect", path]}[command]
+        code, _, err = run_cli(capsys, *argv)
+        assert code == 1, (what, err)
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("skinlod: error: "), (what, err)
+        assert "Traceback" not in err
+        assert sha256(path) == digest
+    assert not list(tmp_path.glob("out*.glb"))
+
+
+def test_missing_file_and_no_skin_messages(tmp_path, capsys):
+    code, _, err = run_cli(capsys, "lod", tmp_path / "nope.glb", "-o", tmp_path / "out.glb")
+    assert code == 1 and err.strip() == f"skinlod: error: {tmp_path / 'nope.glb'}: no such file"
+    plain = unskinned_file(tmp_path / "plain.glb")
+    code, _, err = run_cli(capsys, "simplify", plain, "-o", tmp_path / "out.glb", "--ratio", "0.5")
+    assert code == 1 and "no skinned mesh" in err
+
+
+@pytest.mark.parametrize("argv", [
+    ["simplify", "{src}", "-o", "{out}", "--ratio", "0"],
+    ["simplify", "{src}", "-o", "{out}", "--ratio", "2"],
+    ["lod", "{src}", "-o", "{out}", "--ratios", "0.5,0"],
+    ["lod", "{src}", "-o", "{out}", "--ratios", "2"],
+    ["simplify", "{src}", "-o", "{out}", "--target-faces", "0"],
+    ["simplify", "{src}", "-o", "{out}"],  # neither --ratio nor --target-faces
+    ["lod", "{src}", "-o", "{out}", "--max-influences", "17"],
+])
+def test_bad_usage_exits_2(tmp_path, capsys, argv):
+    source = skinned_strip(tmp_path / "strip.glb")
+    digest = sha256(source)
+    code, _, err = run_cli(capsys, *[a.format(src=source, out=tmp_path / "out.glb") for a in argv])
+    assert code == 2
+    assert err.strip().splitlines()[-1].startswith("skinlod ") and "error:" in err
+    assert sha256(source) == digest and not list(tmp_path.glob("out*"))
+
+
+def test_output_equal_to_input_is_refused(tmp_path, capsys):
+    source = tmp_path / "strip.glb"
+    skinned_strip(source)
+    digest = sha256(source)
+    for argv in (["simplify", source, "-o", source, "--ratio", "0.5"],
+                 ["lod", source, "-o", source, "--ratios", "0.5", "--layout", "single"],
+                 ["lod", source, "-o", source, "--ratios", "0.5"],
+                 ["simplify", source, "-o", tmp_path / "." / "strip.glb", "--ratio", "0.5"],
+                 ["simplify", source, "-o", tmp_path / "out.glb", "--ratio", "0.5", "--timings-json", source]):
+        code, _, err = run_cli(capsys, *argv)
+        assert code == 1, argv
+        assert err.startswith("skinlod: error: ") and len(err.strip().splitlines()) == 1
+        assert sha256(source) == digest
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["strip.glb"]
+
+
+@pytest.mark.parametrize("command", ["simplify", "lod", "inspect", "evaluate", "demo"])
+def test_help_of_every_command(capsys, command):
+    code, out, _ = run_cli(capsys, command, "--help")
+    assert code == 0
+    assert "examples:" in out and f"skinlod {command}" in out
+
+
+def test_top_level_help_and_no_command(capsys):
+    code, out, _ = run_cli(capsys, "--help")
+    assert code == 0 and "simplify" in out and "lod" in out and "inspect" in out
+    code, _, _ = run_cli(capsys)
+    assert code == 2
