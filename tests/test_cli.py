@@ -203,11 +203,7 @@ def test_lod_keeps_influence_cap_uvs_animations_skins(lod_run, relative, ratios)
 
 def test_lod_through_the_console_script(tmp_path):
     source = data_file("khronos/Fox.glb")
-    script = Path(sys.executable).parent / "skinlod"
-    if not script.is_file():
-        script = shutil.which("skinlod")
-        if script is None:
-            pytest.skip("the skinlod console script is not installed")
+    script = console_script()
     digest = sha256(source)
     out = tmp_path / "fox.glb"
     done = subprocess.run([str(script), "lod", str(source), "-o", str(out), "--ratios", "0.5,0.25,0.1"],
@@ -220,6 +216,36 @@ def test_lod_through_the_console_script(tmp_path):
         path = tmp_path / f"fox_LOD{i}.glb"
         assert within_budget(file_triangles(gltf_of(path).gltf), round(576 * ratio))
         assert_valid(path)
+
+
+def console_script() -> str:
+    script = Path(sys.executable).parent / "skinlod"
+    if script.is_file():
+        return str(script)
+    found = shutil.which("skinlod")
+    if found is None:
+        pytest.skip("the skinlod console script is not installed")
+    return found
+
+
+def test_console_script_exit_codes(tmp_path):
+    """The installed script's real exit codes and stderr: 0, 1 on bad input, 2 on bad usage."""
+    script = console_script()
+    source = skinned_strip(tmp_path / "strip.glb")
+    digest = sha256(source)
+
+    def run(*argv):
+        return subprocess.run([script, *map(str, argv)], capture_output=True, text=True, timeout=120)
+
+    done = run("simplify", source, "-o", tmp_path / "half.glb", "--ratio", "0.5", "-q")
+    assert done.returncode == 0 and done.stderr == "" and (tmp_path / "half.glb").is_file()
+    done = run("simplify", tmp_path / "missing.glb", "-o", tmp_path / "x.glb", "--ratio", "0.5")
+    assert done.returncode == 1 and done.stderr.startswith("skinlod: error: ") and done.stderr.count("\n") == 1
+    done = run("simplify", source, "-o", source, "--ratio", "0.5")
+    assert done.returncode == 1 and "refusing to overwrite the input" in done.stderr
+    done = run("lod", source, "-o", tmp_path / "x.glb", "--ratios", "0")
+    assert done.returncode == 2 and "a ratio must be in (0, 1]" in done.stderr
+    assert sha256(source) == digest
 
 
 def test_rigid_parts_follow_the_budget_or_stay(tmp_path, capsys, lod_run):
@@ -394,9 +420,9 @@ def unskinned_file(path: Path) -> Path:
 
 
 def bad_inputs(folder: Path) -> dict[str, Path]:
-    fox = data_file("khronos/Fox.glb").read_bytes()
+    whole = skinned_strip(folder / "whole.glb").read_bytes()
     truncated = folder / "truncated.glb"
-    truncated.write_bytes(fox[:len(fox) // 2])
+    truncated.write_bytes(whole[:len(whole) // 2])
     png = folder / "picture.glb"
     png.write_bytes(tiny_png())
     empty = folder / "empty.glb"

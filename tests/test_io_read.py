@@ -91,6 +91,29 @@ def test_data_file_matches_readme(relative):
     assert sha256(path) == digest, "reading must not modify the input"
 
 
+def test_rigid_parts_of_robot_expressive():
+    """RobotExpressive's 12 unskinned meshes (parented to joint nodes) are read as one-bone records."""
+    asset = read_gltf(data_file("threejs/RobotExpressive.glb"))
+    assert [m.name for m in asset.meshes] == ["Hand.R", "Hand.L"]
+    rigid = asset.rigid_meshes
+    assert len(rigid) == 12 and sum(len(m.faces) for m in rigid) == 3237 - 544
+    nodes = asset.gltf["nodes"]
+    joints = {int(j) for s in asset.skeletons.values() for j in s.joint_nodes}
+    parent = {c: i for i, n in enumerate(nodes) for c in n.get("children", [])}
+    for mesh in rigid:
+        assert mesh.skin_index is None and not mesh.is_skinned
+        assert mesh.joints.shape == (len(mesh.vertices), 1) and np.all(mesh.joints == 0)
+        assert np.all(mesh.weights == 1.0)
+        assert all("skin" not in nodes[n] and parent.get(n) in joints for n in mesh.node_indices)
+        assert np.all(mesh.faces == mesh.wedge_vertex[mesh.face_wedges])
+    head = asset.mesh(2)
+    assert head.name == "Head" and len(head.morph_targets) == 3 and len(head.primitive_attributes) == 3
+    info = inspect(asset)
+    assert info["rigid_triangles"] == 2693 and info["all_vertices_stored"] == 7214
+    assert info["all_boundary_edges"] == 232
+    assert read_gltf(data_file("threejs/RobotExpressive.glb"), rigid=False).rigid_meshes == []
+
+
 def test_readme_reports_renormalisation_and_weld():
     asset = read_gltf(data_file("khronos/CesiumMan.glb"))
     report = asset.meshes[0].report
