@@ -140,7 +140,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", type=Path, required=True, help="output .glb or .gltf (never the input)")
     target = p.add_mutually_exclusive_group(required=True)
     target.add_argument("--ratio", type=_ratio, help="keep this fraction of the triangles, in (0, 1]")
-    target.add_argument("--target-faces", type=_positive_int, help="keep about this many triangles")
+    target.add_argument("--target-faces", type=_positive_int,
+                        help="keep about this many triangles over the meshes simplified (the whole file, or its "
+                             "skinned meshes with --skinned-only)")
     _add_simplify_options(p)
 
     p = sub.add_parser("lod", help="write an LOD chain from one decimation run",
