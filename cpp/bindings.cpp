@@ -87,7 +87,8 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
                       const CArray<double>& poses, std::vector<std::size_t> face_targets,
                       int max_influences, const std::string& placement, const std::string& weight_mode,
                       int max_rounds, double weight_regularization, double boundary_weight,
-                      double max_error, bool check_flips, double flip_min_cos, bool guard_slivers,
+                      double max_error, bool check_flips, double flip_min_cos, double flip_crushed_ratio,
+                      bool flip_skip_folded, bool guard_slivers,
                       double min_quality, int max_valence, std::optional<py::function> progress,
                       int progress_interval) {
   require_shape(vertices, "vertices", {-1, 3});
@@ -115,6 +116,8 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
   params.max_error = max_error;
   params.check_flips = check_flips;
   params.flip_min_cos = flip_min_cos;
+  params.flip_crushed_ratio = flip_crushed_ratio;
+  params.flip_skip_folded = flip_skip_folded;
   params.guard_slivers = guard_slivers;
   params.min_quality = min_quality;
   params.max_valence = max_valence;
@@ -234,7 +237,8 @@ PYBIND11_MODULE(_core, m) {
         py::arg("max_influences") = 4, py::arg("placement") = "optimal", py::arg("weight_mode") = "solve",
         py::arg("max_rounds") = 8, py::arg("weight_regularization") = 1e-4,
         py::arg("boundary_weight") = 1.0, py::arg("max_error") = std::numeric_limits<double>::infinity(),
-        py::arg("check_flips") = true, py::arg("flip_min_cos") = 0.0, py::arg("guard_slivers") = true,
+        py::arg("check_flips") = true, py::arg("flip_min_cos") = 0.0, py::arg("flip_crushed_ratio") = 0.5,
+        py::arg("flip_skip_folded") = true, py::arg("guard_slivers") = true,
         py::arg("min_quality") = 0.1, py::arg("max_valence") = 12, py::arg("progress") = py::none(),
         py::arg("progress_interval") = 2000,
         "Greedy skinned-quadric decimation to each face target; returns (levels, report).");

@@ -76,8 +76,10 @@ BuiltMesh build_mesh(const double* V, std::size_t nv, const std::int64_t* F, std
       ++out.report.degenerate_faces;
       continue;
     }
-    std::array<int, 3> key = {c[0], c[1], c[2]};
-    std::sort(key.begin(), key.end());
+    // Same corners in the same winding: a duplicate. The opposite winding is the back of a
+    // double-sided card and is kept.
+    const int first = static_cast<int>(std::min_element(c, c + 3) - c);
+    const std::array<int, 3> key = {c[first], c[(first + 1) % 3], c[(first + 2) % 3]};
     if (!seen.insert(key).second) {
       ++out.report.duplicate_faces;
       continue;

@@ -12,7 +12,7 @@ namespace skinlod {
 struct MeshBuildReport {
   int split_vertices = 0;         // extra copies made so that non-manifold faces could be added
   int degenerate_faces = 0;       // repeated corner index or exactly zero area: removed
-  int duplicate_faces = 0;        // same three vertices as an earlier face: removed
+  int duplicate_faces = 0;        // same three vertices in the same winding as an earlier face: removed
   int unreferenced_vertices = 0;  // used by no face: left out
 };
 

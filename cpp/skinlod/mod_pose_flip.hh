@@ -20,6 +20,8 @@ class ModPoseFlipT : public OpenMesh::Decimater::ModBaseT<MeshT> {
   void set_min_cos(double c) { min_cos_ = c; }
   // In an example pose, faces posed to less than this fraction of their rest area are exempt.
   void set_crushed_area_ratio(double r) { crushed_area_ratio_ = r; }
+  // In an example pose, faces folded over by the pose (see folded()) are exempt.
+  void set_skip_folded(bool b) { skip_folded_ = b; }
 
   void initialize() override { context_ = &SimplifyContext::of(Base::mesh()); }
 
@@ -30,6 +32,14 @@ class ModPoseFlipT : public OpenMesh::Decimater::ModBaseT<MeshT> {
     const int P = c.state.n_poses;
     posed_new_.resize(P);
     for (int j = 0; j < P; ++j) posed_new_[j] = skin_point(c.poses, j, cand.fit.weights, cand.fit.position);
+    // The local frame of the merged vertex: its heaviest bone.
+    int frame_bone = cand.fit.weights.empty() ? 0 : cand.fit.weights[0].bone;
+    double heaviest = -1.0;
+    for (const Influence& inf : cand.fit.weights)
+      if (inf.weight > heaviest) {
+        heaviest = inf.weight;
+        frame_bone = inf.bone;
+      }
 
     const int v0 = ci.v0.idx(), v1 = ci.v1.idx();
     for (const auto end : {ci.v0, ci.v1}) {
@@ -51,10 +61,14 @@ class ModPoseFlipT : public OpenMesh::Decimater::ModBaseT<MeshT> {
         if (flips(x, moved, cand.fit.position, 0.0)) return float(Base::ILLEGAL_COLLAPSE);
         // A face that a pose crushes (linear blend skinning folds it at a sharp bend) has no
         // reliable orientation there; only faces keeping a fair share of their rest area count.
-        const double rest_area2 = ((x[1] - x[0]) % (x[2] - x[0])).sqrnorm();
+        const Vec3 rest_normal = (x[1] - x[0]) % (x[2] - x[0]);
+        const double rest_area2 = rest_normal.sqrnorm();
         const double min_area2 = crushed_area_ratio_ * crushed_area_ratio_ * rest_area2;
         for (int j = 0; j < P; ++j) {
           for (int i = 0; i < 3; ++i) x[i] = c.state.posed_point(idx[i], j);
+          // Likewise a face that the pose folds over: its posed normal is turned away from where
+          // the bone carries its rest normal. Its orientation in this pose says nothing.
+          if (skip_folded_ && folded(x, rest_normal, c.poses.matrix(j, frame_bone))) continue;
           if (flips(x, moved, posed_new_[j], min_area2)) return float(Base::ILLEGAL_COLLAPSE);
         }
       }
@@ -63,6 +77,14 @@ class ModPoseFlipT : public OpenMesh::Decimater::ModBaseT<MeshT> {
   }
 
  private:
+  static bool folded(const Vec3 x[3], const Vec3& rest_normal, const double* m) {
+    const Vec3 posed = (x[1] - x[0]) % (x[2] - x[0]);
+    const Vec3 carried(m[0] * rest_normal[0] + m[1] * rest_normal[1] + m[2] * rest_normal[2],
+                       m[4] * rest_normal[0] + m[5] * rest_normal[1] + m[6] * rest_normal[2],
+                       m[8] * rest_normal[0] + m[9] * rest_normal[1] + m[10] * rest_normal[2]);
+    return (posed | carried) <= 0.0;
+  }
+
   // Does moving corner `moved` of triangle x to `to` turn its normal by more than acos(min_cos)?
   // Faces whose squared doubled area is at most min_area2 before the move are not tested.
   bool flips(const Vec3 x[3], int moved, const Vec3& to, double min_area2) const {
@@ -81,7 +103,8 @@ class ModPoseFlipT : public OpenMesh::Decimater::ModBaseT<MeshT> {
   SimplifyContext* context_ = nullptr;
   std::vector<Vec3> posed_new_;
   double min_cos_ = 0.0;
-  double crushed_area_ratio_ = 0.25;
+  double crushed_area_ratio_ = 0.5;
+  bool skip_folded_ = true;
 };
 
 }  // namespace skinlod

@@ -151,6 +151,8 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
   if (params.check_flips) {
     decimater.add(flip);
     decimater.module(flip).set_min_cos(params.flip_min_cos);
+    decimater.module(flip).set_crushed_area_ratio(params.flip_crushed_ratio);
+    decimater.module(flip).set_skip_folded(params.flip_skip_folded);
   }
   if (params.guard_slivers) {
     decimater.add(sliver);

@@ -19,6 +19,8 @@ struct SimplifyParams {
   double max_error = std::numeric_limits<double>::infinity();  // E bound: stop before exceeding it
   bool check_flips = true;    // ModPoseFlip: no triangle flips in any example pose
   double flip_min_cos = 0.0;
+  double flip_crushed_ratio = 0.5;   // faces a pose shrinks below this area fraction are exempt there
+  bool flip_skip_folded = true;      // faces a pose folds over are exempt there
   bool guard_slivers = true;  // ModSliverGuard
   double min_quality = 0.1;
   int max_valence = 12;

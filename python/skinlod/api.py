@@ -260,20 +260,23 @@ def simplify(
         )
     cap = UNCAPPED_INFLUENCES if max_influences is None else int(max_influences)
 
-    raw_levels, stats = _core.simplify(
-        v, f, j, w, example_poses, targets,
-        max_influences=cap,
-        placement=preset["placement"],
-        weight_mode=preset["weights"],
-        weight_regularization=float(weight_regularization),
-        boundary_weight=float(boundary_weight),
-        max_error=math.inf if max_error is None else float(max_error),
-        check_flips=bool(check_flips),
-        guard_slivers=bool(guard_slivers),
-        min_quality=float(min_quality),
-        max_valence=int(max_valence),
-        progress=progress,
-    )
+    try:
+        raw_levels, stats = _core.simplify(
+            v, f, j, w, example_poses, targets,
+            max_influences=cap,
+            placement=preset["placement"],
+            weight_mode=preset["weights"],
+            weight_regularization=float(weight_regularization),
+            boundary_weight=float(boundary_weight),
+            max_error=math.inf if max_error is None else float(max_error),
+            check_flips=bool(check_flips),
+            guard_slivers=bool(guard_slivers),
+            min_quality=float(min_quality),
+            max_valence=int(max_valence),
+            progress=progress,
+        )
+    except ValueError as exc:  # the core's own input checks (e.g. no usable face left)
+        raise InputError(str(exc)) from None
     stats = dict(stats)
     for key, label in (
         ("split_vertices", "duplicated {} vertices so that non-manifold faces could be kept"),
