@@ -119,10 +119,20 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
     weights[vh.idx()] = read_influences(input, built.source_vertex[vh.idx()], poses.n_bones);
   context.state = compute_posed_state(mesh, weights, poses, params.quadrics);
   // Every level obeys the cap, the first one (the input itself) included.
+  // The reduced weights should reproduce the vertex's own deformation, so they are fitted to a
+  // point quadric per pose, |x_j - x_j(original weights)|^2, rather than to its face planes
+  // (which leave sliding along the surface free).
+  std::vector<double> point_quadrics(static_cast<std::size_t>(poses.n_poses) * 10);
   for (const auto vh : mesh.vertices()) {
     Influences& w = weights[vh.idx()];
     if (static_cast<int>(w.size()) <= params.fit.max_influences) continue;
-    w = context.fitter.cap_weights(context.state.quadric(vh.idx()), mesh.point(vh), w);
+    for (int j = 0; j < poses.n_poses; ++j) {
+      const Vec3 x = context.state.posed_point(vh.idx(), j);
+      double* q = &point_quadrics[10 * j];
+      const double qx[10] = {1, 0, 0, -x[0], 1, 0, -x[1], 1, -x[2], x.sqrnorm()};
+      std::copy(qx, qx + 10, q);
+    }
+    w = context.fitter.cap_weights(point_quadrics.data(), mesh.point(vh), w);
     ++report.capped_input_vertices;
   }
   mesh.add_property(context.weights, "skinlod:weights");
