@@ -235,7 +235,7 @@ PYBIND11_MODULE(_core, m) {
   m.def("simplify", &simplify_py, py::arg("vertices"), py::arg("faces"), py::arg("joints"),
         py::arg("weights"), py::arg("poses"), py::arg("face_targets"), py::kw_only(),
         py::arg("max_influences") = 4, py::arg("placement") = "optimal", py::arg("weight_mode") = "solve",
-        py::arg("max_rounds") = 8, py::arg("weight_regularization") = 1e-4,
+        py::arg("max_rounds") = 4, py::arg("weight_regularization") = 1e-4,
         py::arg("boundary_weight") = 1.0, py::arg("max_error") = std::numeric_limits<double>::infinity(),
         py::arg("check_flips") = true, py::arg("flip_min_cos") = 0.0, py::arg("flip_crushed_ratio") = 0.5,
         py::arg("flip_skip_folded") = true, py::arg("guard_slivers") = true,

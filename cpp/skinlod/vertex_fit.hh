@@ -22,7 +22,7 @@ struct FitParams {
   Placement placement = Placement::Optimal;
   WeightMode weights = WeightMode::Solve;
   int max_influences = 4;              // n: at most n bones per vertex (1..32)
-  int max_rounds = 8;                  // alternations of position and weight steps
+  int max_rounds = 4;                  // alternations of position and weight steps (more change little: bench)
   double tolerance = 1e-4;             // stop when E decreases by less than this fraction
   double weight_regularization = 1e-4; // lambda relative to mean diagonal of H (method.md)
   double placement_rank_tolerance = 1e-3;  // eigenvalues below this x largest are dropped
