@@ -166,9 +166,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("evaluate", help="surface error of a simplified file against its original, over poses",
                        formatter_class=argparse.RawDescriptionHelpFormatter,
                        epilog="examples:\n  skinlod evaluate CesiumMan.glb CesiumMan_LOD2.glb --poses anim:32\n"
-                              "  skinlod evaluate body.glb body_lo.glb --poses random:16:40:7 --json\n")
-    p.add_argument("original", type=Path)
-    p.add_argument("simplified", type=Path)
+                              "  skinlod evaluate body.glb body_lo.glb --poses random:16:40:7 --json\n"
+                              "  skinlod evaluate Fox.glb fox_skinlod.glb fox_static.glb --plot fox.png   # methods side by side\n")
+    p.add_argument("original", type=Path, help="the input file the LODs were made from")
+    p.add_argument("simplified", type=Path, nargs="+", help="one or more simplified files (e.g. one per method)")
     p.add_argument("--poses", default="auto", metavar="SPEC",
                    help="test poses (default: 32 held-out animation frames, or 32 random poses with seed 1000)")
     p.add_argument("--json", action="store_true", help="machine-readable output")
@@ -314,22 +315,28 @@ def _json_default(x):
 def cmd_evaluate(args) -> int:
     from skinlod.evaluate import evaluate_files
 
-    for path in (args.original, args.simplified):
+    for path in (args.original, *args.simplified):
         if not path.exists():
             raise InputError(f"{path}: no such file")
     table = evaluate_files(args.original, args.simplified, poses=args.poses)
     if args.json:
         print(json.dumps(table, indent=2, default=_json_default))
     else:
-        for mesh in table["meshes"]:
-            print(f"{mesh['name']}: {mesh['original_faces']} -> {mesh['simplified_faces']} triangles, "
-                  f"{len(mesh['rms_percent'])} poses ({table['poses']})")
-            print(f"  RMS  mean {mesh['mean_rms_percent']:.4f} %  max {max(mesh['rms_percent']):.4f} % of the bbox diagonal")
-            print(f"  Hausdorff mean {mesh['mean_max_percent']:.4f} %  max {max(mesh['max_percent']):.4f} %")
+        n_poses = len(next(iter(table["pose_labels"].values())))
+        print(f"{n_poses} test poses ({args.poses}); errors in % of the original's rest bounding-box diagonal")
+        print(f"{'file':32s} {'mesh':24s} {'triangles':>15s} {'RMS mean':>9s} {'RMS worst':>9s} {'max mean':>9s} {'max worst':>9s}")
+        for entry in table["files"]:
+            for mesh in entry["meshes"]:
+                tris = f"{mesh['original_faces']}->{mesh['simplified_faces']}"
+                print(f"{Path(entry['file']).name[:32]:32s} {mesh['name'][:24]:24s} {tris:>15s} "
+                      f"{mesh['mean_rms_percent']:9.4f} {max(mesh['rms_percent']):9.4f} "
+                      f"{mesh['mean_max_percent']:9.4f} {max(mesh['max_percent']):9.4f}")
     if args.plot:
         from skinlod.evaluate import plot_pose_errors
 
         plot_pose_errors(table, args.plot)
+        if not args.json:
+            print(f"wrote {args.plot}")
     return 0
 
 
