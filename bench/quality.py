@@ -144,12 +144,15 @@ def evaluate_file(name: str, path: Path, ratios: list[float], methods: list[str]
                     "examples": first[0].labels, "held_out": first[1].labels, "methods": {}}
     packed = gltfpack_levels(path, [1.0] + ratios, asset) if "gltfpack" in methods else {}
     if isinstance(packed, dict) and packed:
-        # gltfpack rewrites the scene (merges meshes, may bake transforms): compare only where its
-        # unsimplified output poses like the original.
+        # gltfpack rewrites the scene (merges meshes, may bake transforms, stores weights as u8): compare
+        # only where its unsimplified output poses like the original, up to that encoding (about
+        # 0.003 % of the diagonal on CesiumMan) and its cap of 4 influences (0.033 % on MakeHuman).
         for s in skins:
             full = packed[1.0].get(s)
-            ok = full is not None and pose_errors(originals[s], full, poses[s][1].matrices[:4], samples_per_pose=2000,
-                                                  rest_pose=asset.bone_matrices(s)).mean_rms < 1e-3
+            floor = None if full is None else pose_errors(originals[s], full, poses[s][1].matrices[:4],
+                                                          samples_per_pose=2000, rest_pose=asset.bone_matrices(s))
+            result.setdefault("gltfpack_unsimplified_rms", {})[str(s)] = None if floor is None else floor.mean_rms
+            ok = floor is not None and floor.mean_rms < 0.1  # a broken rig is off by percents
             if not ok:
                 packed = "gltfpack's unsimplified output does not pose like the input (not comparable)"
                 break

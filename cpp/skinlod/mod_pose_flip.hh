@@ -23,7 +23,25 @@ class ModPoseFlipT : public OpenMesh::Decimater::ModBaseT<MeshT> {
   // In an example pose, faces folded over by the pose (see folded()) are exempt.
   void set_skip_folded(bool b) { skip_folded_ = b; }
 
-  void initialize() override { context_ = &SimplifyContext::of(Base::mesh()); }
+  void initialize() override {
+    context_ = &SimplifyContext::of(Base::mesh());
+    // A pose whose bone matrices are all the identity is the rest pose again: checked once.
+    const BonePoses& poses = context_->poses;
+    checked_poses_.clear();
+    for (int j = 0; j < poses.n_poses; ++j) {
+      bool identity = true;
+      for (int b = 0; b < poses.n_bones && identity; ++b) {
+        const double* m = poses.matrix(j, b);
+        for (int r = 0; r < 3 && identity; ++r)
+          for (int c = 0; c < 4; ++c)
+            if (m[4 * r + c] != (r == c ? 1.0 : 0.0)) {
+              identity = false;
+              break;
+            }
+      }
+      if (!identity) checked_poses_.push_back(j);
+    }
+  }
 
   float collapse_priority(const CollapseInfo& ci) override {
     SimplifyContext& c = *context_;
@@ -31,7 +49,7 @@ class ModPoseFlipT : public OpenMesh::Decimater::ModBaseT<MeshT> {
     const CollapseCandidate& cand = c.candidate(mesh.edge_handle(ci.v0v1));
     const int P = c.state.n_poses;
     posed_new_.resize(P);
-    for (int j = 0; j < P; ++j) posed_new_[j] = skin_point(c.poses, j, cand.fit.weights, cand.fit.position);
+    for (const int j : checked_poses_) posed_new_[j] = skin_point(c.poses, j, cand.fit.weights, cand.fit.position);
     // The local frame of the merged vertex: its heaviest bone.
     int frame_bone = cand.fit.weights.empty() ? 0 : cand.fit.weights[0].bone;
     double heaviest = -1.0;
@@ -64,7 +82,7 @@ class ModPoseFlipT : public OpenMesh::Decimater::ModBaseT<MeshT> {
         const Vec3 rest_normal = (x[1] - x[0]) % (x[2] - x[0]);
         const double rest_area2 = rest_normal.sqrnorm();
         const double min_area2 = crushed_area_ratio_ * crushed_area_ratio_ * rest_area2;
-        for (int j = 0; j < P; ++j) {
+        for (const int j : checked_poses_) {
           for (int i = 0; i < 3; ++i) x[i] = c.state.posed_point(idx[i], j);
           // Likewise a face that the pose folds over: its posed normal is turned away from where
           // the bone carries its rest normal. Its orientation in this pose says nothing.
@@ -102,6 +120,7 @@ class ModPoseFlipT : public OpenMesh::Decimater::ModBaseT<MeshT> {
 
   SimplifyContext* context_ = nullptr;
   std::vector<Vec3> posed_new_;
+  std::vector<int> checked_poses_;  // example poses that are not the rest pose
   double min_cos_ = 0.0;
   double crushed_area_ratio_ = 0.5;
   bool skip_folded_ = true;

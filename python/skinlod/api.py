@@ -25,7 +25,9 @@ __all__ = ["simplify", "SimplifyResult", "Level", "METHODS", "prepare_skin", "pr
 METHODS: dict[str, dict[str, str]] = {
     "skinlod": {"poses": "examples", "placement": "optimal", "weights": "solve"},
     "static": {"poses": "rest", "placement": "endpoint", "weights": "endpoint"},
-    "static-optimal": {"poses": "rest", "placement": "optimal", "weights": "solve"},
+    # In the rest pose alone the weights do not change E, so solving them returns the regularisation
+    # target, the interpolated weights: "interpolate" is the same answer without the QP.
+    "static-optimal": {"poses": "rest", "placement": "optimal", "weights": "interpolate"},
     "mohr-gleicher": {"poses": "examples", "placement": "endpoint", "weights": "endpoint"},
     "decoro": {"poses": "examples", "placement": "optimal", "weights": "interpolate"},
 }
