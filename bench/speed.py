@@ -15,6 +15,8 @@ Cases
   poses    MakeHuman subdiv1 (107k) -> 10,000 triangles with 1, 4, 16, 64 poses
   size     MakeHuman base / subdiv1 / subdiv2 -> 10 % with 16 poses, skinlod and stock
   cap      MakeHuman subdiv1 -> 10,000 with 16 poses and 1, 2, 4, 8 influences or none
+  host     MakeHuman base -> 10 %: the same modules in OpenMesh's DecimaterT vs skinlod's EdgeDecimaterT
+           (time and held-out error)
 """
 from __future__ import annotations
 
@@ -66,12 +68,17 @@ def worker(job: dict) -> dict:
         poses = random_poses(asset, mesh.skin_index, job["poses"], max_angle_deg=45.0, seed=0).matrices
         t0 = time.perf_counter()
         r = simplify(mesh.vertices, mesh.faces, mesh.joints, mesh.weights, poses, target_faces=target,
-                     method=job["kind"], max_influences=job.get("cap", 4))
+                     method=job["kind"], max_influences=job.get("cap", 4), host=job.get("host", "edge"))
         out["seconds"] = time.perf_counter() - t0
         out["collapses"] = int(r.stats["collapses"])
         out["solves"] = int(r.stats["solves"])
         out["seconds_setup"] = float(r.stats["seconds_setup"])
         out["triangles"] = int(len(r.faces))
+        if job.get("held_out"):
+            from skinlod.evaluate import pose_errors
+
+            held = random_poses(asset, mesh.skin_index, 16, max_angle_deg=45.0, seed=1).matrices
+            out["held_out_rms_percent"] = float(pose_errors(mesh, r, held, samples_per_pose=5000).mean_rms)
     out["collapses_per_second"] = out["collapses"] / out["seconds"]
     out["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     out["rss_after_read_mb"] = rss_before / 1024.0
@@ -123,7 +130,7 @@ def main() -> int:
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     ap.add_argument("--quick", action="store_true", help="main case only, one repeat")
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--cases", default="main,poses,size,cap")
+    ap.add_argument("--cases", default="main,poses,size,cap,host")
     ap.add_argument("--out", type=Path, default=REPO / "bench" / "results" / "speed.json")
     args = ap.parse_args()
     if args.worker:
@@ -181,6 +188,15 @@ def main() -> int:
             caps[str(cap)] = median_of({"file": f, "kind": "skinlod", "target": 10000, "poses": 16, "cap": cap}, repeat)
             print(f"cap {str(cap):5s} {fmt(caps[str(cap)])}", flush=True)
         results["cap"] = caps
+
+    if "host" in cases:
+        # The same modules hosted by OpenMesh's DecimaterT (halfedge-collapse host) vs EdgeDecimaterT.
+        f = str(MAKEHUMAN["base"])
+        hosts = {h: median_of({"file": f, "kind": "skinlod", "target": 0.1, "poses": 16, "host": h,
+                               "held_out": True}, repeat) for h in ("edge", "openmesh")}
+        for h, r in hosts.items():
+            print(f"host {h:9s} {fmt(r)}  held-out RMS {r['held_out_rms_percent']:.4f} %", flush=True)
+        results["host"] = hosts
 
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(results, indent=2))

@@ -90,7 +90,7 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
                       double max_error, bool check_flips, double flip_min_cos, double flip_crushed_ratio,
                       bool flip_skip_folded, bool guard_slivers,
                       double min_quality, int max_valence, std::optional<py::function> progress,
-                      int progress_interval) {
+                      int progress_interval, const std::string& host) {
   require_shape(vertices, "vertices", {-1, 3});
   require_shape(faces, "faces", {-1, 3});
   require_shape(joints, "joints", {vertices.shape(0), -1});
@@ -122,6 +122,12 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
   params.min_quality = min_quality;
   params.max_valence = max_valence;
   params.progress_interval = progress_interval;
+  if (host == "edge")
+    params.host = DecimaterHost::Edge;
+  else if (host == "openmesh")
+    params.host = DecimaterHost::OpenMesh;
+  else
+    throw InputError("host must be 'edge' or 'openmesh', not '" + host + "'");
 
   // Progress runs with the GIL re-acquired; a Python exception in it (KeyboardInterrupt from
   // Ctrl-C included) cancels the run and is re-raised once the GIL is back.
@@ -240,7 +246,7 @@ PYBIND11_MODULE(_core, m) {
         py::arg("check_flips") = true, py::arg("flip_min_cos") = 0.0, py::arg("flip_crushed_ratio") = 0.5,
         py::arg("flip_skip_folded") = true, py::arg("guard_slivers") = true,
         py::arg("min_quality") = 0.1, py::arg("max_valence") = 12, py::arg("progress") = py::none(),
-        py::arg("progress_interval") = 2000,
+        py::arg("progress_interval") = 2000, py::arg("host") = "edge",
         "Greedy skinned-quadric decimation to each face target; returns (levels, report).");
   m.def("solve_simplex_qp", &solve_simplex_qp_py, py::arg("H"), py::arg("a0"), py::arg("lam"),
         py::arg("start") = py::none(),

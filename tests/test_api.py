@@ -110,3 +110,24 @@ def test_progress_is_reported_and_can_cancel(creature, creature_poses):
 
     with pytest.raises(KeyboardInterrupt):
         skinlod.simplify(c.vertices, c.faces, c.joints, c.weights, creature_poses, ratio=0.05, progress=cancel)
+
+
+def test_openmesh_decimater_host_runs_the_same_modules(creature, creature_poses):
+    """OpenMesh's DecimaterT can host the modules (for comparison): valid output, the same levels."""
+    c = creature
+    r = skinlod.simplify(c.vertices, c.faces, c.joints, c.weights, creature_poses, levels=[0.5, 0.1], host="openmesh")
+    assert [abs(lv.n_faces - lv.target_faces) <= 2 for lv in r.levels] == [True, True]
+    for lv in r.levels:
+        assert_valid_skin(lv.joints, lv.weights, 4, c.n_bones)
+        assert_manifold(lv.faces, closed=True)
+    with pytest.raises(ValueError, match="host"):
+        skinlod.simplify(c.vertices, c.faces, c.joints, c.weights, creature_poses, ratio=0.5, host="other")
+
+
+def test_error_bound_stops_before_the_target(creature, creature_poses):
+    c = creature
+    free = skinlod.simplify(c.vertices, c.faces, c.joints, c.weights, creature_poses, levels=[0.5, 0.02])
+    bound = free.levels[0].max_collapse_error * 4
+    bounded = skinlod.simplify(c.vertices, c.faces, c.joints, c.weights, creature_poses, ratio=0.02, max_error=bound)
+    assert bounded.final.n_faces > free.final.n_faces  # stopped by the bound, not the face target
+    assert bounded.final.max_collapse_error <= bound

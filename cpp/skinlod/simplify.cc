@@ -7,6 +7,7 @@
 #include "skinlod/mod_sliver_guard.hh"
 #include "skinlod/simplify_context.hh"
 
+#include <OpenMesh/Tools/Decimater/DecimaterT.hh>
 #include <OpenMesh/Tools/Decimater/Observer.hh>
 
 #include <algorithm>
@@ -97,6 +98,124 @@ void SimplifyContext::prefill_candidates(int threads) {
   for (std::size_t r : thread_rounds) rounds += r;
 }
 
+namespace {
+
+// The two hosts differ only in how a run to a face count is asked for.
+struct EdgeHost {
+  explicit EdgeHost(Mesh& mesh) : decimater(mesh) {}
+  std::size_t run_to(std::size_t target) { return decimater.decimate_to_faces(target); }
+  EdgeDecimaterT<Mesh> decimater;
+};
+
+// OpenMesh's own DecimaterT: the halfedge-collapse host. Kept selectable to show why skinlod does
+// not use it for moving collapses (see edge_decimater.hh): its entries go stale around the survivor.
+struct OpenMeshHost {
+  explicit OpenMeshHost(Mesh& mesh) : mesh(mesh), decimater(mesh) {}
+  std::size_t run_to(std::size_t target) {
+    // DecimaterT counts deleted faces too (it expects a garbage collection between runs, which
+    // would renumber the handles the levels are read through): ask for the target plus those.
+    std::size_t deleted = 0;
+    for (const auto fh : mesh.all_faces()) deleted += mesh.status(fh).deleted();
+    return decimater.decimate_to_faces(0, target + deleted);
+  }
+  Mesh& mesh;
+  OpenMesh::Decimater::DecimaterT<Mesh> decimater;
+};
+
+template <class Host>
+std::vector<Level> decimate_levels(Host& host, Mesh& mesh, const BuiltMesh& built, SimplifyContext& context,
+                                   std::size_t n_input_vertices, std::vector<std::size_t> face_targets,
+                                   const SimplifyParams& params, const ProgressCallback& progress,
+                                   SimplifyReport& report) {
+  auto& decimater = host.decimater;
+  ModSkinnedQuadricT<Mesh>::Handle quadric;
+  ModCollapseRecordT<Mesh>::Handle record;
+  ModPoseFlipT<Mesh>::Handle flip;
+  ModSliverGuardT<Mesh>::Handle sliver;
+  decimater.add(quadric);
+  decimater.module(quadric).set_max_error(params.max_error);
+  decimater.add(record);
+  if (params.check_flips) {
+    decimater.add(flip);
+    decimater.module(flip).set_min_cos(params.flip_min_cos);
+    decimater.module(flip).set_crushed_area_ratio(params.flip_crushed_ratio);
+    decimater.module(flip).set_skip_folded(params.flip_skip_folded);
+  }
+  if (params.guard_slivers) {
+    decimater.add(sliver);
+    decimater.module(sliver).set_min_quality(params.min_quality);
+    decimater.module(sliver).set_max_valence(params.max_valence);
+  }
+
+  std::sort(face_targets.begin(), face_targets.end(), std::greater<>());
+  const std::size_t start_faces = mesh.n_faces();
+  const std::size_t lowest = face_targets.empty() ? start_faces : face_targets.back();
+  ProgressObserver observer(std::max(1, params.progress_interval),
+                            start_faces > lowest ? (start_faces - lowest) / 2 : 0, progress);
+  decimater.set_observer(&observer);
+  std::size_t collapses = 0;
+  auto snapshot = [&](std::size_t target) {
+    Level level;
+    level.target_faces = target;
+    std::vector<std::int64_t> out_index(mesh.n_vertices(), -1);
+    std::int64_t n_out = 0;
+    for (const auto fh : mesh.faces()) {
+      if (mesh.status(fh).deleted()) continue;
+      for (const auto vh : mesh.fv_range(fh)) {
+        if (out_index[vh.idx()] < 0) out_index[vh.idx()] = n_out++;
+      }
+    }
+    level.vertices.resize(3 * n_out);
+    level.source_vertex.resize(n_out);
+    std::vector<const Influences*> influences(n_out);
+    for (const auto vh : mesh.vertices()) {
+      const std::int64_t o = out_index[vh.idx()];
+      if (o < 0) continue;
+      const Vec3& p = mesh.point(vh);
+      std::copy(p.data(), p.data() + 3, &level.vertices[3 * o]);
+      level.source_vertex[o] = built.source_vertex[vh.idx()];
+      influences[o] = &mesh.property(context.weights, vh);
+      level.width = std::max(level.width, static_cast<int>(influences[o]->size()));
+    }
+    level.joints.assign(static_cast<std::size_t>(n_out) * level.width, 0);
+    level.weights.assign(static_cast<std::size_t>(n_out) * level.width, 0.0);
+    for (std::int64_t o = 0; o < n_out; ++o) {
+      int slot = 0;
+      for (const Influence& inf : *influences[o]) {
+        level.joints[o * level.width + slot] = inf.bone;
+        level.weights[o * level.width + slot] = inf.weight;
+        ++slot;
+      }
+    }
+    for (const auto fh : mesh.faces()) {
+      if (mesh.status(fh).deleted()) continue;
+      for (const auto vh : mesh.fv_range(fh)) level.faces.push_back(out_index[vh.idx()]);
+      level.source_face.push_back(built.source_face[fh.idx()]);
+    }
+    level.vertex_map.assign(n_input_vertices, -1);
+    auto& rec = decimater.module(record);
+    for (std::size_t i = 0; i < n_input_vertices; ++i) {
+      const int p = built.primary_vertex[i];
+      if (p >= 0) level.vertex_map[i] = out_index[rec.survivor(p)];
+    }
+    level.max_collapse_error = decimater.module(quadric).max_cost_done();
+    level.collapses = collapses;
+    return level;
+  };
+
+  std::vector<Level> levels;
+  decimater.initialize();
+  for (const std::size_t target : face_targets) {
+    if (!observer.aborted()) collapses += host.run_to(target);
+    if (observer.aborted()) break;
+    levels.push_back(snapshot(target));
+  }
+  report.collapses = collapses;
+  return levels;
+}
+
+}  // namespace
+
 std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size_t> face_targets,
                             const SimplifyParams& params, const ProgressCallback& progress,
                             SimplifyReport* report_out) {
@@ -150,92 +269,16 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
   mesh.property(context_handle) = &context;
   report.seconds_setup = seconds_since(t0);
 
-  EdgeDecimaterT<Mesh> decimater(mesh);
-  ModSkinnedQuadricT<Mesh>::Handle quadric;
-  ModCollapseRecordT<Mesh>::Handle record;
-  ModPoseFlipT<Mesh>::Handle flip;
-  ModSliverGuardT<Mesh>::Handle sliver;
-  decimater.add(quadric);
-  decimater.module(quadric).set_max_error(params.max_error);
-  decimater.add(record);
-  if (params.check_flips) {
-    decimater.add(flip);
-    decimater.module(flip).set_min_cos(params.flip_min_cos);
-    decimater.module(flip).set_crushed_area_ratio(params.flip_crushed_ratio);
-    decimater.module(flip).set_skip_folded(params.flip_skip_folded);
-  }
-  if (params.guard_slivers) {
-    decimater.add(sliver);
-    decimater.module(sliver).set_min_quality(params.min_quality);
-    decimater.module(sliver).set_max_valence(params.max_valence);
-  }
-
-  std::sort(face_targets.begin(), face_targets.end(), std::greater<>());
-  const std::size_t start_faces = mesh.n_faces();
-  const std::size_t lowest = face_targets.empty() ? start_faces : face_targets.back();
-  ProgressObserver observer(std::max(1, params.progress_interval),
-                            start_faces > lowest ? (start_faces - lowest) / 2 : 0, progress);
-  decimater.set_observer(&observer);
-
-  auto snapshot = [&](std::size_t target) {
-    Level level;
-    level.target_faces = target;
-    std::vector<std::int64_t> out_index(mesh.n_vertices(), -1);
-    std::int64_t n_out = 0;
-    for (const auto fh : mesh.faces()) {
-      if (mesh.status(fh).deleted()) continue;
-      for (const auto vh : mesh.fv_range(fh)) {
-        if (out_index[vh.idx()] < 0) out_index[vh.idx()] = n_out++;
-      }
-    }
-    level.vertices.resize(3 * n_out);
-    level.source_vertex.resize(n_out);
-    std::vector<const Influences*> influences(n_out);
-    for (const auto vh : mesh.vertices()) {
-      const std::int64_t o = out_index[vh.idx()];
-      if (o < 0) continue;
-      const Vec3& p = mesh.point(vh);
-      std::copy(p.data(), p.data() + 3, &level.vertices[3 * o]);
-      level.source_vertex[o] = built.source_vertex[vh.idx()];
-      influences[o] = &mesh.property(context.weights, vh);
-      level.width = std::max(level.width, static_cast<int>(influences[o]->size()));
-    }
-    level.joints.assign(static_cast<std::size_t>(n_out) * level.width, 0);
-    level.weights.assign(static_cast<std::size_t>(n_out) * level.width, 0.0);
-    for (std::int64_t o = 0; o < n_out; ++o) {
-      int slot = 0;
-      for (const Influence& inf : *influences[o]) {
-        level.joints[o * level.width + slot] = inf.bone;
-        level.weights[o * level.width + slot] = inf.weight;
-        ++slot;
-      }
-    }
-    for (const auto fh : mesh.faces()) {
-      if (mesh.status(fh).deleted()) continue;
-      for (const auto vh : mesh.fv_range(fh)) level.faces.push_back(out_index[vh.idx()]);
-      level.source_face.push_back(built.source_face[fh.idx()]);
-    }
-    level.vertex_map.assign(input.n_vertices, -1);
-    auto& rec = decimater.module(record);
-    for (std::size_t i = 0; i < input.n_vertices; ++i) {
-      const int p = built.primary_vertex[i];
-      if (p >= 0) level.vertex_map[i] = out_index[rec.survivor(p)];
-    }
-    level.max_collapse_error = decimater.module(quadric).max_cost_done();
-    level.collapses = decimater.n_collapses();
-    return level;
-  };
-
   const auto t1 = Clock::now();
   std::vector<Level> levels;
-  decimater.initialize();
-  for (const std::size_t target : face_targets) {
-    if (!observer.aborted()) decimater.decimate_to_faces(target);
-    if (observer.aborted()) break;
-    levels.push_back(snapshot(target));
+  if (params.host == DecimaterHost::OpenMesh) {
+    OpenMeshHost host(mesh);
+    levels = decimate_levels(host, mesh, built, context, input.n_vertices, face_targets, params, progress, report);
+  } else {
+    EdgeHost host(mesh);
+    levels = decimate_levels(host, mesh, built, context, input.n_vertices, face_targets, params, progress, report);
   }
   report.seconds_decimate = seconds_since(t1);
-  report.collapses = decimater.n_collapses();
   report.solves = context.solves;
   report.rounds = context.rounds;
   mesh.remove_property(context_handle);

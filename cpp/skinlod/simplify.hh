@@ -13,6 +13,11 @@
 
 namespace skinlod {
 
+enum class DecimaterHost {
+  Edge,      // EdgeDecimaterT: moving collapses done right (the default)
+  OpenMesh,  // OpenMesh's DecimaterT, for comparison only (stale legality around the moved vertex)
+};
+
 struct SimplifyParams {
   FitParams fit;
   PoseQuadricParams quadrics;
@@ -26,6 +31,7 @@ struct SimplifyParams {
   int max_valence = 12;
   int progress_interval = 2000;  // collapses between progress callbacks
   int threads = 0;               // for the first solve of every edge; 0 = all hardware threads
+  DecimaterHost host = DecimaterHost::Edge;
 };
 
 struct SkinnedMeshInput {

@@ -215,6 +215,7 @@ def simplify(
     min_quality: float = 0.1,
     max_valence: int = 12,
     progress: Callable[[int, int], None] | None = None,
+    host: str = "edge",
 ) -> SimplifyResult:
     """Simplify a skinned mesh so that it stays close to the original in the example poses.
 
@@ -239,6 +240,9 @@ def simplify(
     max_error : stop before a collapse costs more than this (quadric error summed over poses).
     check_flips, guard_slivers, min_quality, max_valence : legality checks (see README).
     progress : called as ``progress(done, expected)`` collapses every few thousand collapses.
+    host : "edge" (skinlod's EdgeDecimaterT) or "openmesh" (OpenMesh's stock DecimaterT with the same
+        modules; for comparison only: it re-ranks only the removed vertex's ring, so around the moved
+        survivor its costs and legality go stale -- slower, and worse, see bench/speed.py "host").
 
     Returns
     -------
@@ -276,6 +280,7 @@ def simplify(
             min_quality=float(min_quality),
             max_valence=int(max_valence),
             progress=progress,
+            host=host,
         )
     except ValueError as exc:  # the core's own input checks (e.g. no usable face left)
         raise InputError(str(exc)) from None
