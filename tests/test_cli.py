@@ -500,3 +500,28 @@ def test_top_level_help_and_no_command(capsys):
     assert code == 0 and "simplify" in out and "lod" in out and "inspect" in out
     code, _, _ = run_cli(capsys)
     assert code == 2
+
+
+# ---------------------------------------------------------------------------------------------- evaluate
+
+def test_evaluate_compares_files_and_methods(tmp_path, capsys):
+    source = data_file("khronos/CesiumMan.glb")
+    ours, static = tmp_path / "ours.glb", tmp_path / "static.glb"
+    assert run_cli(capsys, "simplify", source, "-o", ours, "--ratio", "0.25", "-q")[0] == 0
+    assert run_cli(capsys, "simplify", source, "-o", static, "--ratio", "0.25", "-q", "--method", "static")[0] == 0
+    code, out, _ = run_cli(capsys, "evaluate", source, ours, static, "--json", "--plot", tmp_path / "e.png")
+    assert code == 0
+    table = json.loads(out)
+    errors = {Path(f["file"]).name: f["meshes"][0] for f in table["files"]}
+    assert errors["ours.glb"]["simplified_faces"] == errors["static.glb"]["simplified_faces"]
+    assert len(errors["ours.glb"]["rms_percent"]) == 32  # held-out frames
+    assert errors["ours.glb"]["mean_rms_percent"] < errors["static.glb"]["mean_rms_percent"]
+    assert (tmp_path / "e.png").stat().st_size > 0
+    code, out, _ = run_cli(capsys, "evaluate", source, ours)
+    assert code == 0 and "ours.glb" in out and "RMS" in out
+
+
+def test_evaluate_refuses_another_skeleton(capsys):
+    code, _, err = run_cli(capsys, "evaluate", data_file("khronos/Fox.glb"), data_file("khronos/CesiumMan.glb"))
+    assert code == 1
+    assert err.startswith("skinlod: error:") and "different skeleton" in err
