@@ -55,6 +55,10 @@ py::dict level_to_dict(const Level& l) {
   d["source_vertex"] = to_numpy(l.source_vertex, {n});
   d["source_face"] = to_numpy(l.source_face, {m});
   d["vertex_map"] = to_numpy(l.vertex_map, {static_cast<py::ssize_t>(l.vertex_map.size())});
+  if (l.corner_source.empty())
+    d["corner_source"] = py::none();
+  else
+    d["corner_source"] = to_numpy(l.corner_source, {m, 3});
   d["max_collapse_error"] = l.max_collapse_error;
   d["collapses"] = l.collapses;
   return d;
@@ -90,7 +94,9 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
                       double max_error, bool check_flips, double flip_min_cos, double flip_crushed_ratio,
                       bool flip_skip_folded, bool guard_slivers,
                       double min_quality, int max_valence, std::optional<py::function> progress,
-                      int progress_interval, const std::string& host) {
+                      int progress_interval, const std::string& host,
+                      std::optional<CArray<std::int64_t>> corner_groups, bool keep_borders, double seam_weight,
+                      bool relax_seams) {
   require_shape(vertices, "vertices", {-1, 3});
   require_shape(faces, "faces", {-1, 3});
   require_shape(joints, "joints", {vertices.shape(0), -1});
@@ -105,6 +111,10 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
   in.weights = weights.data();
   in.influences = static_cast<int>(joints.shape(1));
   in.poses = read_poses(poses);
+  if (corner_groups) {
+    require_shape(*corner_groups, "corner_groups", {faces.shape(0), 3});
+    in.corner_groups = corner_groups->data();
+  }
 
   SimplifyParams params;
   params.fit.max_influences = max_influences;
@@ -113,6 +123,9 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
   params.fit.max_rounds = max_rounds;
   params.fit.weight_regularization = weight_regularization;
   params.quadrics.boundary_weight = boundary_weight;
+  params.quadrics.seam_weight = seam_weight;
+  params.keep_borders = keep_borders;
+  params.relax_seams = relax_seams;
   params.max_error = max_error;
   params.check_flips = check_flips;
   params.flip_min_cos = flip_min_cos;
@@ -160,6 +173,11 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
   r["duplicate_faces"] = report.build.duplicate_faces;
   r["unreferenced_vertices"] = report.build.unreferenced_vertices;
   r["capped_input_vertices"] = report.capped_input_vertices;
+  r["seam_edges"] = report.seam_edges;
+  r["border_edges"] = report.border_edges;
+  r["seam_corners"] = report.seam_corners;
+  r["corners_released_at"] = report.corners_released_at;
+  r["seams_released_at"] = report.seams_released_at;
   r["collapses"] = report.collapses;
   r["solves"] = report.solves;
   r["rounds"] = report.rounds;
@@ -246,7 +264,8 @@ PYBIND11_MODULE(_core, m) {
         py::arg("check_flips") = true, py::arg("flip_min_cos") = 0.0, py::arg("flip_crushed_ratio") = 0.5,
         py::arg("flip_skip_folded") = true, py::arg("guard_slivers") = true,
         py::arg("min_quality") = 0.1, py::arg("max_valence") = 12, py::arg("progress") = py::none(),
-        py::arg("progress_interval") = 2000, py::arg("host") = "edge",
+        py::arg("progress_interval") = 2000, py::arg("host") = "edge", py::arg("corner_groups") = py::none(),
+        py::arg("keep_borders") = true, py::arg("seam_weight") = 1.0, py::arg("relax_seams") = true,
         "Greedy skinned-quadric decimation to each face target; returns (levels, report).");
   m.def("solve_simplex_qp", &solve_simplex_qp_py, py::arg("H"), py::arg("a0"), py::arg("lam"),
         py::arg("start") = py::none(),

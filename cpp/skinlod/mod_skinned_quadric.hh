@@ -8,6 +8,7 @@
 #include <OpenMesh/Tools/Decimater/ModBaseT.hh>
 
 #include <cfloat>
+#include <cmath>
 #include <limits>
 
 namespace skinlod {
@@ -29,7 +30,8 @@ class ModSkinnedQuadricT : public OpenMesh::Decimater::ModBaseT<MeshT> {
 
   float collapse_priority(const CollapseInfo& ci) override {
     const double e = context_->candidate(Base::mesh().edge_handle(ci.v0v1)).fit.error;
-    if (!(e <= max_error_)) return float(Base::ILLEGAL_COLLAPSE);
+    // Infinite: a collapse the seam rules forbid, left unsolved.
+    if (!(e <= max_error_) || std::isinf(e)) return float(Base::ILLEGAL_COLLAPSE);
     return static_cast<float>(std::min(e, double(FLT_MAX)));
   }
 

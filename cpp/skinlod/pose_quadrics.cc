@@ -17,7 +17,8 @@ void add_plane(double* q, const Vec3& n, double d, double w) {
 }  // namespace
 
 PosedState compute_posed_state(const Mesh& mesh, const std::vector<Influences>& weights,
-                               const BonePoses& poses, const PoseQuadricParams& params) {
+                               const BonePoses& poses, const PoseQuadricParams& params,
+                               const std::vector<char>* seam_edges) {
   PosedState state;
   const int P = poses.n_poses;
   const std::size_t nv = mesh.n_vertices();
@@ -43,30 +44,39 @@ PosedState compute_posed_state(const Mesh& mesh, const std::vector<Influences>& 
       const double area = 0.5 * len;
       for (int k = 0; k < 3; ++k) add_plane(state.quadric(idx[k]) + 10 * j, unit, -(unit | x0), area);
     }
-    if (params.boundary_weight <= 0.0) continue;
-    // Open borders: a plane through the border edge, perpendicular to its face.
-    for (const auto heh : mesh.halfedges()) {
-      if (!mesh.is_boundary(heh)) continue;
-      const auto inner = mesh.opposite_halfedge_handle(heh);
+    // A plane through the edge from `along`'s start to its end, perpendicular to `inner`'s face.
+    auto add_edge_plane = [&](Mesh::HalfedgeHandle along, Mesh::HalfedgeHandle inner, double weight) {
       const auto fh = mesh.face_handle(inner);
-      if (!fh.is_valid()) continue;
+      if (!fh.is_valid()) return;
       int idx[3];
       int c = 0;
       for (const auto vh : mesh.fv_range(fh)) idx[c++] = vh.idx();
       const Vec3 x0 = state.posed_point(idx[0], j);
       Vec3 fn = (state.posed_point(idx[1], j) - x0) % (state.posed_point(idx[2], j) - x0);
-      const int a = mesh.from_vertex_handle(heh).idx();
-      const int b = mesh.to_vertex_handle(heh).idx();
+      const int a = mesh.from_vertex_handle(along).idx();
+      const int b = mesh.to_vertex_handle(along).idx();
       const Vec3 pa = state.posed_point(a, j);
       const Vec3 e = state.posed_point(b, j) - pa;
       Vec3 n = e % fn;
       const double len = n.norm();
-      if (!(len > 0.0)) continue;
+      if (!(len > 0.0)) return;
       n /= len;
-      const double w = params.boundary_weight * e.sqrnorm();
+      const double w = weight * e.sqrnorm();
       add_plane(state.quadric(a) + 10 * j, n, -(n | pa), w);
       add_plane(state.quadric(b) + 10 * j, n, -(n | pa), w);
-    }
+    };
+    // Open borders: a plane through the border edge, perpendicular to its face.
+    if (params.boundary_weight > 0.0)
+      for (const auto heh : mesh.halfedges())
+        if (mesh.is_boundary(heh)) add_edge_plane(heh, mesh.opposite_halfedge_handle(heh), params.boundary_weight);
+    // Seams: the same plane for each of the two faces, so that merged seam vertices stay on the line.
+    if (seam_edges != nullptr && params.seam_weight > 0.0)
+      for (const auto eh : mesh.edges()) {
+        if (!(*seam_edges)[eh.idx()] || mesh.is_boundary(eh)) continue;
+        const auto h0 = mesh.halfedge_handle(eh, 0);
+        add_edge_plane(h0, h0, params.seam_weight);
+        add_edge_plane(h0, mesh.halfedge_handle(eh, 1), params.seam_weight);
+      }
   }
   return state;
 }

@@ -12,6 +12,9 @@ struct PoseQuadricParams {
   // Weight of the planes that hold open borders in place (x squared edge length), relative to the
   // area weight of the face planes. 0 lets borders erode.
   double boundary_weight = 1.0;
+  // Weight of the planes that hold seam edges (UV / normal / material seams) on their line: one
+  // through the edge perpendicular to each of its two faces, x squared edge length. 0: none.
+  double seam_weight = 1.0;
 };
 
 // Flat per-vertex storage indexed by vertex handle index: P quadrics (10 numbers) per vertex,
@@ -35,8 +38,10 @@ struct PosedState {
   }
 };
 
-// `weights` is indexed by vertex index of `mesh`.
+// `weights` is indexed by vertex index of `mesh`. `seam_edges` (per edge index, may be null): the
+// inner edges that get seam planes (open borders always get border planes).
 PosedState compute_posed_state(const Mesh& mesh, const std::vector<Influences>& weights,
-                               const BonePoses& poses, const PoseQuadricParams& params);
+                               const BonePoses& poses, const PoseQuadricParams& params,
+                               const std::vector<char>* seam_edges = nullptr);
 
 }  // namespace skinlod

@@ -3,6 +3,7 @@
 #include "skinlod/edge_decimater.hh"
 #include "skinlod/mod_collapse_record.hh"
 #include "skinlod/mod_pose_flip.hh"
+#include "skinlod/mod_seam_guard.hh"
 #include "skinlod/mod_skinned_quadric.hh"
 #include "skinlod/mod_sliver_guard.hh"
 #include "skinlod/simplify_context.hh"
@@ -81,7 +82,9 @@ void SimplifyContext::prefill_candidates(int threads) {
       std::vector<double> scratch;
       for (int e = t; e < n_edges; e += threads) {
         const auto h = mesh.halfedge_handle(Mesh::EdgeHandle(e), 0);
-        solve(candidates[e], mesh.from_vertex_handle(h).idx(), mesh.to_vertex_handle(h).idx(), local, scratch);
+        const SeamRule rule = seams.active() ? seams.rule(mesh, h) : SeamRule();
+        solve(candidates[e], mesh.from_vertex_handle(h).idx(), mesh.to_vertex_handle(h).idx(), rule, local,
+              scratch);
         thread_rounds[t] += candidates[e].fit.rounds;
       }
     } catch (...) {
@@ -104,6 +107,7 @@ namespace {
 struct EdgeHost {
   explicit EdgeHost(Mesh& mesh) : decimater(mesh) {}
   std::size_t run_to(std::size_t target) { return decimater.decimate_to_faces(target); }
+  std::size_t faces() const { return decimater.n_faces(); }
   EdgeDecimaterT<Mesh> decimater;
 };
 
@@ -117,6 +121,11 @@ struct OpenMeshHost {
     std::size_t deleted = 0;
     for (const auto fh : mesh.all_faces()) deleted += mesh.status(fh).deleted();
     return decimater.decimate_to_faces(0, target + deleted);
+  }
+  std::size_t faces() const {
+    std::size_t n = 0;
+    for (const auto fh : mesh.faces()) n += !mesh.status(fh).deleted();
+    return n;
   }
   Mesh& mesh;
   OpenMesh::Decimater::DecimaterT<Mesh> decimater;
@@ -132,6 +141,7 @@ std::vector<Level> decimate_levels(Host& host, Mesh& mesh, const BuiltMesh& buil
   ModCollapseRecordT<Mesh>::Handle record;
   ModPoseFlipT<Mesh>::Handle flip;
   ModSliverGuardT<Mesh>::Handle sliver;
+  ModSeamGuardT<Mesh>::Handle seam;
   decimater.add(quadric);
   decimater.module(quadric).set_max_error(params.max_error);
   decimater.add(record);
@@ -146,6 +156,7 @@ std::vector<Level> decimate_levels(Host& host, Mesh& mesh, const BuiltMesh& buil
     decimater.module(sliver).set_min_quality(params.min_quality);
     decimater.module(sliver).set_max_valence(params.max_valence);
   }
+  if (context.seams.active() || context.seams.tracks_corners()) decimater.add(seam);
 
   std::sort(face_targets.begin(), face_targets.end(), std::greater<>());
   const std::size_t start_faces = mesh.n_faces();
@@ -187,9 +198,14 @@ std::vector<Level> decimate_levels(Host& host, Mesh& mesh, const BuiltMesh& buil
         ++slot;
       }
     }
+    std::vector<std::int64_t> corner_of_label;
+    if (context.seams.tracks_corners()) corner_of_label = context.seams.source_corners(mesh);
     for (const auto fh : mesh.faces()) {
       if (mesh.status(fh).deleted()) continue;
-      for (const auto vh : mesh.fv_range(fh)) level.faces.push_back(out_index[vh.idx()]);
+      for (const auto vh : mesh.fv_range(fh)) {
+        level.faces.push_back(out_index[vh.idx()]);
+        if (!corner_of_label.empty()) level.corner_source.push_back(corner_of_label[context.seams.label(fh, vh)]);
+      }
       level.source_face.push_back(built.source_face[fh.idx()]);
     }
     level.vertex_map.assign(n_input_vertices, -1);
@@ -207,6 +223,13 @@ std::vector<Level> decimate_levels(Host& host, Mesh& mesh, const BuiltMesh& buil
   decimater.initialize();
   for (const std::size_t target : face_targets) {
     if (!observer.aborted()) collapses += host.run_to(target);
+    // Stalled above the target under the seam rules: relax them one step at a time.
+    while (!observer.aborted() && params.relax_seams && context.seams.active() &&
+           context.seams.strictness() > 0 && host.faces() > target) {
+      (context.seams.strictness() == 2 ? report.corners_released_at : report.seams_released_at) = host.faces();
+      context.seams.relax();
+      collapses += host.run_to(target);
+    }
     if (observer.aborted()) break;
     levels.push_back(snapshot(target));
   }
@@ -233,10 +256,19 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
   if (mesh.n_faces() == 0) throw InputError("the mesh has no usable (non-degenerate) face");
 
   SimplifyContext context(mesh, poses, params.fit);
+  context.seams.init(mesh, built, input.faces, input.corner_groups, params.keep_borders);
+  std::vector<char> seam_edges;
+  for (const auto eh : mesh.edges()) report.border_edges += mesh.is_boundary(eh) && context.seams.is_open_border(eh);
+  if (context.seams.active()) {
+    seam_edges = context.seams.seam_edges(mesh);
+    for (const auto eh : mesh.edges()) report.seam_edges += seam_edges[eh.idx()] && !mesh.is_boundary(eh);
+    for (const auto vh : mesh.vertices()) report.seam_corners += context.seams.kind(mesh, vh) == SeamKind::Corner;
+  }
   std::vector<Influences> weights(mesh.n_vertices());
   for (const auto vh : mesh.vertices())
     weights[vh.idx()] = read_influences(input, built.source_vertex[vh.idx()], poses.n_bones);
-  context.state = compute_posed_state(mesh, weights, poses, params.quadrics);
+  context.state = compute_posed_state(mesh, weights, poses, params.quadrics,
+                                      context.seams.tracks_corners() && context.seams.active() ? &seam_edges : nullptr);
   // Every level obeys the cap, the first one (the input itself) included.
   // The reduced weights should reproduce the vertex's own deformation, so they are fitted to a
   // point quadric per pose, |x_j - x_j(original weights)|^2, rather than to its face planes

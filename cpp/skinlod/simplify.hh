@@ -27,6 +27,10 @@ struct SimplifyParams {
   double flip_crushed_ratio = 0.5;   // faces a pose shrinks below this area fraction are exempt there
   bool flip_skip_folded = true;      // faces a pose folds over are exempt there
   bool guard_slivers = true;  // ModSliverGuard
+  bool keep_borders = true;   // ModSeamGuard: open borders are seams (collapse only along themselves)
+  // When the seam rules leave no legal collapse above a target: release the seam corners, then the
+  // seams, to reach it (reported). False: stop there.
+  bool relax_seams = true;
   double min_quality = 0.1;
   int max_valence = 12;
   int progress_interval = 2000;  // collapses between progress callbacks
@@ -43,6 +47,9 @@ struct SkinnedMeshInput {
   const double* weights = nullptr;      // (n, k) non-negative, rows summing to one
   int influences = 0;                   // k
   BonePoses poses;
+  // (m, 3) or null: a label per face corner, the attribute set (wedge) it uses. Corners of one
+  // vertex with equal labels share their attributes; edges whose faces disagree are seams.
+  const std::int64_t* corner_groups = nullptr;
 };
 
 struct Level {
@@ -55,6 +62,9 @@ struct Level {
   std::vector<std::int64_t> source_vertex;  // (n',) the input vertex each output vertex grew from
   std::vector<std::int64_t> source_face;    // (m',) the input face each output face is
   std::vector<std::int64_t> vertex_map;     // (n,) the output vertex each input vertex merged into, -1 if unused
+  // (m', 3) when corner_groups were given: the input corner (3 * input face + k) whose attributes
+  // each output corner carries, in the same sector of the same merged vertex; else empty.
+  std::vector<std::int64_t> corner_source;
   double max_collapse_error = 0.0;     // the largest collapse cost paid to reach this level
   std::size_t collapses = 0;
 };
@@ -62,6 +72,11 @@ struct Level {
 struct SimplifyReport {
   MeshBuildReport build;
   int capped_input_vertices = 0;  // input vertices with more influences than the cap, reduced
+  std::size_t seam_edges = 0;     // inner edges on a seam (corner labels disagree) at the start
+  std::size_t border_edges = 0;   // open border edges of the input (one input face) at the start
+  std::size_t seam_corners = 0;   // vertices the seam rules hold in place at the start
+  std::size_t corners_released_at = 0;  // faces when the seam corners were released (0: never)
+  std::size_t seams_released_at = 0;    // faces when the seam rules were dropped (0: never)
   std::size_t collapses = 0;
   std::size_t solves = 0;         // vertex fits computed (cache misses)
   std::size_t rounds = 0;         // alternation rounds over all fits

@@ -4,10 +4,12 @@
 #pragma once
 
 #include "skinlod/pose_quadrics.hh"
+#include "skinlod/seams.hh"
 #include "skinlod/types.hh"
 #include "skinlod/vertex_fit.hh"
 
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -17,6 +19,7 @@ struct CollapseCandidate {
   VertexFit fit;
   std::uint32_t solved_at = 0;  // context step when solved; 0 = never
   int a = -1, b = -1;           // the endpoints it was solved for
+  SeamRule rule;                // the seam rule it was solved under (placement; illegal: not solved)
 };
 
 struct SimplifyContext {
@@ -39,6 +42,7 @@ struct SimplifyContext {
   std::size_t solves = 0;
   std::size_t rounds = 0;  // alternations of position and weight steps, over all solves
   std::vector<double> merged_quadric;  // scratch, P x 10
+  SeamState seams;                     // corner labels and seam rules (inactive without seams)
 
   // The solved collapse of edge e, from the cache when its endpoints are unchanged.
   const CollapseCandidate& candidate(Mesh::EdgeHandle e) {
@@ -47,8 +51,11 @@ struct SimplifyContext {
     const int a = mesh.from_vertex_handle(h).idx();
     const int b = mesh.to_vertex_handle(h).idx();
     const bool same = (c.a == a && c.b == b) || (c.a == b && c.b == a);
-    if (c.solved_at != 0 && same && changed_at[a] < c.solved_at && changed_at[b] < c.solved_at) return c;
-    solve(c, a, b, fitter, merged_quadric);
+    // The seam rule depends on the neighbourhood, so it is checked on every use.
+    const SeamRule rule = seams.active() ? seams.rule(mesh, h) : SeamRule();
+    if (c.solved_at != 0 && same && changed_at[a] < c.solved_at && changed_at[b] < c.solved_at && c.rule == rule)
+      return c;
+    solve(c, a, b, rule, fitter, merged_quadric);
     ++solves;
     rounds += c.fit.rounds;
     return c;
@@ -58,17 +65,28 @@ struct SimplifyContext {
   // ranking of all edges is a third of the work, and its solves are independent.
   void prefill_candidates(int threads);
 
-  void solve(CollapseCandidate& c, int a, int b, VertexFitter& with, std::vector<double>& scratch) const {
+  // An illegal rule is not solved: the candidate costs infinity (and the seam guard refuses it).
+  void solve(CollapseCandidate& c, int a, int b, const SeamRule& rule, VertexFitter& with,
+             std::vector<double>& scratch) const {
+    c.a = a;
+    c.b = b;
+    c.solved_at = step;
+    c.rule = rule;
+    const auto va = Mesh::VertexHandle(a), vb = Mesh::VertexHandle(b);
+    if (!rule.legal) {
+      c.fit = VertexFit();
+      c.fit.position = 0.5 * (mesh.point(va) + mesh.point(vb));
+      c.fit.weights = mesh.property(weights, va);
+      c.fit.error = std::numeric_limits<double>::infinity();
+      return;
+    }
     const int P = state.n_poses;
     scratch.assign(state.quadric(a), state.quadric(a) + 10 * P);
     const double* qb = state.quadric(b);
     for (int i = 0; i < 10 * P; ++i) scratch[i] += qb[i];
-    const auto va = Mesh::VertexHandle(a), vb = Mesh::VertexHandle(b);
+    const int fixed = rule.fixed < 0 ? -1 : (rule.fixed == a ? 0 : 1);
     c.fit = with.fit(scratch.data(), mesh.point(va), mesh.property(weights, va), mesh.point(vb),
-                     mesh.property(weights, vb));
-    c.a = a;
-    c.b = b;
-    c.solved_at = step;
+                     mesh.property(weights, vb), fixed);
   }
 
   // Posed positions of vertex v from its current position and weights.

@@ -159,7 +159,8 @@ BoneVector VertexFitter::edge_interpolation(const Vec3& v, const Vec3& pa, const
 }
 
 double VertexFitter::alternate(const double* Q, const Vec3& pa, const Influences& wa, const Vec3& pb,
-                               const Influences& wb, Vec3& v, BoneVector& alpha, int& rounds) const {
+                               const Influences& wb, Vec3& v, BoneVector& alpha, int& rounds,
+                               bool hold_position) const {
   const Vec3 mid = 0.5 * (pa + pb);
   const double reach = 3.0 * (pb - pa).norm();
   const bool solve_weights = params_.weights == WeightMode::Solve && support_size_ > 1;
@@ -169,9 +170,12 @@ double VertexFitter::alternate(const double* Q, const Vec3& pa, const Influences
   BoneMatrix H;
   for (int r = 0; r < params_.max_rounds; ++r) {
     ++rounds;
-    Vec3 nv = position_step(Q, alpha, v);
-    // A position far beyond the edge means a nearly singular system; the midpoint is safer.
-    if (!std::isfinite(nv[0] + nv[1] + nv[2]) || (nv - mid).norm() > reach) nv = mid;
+    Vec3 nv = v;
+    if (!hold_position) {
+      nv = position_step(Q, alpha, v);
+      // A position far beyond the edge means a nearly singular system; the midpoint is safer.
+      if (!std::isfinite(nv[0] + nv[1] + nv[2]) || (nv - mid).norm() > reach) nv = mid;
+    }
     BoneVector na = alpha;
     double e;
     if (solve_weights) {
@@ -196,6 +200,7 @@ double VertexFitter::alternate(const double* Q, const Vec3& pa, const Influences
       best_alpha = na;
     }
     if (params_.weights == WeightMode::Endpoint) break;  // weights fixed: one position step is exact
+    if (hold_position) break;                           // position fixed: one weight step is exact
     if (r > 0 && !(previous - e > params_.tolerance * previous)) break;
   }
   v = best_v;
@@ -245,8 +250,15 @@ void VertexFitter::keep_largest(BoneVector& alpha, int n) {
 }
 
 VertexFit VertexFitter::fit(const double* Q, const Vec3& pa, const Influences& wa, const Vec3& pb,
-                            const Influences& wb) {
+                            const Influences& wb, int fixed) {
   VertexFit out;
+  if (fixed >= 0 && params_.placement == Placement::Endpoint) {
+    // Halfedge collapse onto the one endpoint allowed to stay.
+    out.position = fixed == 0 ? pa : pb;
+    out.weights = fixed == 0 ? wa : wb;
+    out.error = error(Q, out.position, out.weights);
+    return out;
+  }
   if (params_.placement == Placement::Endpoint) {
     // Halfedge collapse onto the better endpoint (with its weights, or solved weights there).
     const double ea = error(Q, pa, wa);
@@ -276,24 +288,35 @@ VertexFit VertexFitter::fit(const double* Q, const Vec3& pa, const Influences& w
   BoneVector alpha(count);
   for (int k = 0; k < count; ++k) alpha[k] = 0.5 * (weight_of(wa, bones[k]) + weight_of(wb, bones[k]));
   alpha /= alpha.sum();
-  Vec3 v = 0.5 * (pa + pb);
+  const bool hold = fixed >= 0;
+  Vec3 v = hold ? (fixed == 0 ? pa : pb) : 0.5 * (pa + pb);
+  if (hold && params_.weights != WeightMode::Solve) {
+    // Interpolated weights at an endpoint are that endpoint's own.
+    const Influences& w = fixed == 0 ? wa : wb;
+    out.position = v;
+    out.weights = w;
+    out.error = error(Q, v, w);
+    return out;
+  }
 
   const int cap = params_.max_influences;
   if (params_.weights != WeightMode::Solve && count > cap) keep_largest(alpha, cap);
-  out.error = alternate(Q, pa, wa, pb, wb, v, alpha, out.rounds);
+  out.error = alternate(Q, pa, wa, pb, wb, v, alpha, out.rounds, hold);
 
   // Influence cap: minimise, keep the n largest, minimise again on those.
   int nonzero = 0;
   for (int k = 0; k < support_size_; ++k) nonzero += alpha[k] > 1e-12;
   if (nonzero > cap) {
     keep_largest(alpha, cap);
-    out.error = alternate(Q, pa, wa, pb, wb, v, alpha, out.rounds);
+    out.error = alternate(Q, pa, wa, pb, wb, v, alpha, out.rounds, hold);
   }
   out.position = v;
   out.weights = support_influences(alpha);
   // E is quartic in (v, alpha) jointly, so alternation can stop in a poor local minimum; keeping an
   // endpoint with its own weights is always a candidate, and the merged vertex is never worse.
-  const double ea = error(Q, pa, wa), eb = error(Q, pb, wb);
+  // A held position leaves only that endpoint as the candidate.
+  const double inf = std::numeric_limits<double>::infinity();
+  const double ea = fixed == 1 ? inf : error(Q, pa, wa), eb = fixed == 0 ? inf : error(Q, pb, wb);
   if (std::min(ea, eb) < out.error) {
     out.position = ea <= eb ? pa : pb;
     out.weights = ea <= eb ? wa : wb;

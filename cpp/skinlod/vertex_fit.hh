@@ -41,8 +41,10 @@ class VertexFitter {
   VertexFitter(const BonePoses& poses, const FitParams& params);
 
   // Q: the merged per-pose quadrics (P x 10). pa/wa, pb/wb: the endpoints' rest positions and weights.
+  // fixed: -1 solves the rest position; 0 (1) keeps the merged vertex at pa (pb) and solves only
+  // its weights there (seam corners and seam vertices that absorb an interior one, see seams.hh).
   VertexFit fit(const double* Q, const Vec3& pa, const Influences& wa, const Vec3& pb,
-                const Influences& wb);
+                const Influences& wb, int fixed = -1);
 
   // Weights of a single vertex held at `p`, reduced to at most n bones by the method's rule
   // (minimise, keep the n largest, minimise again) against its own quadrics. Used on input
@@ -62,8 +64,10 @@ class VertexFitter {
                                 const Influences& wb) const;
   double support_error(const double* Q, const Vec3& v, const BoneVector& alpha) const;
   // Alternating minimisation on the current support; returns E and updates v, alpha.
+  // With hold_position, v stays where it is and only the weights are solved.
   double alternate(const double* Q, const Vec3& pa, const Influences& wa, const Vec3& pb,
-                   const Influences& wb, Vec3& v, BoneVector& alpha, int& rounds) const;
+                   const Influences& wb, Vec3& v, BoneVector& alpha, int& rounds,
+                   bool hold_position = false) const;
   Influences support_influences(const BoneVector& alpha) const;
   // Restrict the support to the n largest weights of alpha (renormalised).
   void keep_largest(BoneVector& alpha, int n);

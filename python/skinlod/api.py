@@ -49,6 +49,9 @@ class Level:
     vertex_map: np.ndarray  # (n,) int64: output vertex each input vertex merged into (-1: unused)
     target_faces: int
     max_collapse_error: float  # largest collapse cost (quadric error over poses) paid so far
+    # (m', 3) int64 when ``corner_groups`` were given: the INPUT corner (index into ``faces.ravel()``,
+    # i.e. 3 * input face + k) whose attributes (wedge) each output corner carries; else None.
+    corner_source: np.ndarray | None = None
 
     @property
     def n_faces(self) -> int:
@@ -216,6 +219,10 @@ def simplify(
     max_valence: int = 12,
     progress: Callable[[int, int], None] | None = None,
     host: str = "edge",
+    corner_groups=None,
+    keep_borders: bool = True,
+    seam_weight: float = 1.0,
+    relax_seams: bool = True,
 ) -> SimplifyResult:
     """Simplify a skinned mesh so that it stays close to the original in the example poses.
 
@@ -243,6 +250,21 @@ def simplify(
     host : "edge" (skinlod's EdgeDecimaterT) or "openmesh" (OpenMesh's stock DecimaterT with the same
         modules; for comparison only: it re-ranks only the removed vertex's ring, so around the moved
         survivor its costs and legality go stale -- slower, and worse, see bench/speed.py "host").
+    corner_groups : (m, 3) int, optional -- a label per face corner naming the attribute set (wedge:
+        UVs, normal, material...) the corner uses; corners of one vertex with equal labels share it
+        (any integers; only equality at the same vertex matters). An edge whose two faces disagree
+        on the label of either endpoint is a SEAM. Seams stay seams: a seam vertex collapses only
+        along a seam edge into a vertex of the same seam (held on the seam line by seam quadrics),
+        an interior vertex merges into a seam vertex at the seam vertex's place, and seam corners
+        (where seams meet or end) do not move. Each level then has ``corner_source``: which input
+        corner's attributes every output corner carries. None: no attribute seams.
+    keep_borders : open borders (edges with one face) follow the same rules as seams (default);
+        False lets border vertices move (held only by the border quadrics, ``boundary_weight``).
+    seam_weight : weight of the seam-line planes (relative to the face planes, x squared edge length).
+    relax_seams : when the seam rules leave no legal collapse above a target, first let the seam
+        corners move (along their seams), then drop the rules, to reach it; both are reported
+        (``result.report``, ``stats["corners_released_at"]`` / ``["seams_released_at"]``: the face
+        count where it happened, 0 if never). False: stop at the stall instead.
 
     Returns
     -------
@@ -265,6 +287,11 @@ def simplify(
             np.broadcast_to(np.eye(4)[:3], (1, example_poses.shape[1], 3, 4))
         )
     cap = UNCAPPED_INFLUENCES if max_influences is None else int(max_influences)
+    groups = None
+    if corner_groups is not None:
+        groups = _array("corner_groups", corner_groups, np.int64, 2)
+        if groups.shape != f.shape:
+            raise InputError(f"corner_groups must have the shape of faces {f.shape}, got {groups.shape}")
 
     try:
         raw_levels, stats = _core.simplify(
@@ -281,6 +308,10 @@ def simplify(
             max_valence=int(max_valence),
             progress=progress,
             host=host,
+            corner_groups=groups,
+            keep_borders=bool(keep_borders),
+            seam_weight=float(seam_weight),
+            relax_seams=bool(relax_seams),
         )
     except ValueError as exc:  # the core's own input checks (e.g. no usable face left)
         raise InputError(str(exc)) from None
@@ -291,6 +322,8 @@ def simplify(
         ("duplicate_faces", "removed {} duplicate faces"),
         ("unreferenced_vertices", "left out {} vertices used by no face"),
         ("capped_input_vertices", f"reduced {{}} input vertices to {cap} influences"),
+        ("corners_released_at", "seam corners released at {} faces (no collapse left that kept them)"),
+        ("seams_released_at", "seam rules dropped at {} faces (no collapse left that kept the seams)"),
     ):
         if stats.get(key):
             report.append(label.format(stats[key]))
@@ -309,6 +342,7 @@ def simplify(
                 vertex_map=lv["vertex_map"],
                 target_faces=int(lv["target_faces"]),
                 max_collapse_error=float(lv["max_collapse_error"]),
+                corner_source=lv["corner_source"],
             )
         )
     stats["n_poses"] = int(example_poses.shape[0])

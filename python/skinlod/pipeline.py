@@ -27,7 +27,12 @@ from skinlod.api import METHODS, Level, SimplifyResult, simplify
 from skinlod.errors import InputError
 from skinlod.io import Asset, MeshGeometry, SkinnedMesh
 
-__all__ = ["MeshLods", "LodRun", "simplify_asset", "corner_wedges", "uv_charts", "split_budget", "rigid_method"]
+__all__ = ["MeshLods", "LodRun", "simplify_asset", "corner_wedges", "corner_groups", "uv_charts", "split_budget",
+           "rigid_method"]
+
+# Wedge attributes that do not make seams by default: the writer recomputes normals (and drops
+# tangents) from the simplified geometry, so their splits need not survive; see corner_groups.
+SHADING_ATTRIBUTES = ("NORMAL", "TANGENT")
 
 # Decimation passes at most: the first, then re-runs of the meshes that take over another mesh's shortfall.
 MAX_PASSES = 4
@@ -119,13 +124,69 @@ def split_budget(total: int, weights: Sequence[float], low: Sequence[int], high:
     return x
 
 
-def uv_charts(mesh: SkinnedMesh) -> np.ndarray:
+def corner_groups(mesh: SkinnedMesh, normal_crease_deg: float | None = None) -> np.ndarray:
+    """(m, 3) int64 label per face corner: its wedge up to duplicates, what ``simplify(corner_groups=)`` takes.
+
+    Two wedges (glTF vertices) of one welded vertex get the same label when they are in the same
+    primitive (material) and carry the same values of every attribute that matters: UVs, colours and
+    other custom attributes, and the deltas of every morph target. Exporters store duplicates (the Fox
+    stores every corner as its own vertex), which would otherwise make every edge a seam. Normals and
+    tangents are left out (the writer recomputes them), unless ``normal_crease_deg`` is given: then
+    wedges whose normals differ by more than that angle are kept apart too (hard edges stay seams).
+    """
+    columns = [mesh.wedge_vertex[:, None].astype(np.float64), mesh.wedge_primitive[:, None].astype(np.float64)]
+    for name in sorted(mesh.wedge_attributes):
+        if name in SHADING_ATTRIBUTES:
+            continue
+        columns.append(np.nan_to_num(mesh.wedge_attributes[name], nan=np.inf))
+    for target in mesh.morph_targets:
+        for name in sorted(target):
+            if name not in SHADING_ATTRIBUTES:
+                columns.append(np.asarray(target[name], dtype=np.float64))
+    keys = np.concatenate(columns, axis=1)
+    _, label = np.unique(keys, axis=0, return_inverse=True)
+    label = label.ravel().astype(np.int64)
+    normals = mesh.wedge_attributes.get("NORMAL")
+    if normal_crease_deg is not None and normals is not None:
+        label = _split_by_normal(label, normals, float(normal_crease_deg))
+    return label[mesh.face_wedges]
+
+
+def _split_by_normal(label: np.ndarray, normals: np.ndarray, crease_deg: float) -> np.ndarray:
+    """Labels split further where a group's normals differ by more than the crease angle (greedy)."""
+    cos_limit = np.cos(np.radians(crease_deg))
+    unit = normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-30)
+    unit = np.nan_to_num(unit)
+    out = label.copy()
+    next_label = int(label.max()) + 1 if len(label) else 0
+    order = np.argsort(label, kind="stable")
+    starts = np.flatnonzero(np.r_[True, label[order][1:] != label[order][:-1]])
+    for start, end in zip(starts, np.r_[starts[1:], len(order)]):
+        members = order[start:end]
+        if len(members) < 2:
+            continue
+        representatives: list[tuple[np.ndarray, int]] = [(unit[members[0]], int(label[members[0]]))]
+        for w in members[1:]:
+            for normal, lab in representatives:
+                if normal @ unit[w] >= cos_limit:
+                    out[w] = lab
+                    break
+            else:
+                representatives.append((unit[w], next_label))
+                out[w] = next_label
+                next_label += 1
+    return out
+
+
+def uv_charts(mesh: SkinnedMesh, groups: np.ndarray | None = None) -> np.ndarray:
     """(m,) chart id per face: faces joined across edges where both corners share their wedges.
 
-    A chart is a region whose glTF vertices are shared, i.e. bounded by UV/normal seams and by
-    material borders. Returned ids are 0..n_charts-1.
+    A chart is a region whose glTF vertices are shared, i.e. bounded by UV seams and by material
+    borders. ``groups`` are the corner labels that decide "shared" (default :func:`corner_groups`,
+    so that duplicated glTF vertices do not split charts). Returned ids are 0..n_charts-1.
     """
-    faces, wedges = mesh.faces, mesh.face_wedges
+    faces = mesh.faces
+    wedges = corner_groups(mesh) if groups is None else groups
     m = len(faces)
     k0, k1 = np.array([0, 1, 2]), np.array([1, 2, 0])
     a, b = faces[:, k0].ravel(), faces[:, k1].ravel()
@@ -212,6 +273,10 @@ def is_full_detail(mesh: SkinnedMesh, level: Level) -> bool:
 def level_geometry(mesh: SkinnedMesh, level: Level, charts: np.ndarray) -> MeshGeometry:
     """The writer's geometry of one level.
 
+    When the level was simplified with corner groups it says itself which input corner's wedge each
+    output corner carries (``level.corner_source``: same seam sector of the same merged vertex, the
+    wedge of the merged input vertex nearest to where the vertex went); else :func:`corner_wedges`.
+
     A full-detail level (ratio 1) is the input's own faces, vertices and wedges, with the level's
     (capped) weights: the decimater drops degenerate and duplicate faces (e.g. the back faces of
     double-sided cards) from the meshes it builds, which a level that asked for no decimation keeps.
@@ -226,7 +291,8 @@ def level_geometry(mesh: SkinnedMesh, level: Level, charts: np.ndarray) -> MeshG
         joints=level.joints,
         weights=level.weights,
         face_primitive=mesh.face_primitive[level.source_face],
-        face_wedges=corner_wedges(mesh, level, charts),
+        face_wedges=corner_wedges(mesh, level, charts) if level.corner_source is None
+        else mesh.face_wedges.ravel()[level.corner_source],
     )
 
 
@@ -316,6 +382,8 @@ def simplify_asset(
     method: str = "skinlod",
     max_influences: int | None = 4,
     skinned_only: bool = False,
+    seams: bool = True,
+    normal_crease_deg: float | None = None,
     progress: Callable[[str, int, int], None] | None = None,
     **options,
 ) -> LodRun:
@@ -328,6 +396,12 @@ def simplify_asset(
     :func:`skinlod.poses.parse_pose_spec`); "auto" takes 16 frames of the file's animations, or 16 seeded
     random poses (45 degrees) when it has none. Rigid meshes use :func:`rigid_method` of ``method`` in
     their rest pose. ``progress(mesh_name, done, expected)`` is forwarded from the decimater.
+
+    ``seams`` (default): every mesh is simplified with its :func:`corner_groups` (UV, colour, morph and
+    material seams stay seams, and every output corner carries a wedge of its own sector);
+    ``normal_crease_deg`` makes hard normal edges seams too. ``seams=False`` is the attribute-blind
+    run (corners mapped afterwards by :func:`corner_wedges`). Open borders are kept unless
+    ``keep_borders=False`` is passed (an option of :func:`skinlod.simplify`).
     """
     if method not in METHODS:
         raise InputError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
@@ -352,7 +426,8 @@ def simplify_asset(
     while True:  # restarts only when a rigid mesh turns out to have nothing to simplify
         jobs = [*asset.meshes, *rigid]
         try:
-            run = _allocate_and_decimate(asset, jobs, ratios, pose_sets, method, max_influences, progress, options)
+            run = _allocate_and_decimate(asset, jobs, ratios, pose_sets, method, max_influences, progress, options,
+                                         seams, normal_crease_deg)
             break
         except _RigidFailure as failure:
             rigid.remove(failure.mesh)
@@ -374,16 +449,19 @@ class _RigidFailure(Exception):
 
 
 def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_sets: dict, method: str,
-                           max_influences, progress, options: dict) -> LodRun:
+                           max_influences, progress, options: dict, seams: bool = True,
+                           normal_crease_deg: float | None = None) -> LodRun:
     face_counts = np.array([len(m.faces) for m in jobs], dtype=np.int64)
     if len(jobs) == 0 or face_counts.sum() == 0:
         raise InputError(f"{asset.path.name}: no triangles to simplify")
     level_ratios, totals = _budgets(int(face_counts.sum()), ratios)
     run = LodRun(meshes=[], ratios=level_ratios, pose_labels={}, budgets=totals)
     identity = np.eye(4)[None, None]
+    groups = [corner_groups(m, normal_crease_deg) for m in jobs]
 
     def decimate(k: int, targets: np.ndarray) -> SimplifyResult:
         mesh = jobs[k]
+        mesh_options = dict(options, corner_groups=groups[k]) if seams else options
         callback = None
         if progress is not None:
             callback = lambda done, expected, name=mesh.name: progress(name, done, expected)  # noqa: E731
@@ -391,12 +469,12 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
         if mesh.is_skinned:
             return simplify(mesh.vertices, mesh.faces, mesh.joints, mesh.weights, pose_sets[mesh.skin_index].matrices,
                             levels=levels, method=method, max_influences=max_influences, progress=callback,
-                            **options)
+                            **mesh_options)
         n = len(mesh.vertices)
         try:
             return simplify(mesh.vertices, mesh.faces, np.zeros((n, 1), dtype=np.int64), np.ones((n, 1)), identity,
                             levels=levels, method=rigid_method(method), max_influences=1, progress=callback,
-                            **options)
+                            **mesh_options)
         except (InputError, ValueError) as exc:  # the core says ValueError for "no usable face"
             raise _RigidFailure(mesh, exc) from None
 
@@ -419,7 +497,7 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
     charts: dict[int, np.ndarray] = {}
     for k, (mesh, result) in enumerate(zip(jobs, results)):
         if mesh.mesh_index not in charts:
-            charts[mesh.mesh_index] = uv_charts(mesh)
+            charts[mesh.mesh_index] = uv_charts(mesh, groups[k])
         geometries = [level_geometry(mesh, lv, charts[mesh.mesh_index]) for lv in result.levels]
         lods = MeshLods(mesh=mesh, result=result, geometries=geometries, targets=[int(t) for t in targets[k]],
                         runs=int(runs[k]))
