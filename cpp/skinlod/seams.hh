@@ -12,7 +12,8 @@
 //     vertex where the seam / corner vertex is; seam + seam is legal only along a seam edge (free,
 //     held on the seam line by the seam quadrics); seam + corner only along a seam edge, at the
 //     corner; corner + corner never. A collapse whose labels cannot be merged one to one (it would
-//     have to split a wedge) is illegal too.
+//     have to split a wedge), or that removes a chart's last triangle (all three edges seams), is
+//     illegal too.
 // The legality module (mod_seam_guard.hh) applies the rules and relabels the corners after each
 // collapse; the vertex fit (simplify_context.hh) honours the placement; the snapshot of a level
 // reads, per output corner, the input corner whose wedge it carries.
@@ -196,6 +197,15 @@ class SeamState {
     } else {
       // seam + seam, seam + corner, corner + corner: only along a seam edge
       if (!is_seam_edge(mesh, mesh.edge_handle(h))) return illegal();
+      // and not the last triangle of a chart (a face whose three edges are seams): charts, and so
+      // materials, do not vanish
+      for (const auto side : {h, mesh.opposite_halfedge_handle(h)}) {
+        if (mesh.is_boundary(side)) continue;
+        const auto next = mesh.next_halfedge_handle(side);
+        if (is_seam_edge(mesh, mesh.edge_handle(next)) &&
+            is_seam_edge(mesh, mesh.edge_handle(mesh.next_halfedge_handle(next))))
+          return illegal();
+      }
       if (strictness_ >= 2) {
         if (ka == SeamKind::Corner && kb == SeamKind::Corner) return illegal();
         if (ka == SeamKind::Corner) r.fixed = a.idx();
