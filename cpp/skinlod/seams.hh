@@ -91,15 +91,23 @@ class SeamState {
     // non-manifold vertex, the copies have border edges that the input does not (two sheets sewn
     // together); those are not held as borders.
     open_border_.assign(mesh.n_edges(), 0);
+    bool any_border = false;
+    for (const auto e : mesh.edges())
+      if (mesh.is_boundary(e)) {
+        any_border = true;
+        break;
+      }
     std::unordered_map<std::pair<int, std::int64_t>, int, KeyHash> uses;
     auto input_edge = [&](Mesh::HalfedgeHandle h) {
       const int a = built.source_vertex[mesh.from_vertex_handle(h).idx()];
       const int b = built.source_vertex[mesh.to_vertex_handle(h).idx()];
       return std::make_pair(std::min(a, b), static_cast<std::int64_t>(std::max(a, b)));
     };
-    for (const auto fh : mesh.faces())
-      for (const auto h : mesh.fh_range(fh)) ++uses[input_edge(h)];
+    if (any_border)
+      for (const auto fh : mesh.faces())
+        for (const auto h : mesh.fh_range(fh)) ++uses[input_edge(h)];
     for (const auto e : mesh.edges()) {
+      if (!any_border) break;
       if (!mesh.is_boundary(e)) continue;
       auto h = mesh.halfedge_handle(e, 0);
       if (mesh.is_boundary(h)) h = mesh.opposite_halfedge_handle(h);
