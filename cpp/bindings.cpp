@@ -96,7 +96,8 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
                       double min_quality, int max_valence, std::optional<py::function> progress,
                       int progress_interval, const std::string& host,
                       std::optional<CArray<std::int64_t>> corner_groups, bool keep_borders, double seam_weight,
-                      bool relax_seams) {
+                      bool relax_seams, std::optional<CArray<double>> vertex_importance,
+                      std::optional<CArray<std::uint8_t>> locked) {
   require_shape(vertices, "vertices", {-1, 3});
   require_shape(faces, "faces", {-1, 3});
   require_shape(joints, "joints", {vertices.shape(0), -1});
@@ -114,6 +115,14 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
   if (corner_groups) {
     require_shape(*corner_groups, "corner_groups", {faces.shape(0), 3});
     in.corner_groups = corner_groups->data();
+  }
+  if (vertex_importance) {
+    require_shape(*vertex_importance, "vertex_importance", {vertices.shape(0)});
+    in.vertex_importance = vertex_importance->data();
+  }
+  if (locked) {
+    require_shape(*locked, "locked", {vertices.shape(0)});
+    in.locked = locked->data();
   }
 
   SimplifyParams params;
@@ -177,6 +186,7 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
   r["border_edges"] = report.border_edges;
   r["seam_corners"] = report.seam_corners;
   r["corners_released_at"] = report.corners_released_at;
+  r["locked_vertices"] = report.locked_vertices;
   r["seams_released_at"] = report.seams_released_at;
   r["collapses"] = report.collapses;
   r["solves"] = report.solves;
@@ -266,6 +276,7 @@ PYBIND11_MODULE(_core, m) {
         py::arg("min_quality") = 0.1, py::arg("max_valence") = 12, py::arg("progress") = py::none(),
         py::arg("progress_interval") = 2000, py::arg("host") = "edge", py::arg("corner_groups") = py::none(),
         py::arg("keep_borders") = true, py::arg("seam_weight") = 1.0, py::arg("relax_seams") = true,
+        py::arg("vertex_importance") = py::none(), py::arg("locked") = py::none(),
         "Greedy skinned-quadric decimation to each face target; returns (levels, report).");
   m.def("solve_simplex_qp", &solve_simplex_qp_py, py::arg("H"), py::arg("a0"), py::arg("lam"),
         py::arg("start") = py::none(),

@@ -121,8 +121,10 @@ class SeamState {
       }
   }
 
-  // Any seam or kept border at the start: without one the rules allow everything.
-  bool active() const { return active_; }
+  // Any seam, kept border or locked vertex at the start: without one the rules allow everything.
+  bool active() const { return active_ || !locked_.empty(); }
+  // Any seam or kept border (what relaxing can release; locks are never released).
+  bool has_seams() const { return active_; }
 
   // Strictness: 2 the rules above; 1 seam corners may move and merge along seam edges (seams stay
   // seams, their ends move); 0 no rule (attribute-blind collapses; labels still merged, where a
@@ -193,8 +195,35 @@ class SeamState {
     return SeamKind::Corner;
   }
 
+  // Locked vertices (user's choice, per mesh vertex) never move: a collapse onto one keeps its
+  // place, two locked vertices never merge, whatever the strictness.
+  void set_locked(const Mesh& mesh, const BuiltMesh& built, const std::uint8_t* locked_input) {
+    locked_.clear();
+    if (locked_input == nullptr) return;
+    bool any = false;
+    std::vector<char> locked(mesh.n_vertices(), 0);
+    for (const auto vh : mesh.vertices())
+      any |= (locked[vh.idx()] = locked_input[built.source_vertex[vh.idx()]] != 0);
+    if (any) locked_ = std::move(locked);
+  }
+  bool is_locked(Mesh::VertexHandle v) const { return !locked_.empty() && locked_[v.idx()]; }
+
   // The rule of the edge of halfedge h (symmetric in its endpoints).
   SeamRule rule(const Mesh& mesh, Mesh::HalfedgeHandle h) const {
+    SeamRule r = seam_rule(mesh, h);
+    if (locked_.empty()) return r;
+    const auto a = mesh.from_vertex_handle(h), b = mesh.to_vertex_handle(h);
+    const bool la = locked_[a.idx()] != 0, lb = locked_[b.idx()] != 0;
+    if (!la && !lb) return r;
+    if ((la && lb) || !r.legal) return illegal();
+    const int keep = la ? a.idx() : b.idx();
+    if (r.fixed >= 0 && r.fixed != keep) return illegal();
+    r.fixed = keep;  // a free rule allowed either endpoint to keep its labels
+    return r;
+  }
+
+ private:
+  SeamRule seam_rule(const Mesh& mesh, Mesh::HalfedgeHandle h) const {
     SeamRule r;
     if (!active_ || strictness_ == 0) return r;
     const auto a = mesh.from_vertex_handle(h), b = mesh.to_vertex_handle(h);
@@ -233,6 +262,8 @@ class SeamState {
     return r;
   }
 
+
+ public:
   // Before collapsing v0v1 (v0 is removed): which labels become which. The keeper is the fixed
   // vertex, else the endpoint nearer to where the merged vertex goes.
   Merge plan(const Mesh& mesh, Mesh::HalfedgeHandle v0v1, const Vec3& merged, const SeamRule& r) const {
@@ -260,6 +291,8 @@ class SeamState {
 
   // After the collapse: the removed vertex's corners are the survivor's, loser labels keeper labels.
   void apply(const Mesh& mesh, const Merge& m) {
+    // A locked vertex removed as a handle lives on as the survivor (which took its place).
+    if (!locked_.empty() && locked_[m.removed]) locked_[m.survivor] = 1;
     if (!tracks_) return;
     const Mesh::VertexHandle v1(m.survivor);
     for (const auto f : mesh.vf_range(v1)) {
@@ -328,6 +361,7 @@ class SeamState {
   int strictness_ = 2;
   bool tracks_ = false;
   bool active_ = false;
+  std::vector<char> locked_;        // per mesh vertex, or empty: no vertex locked
   std::vector<char> open_border_;   // per edge index: a border edge of the input (used by one input face)
   std::vector<int> corner_vertex_;  // per face corner (3 per face index): the mesh vertex
   std::vector<int> corner_label_;   // per face corner: its label

@@ -224,7 +224,7 @@ std::vector<Level> decimate_levels(Host& host, Mesh& mesh, const BuiltMesh& buil
   for (const std::size_t target : face_targets) {
     if (!observer.aborted()) collapses += host.run_to(target);
     // Stalled above the target under the seam rules: relax them one step at a time.
-    while (!observer.aborted() && params.relax_seams && context.seams.active() &&
+    while (!observer.aborted() && params.relax_seams && context.seams.has_seams() &&
            context.seams.strictness() > 0 && host.faces() > target) {
       (context.seams.strictness() == 2 ? report.corners_released_at : report.seams_released_at) = host.faces();
       context.seams.relax();
@@ -257,6 +257,8 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
 
   SimplifyContext context(mesh, poses, params.fit);
   context.seams.init(mesh, built, input.faces, input.corner_groups, params.keep_borders);
+  context.seams.set_locked(mesh, built, input.locked);
+  for (const auto vh : mesh.vertices()) report.locked_vertices += context.seams.is_locked(vh);
   std::vector<char> seam_edges;
   for (const auto eh : mesh.edges()) report.border_edges += mesh.is_boundary(eh) && context.seams.is_open_border(eh);
   if (context.seams.active()) {
@@ -269,6 +271,17 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
     weights[vh.idx()] = read_influences(input, built.source_vertex[vh.idx()], poses.n_bones);
   context.state = compute_posed_state(mesh, weights, poses, params.quadrics,
                                       context.seams.tracks_corners() && context.seams.active() ? &seam_edges : nullptr);
+  if (input.vertex_importance != nullptr) {
+    const std::size_t per_vertex = static_cast<std::size_t>(poses.n_poses) * 10;
+    for (const auto vh : mesh.vertices()) {
+      const double w = input.vertex_importance[built.source_vertex[vh.idx()]];
+      if (!(w >= 0.0) || !std::isfinite(w))
+        throw InputError("vertex_importance[" + std::to_string(built.source_vertex[vh.idx()]) +
+                         "] must be a finite number >= 0");
+      double* q = context.state.quadric(vh.idx());
+      for (std::size_t i = 0; i < per_vertex; ++i) q[i] *= w;
+    }
+  }
   // Every level obeys the cap, the first one (the input itself) included.
   // The reduced weights should reproduce the vertex's own deformation, so they are fitted to a
   // point quadric per pose, |x_j - x_j(original weights)|^2, rather than to its face planes

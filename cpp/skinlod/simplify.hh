@@ -50,6 +50,11 @@ struct SkinnedMeshInput {
   // (m, 3) or null: a label per face corner, the attribute set (wedge) it uses. Corners of one
   // vertex with equal labels share their attributes; edges whose faces disagree are seams.
   const std::int64_t* corner_groups = nullptr;
+  // (n,) or null: per-vertex importance, a factor on the vertex's quadrics (0 makes it free to
+  // go, 10 makes collapses around it ten times as costly).
+  const double* vertex_importance = nullptr;
+  // (n,) or null: non-zero for vertices that never move (collapses onto them keep their place).
+  const std::uint8_t* locked = nullptr;
 };
 
 struct Level {
@@ -75,6 +80,7 @@ struct SimplifyReport {
   std::size_t seam_edges = 0;     // inner edges on a seam (corner labels disagree) at the start
   std::size_t border_edges = 0;   // open border edges of the input (one input face) at the start
   std::size_t seam_corners = 0;   // vertices the seam rules hold in place at the start
+  std::size_t locked_vertices = 0;  // mesh vertices locked by the user
   std::size_t corners_released_at = 0;  // faces when the seam corners were released (0: never)
   std::size_t seams_released_at = 0;    // faces when the seam rules were dropped (0: never)
   std::size_t collapses = 0;

@@ -223,6 +223,8 @@ def simplify(
     keep_borders: bool = True,
     seam_weight: float = 1.0,
     relax_seams: bool = True,
+    vertex_importance=None,
+    locked=None,
 ) -> SimplifyResult:
     """Simplify a skinned mesh so that it stays close to the original in the example poses.
 
@@ -265,6 +267,11 @@ def simplify(
         corners move (along their seams), then drop the rules, to reach it; both are reported
         (``result.report``, ``stats["corners_released_at"]`` / ``["seams_released_at"]``: the face
         count where it happened, 0 if never). False: stop at the stall instead.
+    vertex_importance : (n,) float >= 0, optional -- a factor on each vertex's quadrics (the cost
+        of moving the surface there): e.g. 10 on the face and hands keeps their detail longer, 0
+        lets a region go first. See :func:`skinlod.pipeline.joint_importance` for masks from joints.
+    locked : (n,) bool, optional -- vertices that never move: a collapse onto one keeps it in place,
+        two locked vertices never merge (never relaxed, unlike the seam rules).
 
     Returns
     -------
@@ -287,6 +294,19 @@ def simplify(
             np.broadcast_to(np.eye(4)[:3], (1, example_poses.shape[1], 3, 4))
         )
     cap = UNCAPPED_INFLUENCES if max_influences is None else int(max_influences)
+    importance = None
+    if vertex_importance is not None:
+        importance = _array("vertex_importance", vertex_importance, np.float64, 1)
+        if importance.shape != (len(v),):
+            raise InputError(f"vertex_importance must have shape ({len(v)},), got {importance.shape}")
+        if (importance < 0).any():
+            raise InputError(f"vertex_importance[{int(np.argmax(importance < 0))}] is negative")
+    lock = None
+    if locked is not None:
+        lock = np.asarray(locked)
+        if lock.shape != (len(v),):
+            raise InputError(f"locked must have shape ({len(v)},), got {lock.shape}")
+        lock = np.ascontiguousarray(lock.astype(bool), dtype=np.uint8)
     groups = None
     if corner_groups is not None:
         groups = _array("corner_groups", corner_groups, np.int64, 2)
@@ -312,6 +332,8 @@ def simplify(
             keep_borders=bool(keep_borders),
             seam_weight=float(seam_weight),
             relax_seams=bool(relax_seams),
+            vertex_importance=importance,
+            locked=lock,
         )
     except ValueError as exc:  # the core's own input checks (e.g. no usable face left)
         raise InputError(str(exc)) from None

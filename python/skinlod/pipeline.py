@@ -28,7 +28,7 @@ from skinlod.errors import InputError
 from skinlod.io import Asset, MeshGeometry, SkinnedMesh
 
 __all__ = ["MeshLods", "LodRun", "simplify_asset", "corner_wedges", "corner_groups", "uv_charts", "split_budget",
-           "rigid_method"]
+           "rigid_method", "joint_weight", "joint_importance", "color_importance"]
 
 # Wedge attributes that do not make seams by default: the writer recomputes normals (and drops
 # tangents) from the simplified geometry, so their splits need not survive; see corner_groups.
@@ -176,6 +176,61 @@ def _split_by_normal(label: np.ndarray, normals: np.ndarray, crease_deg: float) 
                 out[w] = next_label
                 next_label += 1
     return out
+
+
+def _joint_bones(asset: Asset, mesh: SkinnedMesh, names: Sequence[str], descendants: bool) -> np.ndarray:
+    """Bone indices of the skin's joints named in ``names`` (and the joints below them)."""
+    skeleton = asset.skeletons[mesh.skin_index]
+    known = {name: b for b, name in enumerate(skeleton.joint_names)}
+    missing = [n for n in names if n not in known]
+    if missing:
+        raise InputError(f"{asset.path.name}: mesh {mesh.name!r} has no joint named {', '.join(map(repr, missing))} "
+                         f"(joints: {', '.join(skeleton.joint_names[:12])}{', ...' if len(known) > 12 else ''})")
+    bones = {known[n] for n in names}
+    if descendants:
+        parent = asset.node_graph.parent
+        bone_of_node = {int(node): b for b, node in enumerate(skeleton.joint_nodes)}
+        for node, b in bone_of_node.items():
+            walk = node
+            while walk >= 0:
+                if bone_of_node.get(walk) in bones:
+                    bones.add(b)
+                    break
+                walk = int(parent[walk])
+    return np.array(sorted(bones), dtype=np.int64)
+
+
+def joint_weight(asset: Asset, mesh: SkinnedMesh, names: Sequence[str], descendants: bool = True) -> np.ndarray:
+    """(n,) the skin weight every vertex of ``mesh`` gives to the named joints (and, by default, every
+    joint below them: "Head" takes the jaw and the eyes too). A vertex group from the skeleton."""
+    if not mesh.is_skinned:
+        raise InputError(f"mesh {mesh.name!r} is rigid: it has no joints to weight")
+    bones = _joint_bones(asset, mesh, names, descendants)
+    return np.where(np.isin(mesh.joints, bones), mesh.weights, 0.0).sum(axis=1)
+
+
+def joint_importance(asset: Asset, mesh: SkinnedMesh, factors: dict[str, float], descendants: bool = True) -> np.ndarray:
+    """(n,) ``vertex_importance`` for :func:`skinlod.simplify` from joints: 1 everywhere, blending to
+    ``factor`` with the vertex's weight on that joint, e.g. ``{"Head": 8, "LeftHand": 4, "RightHand": 4}``."""
+    importance = np.ones(len(mesh.vertices))
+    for name, factor in factors.items():
+        if not (np.isfinite(factor) and factor >= 0):
+            raise InputError(f"importance of joint {name!r} must be a number >= 0, got {factor!r}")
+        importance += (float(factor) - 1.0) * joint_weight(asset, mesh, [name], descendants)
+    return np.maximum(importance, 0.0)
+
+
+def color_importance(mesh: SkinnedMesh, attribute: str = "COLOR_0", channel: int = 0, scale: float = 9.0) -> np.ndarray:
+    """(n,) ``vertex_importance`` from a vertex colour channel painted by the artist: 1 + scale x value
+    (values in [0, 1]; a welded vertex takes the largest value of its wedges)."""
+    table = mesh.wedge_attributes.get(attribute)
+    if table is None:
+        raise InputError(f"mesh {mesh.name!r} has no {attribute} attribute")
+    if not 0 <= channel < table.shape[1]:
+        raise InputError(f"{attribute} has {table.shape[1]} channels, not channel {channel}")
+    value = np.zeros(len(mesh.vertices))
+    np.maximum.at(value, mesh.wedge_vertex, np.nan_to_num(table[:, channel]))
+    return 1.0 + float(scale) * np.clip(value, 0.0, 1.0)
 
 
 def uv_charts(mesh: SkinnedMesh, groups: np.ndarray | None = None) -> np.ndarray:
@@ -384,6 +439,8 @@ def simplify_asset(
     skinned_only: bool = False,
     seams: bool = True,
     normal_crease_deg: float | None = None,
+    importance: dict[str, float] | None = None,
+    lock_joints: Sequence[str] | None = None,
     progress: Callable[[str, int, int], None] | None = None,
     **options,
 ) -> LodRun:
@@ -402,6 +459,10 @@ def simplify_asset(
     ``normal_crease_deg`` makes hard normal edges seams too. ``seams=False`` is the attribute-blind
     run (corners mapped afterwards by :func:`corner_wedges`). Open borders are kept unless
     ``keep_borders=False`` is passed (an option of :func:`skinlod.simplify`).
+
+    ``importance`` (joint name -> factor, see :func:`joint_importance`) scales the cost around those
+    joints on every skinned mesh; ``lock_joints``: vertices weighted at least half to these joints (and
+    the joints below them) never move. Both are for skinned meshes (rigid ones are left as they are).
     """
     if method not in METHODS:
         raise InputError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
@@ -427,7 +488,7 @@ def simplify_asset(
         jobs = [*asset.meshes, *rigid]
         try:
             run = _allocate_and_decimate(asset, jobs, ratios, pose_sets, method, max_influences, progress, options,
-                                         seams, normal_crease_deg)
+                                         seams, normal_crease_deg, importance, lock_joints)
             break
         except _RigidFailure as failure:
             rigid.remove(failure.mesh)
@@ -450,7 +511,8 @@ class _RigidFailure(Exception):
 
 def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_sets: dict, method: str,
                            max_influences, progress, options: dict, seams: bool = True,
-                           normal_crease_deg: float | None = None) -> LodRun:
+                           normal_crease_deg: float | None = None, importance: dict[str, float] | None = None,
+                           lock_joints: Sequence[str] | None = None) -> LodRun:
     face_counts = np.array([len(m.faces) for m in jobs], dtype=np.int64)
     if len(jobs) == 0 or face_counts.sum() == 0:
         raise InputError(f"{asset.path.name}: no triangles to simplify")
@@ -458,10 +520,18 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
     run = LodRun(meshes=[], ratios=level_ratios, pose_labels={}, budgets=totals)
     identity = np.eye(4)[None, None]
     groups = [corner_groups(m, normal_crease_deg) for m in jobs]
+    per_mesh: list[dict] = []
+    for mesh, group in zip(jobs, groups):
+        extra = dict(options, corner_groups=group) if seams else dict(options)
+        if mesh.is_skinned and importance:
+            extra["vertex_importance"] = joint_importance(asset, mesh, importance)
+        if mesh.is_skinned and lock_joints:
+            extra["locked"] = joint_weight(asset, mesh, list(lock_joints)) >= 0.5
+        per_mesh.append(extra)
 
     def decimate(k: int, targets: np.ndarray) -> SimplifyResult:
         mesh = jobs[k]
-        mesh_options = dict(options, corner_groups=groups[k]) if seams else options
+        mesh_options = per_mesh[k]
         callback = None
         if progress is not None:
             callback = lambda done, expected, name=mesh.name: progress(name, done, expected)  # noqa: E731
