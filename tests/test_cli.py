@@ -525,3 +525,19 @@ def test_evaluate_refuses_another_skeleton(capsys):
     code, _, err = run_cli(capsys, "evaluate", data_file("khronos/Fox.glb"), data_file("khronos/CesiumMan.glb"))
     assert code == 1
     assert err.startswith("skinlod: error:") and "different skeleton" in err
+
+
+def test_seam_importance_and_lock_options(tmp_path, capsys):
+    source = data_file("khronos/Fox.glb")
+    out = tmp_path / "fox.glb"
+    code, _, _ = run_cli(capsys, "lod", source, "-o", out, "--ratios", "0.25", "--importance", "b_Head_05=4",
+                         "--lock-joints", "b_Tail01_012", "--crease-angle", "60", "-q")
+    assert code == 0
+    assert_valid(tmp_path / "fox_LOD1.glb")
+    code, _, _ = run_cli(capsys, "lod", source, "-o", out, "--ratios", "0.25", "--ignore-seams", "--free-borders",
+                         "--no-relax-seams", "-q")
+    assert code == 0
+    code, _, err = run_cli(capsys, "lod", source, "-o", out, "--lock-joints", "nosuchjoint", "-q")
+    assert code == 1 and "no joint named 'nosuchjoint'" in err
+    code, _, err = run_cli(capsys, "lod", source, "-o", out, "--importance", "head")
+    assert code == 2 and "JOINT=FACTOR" in err

@@ -102,6 +102,20 @@ def _influences(text: str) -> int | None:
     return value
 
 
+def _importance(text: str) -> dict[str, float]:
+    out = {}
+    for item in text.split(","):
+        name, sep, value = item.partition("=")
+        try:
+            factor = float(value)
+        except ValueError:
+            factor = -1.0
+        if not sep or not name or not factor > 0:
+            raise argparse.ArgumentTypeError(f"expected JOINT=FACTOR with FACTOR > 0, got {item!r}")
+        out[name] = factor
+    return out
+
+
 def _add_simplify_options(p: argparse.ArgumentParser) -> None:
     from skinlod.api import METHODS
 
@@ -115,6 +129,17 @@ def _add_simplify_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--normals", choices=["recompute", "copy"], default="recompute",
                    help="recompute normals from the simplified surface, angle-weighted, keeping hard edges "
                         "(default), or copy each corner's source normal (custom-normal hard-surface models)")
+    p.add_argument("--ignore-seams", action="store_true",
+                   help="let UV, colour, morph and material seams move (lower geometric error, textures may swim)")
+    p.add_argument("--crease-angle", type=float, metavar="DEG",
+                   help="also keep hard normal edges sharper than DEG degrees as seams")
+    p.add_argument("--free-borders", action="store_true", help="let open borders (holes, part edges) erode")
+    p.add_argument("--no-relax-seams", action="store_true",
+                   help="stop at the face count where the seam rules stall instead of relaxing them")
+    p.add_argument("--importance", type=_importance, metavar="JOINT=F,...",
+                   help="scale the cost around these joints and their children, e.g. head=4,hand_L=2")
+    p.add_argument("--lock-joints", type=lambda t: [x for x in t.split(",") if x], metavar="J1,J2",
+                   help="never move vertices weighted mostly to these joints (or their children)")
     p.add_argument("--skinned-only", action="store_true",
                    help="simplify only the skinned meshes; rigid (unskinned) meshes are copied unchanged")
     p.add_argument("--timings-json", type=Path, metavar="PATH",
@@ -264,7 +289,10 @@ def cmd_simplify(args, ratios: list[float | int], paths: list[Path], layout: str
     bar = ProgressBar(not args.quiet)
     try:
         run = simplify_asset(asset, ratios, poses=args.poses, method=args.method,
-                             max_influences=args.max_influences, skinned_only=args.skinned_only, progress=bar)
+                             max_influences=args.max_influences, skinned_only=args.skinned_only, progress=bar,
+                             seams=not args.ignore_seams, normal_crease_deg=args.crease_angle,
+                             importance=args.importance, lock_joints=args.lock_joints,
+                             keep_borders=not args.free_borders, relax_seams=not args.no_relax_seams)
     finally:
         bar.done()
     run.seconds = {"read": t_read, **run.seconds}
