@@ -18,6 +18,9 @@ mohr-gleicher (quadrics over the poses, endpoint placement and weights), decoro 
 poses, optimal placement, weights interpolated along the edge: our approximation of DeCoro &
 Rusinkiewicz 2005), and gltfpack -si R -sa (the npm package, run on the file as a whole).
 
+With --seams every skinlod-family method keeps UV/material seams (corner groups), as the CLI does by
+default; without it the methods are compared attribute-blind, as in the paper.
+
 Writes bench/results/quality.json and bench/results/quality_<file>.png (error vs triangle count).
 """
 from __future__ import annotations
@@ -58,6 +61,15 @@ def method_options(method: str) -> dict:
     if method == "skinlod-uncapped":
         return {"method": "skinlod", "max_influences": None}
     return {"method": method, "max_influences": 4}
+
+
+def seam_options(mesh, seams: bool) -> dict:
+    """--seams: what the CLI does by default (UV/material seams kept), else the attribute-blind method."""
+    if not seams:
+        return {}
+    from skinlod.pipeline import corner_groups
+
+    return {"corner_groups": corner_groups(mesh)}
 
 
 def pose_sets(asset, mesh, n_examples: int, n_held_out: int):
@@ -171,7 +183,7 @@ def evaluate_file(name: str, path: Path, ratios: list[float], methods: list[str]
                 surfaces = [packed[r].get(s) for r in ratios]
             else:
                 runs = [simplify(m.vertices, m.faces, m.joints, m.weights, examples.matrices, levels=ratios,
-                                 **method_options(method)) for m in meshes_of[s]]
+                                 **method_options(method), **seam_options(m, args.seams)) for m in meshes_of[s]]
                 surfaces = [union([(lv.vertices, lv.faces, lv.joints, lv.weights) for lv in level])
                             for level in zip(*(run.levels for run in runs))]
             for r, surface in zip(ratios, surfaces):
@@ -250,6 +262,8 @@ def main() -> int:
     ap.add_argument("--samples", type=int, default=10000, help="surface samples per mesh per pose")
     ap.add_argument("--out", type=Path, default=REPO / "bench" / "results" / "quality.json")
     ap.add_argument("--no-plots", action="store_true")
+    ap.add_argument("--seams", action="store_true",
+                    help="keep UV/material seams as the CLI does by default (the method alone is attribute-blind)")
     args = ap.parse_args()
 
     files = dict(FILES)
@@ -261,7 +275,7 @@ def main() -> int:
     ratios = [float(x) for x in args.ratios.split(",")]
     methods = args.methods.split(",")
     results = {"ratios": ratios, "methods": methods, "examples": args.examples, "held_out": args.held_out,
-               "files": {}}
+               "seams": args.seams, "files": {}}
     t0 = time.perf_counter()
     for name, rel in files.items():
         path = DATA / rel
