@@ -14,6 +14,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from skinlod.checks import as_array
 from skinlod.errors import InputError
 
 __all__ = ["simplify", "SimplifyResult", "Level", "METHODS", "prepare_skin", "prepare_poses"]
@@ -89,24 +90,7 @@ class SimplifyResult:
 
 
 def _array(name: str, value, dtype, ndim: int) -> np.ndarray:
-    try:
-        arr = np.asarray(value)
-    except Exception as exc:  # ragged lists and the like
-        raise InputError(f"{name} is not an array: {exc}") from None
-    if arr.ndim != ndim:
-        raise InputError(f"{name} must be a {ndim}-D array, got shape {arr.shape}")
-    if np.issubdtype(dtype, np.integer):
-        if arr.size and not np.issubdtype(arr.dtype, np.integer):
-            if not np.issubdtype(arr.dtype, np.floating) or not np.all(np.isfinite(arr)) or np.any(arr != np.round(arr)):
-                raise InputError(f"{name} must hold integers, got dtype {arr.dtype}")
-        return np.ascontiguousarray(arr, dtype=dtype)
-    if arr.size and not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
-        raise InputError(f"{name} must be numeric, got dtype {arr.dtype}")
-    arr = np.ascontiguousarray(arr, dtype=dtype)
-    if not np.all(np.isfinite(arr)):
-        bad = np.argwhere(~np.isfinite(arr))[0]
-        raise InputError(f"{name} has a NaN or infinite value at index {tuple(int(i) for i in bad)}")
-    return arr
+    return as_array(name, value, dtype, (None,) * ndim)
 
 
 def prepare_poses(poses, n_bones_needed: int) -> np.ndarray:

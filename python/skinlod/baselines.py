@@ -11,32 +11,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from skinlod.checks import as_array
 from skinlod.errors import InputError
 
 __all__ = ["transfer_weights"]
-
-
-def _check(name: str, value, dtype, shape: tuple[int | None, ...]) -> np.ndarray:
-    """``value`` as a C-contiguous array of ``dtype`` with ``shape`` (None: any size), else InputError."""
-    try:
-        arr = np.asarray(value)
-    except Exception as exc:  # ragged lists and the like
-        raise InputError(f"{name} is not an array: {exc}") from None
-    want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
-    if arr.ndim != len(shape) or any(s is not None and a != s for a, s in zip(arr.shape, shape)):
-        raise InputError(f"{name} must have shape {want}, got {arr.shape}")
-    if arr.size and not (np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)):
-        raise InputError(f"{name} must be numeric, got dtype {arr.dtype}")
-    if np.issubdtype(dtype, np.integer):
-        if arr.size and not np.issubdtype(arr.dtype, np.integer):
-            if not np.all(np.isfinite(arr)) or np.any(arr != np.round(arr)):
-                raise InputError(f"{name} must hold integers")
-        return np.ascontiguousarray(arr, dtype=dtype)
-    arr = np.ascontiguousarray(arr, dtype=dtype)
-    if not np.all(np.isfinite(arr)):
-        bad = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
-        raise InputError(f"{name} has a NaN or infinite value at index {bad}")
-    return arr
 
 
 def transfer_weights(
@@ -72,15 +50,15 @@ def transfer_weights(
             or max_influences < 1:
         raise InputError(f"max_influences must be an integer of at least 1, got {max_influences!r}")
     cap = int(max_influences)
-    v = _check("orig_vertices", orig_vertices, np.float64, (None, 3))
-    f = _check("orig_faces", orig_faces, np.int64, (None, 3))
+    v = as_array("orig_vertices", orig_vertices, np.float64, (None, 3))
+    f = as_array("orig_faces", orig_faces, np.int64, (None, 3))
     if len(v) == 0 or len(f) == 0:
         raise InputError("the original mesh is empty (no vertices or no faces)")
     if f.min() < 0 or f.max() >= len(v):
         bad = int(np.argmax((f < 0).any(axis=1) | (f >= len(v)).any(axis=1)))
         raise InputError(f"orig_faces[{bad}] = {f[bad].tolist()} refers to a vertex outside 0..{len(v) - 1}")
-    j = _check("orig_joints", orig_joints, np.int64, (len(v), None))
-    w = _check("orig_weights", orig_weights, np.float64, j.shape)
+    j = as_array("orig_joints", orig_joints, np.int64, (len(v), None))
+    w = as_array("orig_weights", orig_weights, np.float64, j.shape)
     if j.shape[1] == 0:
         raise InputError("orig_joints and orig_weights have no influence columns")
     if (w < 0).any():
@@ -93,7 +71,7 @@ def transfer_weights(
     sums = w[used].sum(axis=1)
     if (sums <= 0).any():
         raise InputError(f"orig_weights of vertex {int(used[np.argmax(sums <= 0)])} are all zero")
-    q = _check("new_vertices", new_vertices, np.float64, (None, 3))
+    q = as_array("new_vertices", new_vertices, np.float64, (None, 3))
     n_new = len(q)
     if n_new == 0:
         return np.zeros((0, cap), np.int64), np.zeros((0, cap))

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from skinlod.checks import as_array
 from skinlod.errors import InputError
 
 __all__ = [
@@ -49,32 +50,9 @@ DEFAULT_SAMPLES = 10_000
 # Validation
 
 
-def _array(name: str, value, dtype, shape: tuple[int | None, ...]) -> np.ndarray:
-    """``value`` as a C-contiguous ``dtype`` array of ``shape`` (None: any size); InputError if not."""
-    try:
-        arr = np.asarray(value)
-    except Exception as exc:  # ragged lists and the like
-        raise InputError(f"{name} is not an array: {exc}") from None
-    want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
-    if arr.ndim != len(shape) or any(s is not None and a != s for a, s in zip(arr.shape, shape)):
-        raise InputError(f"{name} must have shape {want}, got {arr.shape}")
-    if arr.size and not (np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)):
-        raise InputError(f"{name} must be numeric, got dtype {arr.dtype}")
-    if np.issubdtype(dtype, np.integer):
-        if arr.size and not np.issubdtype(arr.dtype, np.integer):
-            if not np.all(np.isfinite(arr)) or np.any(arr != np.round(arr)):
-                raise InputError(f"{name} must hold integers")
-        return np.ascontiguousarray(arr, dtype=dtype)
-    arr = np.ascontiguousarray(arr, dtype=dtype)
-    if not np.all(np.isfinite(arr)):
-        bad = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
-        raise InputError(f"{name} has a NaN or infinite value at index {bad}")
-    return arr
-
-
 def _mesh(name: str, vertices, faces) -> tuple[np.ndarray, np.ndarray]:
-    v = _array(f"{name} vertices", vertices, np.float64, (None, 3))
-    f = _array(f"{name} faces", faces, np.int64, (None, 3))
+    v = as_array(f"{name} vertices", vertices, np.float64, (None, 3))
+    f = as_array(f"{name} faces", faces, np.int64, (None, 3))
     if len(v) == 0 or len(f) == 0:
         raise InputError(f"the {name} mesh is empty (no vertices or no faces)")
     if f.min() < 0 or f.max() >= len(v):
@@ -85,15 +63,15 @@ def _mesh(name: str, vertices, faces) -> tuple[np.ndarray, np.ndarray]:
 
 def _poses(poses) -> np.ndarray:
     """(P, B, 4, 4) or (P, B, 3, 4) -> (P, B, 3, 4) float64."""
-    p = _array("poses", poses, np.float64, (None, None, None, 4))
+    p = as_array("poses", poses, np.float64, (None, None, None, 4))
     if p.shape[0] < 1 or p.shape[1] < 1 or p.shape[2] not in (3, 4):
         raise InputError(f"poses must have shape (P, B, 4, 4) or (P, B, 3, 4) with P, B >= 1, got {p.shape}")
     return np.ascontiguousarray(p[:, :, :3, :])
 
 
 def _skin_arrays(name: str, joints, weights, n_vertices: int, n_bones: int) -> tuple[np.ndarray, np.ndarray]:
-    j = _array(f"{name} joints", joints, np.int64, (n_vertices, None))
-    w = _array(f"{name} weights", weights, np.float64, j.shape)
+    j = as_array(f"{name} joints", joints, np.int64, (n_vertices, None))
+    w = as_array(f"{name} weights", weights, np.float64, j.shape)
     if j.shape[1] == 0:
         raise InputError(f"{name} joints and weights have no influence columns (k = 0)")
     live = w != 0
@@ -127,7 +105,7 @@ def skin(vertices, joints, weights, poses) -> np.ndarray:
     -------
     (P, n, 3) float64 posed positions. InputError when a weighted joint is outside 0..B-1.
     """
-    v = _array("vertices", vertices, np.float64, (None, 3))
+    v = as_array("vertices", vertices, np.float64, (None, 3))
     m = _poses(poses)
     j, w = _skin_arrays("the", joints, weights, len(v), m.shape[1])
     out = np.empty((m.shape[0], len(v), 3))

@@ -1,0 +1,32 @@
+"""Input checking shared by the array-taking functions: one message style for every argument."""
+from __future__ import annotations
+
+import numpy as np
+
+from skinlod.errors import InputError
+
+
+def as_array(name: str, value, dtype, shape: tuple[int | None, ...]) -> np.ndarray:
+    """``value`` as a C-contiguous ``dtype`` array of ``shape`` (None: any size); InputError if not.
+
+    Integer dtypes accept integral floats; float dtypes reject NaN and infinity (naming the index).
+    """
+    try:
+        arr = np.asarray(value)
+    except Exception as exc:  # ragged lists and the like
+        raise InputError(f"{name} is not an array: {exc}") from None
+    want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
+    if arr.ndim != len(shape) or any(s is not None and a != s for a, s in zip(arr.shape, shape)):
+        raise InputError(f"{name} must have shape {want}, got {arr.shape}")
+    if arr.size and not (np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)):
+        raise InputError(f"{name} must be numeric, got dtype {arr.dtype}")
+    if np.issubdtype(dtype, np.integer):
+        if arr.size and not np.issubdtype(arr.dtype, np.integer):
+            if not np.all(np.isfinite(arr)) or np.any(arr != np.round(arr)):
+                raise InputError(f"{name} must hold integers, got dtype {arr.dtype}")
+        return np.ascontiguousarray(arr, dtype=dtype)
+    arr = np.ascontiguousarray(arr, dtype=dtype)
+    if not np.all(np.isfinite(arr)):
+        bad = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
+        raise InputError(f"{name} has a NaN or infinite value at index {bad}")
+    return arr
