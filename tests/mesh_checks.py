@@ -48,3 +48,18 @@ def face_normals(points, faces):
     """(..., m, 3) unnormalised normals of faces for points (..., n, 3)."""
     a, b, c = (points[..., faces[:, i], :] for i in range(3))
     return np.cross(b - a, c - a)
+
+
+def assert_valid_gltf(path) -> dict:
+    """Zero Khronos validator errors for the file (skips when node / the validator package is absent)."""
+    import pytest
+
+    from skinlod.io.validator import ValidatorUnavailable, validate
+
+    try:
+        result = validate(path)
+    except ValidatorUnavailable as exc:
+        pytest.skip(f"glTF validator unavailable: {exc}")
+    errors = [m for m in result["messages"] if m.startswith("error")]
+    assert result["errors"] == 0, f"{path}: {errors[:10]}"
+    return result

@@ -20,12 +20,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import data_file
+from mesh_checks import assert_valid_gltf
 from synthetic_gltf import Builder, skinned_strip, strip_geometry
 
 from skinlod.cli import main
 from skinlod.io._container import load_source
 from skinlod.io.accessors import read_accessor
-from skinlod.io.validator import ValidatorUnavailable, validate
 
 RATIOS = [0.5, 0.25, 0.1]
 SLOW = bool(os.environ.get("SKINLOD_SLOW"))
@@ -63,14 +63,6 @@ def run_cli(capsys, *argv) -> tuple[int, str, str]:
     return code, captured.out, captured.err
 
 
-def assert_valid(path: Path) -> dict:
-    try:
-        result = validate(path)
-    except ValidatorUnavailable as exc:
-        pytest.skip(f"glTF validator unavailable: {exc}")
-    errors = [m for m in result["messages"] if m.startswith("error")]
-    assert result["errors"] == 0, f"{path.name}: {errors[:10]}"
-    return result
 
 
 def gltf_of(path: Path):
@@ -175,7 +167,7 @@ def test_lod_triangle_budget(lod_run, relative, ratios):
 def test_lod_outputs_are_valid(lod_run, relative, ratios):
     _, _, paths, _ = lod_run(relative, ratios)
     for path in paths:
-        assert_valid(path)
+        assert_valid_gltf(path)
 
 
 @pytest.mark.parametrize("relative, ratios", LOD_CASES, ids=CASE_IDS)
@@ -215,7 +207,7 @@ def test_lod_through_the_console_script(tmp_path):
     for i, ratio in enumerate([1.0, 0.5, 0.25, 0.1]):
         path = tmp_path / f"fox_LOD{i}.glb"
         assert within_budget(file_triangles(gltf_of(path).gltf), round(576 * ratio))
-        assert_valid(path)
+        assert_valid_gltf(path)
 
 
 def console_script() -> str:
@@ -308,7 +300,7 @@ def test_max_influences_two(tmp_path, capsys):
         result = gltf_of(path)
         for prim in result.gltf["meshes"][0]["primitives"]:
             assert stored_influences(result, prim).max() <= 2
-        assert_valid(path)
+        assert_valid_gltf(path)
 
 
 def test_layout_single(tmp_path, capsys):
@@ -317,7 +309,7 @@ def test_layout_single(tmp_path, capsys):
     code, stdout, err = run_cli(capsys, "lod", source, "-o", out, "--ratios", "0.5,0.25", "--layout", "single")
     assert code == 0, err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["robot_lods.glb"]
-    assert_valid(out)
+    assert_valid_gltf(out)
     original = gltf_of(source).gltf
     result = gltf_of(out).gltf
     names = [m["name"] for m in result["meshes"]]
@@ -350,7 +342,7 @@ def test_quantized_weights_sum_exactly(tmp_path, capsys, weights_type, total):
     assert np.all(raw.sum(axis=1) == total)
     joints = read_accessor(result, prim["attributes"]["JOINTS_0"], "joints")
     assert np.all(joints[raw == 0] == 0)
-    assert_valid(out)
+    assert_valid_gltf(out)
 
 
 def test_simplify_target_faces(tmp_path, capsys):
@@ -365,7 +357,7 @@ def test_simplify_target_faces(tmp_path, capsys):
         assert within_budget(count, target), (relative, count)
         assert f"{out}: {count} triangles" in stdout
         assert json.loads(timings.read_text())["triangles"] == [count]
-        assert_valid(out)
+        assert_valid_gltf(out)
 
 
 # ---------------------------------------------------------------------------------------------- inspect
@@ -533,7 +525,7 @@ def test_seam_importance_and_lock_options(tmp_path, capsys):
     code, _, _ = run_cli(capsys, "lod", source, "-o", out, "--ratios", "0.25", "--importance", "b_Head_05=4",
                          "--lock-joints", "b_Tail01_012", "--crease-angle", "60", "-q")
     assert code == 0
-    assert_valid(tmp_path / "fox_LOD1.glb")
+    assert_valid_gltf(tmp_path / "fox_LOD1.glb")
     code, _, _ = run_cli(capsys, "lod", source, "-o", out, "--ratios", "0.25", "--ignore-seams", "--free-borders",
                          "--no-relax-seams", "-q")
     assert code == 0

@@ -10,12 +10,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import data_file
+from mesh_checks import assert_valid_gltf
 from synthetic_gltf import run_gltfpack, skinned_chain, skinned_cube, skinned_strip
 
 from skinlod.errors import InputError
 from skinlod.io import MeshGeometry, read_gltf, write_gltf
 from skinlod.io.accessors import read_accessor, read_float
-from skinlod.io.validator import ValidatorUnavailable, validate
 from skinlod.io.writer import quantize_weights, recomputed_normals
 
 ROUND_TRIP_FILES = [
@@ -32,15 +32,6 @@ def sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def assert_valid(path: Path) -> dict:
-    """Zero validator errors (skips when node / the validator package is absent)."""
-    try:
-        result = validate(path)
-    except ValidatorUnavailable as exc:
-        pytest.skip(f"glTF validator unavailable: {exc}")
-    errors = [m for m in result["messages"] if m.startswith("error")]
-    assert result["errors"] == 0, errors[:10]
-    return result
 
 
 def dense(joints: np.ndarray, weights: np.ndarray, bones: int) -> np.ndarray:
@@ -94,7 +85,7 @@ def test_round_trip_preserves_everything(relative, tmp_path):
     out = tmp_path / Path(relative).name
     write_gltf(original, out, {m.mesh_index: m.geometry() for m in original.meshes}, normals="copy")
     assert sha256(path) == digest, "writing must not modify the input"
-    assert_valid(out)
+    assert_valid_gltf(out)
     again = read_gltf(out)
     a_json, b_json = original.gltf, again.gltf
 
@@ -136,7 +127,7 @@ def test_round_trip_weights_are_renormalised_on_cesium_man(tmp_path):
     write_gltf(original, out, {0: original.meshes[0].geometry()})
     again = read_gltf(out)
     assert not any("renormalised" in line for line in again.meshes[0].report)
-    assert assert_valid(out)["codes"].get("ACCESSOR_WEIGHTS_NON_NORMALIZED") is None
+    assert assert_valid_gltf(out)["codes"].get("ACCESSOR_WEIGHTS_NON_NORMALIZED") is None
 
 
 def test_round_trip_gltf_output_writes_sibling_bin(tmp_path):
@@ -145,7 +136,7 @@ def test_round_trip_gltf_output_writes_sibling_bin(tmp_path):
     write_gltf(original, out, {0: original.meshes[0].geometry()}, normals="copy")
     assert (tmp_path / "fox.bin").is_file()
     assert json.loads(out.read_text())["buffers"][0]["uri"] == "fox.bin"
-    assert_valid(out)
+    assert_valid_gltf(out)
     again = read_gltf(out)
     assert_same_mesh(original.meshes[0], again.meshes[0], 24, attributes=True)
 
@@ -167,7 +158,7 @@ def test_synthetic_gltf_input_round_trip_and_extras(tmp_path):
     for suffix in (".glb", ".gltf"):
         out = tmp_path / f"out{suffix}"
         write_gltf(asset, out, {0: asset.meshes[0].geometry()})
-        assert_valid(out)
+        assert_valid_gltf(out)
         again = read_gltf(out).gltf
         for key in ("asset", "cameras", "nodes", "scenes", "extensions", "extensionsUsed", "materials"):
             assert again[key] == text[key], key
@@ -180,7 +171,7 @@ def test_quantized_input_keeps_its_attribute_encodings(tmp_path):
     asset = read_gltf(packed)
     out = tmp_path / "robot_out.glb"
     write_gltf(asset, out, {m.mesh_index: m.geometry() for m in asset.meshes}, normals="copy")
-    assert_valid(out)
+    assert_valid_gltf(out)
     again = read_gltf(out)
     for a, b in zip(asset.meshes, again.meshes):
         assert b.primitive_attribute_formats == a.primitive_attribute_formats
@@ -200,7 +191,7 @@ def test_external_image_is_embedded(tmp_path):
     asset = read_gltf(path)
     out = tmp_path / "sub" / "embedded.glb"
     write_gltf(asset, out, {0: asset.meshes[0].geometry()})
-    assert_valid(out)
+    assert_valid_gltf(out)
     again = read_gltf(out)
     image = again.gltf["images"][0]
     assert "uri" not in image and image["mimeType"] == "image/png"
@@ -226,7 +217,7 @@ def test_replace_compacts_the_buffer(tmp_path):
     full, half = tmp_path / "full.glb", tmp_path / "half.glb"
     write_gltf(asset, full, {0: mesh.geometry()})
     write_gltf(asset, half, {0: half_geometry(mesh)})
-    assert_valid(half)
+    assert_valid_gltf(half)
     doc_full, doc_half = read_gltf(full).gltf, read_gltf(half).gltf
     # The old geometry is gone: no accessor of the original vertex count is left (except none needed).
     counts = [a["count"] for a in doc_half["accessors"]]
@@ -243,7 +234,7 @@ def test_lod_siblings_layout(tmp_path):
     out = tmp_path / "fox_lods.glb"
     report = write_gltf(asset, out, {0: [mesh.geometry(), half_geometry(mesh), half_geometry(mesh)]},
                         layout="lod_siblings")
-    assert_valid(out)
+    assert_valid_gltf(out)
     again = read_gltf(out)
     doc = again.gltf
     names = [m.get("name") for m in doc["meshes"]]
@@ -280,7 +271,7 @@ def test_lod_siblings_follow_node_animation_channels(tmp_path):
     mesh = asset.meshes[0]
     out = tmp_path / "lods.glb"
     write_gltf(asset, out, {0: [mesh.geometry(), half_geometry(mesh)]}, layout="lod_siblings")
-    assert_valid(out)
+    assert_valid_gltf(out)
     doc = read_gltf(out).gltf
     targets = [c["target"]["node"] for c in doc["animations"][0]["channels"]]
     sibling = len(doc["nodes"]) - 1
@@ -309,7 +300,7 @@ def test_weight_encodings_and_joints_1(tmp_path, weights_type, ctype, total):
     assert mesh.joints.shape[1] == 6
     out = tmp_path / f"chain_{weights_type}.glb"
     write_gltf(asset, out, {0: mesh.geometry()}, weights_type=weights_type)
-    assert_valid(out)
+    assert_valid_gltf(out)
     again = read_gltf(out)
     prim = again.gltf["meshes"][0]["primitives"][0]["attributes"]
     assert {"JOINTS_0", "JOINTS_1", "WEIGHTS_0", "WEIGHTS_1"} <= set(prim) and "JOINTS_2" not in prim
@@ -334,7 +325,7 @@ def test_influences_beyond_eight_write_joints_2(tmp_path):
     asset = read_gltf(skinned_chain(tmp_path / "chain.glb", bones=12, influences=10))
     out = tmp_path / "ten.glb"
     write_gltf(asset, out, {0: asset.meshes[0].geometry()}, weights_type="u8")
-    assert_valid(out)
+    assert_valid_gltf(out)
     prim = read_gltf(out).gltf["meshes"][0]["primitives"][0]["attributes"]
     assert {"JOINTS_2", "WEIGHTS_2"} <= set(prim)
 
@@ -347,7 +338,7 @@ def test_recomputed_normals_keep_hard_edges(tmp_path, hard):
     mesh = asset.meshes[0]
     out = tmp_path / "cube_out.glb"
     write_gltf(asset, out, {0: mesh.geometry()}, normals="recompute")
-    assert_valid(out)
+    assert_valid_gltf(out)
     again = read_gltf(out).meshes[0]
     normals = again.wedge_attributes["NORMAL"]
     positions = again.vertices[again.wedge_vertex]
@@ -409,7 +400,7 @@ def test_tangents_dropped_with_recomputed_normals_and_kept_when_copied(tmp_path)
     write_gltf(asset, copied, {0: mesh.geometry()}, normals="copy")
     again = read_gltf(copied).meshes[0]
     np.testing.assert_array_equal(again.wedge_attributes["TANGENT"], np.tile([1.0, 0, 0, 1], (len(again.wedge_vertex), 1)))
-    assert_valid(copied)
+    assert_valid_gltf(copied)
 
 
 def test_morph_targets_follow_their_wedges(tmp_path):
@@ -417,7 +408,7 @@ def test_morph_targets_follow_their_wedges(tmp_path):
     mesh = asset.meshes[0]
     out = tmp_path / "morph.glb"
     write_gltf(asset, out, {0: half_geometry(mesh)})
-    assert_valid(out)
+    assert_valid_gltf(out)
     again = read_gltf(out)
     new = again.meshes[0]
     assert again.gltf["meshes"][0]["weights"] == [0.5]

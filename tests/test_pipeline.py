@@ -7,21 +7,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from mesh_checks import assert_valid_gltf
 from synthetic_gltf import Builder, add_two_bone_rig, strip_geometry
 
 from skinlod.errors import InputError
 from skinlod.io import read_gltf, write_gltf
 from skinlod.io.accessors import read_accessor
-from skinlod.io.validator import ValidatorUnavailable, validate
 from skinlod.pipeline import rigid_method, simplify_asset, split_budget
-
-
-def assert_valid(path) -> None:
-    try:
-        result = validate(path)
-    except ValidatorUnavailable as exc:
-        pytest.skip(f"glTF validator unavailable: {exc}")
-    assert result["errors"] == 0, [m for m in result["messages"] if m.startswith("error")][:10]
 
 
 def grid(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -131,7 +123,7 @@ def test_rigid_parts_simplified_and_written_unskinned(tmp_path):
     for i in range(3):
         out = tmp_path / f"c_LOD{i}.glb"
         write_gltf(asset, out, {k: [v[i]] for k, v in run.replacements().items()})
-        assert_valid(out)
+        assert_valid_gltf(out)
         again = read_gltf(out)
         gltf = again.gltf
         assert [n.get("mesh") for n in gltf["nodes"]] == [None, None, 0, 1, 2]
@@ -162,7 +154,7 @@ def test_skin_attributes_on_an_unskinned_node_are_dropped(tmp_path):
     assert any("ignored JOINTS_n/WEIGHTS_n" in line for line in plate.report)
     out = tmp_path / "out.glb"
     write_gltf(asset, out, {plate.mesh_index: plate.geometry()})
-    assert_valid(out)
+    assert_valid_gltf(out)
     assert "JOINTS_0" not in read_gltf(out).gltf["meshes"][1]["primitives"][0]["attributes"]
 
 
@@ -193,7 +185,7 @@ def test_full_detail_level_keeps_the_input_faces(tmp_path):
     np.testing.assert_allclose(full.weights.sum(axis=1), 1.0)
     out = tmp_path / "full.glb"
     write_gltf(asset, out, {k: [v[0]] for k, v in run.replacements().items()})
-    assert_valid(out)
+    assert_valid_gltf(out)
     again = read_gltf(out)
     assert len(again.meshes[0].faces) == 49
 
@@ -208,7 +200,7 @@ def test_full_detail_level_caps_influences(tmp_path):
     np.testing.assert_array_equal(full.faces, asset.meshes[0].faces)
     out = tmp_path / "capped.glb"
     write_gltf(asset, out, {0: full}, weights_type="u16")
-    assert_valid(out)
+    assert_valid_gltf(out)
     prim = read_gltf(out).gltf["meshes"][0]["primitives"][0]
     raw = read_accessor(read_gltf(out).source, prim["attributes"]["WEIGHTS_0"], "w").astype(np.int64)
     assert np.all(raw.sum(axis=1) == 65535) and np.all((raw > 0).sum(axis=1) <= 2)

@@ -46,28 +46,26 @@ def test_bent_cylinder_beats_static_on_other_random_poses():
     assert ours < 0.8 * static, (ours, static)
 
 
-@pytest.fixture(scope="module")
-def cesium_man():
+def file_case(relative: str):
+    """Original arrays, 16 example frames, 32 held-out frames and 24 random poses of a data file."""
     from skinlod.io import read_gltf
     from skinlod.poses import held_out_split, random_poses
 
-    asset = read_gltf(data_file("khronos/CesiumMan.glb"))
+    asset = read_gltf(data_file(relative))
     mesh = asset.meshes[0]
     examples, frames = held_out_split(asset, mesh.skin_index, 16, 32)
     rnd = random_poses(asset, mesh.skin_index, 24, max_angle_deg=30.0, seed=77)
     return (mesh.vertices, mesh.faces, mesh.joints, mesh.weights), examples.matrices, frames.matrices, rnd.matrices
+
+
+@pytest.fixture(scope="module")
+def cesium_man():
+    return file_case("khronos/CesiumMan.glb")
 
 
 @pytest.fixture(scope="module")
 def fox():
-    from skinlod.io import read_gltf
-    from skinlod.poses import held_out_split, random_poses
-
-    asset = read_gltf(data_file("khronos/Fox.glb"))
-    mesh = asset.meshes[0]
-    examples, frames = held_out_split(asset, mesh.skin_index, 16, 32)
-    rnd = random_poses(asset, mesh.skin_index, 24, max_angle_deg=30.0, seed=77)
-    return (mesh.vertices, mesh.faces, mesh.joints, mesh.weights), examples.matrices, frames.matrices, rnd.matrices
+    return file_case("khronos/Fox.glb")
 
 
 @pytest.mark.parametrize("which", ["frames", "random"])
