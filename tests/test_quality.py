@@ -75,15 +75,15 @@ def test_cesium_man_beats_static_at_10_percent(cesium_man, which):
     assert ours < static, (ours, static)
 
 
-FOX_MISS = ("known miss, see the closing note of issue 2: the Fox has 576 triangles, so 10 % is 58; there the "
-            "difference to static QEM is within the greedy's noise, and on random poses (every joint, also those "
-            "that the three clips leave still) the example-driven budget loses a few percent to static QEM")
+FOX_MISS = ("known miss, see the closing note of issue 2: on random poses (every joint, also those the Fox's "
+            "three clips leave still) the example-driven budget loses 2-3 % to static QEM (0.478 vs 0.465 at 25 %, "
+            "1.008 vs 0.983 at 10 %); at 58 triangles that is within the greedy's seed-to-seed noise")
 
 
 @pytest.mark.parametrize("ratio, which", [
     (0.25, "frames"),
     pytest.param(0.25, "random", marks=pytest.mark.xfail(reason=FOX_MISS)),
-    pytest.param(0.1, "frames", marks=pytest.mark.xfail(reason=FOX_MISS)),
+    (0.1, "frames"),
     pytest.param(0.1, "random", marks=pytest.mark.xfail(reason=FOX_MISS)),
 ])
 def test_fox_against_static(fox, ratio, which):
