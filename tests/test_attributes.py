@@ -97,7 +97,9 @@ def _run(name: str, seams: bool, ratio: float = 0.25):
     from skinlod.pipeline import simplify_asset
 
     asset = read_gltf(data_file(f"khronos/{name}.glb"))
-    run = simplify_asset(asset, [ratio], seams=seams)
+    # The wedge each corner copies (the seam rules' work); interpolated values, which uv_distortion then
+    # measures as 0 by construction, are compared in test_attribute_interpolation.py.
+    run = simplify_asset(asset, [ratio], seams=seams, attributes="copy")
     lods = run.meshes[0]
     return asset, lods.mesh, lods.geometries[0], lods.result.levels[0]
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from skinlod.io import MeshGeometry, SkinnedMesh
 
-__all__ = ["SeamCheck", "UvDistortion", "seam_check", "uv_distortion", "wedge_charts"]
+__all__ = ["SeamCheck", "UvDistortion", "seam_check", "uv_distortion", "wedge_charts", "corner_values"]
 
 
 @dataclass
@@ -138,7 +138,8 @@ def uv_distortion(mesh: SkinnedMesh, geometry: MeshGeometry, attribute: str = "T
     surface point has two UVs, and a vertex placed a hair off such a seam would be compared with the
     wrong side; so every chart face within ``tolerance`` x the bounding-box diagonal of the nearest
     distance is a candidate, and the smallest UV distance counts. 0 when every corner sits where its
-    UV came from; a texture that swims along the surface shows as the UV distance it swam.
+    UV came from; a texture that swims along the surface shows as the UV distance it swam. A corner's
+    UV is the geometry's ``corner_attributes`` value where given (interpolated), else its wedge's.
     """
     from skinlod import _core
 
@@ -147,7 +148,7 @@ def uv_distortion(mesh: SkinnedMesh, geometry: MeshGeometry, attribute: str = "T
     faces = np.asarray(geometry.faces)
     wedges = np.asarray(geometry.face_wedges).ravel()
     corner_pos = np.asarray(geometry.vertices, dtype=np.float64)[faces.ravel()]
-    corner_uv = uv[wedges]
+    corner_uv = corner_values(mesh, geometry, attribute)[:, :2]
     corner_chart = wedge_chart[wedges]
     slack = tolerance * float(np.linalg.norm(mesh.vertices.max(axis=0) - mesh.vertices.min(axis=0)))
     tri = mesh.vertices[mesh.faces]  # (m, 3, 3)
@@ -175,6 +176,17 @@ def uv_distortion(mesh: SkinnedMesh, geometry: MeshGeometry, attribute: str = "T
     ok = np.isfinite(distance)
     d = distance[ok]
     return UvDistortion(mean=float(d.mean()), p95=float(np.percentile(d, 95)), max=float(d.max()), corners=int(ok.sum()))
+
+
+def corner_values(mesh: SkinnedMesh, geometry: MeshGeometry, attribute: str) -> np.ndarray:
+    """(m'*3, c) the value of ``attribute`` each output corner of ``geometry`` is written with: its
+    ``corner_attributes`` entry where the geometry has one, else its wedge's (NaN where the corner's
+    primitive lacks the attribute)."""
+    given = (geometry.corner_attributes or {}).get(attribute)
+    if given is not None:
+        given = np.asarray(given, dtype=np.float64)
+        return given.reshape(-1, given.shape[-1])
+    return mesh.wedge_attributes[attribute][np.asarray(geometry.face_wedges).ravel()]
 
 
 def _closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -5,6 +5,12 @@ mesh for all levels, the file's triangle budget split over its meshes, and the m
 corner to the input wedge (glTF vertex) whose attributes it carries (UVs, colours, morph deltas), so
 that the writer can emit real primitives.
 
+Attributes (``simplify_asset(attributes=)``): by default every output corner's UVs, colours and
+morph-target deltas are INTERPOLATED (:func:`interpolate_corner_attributes`): the value of the input
+at the closest point of the original rest surface, restricted to the corner's own chart, barycentric
+over that input face's wedges; ``attributes="copy"`` keeps the older behaviour, the values of the one
+input wedge the corner maps to. Normals are recomputed by the writer, tangents rebuilt from them.
+
 Rigid meshes (``asset.rigid_meshes``: unskinned parts, e.g. parented to joint nodes) are simplified too,
 as one-bone meshes in their rest pose: their motion is rigid, so their rest-space error is their error
 in every pose. The skinlod methods that solve positions use ``static-optimal`` for them, the endpoint
@@ -28,11 +34,21 @@ from skinlod.errors import InputError
 from skinlod.io import Asset, MeshGeometry, SkinnedMesh
 
 __all__ = ["MeshLods", "LodRun", "simplify_asset", "corner_wedges", "corner_groups", "uv_charts", "split_budget",
-           "rigid_method", "joint_weight", "joint_importance", "color_importance"]
+           "rigid_method", "joint_weight", "joint_importance", "color_importance", "interpolate_corner_attributes",
+           "interpolated_attribute_names", "ATTRIBUTE_MODES"]
 
-# Wedge attributes that do not make seams by default: the writer recomputes normals (and drops
+# Wedge attributes that do not make seams by default: the writer recomputes normals (and rebuilds
 # tangents) from the simplified geometry, so their splits need not survive; see corner_groups.
 SHADING_ATTRIBUTES = ("NORMAL", "TANGENT")
+
+# How output corners get their attribute values: interpolated on the input surface, or copied from a wedge.
+ATTRIBUTE_MODES = ("interpolate", "copy")
+# Vertex attributes that are interpolated (besides every morph-target delta); others (NORMAL: recomputed,
+# TANGENT: rebuilt, custom "_NAME" attributes, which may be ids) are copied from the corner's wedge.
+INTERPOLATED_PREFIXES = ("TEXCOORD_", "COLOR_")
+# A corner's sector's closest point is preferred to its chart's unless farther by more than this x the
+# bounding-box diagonal (see interpolate_corner_attributes); uv_distortion's tolerance.
+SIDE_TOLERANCE = 0.0025
 
 # Decimation passes at most: the first, then re-runs of the meshes that take over another mesh's shortfall.
 MAX_PASSES = 4
@@ -320,17 +336,220 @@ def corner_wedges(mesh: SkinnedMesh, level: Level, charts: np.ndarray | None = N
     return np.where(near_keys[pos] == want, near_wedge[pos], fallback)
 
 
+def interpolated_attribute_names(mesh: SkinnedMesh) -> list[str]:
+    """The vertex attributes of ``mesh`` that :func:`interpolate_corner_attributes` interpolates."""
+    return sorted(n for n in mesh.wedge_attributes if n.startswith(INTERPOLATED_PREFIXES))
+
+
+def interpolate_corner_attributes(mesh: SkinnedMesh, vertices: np.ndarray, faces: np.ndarray,
+                                  source_face: np.ndarray, face_wedges: np.ndarray, charts: np.ndarray,
+                                  groups: np.ndarray, vertex_map: np.ndarray | None = None
+                                  ) -> tuple[dict[str, np.ndarray], list[dict[str, np.ndarray]] | None]:
+    """Per-corner attribute values of a level, interpolated on the input surface.
+
+    ``vertices`` / ``faces`` are the level's, ``source_face`` its input face per output face,
+    ``face_wedges`` the input wedge each output corner maps to (its seam sector), ``charts`` /
+    ``groups`` the input's :func:`uv_charts` and :func:`corner_groups` (the same labels), ``vertex_map``
+    the output vertex each input vertex merged into (``Level.vertex_map``).
+
+    Each output corner takes the input's value at the CLOSEST POINT of the original rest surface to
+    its vertex, among the faces of its own chart (the chart of its face: same primitive, same UV
+    island), barycentric over that input face's corner wedges: UVs (``TEXCOORD_n``), colours
+    (``COLOR_n``) and the deltas of every morph target (POSITION / NORMAL / TANGENT). The question is
+    asked once per (output vertex, chart, wedge group of the corner), so the corners of one vertex in
+    one seam sector get identical values and seams stay closed.
+
+    The side of a seam. A chart can meet itself along a seam (a sleeve cut open: CesiumMan has 132 such
+    edges), where one surface point has a UV on each side, and a vertex on or a hair across such a
+    seam would be given the other side's UV by the closest point alone. So the corner's SECTOR decides
+    first: the input corners merged into its output vertex with its group, joined through the input
+    faces that two merged corners share (the faces along a seam on one side; both sides never share
+    a face), and the input faces touching them. The closest point among those faces is taken, unless
+    the chart has a point nearer by more than ``SIDE_TOLERANCE`` x the bounding-box diagonal (the vertex
+    moved beyond the faces it was made of): then the chart's.
+
+    All charts are answered by ONE closest-point tree (``skinlod._core.closest_points``): each chart's
+    faces and queries are translated by their own offset, more than twice the scene's extent apart, so
+    no query can reach another chart. Returns ``(corner_attributes, corner_morph_deltas)`` for
+    :class:`skinlod.io.MeshGeometry` (name -> (m', 3, c), and per target name -> (m', 3, 3)); ``{}`` and
+    None when the mesh has nothing to interpolate.
+    """
+    from skinlod import _core
+
+    names = interpolated_attribute_names(mesh)
+    columns: list[np.ndarray] = [mesh.wedge_attributes[n] for n in names]
+    morph_names = [sorted(target) for target in mesh.morph_targets]
+    columns += [np.asarray(target[n], dtype=np.float64) for target, ns in zip(mesh.morph_targets, morph_names)
+                for n in ns]
+    if not columns:
+        return {}, None
+    table = np.concatenate(columns, axis=1)
+    faces = np.asarray(faces, dtype=np.int64)
+    vertices = np.asarray(vertices, dtype=np.float64)
+    charts = np.asarray(charts, dtype=np.int64)
+    groups = np.asarray(groups, dtype=np.int64)
+    m_out = len(faces)
+
+    wedge_group = np.full(len(mesh.wedge_vertex), -1, dtype=np.int64)
+    wedge_group[mesh.face_wedges.ravel()] = groups.ravel()
+    corner_rows = np.stack([faces.ravel(), np.repeat(charts[source_face], 3),
+                            wedge_group[np.asarray(face_wedges).ravel()]], axis=1)
+    key_rows, key_of_corner = np.unique(corner_rows, axis=0, return_inverse=True)
+    key_of_corner = key_of_corner.ravel()
+    points = vertices[key_rows[:, 0]]
+
+    # The chart's closest point. One tree for all charts: chart k's faces and queries moved k * spacing along x.
+    tri = mesh.vertices[mesh.faces]  # (m, 3, 3)
+    lo = np.minimum(tri.reshape(-1, 3).min(axis=0), points.min(axis=0))
+    hi = np.maximum(tri.reshape(-1, 3).max(axis=0), points.max(axis=0))
+    extent = float(np.linalg.norm(hi - lo))
+    spacing = 3.0 * extent if extent > 0 else 1.0
+    soup = tri - lo
+    soup[:, :, 0] += (charts * spacing)[:, None]
+    query = points - lo
+    query[:, 0] += key_rows[:, 1] * spacing
+    sq, face, bary = _core.closest_points(soup.reshape(-1, 3), np.arange(3 * len(tri), dtype=np.int64).reshape(-1, 3),
+                                          query)
+
+    # The sector's closest point, where it is not much farther than the chart's.
+    if vertex_map is not None:
+        # The output vertex of every input corner: its vertex's, or where its face survived, that face's
+        # corner (a vertex duplicated to keep non-manifold faces has several).
+        corner_out = np.asarray(vertex_map, dtype=np.int64)[mesh.faces.ravel()]
+        corner_out.reshape(-1, 3)[np.asarray(source_face)] = faces
+        sector_sq, sector_face, sector_bary = _sector_closest(mesh, tri, points, key_rows, charts, groups,
+                                                              corner_out)
+        diagonal = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0)))
+        use = np.sqrt(sector_sq) <= np.sqrt(sq) + SIDE_TOLERANCE * diagonal  # False where no sector face (inf)
+        face = np.where(use, sector_face, face)
+        bary = np.where(use[:, None], sector_bary, bary)
+
+    values = np.einsum("kj,kjc->kc", bary, table[mesh.face_wedges[face]])[key_of_corner].reshape(m_out, 3, -1)
+    corner_attributes: dict[str, np.ndarray] = {}
+    start = 0
+    for name, column in zip(names, columns):
+        corner_attributes[name] = values[:, :, start:start + column.shape[1]]
+        start += column.shape[1]
+    corner_morph: list[dict[str, np.ndarray]] | None = [] if mesh.morph_targets else None
+    for ns in morph_names:
+        deltas = {}
+        for name in ns:
+            deltas[name] = values[:, :, start:start + 3]
+            start += 3
+        corner_morph.append(deltas)
+    return corner_attributes, corner_morph
+
+
+def _components(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Connected-component label (the smallest member) of n nodes joined by the edges (a, b)."""
+    label = np.arange(n)
+    while True:
+        low = np.minimum(label[a], label[b])
+        new = label.copy()
+        for ends in (a, b, label[a], label[b]):
+            np.minimum.at(new, ends, low)
+        while True:
+            jumped = new[new]
+            if np.array_equal(jumped, new):
+                break
+            new = jumped
+        if np.array_equal(new, label):
+            return label
+        label = new
+
+
+def _chart_neighbours(mesh: SkinnedMesh, groups: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Directed pairs (a, b) of input faces sharing an edge whose two ends have the same corner groups
+    on both faces (the adjacency :func:`uv_charts` joins; seam edges excluded), both directions."""
+    m = len(mesh.faces)
+    k0, k1 = np.array([0, 1, 2]), np.array([1, 2, 0])
+    ga, gb = groups[:, k0].ravel(), groups[:, k1].ravel()
+    keys = np.stack([np.minimum(ga, gb), np.maximum(ga, gb)], axis=1)
+    _, edge = np.unique(keys, axis=0, return_inverse=True)
+    edge = edge.ravel()
+    face_of = np.repeat(np.arange(m), 3)
+    order = np.argsort(edge, kind="stable")
+    e_sorted, f_sorted = edge[order], face_of[order]
+    same = (e_sorted[1:] == e_sorted[:-1]) & (f_sorted[1:] != f_sorted[:-1])
+    a, b = f_sorted[:-1][same], f_sorted[1:][same]
+    return np.concatenate([a, b]), np.concatenate([b, a])
+
+
+def _sector_closest(mesh: SkinnedMesh, tri: np.ndarray, points: np.ndarray, key_rows: np.ndarray,
+                    charts: np.ndarray, groups: np.ndarray, corner_out: np.ndarray):
+    """Per key (output vertex, chart, group): the closest point among the input faces of its sector
+    (see :func:`interpolate_corner_attributes`); ``corner_out`` is the output vertex of every input
+    corner (-1: none). Returns (squared distance (k,), inf where the sector has no face; face (k,);
+    barycentric (k, 3))."""
+    from skinlod.attributes import _closest_on_triangles
+
+    count = len(key_rows)
+    out_sq = np.full(count, np.inf)
+    out_face = np.zeros(count, dtype=np.int64)
+    out_bary = np.zeros((count, 3))
+    in_v = corner_out
+    selected = np.nonzero(in_v >= 0)[0]
+    if selected.size == 0:
+        return out_sq, out_face, out_bary
+    in_rows = np.stack([in_v[selected], charts[selected // 3], groups.ravel()[selected]], axis=1)
+    nodes, inverse = np.unique(np.concatenate([in_rows, key_rows]), axis=0, return_inverse=True)
+    inverse = inverse.ravel()
+    node_in, node_key = inverse[:len(selected)], inverse[len(selected):]
+    # Two corners of one input face merged into the same output vertex: the same sector.
+    position = np.full(3 * len(mesh.faces), -1)
+    position[selected] = np.arange(len(selected))
+    per_face = position.reshape(-1, 3)
+    a_parts, b_parts = [], []
+    for i, j in ((0, 1), (1, 2), (2, 0)):
+        both = (per_face[:, i] >= 0) & (per_face[:, j] >= 0)
+        pa, pb = per_face[both, i], per_face[both, j]
+        same = in_v[selected[pa]] == in_v[selected[pb]]
+        a_parts.append(node_in[pa[same]])
+        b_parts.append(node_in[pb[same]])
+    label = _components(len(nodes), np.concatenate(a_parts), np.concatenate(b_parts))
+    # (sector, input face) pairs, grown by one ring of faces across edges that are not seams (so never
+    # onto the other side of a seam), then each key's candidates.
+    pairs = np.unique(np.stack([label[node_in], selected // 3], axis=1), axis=0)
+    f_a, f_b = _chart_neighbours(mesh, groups)
+    order = np.argsort(f_a, kind="stable")
+    f_a, f_b = f_a[order], f_b[order]
+    lo_n, hi_n = np.searchsorted(f_a, pairs[:, 1], side="left"), np.searchsorted(f_a, pairs[:, 1], side="right")
+    grow = np.repeat(np.arange(len(pairs)), hi_n - lo_n)
+    step = np.arange(grow.size) - np.repeat(np.cumsum(hi_n - lo_n) - (hi_n - lo_n), hi_n - lo_n)
+    grown = np.stack([pairs[grow, 0], f_b[lo_n[grow] + step]], axis=1)
+    pairs = np.unique(np.concatenate([pairs, grown]), axis=0)
+    want = label[node_key]
+    starts = np.searchsorted(pairs[:, 0], want, side="left")
+    counts = np.searchsorted(pairs[:, 0], want, side="right") - starts
+    owner = np.repeat(np.arange(count), counts)
+    if owner.size == 0:
+        return out_sq, out_face, out_bary
+    offsets = np.arange(owner.size) - np.repeat(np.cumsum(counts) - counts, counts)
+    candidate = pairs[starts[owner] + offsets, 1]
+    d2, bary = _closest_on_triangles(points[owner], tri[candidate, 0], tri[candidate, 1], tri[candidate, 2])
+    order = np.lexsort((d2, owner))
+    keep = order[np.r_[True, owner[order][1:] != owner[order][:-1]]]
+    out_sq[owner[keep]] = d2[keep]
+    out_face[owner[keep]] = candidate[keep]
+    out_bary[owner[keep]] = bary[keep]
+    return out_sq, out_face, out_bary
+
+
 def is_full_detail(mesh: SkinnedMesh, level: Level) -> bool:
     """The level asked for no decimation (its target is the mesh's whole face count)."""
     return level.target_faces >= len(mesh.faces)
 
 
-def level_geometry(mesh: SkinnedMesh, level: Level, charts: np.ndarray) -> MeshGeometry:
+def level_geometry(mesh: SkinnedMesh, level: Level, charts: np.ndarray, groups: np.ndarray | None = None,
+                   attributes: str = "interpolate") -> MeshGeometry:
     """The writer's geometry of one level.
 
     When the level was simplified with corner groups it says itself which input corner's wedge each
     output corner carries (``level.corner_source``: same seam sector of the same merged vertex, the
     wedge of the merged input vertex nearest to where the vertex went); else :func:`corner_wedges`.
+    ``attributes="interpolate"`` adds the corners' interpolated values
+    (:func:`interpolate_corner_attributes`; ``groups`` are the :func:`corner_groups` the ``charts``
+    were made from, default ``corner_groups(mesh)``); ``"copy"`` leaves every corner its wedge's values.
 
     A full-detail level (ratio 1) is the input's own faces, vertices and wedges, with the level's
     (capped) weights: the decimater drops degenerate and duplicate faces (e.g. the back faces of
@@ -340,15 +559,25 @@ def level_geometry(mesh: SkinnedMesh, level: Level, charts: np.ndarray) -> MeshG
         joints, weights = _input_weights_as_level(mesh, level)
         return MeshGeometry(vertices=mesh.vertices, faces=mesh.faces, joints=joints, weights=weights,
                             face_primitive=mesh.face_primitive, face_wedges=mesh.face_wedges)
-    return MeshGeometry(
+    if attributes not in ATTRIBUTE_MODES:
+        raise InputError(f"attributes must be one of {', '.join(ATTRIBUTE_MODES)}; got {attributes!r}")
+    face_wedges = corner_wedges(mesh, level, charts) if level.corner_source is None \
+        else mesh.face_wedges.ravel()[level.corner_source]
+    geometry = MeshGeometry(
         vertices=level.vertices,
         faces=level.faces,
         joints=level.joints,
         weights=level.weights,
         face_primitive=mesh.face_primitive[level.source_face],
-        face_wedges=corner_wedges(mesh, level, charts) if level.corner_source is None
-        else mesh.face_wedges.ravel()[level.corner_source],
+        face_wedges=face_wedges,
     )
+    if attributes == "interpolate":
+        values, morph = interpolate_corner_attributes(
+            mesh, level.vertices, level.faces, level.source_face, face_wedges, charts,
+            corner_groups(mesh) if groups is None else groups, level.vertex_map)
+        geometry.corner_attributes = values or None
+        geometry.corner_morph_deltas = morph
+    return geometry
 
 
 def _input_weights_as_level(mesh: SkinnedMesh, level: Level) -> tuple[np.ndarray, np.ndarray]:
@@ -441,6 +670,7 @@ def simplify_asset(
     normal_crease_deg: float | None = None,
     importance: dict[str, float] | None = None,
     lock_joints: Sequence[str] | None = None,
+    attributes: str = "interpolate",
     progress: Callable[[str, int, int], None] | None = None,
     **options,
 ) -> LodRun:
@@ -463,7 +693,13 @@ def simplify_asset(
     ``importance`` (joint name -> factor, see :func:`joint_importance`) scales the cost around those
     joints on every skinned mesh; ``lock_joints``: vertices weighted at least half to these joints (and
     the joints below them) never move. Both are for skinned meshes (rigid ones are left as they are).
+
+    ``attributes``: "interpolate" (default) gives every output corner the UVs, colours and morph deltas
+    of the input surface at its place (:func:`interpolate_corner_attributes`); "copy" the values of
+    the one input wedge it maps to (the behaviour before interpolation).
     """
+    if attributes not in ATTRIBUTE_MODES:
+        raise InputError(f"attributes must be one of {', '.join(ATTRIBUTE_MODES)}; got {attributes!r}")
     if method not in METHODS:
         raise InputError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
     from skinlod.poses import parse_pose_spec
@@ -488,7 +724,7 @@ def simplify_asset(
         jobs = [*asset.meshes, *rigid]
         try:
             run = _allocate_and_decimate(asset, jobs, ratios, pose_sets, method, max_influences, progress, options,
-                                         seams, normal_crease_deg, importance, lock_joints)
+                                         seams, normal_crease_deg, importance, lock_joints, attributes)
             break
         except _RigidFailure as failure:
             rigid.remove(failure.mesh)
@@ -512,7 +748,7 @@ class _RigidFailure(Exception):
 def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_sets: dict, method: str,
                            max_influences, progress, options: dict, seams: bool = True,
                            normal_crease_deg: float | None = None, importance: dict[str, float] | None = None,
-                           lock_joints: Sequence[str] | None = None) -> LodRun:
+                           lock_joints: Sequence[str] | None = None, attributes: str = "interpolate") -> LodRun:
     face_counts = np.array([len(m.faces) for m in jobs], dtype=np.int64)
     if len(jobs) == 0 or face_counts.sum() == 0:
         raise InputError(f"{asset.path.name}: no triangles to simplify")
@@ -568,7 +804,7 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
     for k, (mesh, result) in enumerate(zip(jobs, results)):
         if mesh.mesh_index not in charts:
             charts[mesh.mesh_index] = uv_charts(mesh, groups[k])
-        geometries = [level_geometry(mesh, lv, charts[mesh.mesh_index]) for lv in result.levels]
+        geometries = [level_geometry(mesh, lv, charts[mesh.mesh_index], groups[k], attributes) for lv in result.levels]
         lods = MeshLods(mesh=mesh, result=result, geometries=geometries, targets=[int(t) for t in targets[k]],
                         runs=int(runs[k]))
         run.meshes.append(lods)

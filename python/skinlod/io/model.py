@@ -37,6 +37,13 @@ class MeshGeometry:
     """One level of (simplified) geometry for a SkinnedMesh, in the terms the writer needs.
 
     For a rigid mesh (``skin_index is None``) ``joints`` / ``weights`` are ignored (may be None).
+
+    Every corner names an ORIGINAL wedge (``face_wedges``): its attribute set (seam sector, chart) and
+    the source of every attribute it copies. ``corner_attributes`` / ``corner_morph_deltas`` optionally
+    give per-corner VALUES that override the copy (e.g. UVs interpolated at the corner's place on the
+    input surface, see :func:`skinlod.pipeline.interpolate_corner_attributes`); the writer then emits
+    one glTF vertex per distinct (vertex, written attribute values) of each primitive. Rows of a
+    primitive that lacks the attribute are ignored (may be NaN).
     """
 
     vertices: np.ndarray        # (n,3) float
@@ -45,6 +52,10 @@ class MeshGeometry:
     weights: np.ndarray | None  # (n,q) float, rows sum to 1
     face_primitive: np.ndarray  # (m,) int, ORIGINAL primitive (material) of each face
     face_wedges: np.ndarray     # (m,3) int, ORIGINAL wedge whose attributes / morph deltas each corner copies
+    # attribute name (e.g. "TEXCOORD_0") -> (m,3,c) float values per corner, overriding the wedge copy
+    corner_attributes: dict[str, np.ndarray] | None = None
+    # per morph target (all of the mesh's targets, in order): attribute -> (m,3,3) deltas per corner
+    corner_morph_deltas: list[dict[str, np.ndarray]] | None = None
 
 
 @dataclass

@@ -44,7 +44,9 @@ def write_gltf(asset: Asset, out_path: str | Path,
     renames the mesh and its nodes ``*_LOD0`` (level 0) and adds, for each level i >= 1, a mesh
     ``<name>_LOD<i>`` instanced by a node ``<node>_LOD<i>`` (same skin, parent and transform).
     ``weights_type``: float32, or normalized u8/u16 whose rows sum exactly to 255/65535.
-    ``normals``: "recompute" (area-weighted over the new geometry, hard edges kept; TANGENT dropped) or
+    ``normals``: "recompute" (area-weighted over the new geometry, hard edges kept; TANGENT, where a
+    primitive had it, rebuilt from the new normals and the normal texture's UVs in the MikkTSpace
+    convention, see :func:`rebuilt_tangents`, or dropped when the primitive has no such UVs) or
     "copy" (from the source wedges); ``normal_weighting`` "area" or "angle" for recomputed normals (angle
     reproduces COLLADA2GLTF / Blender normals, see :func:`recomputed_normals`). Returns the report lines.
     The input file is never written.
@@ -174,8 +176,47 @@ def _checked_geometry(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
     if np.any(counts == 0):
         raise InputError(f"{where}: {int((counts == 0).sum())} vertices have all-zero weights")
     weights /= weights.sum(axis=1, keepdims=True)
+    overrides, morph_overrides = _checked_corner_values(mesh, geometry, m, where)
     return vertices, faces.astype(np.int64), joints, weights, face_primitive.astype(np.int64), \
-        face_wedges.astype(np.int64)
+        face_wedges.astype(np.int64), overrides, morph_overrides
+
+
+def _checked_corner_values(mesh: SkinnedMesh, geometry: MeshGeometry, m: int, where: str
+                           ) -> tuple[dict[str, np.ndarray], list[dict[str, np.ndarray]] | None]:
+    """The geometry's per-corner attribute overrides as float64 (m,3,c) arrays, checked against the mesh."""
+    overrides: dict[str, np.ndarray] = {}
+    for name, value in (geometry.corner_attributes or {}).items():
+        if name not in mesh.wedge_attributes:
+            raise InputError(f"{where}: corner_attributes has {name!r}, which the mesh does not have "
+                             f"(it has {', '.join(sorted(mesh.wedge_attributes)) or 'none'})")
+        width = mesh.wedge_attributes[name].shape[1]
+        try:
+            array = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"{where}: corner_attributes[{name!r}] cannot be converted ({exc})") from None
+        if array.shape != (m, 3, width):
+            raise InputError(f"{where}: corner_attributes[{name!r}] must be (m={m}, 3, {width}), got {array.shape}")
+        overrides[name] = array
+    morph_overrides = None
+    if geometry.corner_morph_deltas is not None:
+        given = list(geometry.corner_morph_deltas)
+        if len(given) != len(mesh.morph_targets):
+            raise InputError(f"{where}: corner_morph_deltas has {len(given)} targets, the mesh "
+                             f"{len(mesh.morph_targets)}")
+        morph_overrides = []
+        for index, (target, deltas) in enumerate(zip(mesh.morph_targets, given)):
+            checked = {}
+            for name, value in (deltas or {}).items():
+                if name not in target:
+                    raise InputError(f"{where}: corner_morph_deltas[{index}] has {name!r}, which morph target "
+                                     f"{index} does not move")
+                array = np.asarray(value, dtype=np.float64)
+                if array.shape != (m, 3, 3):
+                    raise InputError(f"{where}: corner_morph_deltas[{index}][{name!r}] must be (m={m}, 3, 3), "
+                                     f"got {array.shape}")
+                checked[name] = array
+            morph_overrides.append(checked)
+    return overrides, morph_overrides
 
 
 # ---------------------------------------------------------------------------------------------- geometry
@@ -243,11 +284,121 @@ def recomputed_normals(vertices: np.ndarray, faces: np.ndarray, corner_source_no
     return np.where(usable[:, None], normal / np.where(length > 0, length, 1.0), fallback)
 
 
+def rebuilt_tangents(positions: np.ndarray, faces: np.ndarray, normals: np.ndarray, uvs: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """MikkTSpace-convention tangents of an indexed triangle mesh.
+
+    ``positions`` (n,3), ``faces`` (m,3) into them, ``normals`` (n,3) (the vertex normals the tangents
+    go with), ``uvs`` (n,2) glTF texture coordinates (origin at the image's top left). Returns
+    ``(tangents (n',4), faces (m,3) into the n' vertices, origin (n',))``: vertex i' is a copy of input
+    vertex ``origin[i']``; a vertex used by faces of both handedness (a mirrored UV layout meeting
+    itself) is split in two, one per sign, as MikkTSpace does.
+
+    As MikkTSpace (Mikkelsen 2008, mikktspace.c): each face's tangent is its UV derivative dP/du,
+    normalised; at each corner it is projected into the plane of the vertex normal, normalised and
+    weighted by the corner's angle (between the two edges, also projected); the sum over the faces
+    of the vertex with the same handedness is normalised (Gram-Schmidt against the normal). The
+    handedness of a face is the sign of its UV area with V pointing up (MikkTSpace's texture space;
+    glTF's V points down, so on glTF UVs the sign is that of the negated area: what three.js'
+    ``computeMikkTSpaceTangents(negateSign=true)`` and Blender's exporter write), stored in w so that
+    ``bitangent = cross(normal, tangent.xyz) * w`` points along -dP/dv, as the glTF spec defines it.
+
+    Where it differs from the reference implementation: (1) MikkTSpace groups the faces around a
+    vertex into fans connected through shared edges and gives each fan its own tangent; here all faces
+    of one vertex with the same handedness share one (only disconnected fans of equal sign differ,
+    e.g. bow-tie vertices); (2) vertices are identified by equal (position, normal, UV), like
+    MikkTSpace's own welding, but never merged across the given indices; (3) a face with zero UV area
+    or zero UV derivative contributes nothing (MikkTSpace gives such "degenerate" faces the tangent
+    of a neighbouring group) and a vertex with no usable face gets any unit vector orthogonal to its
+    normal, w = +1; (4) double precision throughout (MikkTSpace: float).
+    """
+    positions = np.asarray(positions, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    n = len(positions)
+    unit_normals = normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
+    st = np.column_stack([uvs[:, 0], -uvs[:, 1]])  # MikkTSpace's texture space: V up
+    p = positions[faces]  # (m,3,3)
+    t = st[faces]
+    d1, d2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    t21, t31 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+    area = t21[:, 0] * t31[:, 1] - t21[:, 1] * t31[:, 0]
+    v_os = t31[:, 1:2] * d1 - t21[:, 1:2] * d2  # area x dP/ds
+    length = np.linalg.norm(v_os, axis=1)
+    usable = (area != 0) & (length > 0) & np.isfinite(area)
+    face_tangent = np.where(usable[:, None], v_os * (np.sign(area) / np.where(length > 0, length, 1.0))[:, None], 0.0)
+    orient = area > 0
+
+    corner_normal = unit_normals[faces].reshape(-1, 3)
+    corner_tangent = np.repeat(face_tangent, 3, axis=0)
+    corner_tangent -= np.sum(corner_tangent * corner_normal, axis=1, keepdims=True) * corner_normal
+    corner_tangent /= np.maximum(np.linalg.norm(corner_tangent, axis=1, keepdims=True), 1e-300)
+    to_next = (np.roll(p, -1, axis=1) - p).reshape(-1, 3)
+    to_prev = (np.roll(p, 1, axis=1) - p).reshape(-1, 3)
+    for edge in (to_next, to_prev):
+        edge -= np.sum(edge * corner_normal, axis=1, keepdims=True) * corner_normal
+        edge /= np.maximum(np.linalg.norm(edge, axis=1, keepdims=True), 1e-300)
+    angle = np.arccos(np.clip(np.sum(to_next * to_prev, axis=1), -1.0, 1.0))
+
+    # Degenerate faces take, per corner, the handedness most usable faces of that vertex have (else +).
+    corner_vertex = faces.ravel()
+    corner_orient = np.repeat(orient, 3)
+    corner_usable = np.repeat(usable, 3)
+    votes = np.bincount(corner_vertex[corner_usable], weights=np.where(corner_orient[corner_usable], 1.0, -1.0),
+                        minlength=n)
+    corner_orient = np.where(corner_usable, corner_orient, votes[corner_vertex] >= 0)
+
+    # Accumulate per (equal position, normal, UV) and handedness; emit per (vertex, handedness).
+    _, identity = np.unique(_row_keys(np.column_stack([positions, unit_normals, uvs[:, :2]])), return_inverse=True)
+    identity = identity.ravel()
+    accumulate = identity[corner_vertex] * 2 + corner_orient
+    sums = np.zeros((2 * (int(identity.max(initial=0)) + 1), 3))
+    np.add.at(sums, accumulate, corner_tangent * (angle * corner_usable)[:, None])
+    out_key, new_corner = np.unique(corner_vertex * 2 + corner_orient, return_inverse=True)
+    origin = out_key // 2
+    first = np.zeros(len(out_key), dtype=np.int64)
+    first[new_corner.ravel()] = np.arange(len(corner_vertex))
+    tangent = sums[accumulate[first]]
+    normal = unit_normals[origin]
+    tangent -= np.sum(tangent * normal, axis=1, keepdims=True) * normal
+    size = np.linalg.norm(tangent, axis=1)
+    lost = ~(size > 1e-12)
+    if lost.any():  # no usable face: any direction orthogonal to the normal
+        axis = np.eye(3)[np.argmin(np.abs(normal[lost]), axis=1)]
+        tangent[lost] = axis - np.sum(axis * normal[lost], axis=1, keepdims=True) * normal[lost]
+        size[lost] = np.linalg.norm(tangent[lost], axis=1)
+    tangent /= size[:, None]
+    w = np.where(out_key % 2 == 1, 1.0, -1.0)
+    return np.column_stack([tangent, w]), new_corner.reshape(-1, 3), origin
+
+
+def _row_keys(values: np.ndarray) -> np.ndarray:
+    """One hashable (void) key per row of a float array (-0.0 and 0.0 equal; NaN rows equal)."""
+    rows = np.ascontiguousarray(np.nan_to_num(np.asarray(values, dtype=np.float64), nan=np.inf) + 0.0)
+    return rows.view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1]))).ravel()
+
+
+def _normal_texcoord(doc: dict, primitive: dict) -> str:
+    """The TEXCOORD_n set the primitive's normal texture reads (``normalTexture.texCoord``, default 0)."""
+    material = primitive.get("material")
+    materials = doc.get("materials") or []
+    texture = (materials[material].get("normalTexture") or {}) if isinstance(material, int) \
+        and 0 <= material < len(materials) else {}
+    return f"TEXCOORD_{int(texture.get('texCoord', 0))}"
+
+
 def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, level: int,
                       builder: "_BufferBuilder", weights_type: str, normals: str, normal_weighting: str,
                       report: list[str]) -> dict[int, dict]:
-    """glTF primitive dicts (by original primitive index) for one level."""
-    vertices, faces, joints, weights, face_primitive, face_wedges = _checked_geometry(asset, mesh, geometry, level)
+    """glTF primitive dicts (by original primitive index) for one level.
+
+    Each corner's attribute values are the geometry's ``corner_attributes`` / ``corner_morph_deltas``
+    where given, else its wedge's; NORMAL is recomputed (``normals="recompute"``) and TANGENT rebuilt
+    from it (:func:`rebuilt_tangents`) where the primitive had one and has the normal texture's UVs,
+    else dropped. glTF vertices: one per (vertex, wedge) when nothing is overridden (the input's
+    vertex sharing), else one per distinct (vertex, written values).
+    """
+    vertices, faces, joints, weights, face_primitive, face_wedges, overrides, morph_overrides = \
+        _checked_geometry(asset, mesh, geometry, level)
     source_prims = builder.doc["meshes"][mesh.mesh_index]["primitives"]
     wedge_count = len(mesh.wedge_vertex)
     recompute = normals == "recompute" and any("NORMAL" in a for a in mesh.primitive_attributes.values())
@@ -257,9 +408,23 @@ def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
         corner_source = source_normals[face_wedges.ravel()][:, :3] if source_normals is not None \
             else np.full((faces.size, 3), np.nan)
         corner_normals = recomputed_normals(vertices, faces, corner_source, normal_weighting)
-    if recompute and any("TANGENT" in a for a in mesh.primitive_attributes.values()) and level == 0:
-        report.append(f"mesh {mesh.name!r}: dropped TANGENT (normals were recomputed, so the stored tangent "
-                      "frames no longer match; renderers derive tangents, e.g. MikkTSpace)")
+    # TANGENT with recomputed normals: rebuilt from them and the normal texture's UVs, else dropped.
+    tangent_uv: dict[int, str | None] = {}
+    if recompute:
+        for prim_index, attrs in mesh.primitive_attributes.items():
+            if "TANGENT" in attrs:
+                uv_name = _normal_texcoord(builder.doc, source_prims[prim_index])
+                tangent_uv[prim_index] = uv_name if uv_name in attrs else None
+    if level == 0 and tangent_uv:
+        rebuilt = sorted(p for p, uv in tangent_uv.items() if uv)
+        dropped = sorted(p for p, uv in tangent_uv.items() if not uv)
+        if rebuilt:
+            report.append(f"mesh {mesh.name!r}: rebuilt TANGENT of primitive(s) {rebuilt} from the recomputed "
+                          "normals and UVs (MikkTSpace convention)")
+        if dropped:
+            report.append(f"mesh {mesh.name!r}: dropped TANGENT of primitive(s) {dropped} (normals were recomputed, "
+                          "so the stored tangent frames no longer match, and the primitive has no UVs to rebuild "
+                          "them from; renderers derive tangents, e.g. MikkTSpace)")
     weight_columns = _encode_weights(joints, weights, weights_type, asset.skeletons[mesh.skin_index].bone_count) \
         if mesh.is_skinned else []
     filled_missing = 0
@@ -268,52 +433,81 @@ def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
         face_ids = np.nonzero(face_primitive == prim_index)[0]
         if face_ids.size == 0:
             continue
-        corner_vertex = faces[face_ids].ravel()
-        corner_wedge = face_wedges[face_ids].ravel()
-        keys = corner_vertex * wedge_count + corner_wedge
-        unique_keys, first_corner, local = np.unique(keys, return_index=True, return_inverse=True)
+        corners = (face_ids[:, None] * 3 + np.arange(3)).ravel()
+        corner_vertex = faces.ravel()[corners]
+        corner_wedge = face_wedges.ravel()[corners]
+        rebuild_tangent = tangent_uv.get(prim_index)
+        written = [(name, width) for name, width in sorted(mesh.primitive_attributes[prim_index].items())
+                   if not (name == "TANGENT" and recompute)]
+        values: dict[str, np.ndarray] = {}
+        for name, width in written:
+            if name == "NORMAL" and recompute:
+                values[name] = corner_normals[corners]
+            elif name in overrides:
+                table = overrides[name].reshape(-1, overrides[name].shape[-1])
+                values[name] = table[corners, :width]
+            else:
+                values[name] = mesh.wedge_attributes[name][corner_wedge, :width]
+        target_values: list[dict[str, np.ndarray]] = []
+        for target_index, names in enumerate(mesh.primitive_target_attributes.get(prim_index, [])):
+            deltas = {}
+            for name in names:
+                if name == "TANGENT" and recompute and not rebuild_tangent:
+                    continue
+                given = morph_overrides[target_index].get(name) if morph_overrides is not None else None
+                deltas[name] = given.reshape(-1, 3)[corners] if given is not None \
+                    else mesh.morph_targets[target_index][name][corner_wedge]
+            target_values.append(deltas)
+
+        if overrides or morph_overrides is not None:  # glTF vertex = (vertex, written values)
+            key_columns = [corner_vertex[:, None].astype(np.float64), *values.values(),
+                           *(d for target in target_values for d in target.values())]
+            keys = _row_keys(np.concatenate(key_columns, axis=1))
+        else:  # the input's sharing: (vertex, wedge)
+            keys = corner_vertex * wedge_count + corner_wedge
+        _, first_corner, local = np.unique(keys, return_index=True, return_inverse=True)
         # Number glTF vertices in order of first use (keeps the face order's cache locality).
         order = np.argsort(first_corner, kind="stable")
         renumber = np.empty(len(order), dtype=np.int64)
         renumber[order] = np.arange(len(order))
         local = renumber[local.ravel()]
-        unique_keys, first_corner = unique_keys[order], first_corner[order]
-        out_vertex, out_wedge = unique_keys // wedge_count, unique_keys % wedge_count
-        count = len(unique_keys)
+        first_corner = first_corner[order]
+        if rebuild_tangent:
+            tangents, local_faces, origin = rebuilt_tangents(
+                vertices[corner_vertex[first_corner]], local.reshape(-1, 3), values["NORMAL"][first_corner]
+                if "NORMAL" in values else corner_normals[corners][first_corner],
+                np.nan_to_num(values[rebuild_tangent][first_corner]))
+            first_corner, local = first_corner[origin], local_faces.ravel()
+        out_vertex = corner_vertex[first_corner]
+        count = len(first_corner)
 
         attributes: dict[str, int] = {"POSITION": builder.add(vertices[out_vertex].astype(np.float32), "VEC3",
                                                               target=ARRAY_BUFFER, bounds=True)}
-        for name, width in sorted(mesh.primitive_attributes[prim_index].items()):
-            if name == "TANGENT" and recompute:
-                continue
+        for name, width in written:
+            column = values[name][first_corner]
             if name == "NORMAL" and recompute:
-                corners = face_ids.repeat(3) * 3 + np.tile(np.arange(3), len(face_ids))
-                values = corner_normals[corners[first_corner]]
-                attributes[name] = builder.add(values, _TYPE_OF_WIDTH[width], target=ARRAY_BUFFER)
+                attributes[name] = builder.add(column, _TYPE_OF_WIDTH[width], target=ARRAY_BUFFER)
                 continue
-            values = mesh.wedge_attributes[name][out_wedge, :width]
-            missing = ~np.isfinite(values).all(axis=1)
+            missing = ~np.isfinite(column).all(axis=1)
             if missing.any():  # corner wedges taken from a primitive lacking this attribute
                 filled_missing += int(missing.sum())
-                values = np.where(missing[:, None], 0.0, values)
+                column = np.where(missing[:, None], 0.0, column)
             component_type, normalized = mesh.primitive_attribute_formats.get(prim_index, {}).get(name, (FLOAT, False))
-            attributes[name] = builder.add(encode_components(values, component_type, normalized),
+            attributes[name] = builder.add(encode_components(column, component_type, normalized),
                                            _TYPE_OF_WIDTH[width], component_type, normalized=normalized,
                                            target=ARRAY_BUFFER)
+        if rebuild_tangent:
+            attributes["TANGENT"] = builder.add(tangents.astype(np.float32), "VEC4", target=ARRAY_BUFFER)
         for set_number, (joint_column, weight_column, weight_ctype, joint_ctype) in enumerate(weight_columns):
             attributes[f"JOINTS_{set_number}"] = builder.add(joint_column[out_vertex], "VEC4", joint_ctype,
                                                              target=ARRAY_BUFFER)
             attributes[f"WEIGHTS_{set_number}"] = builder.add(weight_column[out_vertex], "VEC4", weight_ctype,
                                                               normalized=weight_ctype != FLOAT, target=ARRAY_BUFFER)
         targets = []
-        for target_index, names in enumerate(mesh.primitive_target_attributes.get(prim_index, [])):
-            target = {}
-            for name in names:
-                if name == "TANGENT" and recompute:
-                    continue
-                deltas = mesh.morph_targets[target_index][name][out_wedge].astype(np.float32)
-                target[name] = builder.add(deltas, "VEC3", target=ARRAY_BUFFER, bounds=name == "POSITION")
-            targets.append(target)
+        for deltas in target_values:
+            targets.append({name: builder.add(np.nan_to_num(d[first_corner]).astype(np.float32), "VEC3",
+                                              target=ARRAY_BUFFER, bounds=name == "POSITION")
+                            for name, d in deltas.items()})
         index_type = UNSIGNED_SHORT if count <= 65535 else UNSIGNED_INT  # 65535 is the u16 restart value
         index_dtype = np.uint16 if index_type == UNSIGNED_SHORT else np.uint32
         primitive: dict = {"attributes": attributes,
