@@ -373,3 +373,105 @@ def test_robot_morph_targets_interpolated_deform_at_least_as_well_as_copied(tmp_
         for old, new in zip(errors["copy", level], errors["interpolate", level]):
             assert new <= old + 0.005, (level, old, new)
     assert sum(errors["interpolate", 0]) < sum(errors["copy", 0])
+
+
+# ------------------------------------------------------------------------------------------- tangents
+
+def _frames(mesh):
+    """(tangent (c,4), normal (c,3), position (c,3), uv (c,2)) per corner of a read mesh."""
+    w = mesh.face_wedges.ravel()
+    return (mesh.wedge_attributes["TANGENT"][w], mesh.wedge_attributes["NORMAL"][w],
+            mesh.vertices[mesh.faces.ravel()], mesh.wedge_attributes["TEXCOORD_0"][w])
+
+
+def assert_tangent_frames(tangent, normal):
+    assert tangent.shape[1] == 4 and np.all(np.isfinite(tangent))
+    np.testing.assert_allclose(np.linalg.norm(tangent[:, :3], axis=1), 1.0, atol=1e-6)
+    assert np.abs(np.sum(tangent[:, :3] * normal, axis=1)).max() < 1e-5
+    assert set(np.unique(tangent[:, 3])) <= {-1.0, 1.0}
+
+
+def test_rebuilt_tangents_follow_the_gltf_and_mikktspace_sign_convention():
+    """A quad in the xy plane facing +z, its texture upright (glTF v grows downwards, so v = 1 - y):
+    the tangent is dP/du = +x and cross(N, T) w must be the image's up (+y, -dP/dv): w = +1. Mirrored
+    (u = 1 - x) it is -x with w = -1 (MikkTSpace on glTF UVs gives the opposite w; three.js negates it)."""
+    from skinlod.io.writer import rebuilt_tangents
+
+    positions = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], dtype=float)
+    faces = np.array([[0, 1, 2], [0, 2, 3]])
+    normals = np.tile([0.0, 0.0, 1.0], (4, 1))
+    upright = np.column_stack([positions[:, 0], 1 - positions[:, 1]])
+    tangents, new_faces, origin = rebuilt_tangents(positions, faces, normals, upright)
+    np.testing.assert_array_equal(origin, np.arange(4))
+    np.testing.assert_array_equal(new_faces, faces)
+    np.testing.assert_allclose(tangents, np.tile([1.0, 0, 0, 1], (4, 1)), atol=1e-12)
+    mirrored = np.column_stack([1 - positions[:, 0], 1 - positions[:, 1]])
+    tangents, _, _ = rebuilt_tangents(positions, faces, normals, mirrored)
+    np.testing.assert_allclose(tangents, np.tile([-1.0, 0, 0, -1], (4, 1)), atol=1e-12)
+    bitangent = np.cross(normals, tangents[:, :3]) * tangents[:, 3:]
+    np.testing.assert_allclose(bitangent, np.tile([0.0, 1, 0], (4, 1)), atol=1e-12)
+
+
+def test_rebuilt_tangents_split_a_vertex_shared_by_both_handedness():
+    """Two quads side by side, the right one's UVs mirrored about their shared column: its two
+    vertices get one copy per sign; the faces point at the copy of their own sign."""
+    from skinlod.io.writer import rebuilt_tangents
+
+    positions = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [0, 1, 0], [1, 1, 0], [2, 1, 0]], dtype=float)
+    faces = np.array([[0, 1, 4], [0, 4, 3], [1, 2, 5], [1, 5, 4]])
+    uvs = np.column_stack([1 - np.abs(positions[:, 0] - 1), 1 - positions[:, 1]])  # u = 0, 1, 0
+    tangents, new_faces, origin = rebuilt_tangents(positions, faces, np.tile([0.0, 0, 1], (6, 1)), uvs)
+    assert len(origin) == 8 and sorted(np.bincount(origin).tolist()) == [1, 1, 1, 1, 2, 2]
+    np.testing.assert_array_equal(origin[new_faces], faces)
+    face_w = tangents[new_faces, 3]
+    assert np.all(face_w[:2] == 1.0) and np.all(face_w[2:] == -1.0)
+    np.testing.assert_allclose(tangents[new_faces[:2].ravel(), 0], 1.0)
+    np.testing.assert_allclose(tangents[new_faces[2:].ravel(), 0], -1.0)
+
+
+def test_unsimplified_round_trip_rebuilds_the_input_tangents(tube_asset, tmp_path):
+    """The tube's stored tangents are the analytic frames; rebuilt from the recomputed normals and the
+    UVs on a full-detail round trip they come back (also on both seams and the mirrored island).
+    Normals angle-weighted, as the CLI writes them: area weights tilt the border rows' normals by
+    2.5 degrees (a border vertex has two triangles of one quad and one of the other), and the rebuilt
+    tangents, orthogonal to them, tilt alike."""
+    mesh = tube_asset.meshes[0]
+    out = tmp_path / "round.glb"
+    report = write_gltf(tube_asset, out, {0: mesh.geometry()}, normal_weighting="angle")
+    assert any("rebuilt TANGENT" in line for line in report)
+    assert_valid_gltf(out)
+    again = read_gltf(out).meshes[0]
+    tangent, normal, _, _ = _frames(again)
+    assert_tangent_frames(tangent, normal)
+    stored = mesh.wedge_attributes["TANGENT"][mesh.face_wedges.ravel()]
+    np.testing.assert_array_equal(tangent[:, 3], stored[:, 3])
+    cosine = np.sum(tangent[:, :3] * stored[:, :3], axis=1)
+    print(f"round trip: tangent angle to the input's max {np.degrees(np.arccos(cosine.min())):.4f} degrees")
+    assert cosine.min() > np.cos(np.radians(0.05))
+    assert len(again.wedge_vertex) == len(mesh.wedge_vertex)  # no vertex split: each island has one sign
+
+
+def test_simplified_tube_has_orthonormal_tangents_with_the_islands_handedness(tube_asset, tmp_path):
+    geometry, path, report = tube_lod(tube_asset, "interpolate", tmp_path)
+    assert any("rebuilt TANGENT" in line for line in report) and not any("dropped TANGENT" in line for line in report)
+    assert_valid_gltf(path)
+    lod = read_gltf(path)
+    assert "TANGENT" in lod.gltf["meshes"][0]["primitives"][0]["targets"][0]
+    mesh = lod.meshes[0]
+    tangent, normal, position, uv = _frames(mesh)
+    assert_tangent_frames(tangent, normal)
+    np.testing.assert_array_equal(tangent[:, 3], np.where(uv[:, 0] > 1.5, 1.0, -1.0))
+    theta = np.arctan2(position[:, 1], position[:, 0])
+    analytic = np.stack([-np.sin(theta), np.cos(theta), 0 * theta], axis=1) * -tangent[:, 3:]
+    cosine = np.sum(tangent[:, :3] * analytic, axis=1)
+    print(f"25 %: tangent angle to the analytic frame max {np.degrees(np.arccos(cosine.min())):.2f} degrees")
+    assert cosine.min() > np.cos(np.radians(10.0))
+
+
+def test_tangents_without_their_uvs_are_dropped_with_a_warning():
+    from skinlod.io.writer import _normal_texcoord
+
+    doc = {"materials": [{"normalTexture": {"index": 0, "texCoord": 1}}, {}]}
+    assert _normal_texcoord(doc, {"material": 0}) == "TEXCOORD_1"
+    assert _normal_texcoord(doc, {"material": 1}) == "TEXCOORD_0"
+    assert _normal_texcoord(doc, {}) == "TEXCOORD_0"

@@ -305,8 +305,11 @@ def rebuilt_tangents(positions: np.ndarray, faces: np.ndarray, normals: np.ndarr
 
     Where it differs from the reference implementation: (1) MikkTSpace groups the faces around a
     vertex into fans connected through shared edges and gives each fan its own tangent; here all faces
-    of one vertex with the same handedness share one (only disconnected fans of equal sign differ,
-    e.g. bow-tie vertices); (2) vertices are identified by equal (position, normal, UV), like
+    of one vertex with the same handedness share one, which differs where a vertex's faces of one sign
+    are separated by faces of the other (UV fold-overs a simplification left; against mikktspace-wasm
+    1.1.1 on the corners of CesiumMan, Rocketbox and the male base mesh as read, and CesiumMan at
+    25 %: within 0.04 degrees, same w everywhere; Rocketbox at 25 %: 2 % of corners off by more than a
+    degree, p99 3.6, max 26, all but 6 at such vertices); (2) vertices are identified by equal (position, normal, UV), like
     MikkTSpace's own welding, but never merged across the given indices; (3) a face with zero UV area
     or zero UV derivative contributes nothing (MikkTSpace gives such "degenerate" faces the tangent
     of a neighbouring group) and a vertex with no usable face gets any unit vector orthogonal to its
