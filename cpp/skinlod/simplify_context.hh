@@ -36,7 +36,10 @@ struct SimplifyContext {
   VertexFitter fitter;
   std::vector<CollapseCandidate> candidates;   // per edge index
   // Per vertex: the step at which its position, weights or quadrics last changed. A cached
-  // candidate is valid while neither endpoint changed after it was solved.
+  // candidate is valid while neither endpoint changed after it was solved. A change takes a new
+  // step (++step) before anything is solved again, so a candidate solved at the step of the change
+  // already saw it (changed_at == solved_at is valid: re-solving it, as a strict < did, only
+  // repeated the same solve in every legality module).
   std::vector<std::uint32_t> changed_at;
   std::uint32_t step = 1;
   std::size_t solves = 0;
@@ -53,7 +56,7 @@ struct SimplifyContext {
     const bool same = (c.a == a && c.b == b) || (c.a == b && c.b == a);
     // The seam rule depends on the neighbourhood, so it is checked on every use.
     const SeamRule rule = seams.active() ? seams.rule(mesh, h) : SeamRule();
-    if (c.solved_at != 0 && same && changed_at[a] < c.solved_at && changed_at[b] < c.solved_at && c.rule == rule)
+    if (c.solved_at != 0 && same && changed_at[a] <= c.solved_at && changed_at[b] <= c.solved_at && c.rule == rule)
       return c;
     solve(c, a, b, rule, fitter, merged_quadric);
     ++solves;

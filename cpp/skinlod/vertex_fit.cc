@@ -31,6 +31,14 @@ double quadric_value(const double* q, const Vec3& x) {
          2.0 * (q[3] * x[0] + q[6] * x[1] + q[8] * x[2]) + q[9];
 }
 
+// E is a sum of weighted squared distances, >= 0 in exact arithmetic. Round-off makes it slightly
+// negative on flat regions (a negative priority reads as an illegal collapse in the decimater, which
+// parked most edges of a tilted plane), and overflow (huge coordinates) makes it NaN, which must not
+// read as a free collapse: negative -> 0, NaN -> infinity.
+inline double clean_error(double e) {
+  return e >= 0.0 ? e : (e < 0.0 ? 0.0 : std::numeric_limits<double>::infinity());
+}
+
 double weight_of(const Influences& w, int bone) {
   for (const Influence& inf : w)
     if (inf.bone == bone) return inf.weight;
@@ -60,7 +68,7 @@ void VertexFitter::set_support(const int* bones, int count) {
 double VertexFitter::error(const double* Q, const Vec3& v, const Influences& w) const {
   double e = 0.0;
   for (int j = 0; j < n_poses_; ++j) e += quadric_value(Q + 10 * j, skin_point(poses_, j, w, v));
-  return e;
+  return clean_error(e);
 }
 
 double VertexFitter::support_error(const double* Q, const Vec3& v, const BoneVector& alpha) const {
@@ -76,7 +84,7 @@ double VertexFitter::support_error(const double* Q, const Vec3& v, const BoneVec
     }
     e += quadric_value(Q + 10 * j, x);
   }
-  return e;
+  return clean_error(e);
 }
 
 // Weights fixed: E is an ordinary quadric of the rest position, sum_j Mbar_j^T Q_j Mbar_j.
@@ -183,7 +191,7 @@ double VertexFitter::alternate(const double* Q, const Vec3& pa, const Influences
       const double mean_diag = H.trace() / support_size_;
       const double lambda = mean_diag > 0.0 ? params_.weight_regularization * mean_diag : 1.0;
       solve_simplex_qp(H, edge_interpolation(nv, pa, wa, pb, wb), lambda, na);
-      e = std::max(0.0, na.dot(H * na));  // E(nv, na) exactly: H was built at nv
+      e = clean_error(na.dot(H * na));  // E(nv, na) exactly: H was built at nv
     } else if (params_.weights == WeightMode::Interpolate) {
       na = edge_interpolation(nv, pa, wa, pb, wb);
       zero_all_but_largest(na, params_.max_influences);
@@ -328,12 +336,23 @@ VertexFit VertexFitter::fit(const double* Q, const Vec3& pa, const Influences& w
 Influences VertexFitter::cap_weights(const double* Q, const Vec3& p, const Influences& w) {
   const int cap = params_.max_influences;
   if (static_cast<int>(w.size()) <= cap) return w;
+  // Above the solver's size the heaviest kMaxBones take part (w is sorted by bone, not by weight).
+  Influences heaviest;
+  const Influences* from = &w;
+  if (static_cast<int>(w.size()) > kMaxBones) {
+    heaviest = w;
+    std::partial_sort(heaviest.begin(), heaviest.begin() + kMaxBones, heaviest.end(),
+                      [](const Influence& x, const Influence& y) { return x.weight > y.weight; });
+    heaviest.resize(kMaxBones);
+    std::sort(heaviest.begin(), heaviest.end(), [](const Influence& x, const Influence& y) { return x.bone < y.bone; });
+    from = &heaviest;
+  }
   int bones[kMaxBones];
-  int count = std::min<int>(static_cast<int>(w.size()), kMaxBones);
+  const int count = static_cast<int>(from->size());
   BoneVector alpha(count);
   for (int k = 0; k < count; ++k) {
-    bones[k] = w[k].bone;
-    alpha[k] = w[k].weight;
+    bones[k] = (*from)[k].bone;
+    alpha[k] = (*from)[k].weight;
   }
   set_support(bones, count);
   keep_largest(alpha, cap);

@@ -66,7 +66,9 @@ WeightSolveStats solve_simplex_qp(const BoneMatrix& H, const BoneVector& a0, dou
       // Stationary on the working set: a bound may be released if its multiplier is negative.
       const BoneVector grad = G * a + g;
       int release = -1;
-      double most_negative = -1e-12 * (1.0 + grad.lpNorm<Eigen::Infinity>());
+      // Relative to the gradient's scale: H scales with the fourth power of the mesh's size, and an
+      // absolute floor stopped tiny-scaled problems at their starting point.
+      double most_negative = -1e-12 * grad.lpNorm<Eigen::Infinity>();
       for (int i = 0; i < n; ++i) {
         if (!fixed[i]) continue;
         const double nu = grad[i] + mu;

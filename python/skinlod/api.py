@@ -182,6 +182,18 @@ def _as_count(x) -> int:
     return int(x)
 
 
+def _number(name: str, value, *, minimum: float, strict: bool = False, allow_inf: bool = False) -> float:
+    """A numeric option as a float; InputError for NaN, infinity (unless allowed) or below ``minimum``."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a number, got {value!r}") from None
+    if math.isnan(x) or (math.isinf(x) and not allow_inf) or x < minimum or (strict and x == minimum):
+        bound = f"{'above' if strict else 'at least'} {minimum:g}"
+        raise InputError(f"{name} must be a {'' if allow_inf else 'finite '}number {bound}, got {value!r}")
+    return x
+
+
 def simplify(
     vertices,
     faces,
@@ -268,6 +280,16 @@ def simplify(
         raise InputError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
     if max_influences is not None and not (isinstance(max_influences, (int, np.integer)) and 1 <= max_influences <= 16):
         raise InputError(f"max_influences must be an integer from 1 to 16 (or None), got {max_influences!r}")
+    # Options the core would take silently: NaN or a negative weight gives a run that does nothing
+    # (max_error=nan, max_valence=-1) or an unsolved weight step (weight_regularization <= 0).
+    weight_regularization = _number("weight_regularization", weight_regularization, minimum=0.0, strict=True)
+    boundary_weight = _number("boundary_weight", boundary_weight, minimum=0.0)
+    seam_weight = _number("seam_weight", seam_weight, minimum=0.0)
+    min_quality = _number("min_quality", min_quality, minimum=0.0)
+    if max_error is not None:
+        max_error = _number("max_error", max_error, minimum=0.0, allow_inf=True)
+    if isinstance(max_valence, (bool, np.bool_)) or not isinstance(max_valence, (int, np.integer)) or max_valence < 3:
+        raise InputError(f"max_valence must be an integer of at least 3, got {max_valence!r}")
     v, f, j, w, report = prepare_skin(vertices, faces, joints, weights)
     used_bones = int(j[w > 0].max()) + 1
     example_poses = prepare_poses(poses, used_bones)
