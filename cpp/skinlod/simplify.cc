@@ -15,6 +15,7 @@
 #include <chrono>
 #include <cmath>
 #include <exception>
+#include <system_error>
 #include <thread>
 
 namespace skinlod {
@@ -92,8 +93,14 @@ void SimplifyContext::prefill_candidates(int threads) {
     }
   };
   std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(work, t);
+  int started = 1;
+  try {
+    for (; started < threads; ++started) pool.emplace_back(work, started);
+  } catch (const std::system_error&) {
+    // No more threads to be had: this thread does the remaining shares itself.
+  }
   work(0);
+  for (int t = started; t < threads; ++t) work(t);
   for (auto& th : pool) th.join();
   for (auto& e : errors)
     if (e) std::rethrow_exception(e);

@@ -134,6 +134,9 @@ def _add_simplify_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--crease-angle", type=float, metavar="DEG",
                    help="also keep hard normal edges sharper than DEG degrees as seams")
     p.add_argument("--free-borders", action="store_true", help="let open borders (holes, part edges) erode")
+    p.add_argument("--attributes", choices=["interpolate", "copy"], default="interpolate",
+                   help="UVs, colours and morph deltas at each new corner: interpolated from the original "
+                        "surface of its own chart (default), or copied from one input vertex")
     p.add_argument("--no-relax-seams", action="store_true",
                    help="stop at the face count where the seam rules stall instead of relaxing them")
     p.add_argument("--importance", type=_importance, metavar="JOINT=F,...",
@@ -292,7 +295,8 @@ def cmd_simplify(args, ratios: list[float | int], paths: list[Path], layout: str
                              max_influences=args.max_influences, skinned_only=args.skinned_only, progress=bar,
                              seams=not args.ignore_seams, normal_crease_deg=args.crease_angle,
                              importance=args.importance, lock_joints=args.lock_joints,
-                             keep_borders=not args.free_borders, relax_seams=not args.no_relax_seams)
+                             keep_borders=not args.free_borders, relax_seams=not args.no_relax_seams,
+                             attributes=args.attributes)
     finally:
         bar.done()
     run.seconds = {"read": t_read, **run.seconds}
