@@ -59,6 +59,11 @@ py::dict level_to_dict(const Level& l) {
     d["corner_source"] = py::none();
   else
     d["corner_source"] = to_numpy(l.corner_source, {m, 3});
+  if (l.corner_attributes.empty() || m == 0)
+    d["corner_attributes"] = py::none();
+  else
+    d["corner_attributes"] = to_numpy(l.corner_attributes,
+                                      {m, 3, static_cast<py::ssize_t>(l.corner_attributes.size()) / (3 * m)});
   d["max_collapse_error"] = l.max_collapse_error;
   d["collapses"] = l.collapses;
   return d;
@@ -97,7 +102,8 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
                       int progress_interval, const std::string& host,
                       std::optional<CArray<std::int64_t>> corner_groups, bool keep_borders, double seam_weight,
                       bool relax_seams, std::optional<CArray<double>> vertex_importance,
-                      std::optional<CArray<std::uint8_t>> locked) {
+                      std::optional<CArray<std::uint8_t>> locked,
+                      std::optional<CArray<double>> corner_attributes, bool attributes_move_position) {
   require_shape(vertices, "vertices", {-1, 3});
   require_shape(faces, "faces", {-1, 3});
   require_shape(joints, "joints", {vertices.shape(0), -1});
@@ -124,6 +130,14 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
     require_shape(*locked, "locked", {vertices.shape(0)});
     in.locked = locked->data();
   }
+  if (corner_attributes) {
+    require_shape(*corner_attributes, "corner_attributes", {faces.shape(0), 3, -1});
+    if (!corner_groups) throw InputError("corner_attributes need corner_groups (the wedges the values belong to)");
+    if (corner_attributes->shape(2) > 0) {
+      in.corner_attributes = corner_attributes->data();
+      in.n_attributes = static_cast<int>(corner_attributes->shape(2));
+    }
+  }
 
   SimplifyParams params;
   params.fit.max_influences = max_influences;
@@ -131,6 +145,7 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
   params.fit.weights = weight_mode_from(weight_mode);
   params.fit.max_rounds = max_rounds;
   params.fit.weight_regularization = weight_regularization;
+  params.fit.attributes_move_position = attributes_move_position;
   params.quadrics.boundary_weight = boundary_weight;
   params.quadrics.seam_weight = seam_weight;
   params.keep_borders = keep_borders;
@@ -185,6 +200,7 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
   r["seam_edges"] = report.seam_edges;
   r["border_edges"] = report.border_edges;
   r["seam_corners"] = report.seam_corners;
+  r["attribute_wedges"] = report.attribute_wedges;
   r["corners_released_at"] = report.corners_released_at;
   r["locked_vertices"] = report.locked_vertices;
   r["seams_released_at"] = report.seams_released_at;
@@ -277,6 +293,7 @@ PYBIND11_MODULE(_core, m) {
         py::arg("progress_interval") = 2000, py::arg("host") = "edge", py::arg("corner_groups") = py::none(),
         py::arg("keep_borders") = true, py::arg("seam_weight") = 1.0, py::arg("relax_seams") = true,
         py::arg("vertex_importance") = py::none(), py::arg("locked") = py::none(),
+        py::arg("corner_attributes") = py::none(), py::arg("attributes_move_position") = true,
         "Greedy skinned-quadric decimation to each face target; returns (levels, report).");
   m.def("solve_simplex_qp", &solve_simplex_qp_py, py::arg("H"), py::arg("a0"), py::arg("lam"),
         py::arg("start") = py::none(),

@@ -2,7 +2,7 @@
 // or an open border collapses only along a seam edge into a vertex of the same seam, seam corners
 // do not move, and interior vertices merge into seam vertices only where those are. After each
 // collapse the face corners' labels (which wedge each corner uses) are merged, so that the rules
-// and the levels' corner attributes stay right.
+// and the levels' corner attributes stay right, and so are the merged wedges' attribute quadrics.
 #pragma once
 
 #include "skinlod/seams.hh"
@@ -44,7 +44,15 @@ class ModSeamGuardT : public OpenMesh::Decimater::ModBaseT<MeshT> {
     pending_ = seams_->plan(mesh, ci.v0v1, merged, rule);
   }
 
-  void postprocess_collapse(const CollapseInfo& ci) override { seams_->apply(Base::mesh(), pending_); }
+  void postprocess_collapse(const CollapseInfo& ci) override {
+    seams_->apply(Base::mesh(), pending_);
+    // The attribute quadrics of merged wedges are summed (the keeper label holds them).
+    if (context_->attributes.active())
+      for (int p = 0; p < pending_.n_pairs; ++p) {
+        context_->attributes.merge(pending_.pairs[p].second, pending_.pairs[p].first);
+        if (pending_.mixes) context_->attributes.mark_mixed(pending_.pairs[p].second);
+      }
+  }
 
  private:
   SimplifyContext* context_ = nullptr;

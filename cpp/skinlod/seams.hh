@@ -51,6 +51,10 @@ class SeamState {
     int removed = -1, survivor = -1;
     int n_pairs = 0;
     std::array<std::pair<int, int>, 2> pairs;  // (loser label, keeper label)
+    // The merge joins attribute sets across a discontinuity (only with the rules dropped): a loser
+    // label meeting two keeper labels, or two loser labels merged into one keeper label. The keeper
+    // labels' attribute values are then no single smooth field (attribute_quadrics.hh: "mixed").
+    bool mixes = false;
   };
 
   // corner_groups: (n_input_faces, 3) labels, or nullptr (then only open borders, if kept, are
@@ -136,6 +140,8 @@ class SeamState {
   }
   // Corner labels were given (the levels can say which input corner each output corner carries).
   bool tracks_corners() const { return tracks_; }
+  // Labels made at the start (ids 0..n_labels()-1; merged ones stay allocated).
+  std::size_t n_labels() const { return group_corner_.size(); }
   bool keeps_borders() const { return keep_borders_; }
 
   // A border edge of the input (not one made by splitting a non-manifold vertex).
@@ -283,9 +289,14 @@ class SeamState {
       if (!f.is_valid()) continue;
       const int from = label(f, loser), to = label(f, keeper);
       // A loser label meeting two keeper labels (only without the rules): the first one wins.
-      if (from == to || (m.n_pairs == 1 && m.pairs[0].first == from)) continue;
+      if (from == to) continue;
+      if (m.n_pairs == 1 && m.pairs[0].first == from) {
+        m.mixes |= m.pairs[0].second != to;
+        continue;
+      }
       m.pairs[m.n_pairs++] = {from, to};
     }
+    if (strictness_ == 0 && m.n_pairs == 2 && m.pairs[0].second == m.pairs[1].second) m.mixes = true;
     return m;
   }
 

@@ -70,6 +70,32 @@ class ProgressObserver : public OpenMesh::Decimater::Observer {
   bool abort_ = false;
 };
 
+// The attribute quadric of every wedge (corner label) from the input's corner values, in the rest
+// pose; each face weighs P x its area (attribute_quadrics.hh).
+void build_attribute_quadrics(const SkinnedMeshInput& input, const BuiltMesh& built, SimplifyContext& context) {
+  const Mesh& mesh = built.mesh;
+  const int c = input.n_attributes;
+  context.attributes.reset(c, context.seams.n_labels());
+  const double weight = static_cast<double>(input.poses.n_poses);
+  for (const auto fh : mesh.faces()) {
+    const std::size_t src = static_cast<std::size_t>(built.source_face[fh.idx()]);
+    Vec3 p[3];
+    const double* s[3];
+    int wedge[3];
+    int k = 0;
+    for (const auto vh : mesh.fv_range(fh)) {
+      const std::int64_t in_vertex = built.source_vertex[vh.idx()];
+      std::size_t corner = 0;
+      while (corner < 2 && input.faces[3 * src + corner] != in_vertex) ++corner;
+      p[k] = mesh.point(vh);
+      s[k] = input.corner_attributes + (3 * src + corner) * static_cast<std::size_t>(c);
+      wedge[k] = context.seams.label(fh, vh);
+      ++k;
+    }
+    context.attributes.add_face(p, s, weight, wedge);
+  }
+}
+
 }  // namespace
 
 void SimplifyContext::prefill_candidates(int threads) {
@@ -84,8 +110,7 @@ void SimplifyContext::prefill_candidates(int threads) {
       for (int e = t; e < n_edges; e += threads) {
         const auto h = mesh.halfedge_handle(Mesh::EdgeHandle(e), 0);
         const SeamRule rule = seams.active() ? seams.rule(mesh, h) : SeamRule();
-        solve(candidates[e], mesh.from_vertex_handle(h).idx(), mesh.to_vertex_handle(h).idx(), rule, local,
-              scratch);
+        solve(candidates[e], h, rule, local, scratch);
         thread_rounds[t] += candidates[e].fit.rounds;
       }
     } catch (...) {
@@ -207,11 +232,17 @@ std::vector<Level> decimate_levels(Host& host, Mesh& mesh, const BuiltMesh& buil
     }
     std::vector<std::int64_t> corner_of_label;
     if (context.seams.tracks_corners()) corner_of_label = context.seams.source_corners(mesh);
+    const AttributeQuadrics& attributes = context.attributes;
+    std::vector<double> values(attributes.channels());
     for (const auto fh : mesh.faces()) {
       if (mesh.status(fh).deleted()) continue;
       for (const auto vh : mesh.fv_range(fh)) {
         level.faces.push_back(out_index[vh.idx()]);
         if (!corner_of_label.empty()) level.corner_source.push_back(corner_of_label[context.seams.label(fh, vh)]);
+        if (attributes.active()) {
+          attributes.optimal_values(context.seams.label(fh, vh), mesh.point(vh), values.data());
+          level.corner_attributes.insert(level.corner_attributes.end(), values.begin(), values.end());
+        }
       }
       level.source_face.push_back(built.source_face[fh.idx()]);
     }
@@ -278,6 +309,12 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
     weights[vh.idx()] = read_influences(input, built.source_vertex[vh.idx()], poses.n_bones);
   context.state = compute_posed_state(mesh, weights, poses, params.quadrics,
                                       context.seams.tracks_corners() && context.seams.active() ? &seam_edges : nullptr);
+  if (input.corner_attributes != nullptr && input.n_attributes > 0) {
+    if (!context.seams.tracks_corners())
+      throw InputError("corner_attributes need corner_groups (the wedges the values belong to)");
+    build_attribute_quadrics(input, built, context);
+    report.attribute_wedges = context.seams.n_labels();
+  }
   if (input.vertex_importance != nullptr) {
     const std::size_t per_vertex = static_cast<std::size_t>(poses.n_poses) * 10;
     for (const auto vh : mesh.vertices()) {
@@ -287,6 +324,16 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
                          "] must be a finite number >= 0");
       double* q = context.state.quadric(vh.idx());
       for (std::size_t i = 0; i < per_vertex; ++i) q[i] *= w;
+    }
+    if (context.attributes.active()) {
+      // Every wedge belongs to one mesh vertex: its attribute quadric takes that vertex's factor.
+      std::vector<int> vertex_of(context.seams.n_labels(), -1);
+      for (const auto fh : mesh.faces())
+        for (const auto vh : mesh.fv_range(fh)) vertex_of[context.seams.label(fh, vh)] = vh.idx();
+      for (std::size_t l = 0; l < vertex_of.size(); ++l)
+        if (vertex_of[l] >= 0)
+          context.attributes.scale(static_cast<int>(l),
+                                   input.vertex_importance[built.source_vertex[vertex_of[l]]]);
     }
   }
   // Every level obeys the cap, the first one (the input itself) included.

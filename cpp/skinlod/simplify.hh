@@ -55,6 +55,13 @@ struct SkinnedMeshInput {
   const double* vertex_importance = nullptr;
   // (n,) or null: non-zero for vertices that never move (collapses onto them keep their place).
   const std::uint8_t* locked = nullptr;
+  // (m, 3, c) or null (needs corner_groups): per face corner, c attribute values (UVs, colours...)
+  // in LENGTH units, already multiplied by their weights (NaN: no value; that face then adds nothing
+  // for that channel). The attribute error of every wedge (attribute_quadrics.hh: area x squared
+  // deviation of the faces' linear attribute models, x the number of poses) is added to the
+  // collapse cost; a vertex's importance scales it too.
+  const double* corner_attributes = nullptr;
+  int n_attributes = 0;
 };
 
 struct Level {
@@ -70,6 +77,10 @@ struct Level {
   // (m', 3) when corner_groups were given: the input corner (3 * input face + k) whose attributes
   // each output corner carries, in the same sector of the same merged vertex; else empty.
   std::vector<std::int64_t> corner_source;
+  // (m', 3, c) with corner attributes: each output corner's wedge's best values at its vertex (the
+  // minimiser of the wedge's attribute quadric, in the input's scaled units; NaN: no value, or a
+  // wedge merged across a seam after the rules were dropped); else empty.
+  std::vector<double> corner_attributes;
   double max_collapse_error = 0.0;     // the largest collapse cost paid to reach this level
   std::size_t collapses = 0;
 };
@@ -80,6 +91,7 @@ struct SimplifyReport {
   std::size_t seam_edges = 0;     // inner edges on a seam (corner labels disagree) at the start
   std::size_t border_edges = 0;   // open border edges of the input (one input face) at the start
   std::size_t seam_corners = 0;   // vertices the seam rules hold in place at the start
+  std::size_t attribute_wedges = 0;  // wedges carrying an attribute quadric (0: attribute-blind cost)
   std::size_t locked_vertices = 0;  // mesh vertices locked by the user
   std::size_t corners_released_at = 0;  // faces when the seam corners were released (0: never)
   std::size_t seams_released_at = 0;    // faces when the seam rules were dropped (0: never)

@@ -1,8 +1,9 @@
 // State shared by the decimater modules of one simplification: the example poses, the per-pose
-// quadrics and posed positions, the skin weights (a mesh property) and the per-edge cache of
-// solved collapses. The modules find it through the mesh property "skinlod:context".
+// quadrics and posed positions, the skin weights (a mesh property), the attribute quadrics of the
+// wedges (per corner label) and the per-edge cache of solved collapses. The modules find it through the mesh property "skinlod:context".
 #pragma once
 
+#include "skinlod/attribute_quadrics.hh"
 #include "skinlod/pose_quadrics.hh"
 #include "skinlod/seams.hh"
 #include "skinlod/types.hh"
@@ -46,6 +47,7 @@ struct SimplifyContext {
   std::size_t rounds = 0;  // alternations of position and weight steps, over all solves
   std::vector<double> merged_quadric;  // scratch, P x 10
   SeamState seams;                     // corner labels and seam rules (inactive without seams)
+  AttributeQuadrics attributes;        // per corner label (wedge); inactive without corner attributes
 
   // The solved collapse of edge e, from the cache when its endpoints are unchanged.
   const CollapseCandidate& candidate(Mesh::EdgeHandle e) {
@@ -58,7 +60,7 @@ struct SimplifyContext {
     const SeamRule rule = seams.active() ? seams.rule(mesh, h) : SeamRule();
     if (c.solved_at != 0 && same && changed_at[a] <= c.solved_at && changed_at[b] <= c.solved_at && c.rule == rule)
       return c;
-    solve(c, a, b, rule, fitter, merged_quadric);
+    solve(c, h, rule, fitter, merged_quadric);
     ++solves;
     rounds += c.fit.rounds;
     return c;
@@ -69,8 +71,11 @@ struct SimplifyContext {
   void prefill_candidates(int threads);
 
   // An illegal rule is not solved: the candidate costs infinity (and the seam guard refuses it).
-  void solve(CollapseCandidate& c, int a, int b, const SeamRule& rule, VertexFitter& with,
+  // h: a halfedge of the edge, from a to b.
+  void solve(CollapseCandidate& c, Mesh::HalfedgeHandle h, const SeamRule& rule, VertexFitter& with,
              std::vector<double>& scratch) const {
+    const int a = mesh.from_vertex_handle(h).idx();
+    const int b = mesh.to_vertex_handle(h).idx();
     c.a = a;
     c.b = b;
     c.solved_at = step;
@@ -88,8 +93,68 @@ struct SimplifyContext {
     const double* qb = state.quadric(b);
     for (int i = 0; i < 10 * P; ++i) scratch[i] += qb[i];
     const int fixed = rule.fixed < 0 ? -1 : (rule.fixed == a ? 0 : 1);
+    const double* attribute = nullptr;
+    if (attributes.active()) {
+      // After the P geometric quadrics: the merged reduced attribute quadric (10), then room for one
+      // merged wedge's full quadric.
+      scratch.resize(10 * P + 10 + attributes.stride());
+      merged_attribute_quadric(h, &scratch[10 * P], &scratch[10 * P + 10]);
+      attribute = &scratch[10 * P];
+    }
     c.fit = with.fit(scratch.data(), mesh.point(va), mesh.property(weights, va), mesh.point(vb),
-                     mesh.property(weights, vb), fixed);
+                     mesh.property(weights, vb), fixed, attribute);
+  }
+
+  // The reduced attribute quadric (attribute_quadrics.hh) of the vertex that collapsing the edge of
+  // h makes: the sum over its wedges of each wedge's minimum over its values. Its wedges are those
+  // of both endpoints, where the two faces of the edge merge one endpoint's wedge with the other's
+  // (the seam rules make that one to one; relaxed, a wedge meeting two is counted merged with both).
+  // out: 10 numbers; group: stride() numbers of scratch.
+  void merged_attribute_quadric(Mesh::HalfedgeHandle h, double* out, double* group) const {
+    constexpr int kMaxWedges = 64;  // per collapse; more (never seen) are left out of the cost
+    int label[kMaxWedges], parent[kMaxWedges];
+    int n = 0;
+    auto index_of = [&](int l) {
+      for (int i = 0; i < n; ++i)
+        if (label[i] == l) return i;
+      if (n == kMaxWedges) return -1;
+      label[n] = l;
+      parent[n] = n;
+      return n++;
+    };
+    auto root = [&](int i) {
+      while (parent[i] != i) i = parent[i];
+      return i;
+    };
+    const auto va = mesh.from_vertex_handle(h), vb = mesh.to_vertex_handle(h);
+    for (const auto v : {va, vb})
+      for (const auto f : mesh.vf_range(v)) index_of(seams.label(f, v));
+    for (const auto side : {h, mesh.opposite_halfedge_handle(h)}) {
+      const auto f = mesh.face_handle(side);
+      if (!f.is_valid()) continue;
+      const int i = index_of(seams.label(f, va)), j = index_of(seams.label(f, vb));
+      if (i < 0 || j < 0) continue;
+      const int ri = root(i), rj = root(j);
+      if (ri != rj) parent[std::max(ri, rj)] = std::min(ri, rj);
+    }
+    std::fill(out, out + 10, 0.0);
+    const int stride = attributes.stride();
+    for (int r = 0; r < n; ++r) {
+      if (parent[r] != r) continue;
+      int members = 0;
+      for (int i = r; i < n; ++i) members += root(i) == r;
+      if (members == 1) {
+        attributes.add_reduced(attributes.of(label[r]), out);
+        continue;
+      }
+      std::fill(group, group + stride, 0.0);
+      for (int i = r; i < n; ++i) {
+        if (root(i) != r) continue;
+        const double* q = attributes.of(label[i]);
+        for (int k = 0; k < stride; ++k) group[k] += q[k];
+      }
+      attributes.add_reduced(group, out);
+    }
   }
 
   // Posed positions of vertex v from its current position and weights.

@@ -65,10 +65,14 @@ void VertexFitter::set_support(const int* bones, int count) {
   }
 }
 
+double VertexFitter::with_attribute(double e, const Vec3& v) const {
+  return attribute_ == nullptr ? e : e + quadric_value(attribute_, v);
+}
+
 double VertexFitter::error(const double* Q, const Vec3& v, const Influences& w) const {
   double e = 0.0;
   for (int j = 0; j < n_poses_; ++j) e += quadric_value(Q + 10 * j, skin_point(poses_, j, w, v));
-  return clean_error(e);
+  return clean_error(with_attribute(e, v));
 }
 
 double VertexFitter::support_error(const double* Q, const Vec3& v, const BoneVector& alpha) const {
@@ -84,7 +88,7 @@ double VertexFitter::support_error(const double* Q, const Vec3& v, const BoneVec
     }
     e += quadric_value(Q + 10 * j, x);
   }
-  return clean_error(e);
+  return clean_error(with_attribute(e, v));
 }
 
 // Weights fixed: E is an ordinary quadric of the rest position, sum_j Mbar_j^T Q_j Mbar_j.
@@ -105,6 +109,14 @@ Vec3 VertexFitter::position_step(const double* Q, const BoneVector& alpha, const
     const Mat3 AqR = Aq * R;
     A.noalias() += R.transpose() * AqR;
     b.noalias() += R.transpose() * (Aq * t + bq);
+  }
+  if (attribute_ != nullptr && params_.attributes_move_position) {
+    // The reduced attribute quadric is a quadric of the rest position itself.
+    const double* q = attribute_;
+    Mat3 Aq;
+    Aq << q[0], q[1], q[2], q[1], q[4], q[5], q[2], q[5], q[7];
+    A += Aq;
+    b += V3(q[3], q[6], q[8]);
   }
   // Rank-revealing solve about the reference point: flat or cylindrical regions leave directions
   // unconstrained, and there the vertex stays where the reference puts it.
@@ -191,7 +203,7 @@ double VertexFitter::alternate(const double* Q, const Vec3& pa, const Influences
       const double mean_diag = H.trace() / support_size_;
       const double lambda = mean_diag > 0.0 ? params_.weight_regularization * mean_diag : 1.0;
       solve_simplex_qp(H, edge_interpolation(nv, pa, wa, pb, wb), lambda, na);
-      e = clean_error(na.dot(H * na));  // E(nv, na) exactly: H was built at nv
+      e = clean_error(with_attribute(na.dot(H * na), nv));  // E(nv, na) exactly: H was built at nv
     } else if (params_.weights == WeightMode::Interpolate) {
       na = edge_interpolation(nv, pa, wa, pb, wb);
       zero_all_but_largest(na, params_.max_influences);
@@ -258,7 +270,20 @@ void VertexFitter::keep_largest(BoneVector& alpha, int n) {
 }
 
 VertexFit VertexFitter::fit(const double* Q, const Vec3& pa, const Influences& wa, const Vec3& pb,
-                            const Influences& wb, int fixed) {
+                            const Influences& wb, int fixed, const double* attribute) {
+  // The attribute quadric takes part in every error of this call (a scope guard clears it again).
+  struct Scope {
+    const double*& slot;
+    ~Scope() { slot = nullptr; }
+  } scope{attribute_};
+  attribute_ = attribute;
+  VertexFit out = fit_geometry_and_attributes(Q, pa, wa, pb, wb, fixed);
+  if (attribute_ != nullptr) out.attribute_error = std::max(0.0, quadric_value(attribute_, out.position));
+  return out;
+}
+
+VertexFit VertexFitter::fit_geometry_and_attributes(const double* Q, const Vec3& pa, const Influences& wa,
+                                                    const Vec3& pb, const Influences& wb, int fixed) {
   VertexFit out;
   if (fixed >= 0 && params_.placement == Placement::Endpoint) {
     // Halfedge collapse onto the one endpoint allowed to stay.

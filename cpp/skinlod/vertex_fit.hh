@@ -26,12 +26,18 @@ struct FitParams {
   double tolerance = 1e-4;             // stop when E decreases by less than this fraction
   double weight_regularization = 1e-4; // lambda relative to mean diagonal of H (method.md)
   double placement_rank_tolerance = 1e-3;  // eigenvalues below this x largest are dropped
+  // With an attribute quadric (attribute_quadrics.hh): true adds it to the position step, so the
+  // merged vertex goes where geometry AND attributes are best kept (Hoppe 1999); false leaves the
+  // position to the geometry and only adds the attribute error to the cost.
+  bool attributes_move_position = true;
 };
 
 struct VertexFit {
   Vec3 position;
   Influences weights;
   double error = 0.0;  // E(v, alpha): sum over poses of the merged quadric at the posed vertex
+                       // (+ the attribute error, when an attribute quadric was given)
+  double attribute_error = 0.0;  // the attribute part of `error` (0 without an attribute quadric)
   int rounds = 0;
 };
 
@@ -43,15 +49,19 @@ class VertexFitter {
   // Q: the merged per-pose quadrics (P x 10). pa/wa, pb/wb: the endpoints' rest positions and weights.
   // fixed: -1 solves the rest position; 0 (1) keeps the merged vertex at pa (pb) and solves only
   // its weights there (seam corners and seam vertices that absorb an interior one, see seams.hh).
+  // attribute: null, or the merged vertex's reduced attribute quadric (10 numbers, a quadric of the
+  // rest position, see attribute_quadrics.hh): its value is added to E everywhere (the cost, the
+  // endpoint fallbacks) and, with attributes_move_position, to the position step. Weights do not
+  // change it. Null gives exactly the geometric fit.
   VertexFit fit(const double* Q, const Vec3& pa, const Influences& wa, const Vec3& pb,
-                const Influences& wb, int fixed = -1);
+                const Influences& wb, int fixed = -1, const double* attribute = nullptr);
 
   // Weights of a single vertex held at `p`, reduced to at most n bones by the method's rule
   // (minimise, keep the n largest, minimise again) against its own quadrics. Used on input
   // vertices that carry more influences than the cap.
   Influences cap_weights(const double* Q, const Vec3& p, const Influences& w);
 
-  // E(v, w) summed over the poses.
+  // E(v, w) summed over the poses (+ the attribute error of the current fit, inside fit()).
   double error(const double* Q, const Vec3& v, const Influences& w) const;
 
  private:
@@ -74,8 +84,14 @@ class VertexFitter {
   // Zero all but the n largest weights of alpha and renormalise, keeping the support.
   static void zero_all_but_largest(BoneVector& alpha, int n);
 
+  VertexFit fit_geometry_and_attributes(const double* Q, const Vec3& pa, const Influences& wa, const Vec3& pb,
+                                        const Influences& wb, int fixed);
+  // [v;1]^T attribute_ [v;1], added to a raw (uncleaned) E; attribute_ is set only inside fit().
+  double with_attribute(double e, const Vec3& v) const;
+
   const BonePoses& poses_;
   FitParams params_;
+  const double* attribute_ = nullptr;
   int n_poses_;
   int support_size_ = 0;
   int support_bones_[kMaxBones];

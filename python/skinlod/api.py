@@ -17,7 +17,8 @@ import numpy as np
 from skinlod.checks import as_array
 from skinlod.errors import InputError
 
-__all__ = ["simplify", "SimplifyResult", "Level", "METHODS", "prepare_skin", "prepare_poses"]
+__all__ = ["simplify", "SimplifyResult", "Level", "METHODS", "prepare_skin", "prepare_poses", "attribute_scales",
+           "DEFAULT_ATTRIBUTE_WEIGHT"]
 
 # Each method is the same decimater with a different cost and placement, so only the method differs.
 #   poses:     which poses the quadrics are summed over ("examples" or just the rest pose)
@@ -36,6 +37,10 @@ METHODS: dict[str, dict[str, str]] = {
 # Influence slots when the cap is lifted (max_influences=None): the solver's half-width.
 UNCAPPED_INFLUENCES = 32
 
+# The weight of every corner attribute channel when ``corner_attributes`` are given without
+# ``attribute_weights`` (units: see :func:`attribute_scales`; chosen by measurement, see README).
+DEFAULT_ATTRIBUTE_WEIGHT = 0.1
+
 
 @dataclass
 class Level:
@@ -53,6 +58,10 @@ class Level:
     # (m', 3) int64 when ``corner_groups`` were given: the INPUT corner (index into ``faces.ravel()``,
     # i.e. 3 * input face + k) whose attributes (wedge) each output corner carries; else None.
     corner_source: np.ndarray | None = None
+    # (m', 3, c) float64 when ``corner_attributes`` were given: the best value of each output corner's
+    # wedge at its vertex (the minimiser of the wedge's attribute quadric; NaN for channels left out
+    # of the cost: weight 0, constant, or no value); else None.
+    corner_attributes: np.ndarray | None = None
 
     @property
     def n_faces(self) -> int:
@@ -194,6 +203,51 @@ def _number(name: str, value, *, minimum: float, strict: bool = False, allow_inf
     return x
 
 
+def attribute_scales(vertices, faces, corner_attributes, attribute_weights) -> np.ndarray:
+    """(c,) the factor each attribute channel is multiplied by before it enters the cost (0: left out).
+
+    The attribute error is added to the geometric quadric error, which is an area x a squared distance
+    summed over the example poses. Each channel is made a length first: ``weight x diagonal / range``,
+    with the bounding-box diagonal of the mesh's rest positions (used vertices) and the channel's range
+    over the corners (max - min of its finite values). So with weight w, a deviation of the attribute
+    by a fraction t of its range costs what moving the surface by ``w x t`` bounding-box diagonals costs,
+    over the same area, in every example pose (the rest-pose attribute error is counted once per pose).
+    Weight 1 on UVs that span the texture: a texture shift of 1 % of its width weighs like a 1 %-of-the-
+    diagonal displacement. Constant channels and weights of 0 give 0 (the channel is left out).
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    a = np.asarray(corner_attributes, dtype=np.float64)
+    used = v[np.unique(f)]
+    diagonal = float(np.linalg.norm(used.max(axis=0) - used.min(axis=0)))
+    values = a.reshape(-1, a.shape[-1])
+    finite = np.isfinite(values)
+    with np.errstate(invalid="ignore"):
+        high = np.where(finite, values, -np.inf).max(axis=0)
+        low = np.where(finite, values, np.inf).min(axis=0)
+        span = high - low
+    weights = np.broadcast_to(np.asarray(attribute_weights, dtype=np.float64), span.shape)
+    ok = np.isfinite(span) & (span > 0) & (weights > 0) & (diagonal > 0)
+    return np.where(ok, weights * diagonal / np.where(ok, span, 1.0), 0.0)
+
+
+def _attribute_weights(value, channels: int) -> np.ndarray:
+    if value is None:
+        return np.full(channels, DEFAULT_ATTRIBUTE_WEIGHT)
+    try:
+        w = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"attribute_weights must be numbers, got {value!r}") from None
+    if w.ndim == 0:
+        w = np.full(channels, float(w))
+    if w.shape != (channels,):
+        raise InputError(f"attribute_weights must be a number or have shape ({channels},) (one per channel of "
+                         f"corner_attributes), got shape {w.shape}")
+    if not np.isfinite(w).all() or (w < 0).any():
+        raise InputError(f"attribute_weights must be finite numbers >= 0, got {w.tolist()}")
+    return w
+
+
 def simplify(
     vertices,
     faces,
@@ -221,6 +275,9 @@ def simplify(
     relax_seams: bool = True,
     vertex_importance=None,
     locked=None,
+    corner_attributes=None,
+    attribute_weights=None,
+    attributes_move_position: bool = True,
 ) -> SimplifyResult:
     """Simplify a skinned mesh so that it stays close to the original in the example poses.
 
@@ -268,6 +325,21 @@ def simplify(
         lets a region go first. See :func:`skinlod.pipeline.joint_importance` for masks from joints.
     locked : (n,) bool, optional -- vertices that never move: a collapse onto one keeps it in place,
         two locked vertices never merge (never relaxed, unlike the seam rules).
+    corner_attributes : (m, 3, c) or (m, 3) float, optional (needs ``corner_groups``) -- attribute values
+        per face corner, aligned with ``corner_groups`` (e.g. UVs, colours); NaN: no value (the face
+        then adds nothing for that channel). The collapse cost then includes ATTRIBUTE ERROR (Garland &
+        Heckbert 1998 / Hoppe 1999): every wedge (a vertex's corners with one label) carries an
+        attribute quadric, the rest-area-weighted squared deviation of its faces' linear attribute
+        models from the wedge's value; merged wedges' quadrics are summed, each wedge's value is solved
+        in closed form (linear in the position), and the cost of a collapse is E(v*, alpha*) plus the
+        minimum of every wedge quadric of the merged vertex at v*. ``level.corner_attributes`` are those
+        solved values. Bit-identical to no attributes when every weight is 0.
+    attribute_weights : float or (c,) floats >= 0, optional -- per channel (default
+        ``DEFAULT_ATTRIBUTE_WEIGHT``); 0 leaves a channel out. Units: see :func:`attribute_scales`
+        (relative to the bounding-box diagonal and the channel's range).
+    attributes_move_position : the attribute error also takes part in the position step (Hoppe's joint
+        minimisation: the merged vertex goes where geometry and attributes are best kept); False
+        keeps v* from the geometry alone and only adds the attribute error to the cost.
 
     Returns
     -------
@@ -318,6 +390,25 @@ def simplify(
         groups = _array("corner_groups", corner_groups, np.int64, 2)
         if groups.shape != f.shape:
             raise InputError(f"corner_groups must have the shape of faces {f.shape}, got {groups.shape}")
+    attributes, scales = None, None
+    if corner_attributes is not None:
+        if groups is None:
+            raise InputError("corner_attributes need corner_groups (the wedges the values belong to)")
+        try:
+            values = np.asarray(corner_attributes, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InputError("corner_attributes must be an (m, 3, c) array of numbers") from None
+        if values.ndim == 2:
+            values = values[:, :, None]
+        if values.ndim != 3 or values.shape[:2] != f.shape or values.shape[2] < 1:
+            raise InputError(f"corner_attributes must have shape ({len(f)}, 3, c) (aligned with faces), "
+                             f"got {values.shape}")
+        if np.isinf(values).any():
+            raise InputError("corner_attributes must be finite (NaN for a missing value), not infinite")
+        scales = attribute_scales(v, f, values, _attribute_weights(attribute_weights, values.shape[2]))
+        kept = np.flatnonzero(scales > 0)
+        if kept.size:  # else: no attribute cost at all, exactly the attribute-blind cost
+            attributes = np.ascontiguousarray(values[:, :, kept] * scales[kept])
 
     try:
         raw_levels, stats = _core.simplify(
@@ -340,6 +431,8 @@ def simplify(
             relax_seams=bool(relax_seams),
             vertex_importance=importance,
             locked=lock,
+            corner_attributes=attributes,
+            attributes_move_position=bool(attributes_move_position),
         )
     except ValueError as exc:  # the core's own input checks (e.g. no usable face left)
         raise InputError(str(exc)) from None
@@ -359,6 +452,11 @@ def simplify(
     out_levels = []
     for lv in raw_levels:
         pad = width - lv["joints"].shape[1]
+        solved = None
+        if attributes is not None:  # back to the input's units, NaN for the channels left out
+            solved = np.full((len(lv["faces"]), 3, len(scales)), np.nan)
+            if lv["corner_attributes"] is not None:
+                solved[:, :, kept] = lv["corner_attributes"] / scales[kept]
         out_levels.append(
             Level(
                 vertices=lv["vertices"],
@@ -371,8 +469,10 @@ def simplify(
                 target_faces=int(lv["target_faces"]),
                 max_collapse_error=float(lv["max_collapse_error"]),
                 corner_source=lv["corner_source"],
+                corner_attributes=solved,
             )
         )
     stats["n_poses"] = int(example_poses.shape[0])
+    stats["attribute_channels"] = 0 if attributes is None else int(attributes.shape[2])
     stats["input_faces"] = int(len(f))
     return SimplifyResult(levels=out_levels, method=method, report=report, stats=stats)

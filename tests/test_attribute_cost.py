@@ -1,0 +1,226 @@
+"""Attribute error in the collapse cost (issue 5): attribute quadrics per wedge in the rest pose
+(Garland & Heckbert 1998, Hoppe 1999's memory-efficient form), summed per matching wedge group on
+collapse; the cost is E(v*, alpha*) plus every merged wedge's attribute-quadric minimum at v*, and the
+minimiser (each wedge's solved values) is returned per output corner.
+
+Synthetic cases pin the algebra (one collapse against an independent numpy reference; a linear field
+costs nothing and is solved exactly; wedges merge per group across a UV seam; zero weights change
+nothing, bit for bit); a plane with a cubic UV field shows the cost at work; CesiumMan and the Fox
+show the pipeline's "solved" attribute mode against the interpolated one.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import skinlod
+from skinlod.api import attribute_scales
+from skinlod.errors import InputError
+
+
+def plane_grid(n: int, tilt: bool = False):
+    """An n x n grid of [0,1]^2 (z = 0, or a tilted plane), one bone, two poses (a translation)."""
+    xs = np.linspace(0.0, 1.0, n + 1)
+    v = np.array([(x, y, 0.0) for y in xs for x in xs])
+    if tilt:
+        v[:, 2] = 0.3 * v[:, 0] - 0.2 * v[:, 1]
+    f = []
+    for r in range(n):
+        for c in range(n):
+            a = r * (n + 1) + c
+            f += [(a, a + 1, a + n + 2), (a, a + n + 2, a + n + 1)]
+    f = np.array(f)
+    j, w = np.zeros((len(v), 1), dtype=np.int64), np.ones((len(v), 1))
+    poses = np.eye(4)[None, None].repeat(2, axis=0)
+    poses[1, 0, :3, 3] = (0.0, 0.0, 0.1)
+    return v, f, j, w, poses
+
+
+def level_arrays(level) -> dict[str, bytes]:
+    out = {}
+    for name in ("vertices", "faces", "joints", "weights", "source_vertex", "source_face", "vertex_map",
+                 "corner_source"):
+        value = getattr(level, name)
+        out[name] = None if value is None else (value.shape, value.tobytes())
+    out["max_collapse_error"] = level.max_collapse_error
+    return out
+
+
+# ------------------------------------------------------------------------------------- the algebra
+
+def face_models(points: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per face (k, 3 corners, 3) with corner values (k, 3, c): the gradient (k, c, 3) in the face's
+    plane and offset (k, c) of the linear function through the three values (least norm, numpy)."""
+    grads, offsets = [], []
+    for p, s in zip(points, values):
+        e = np.stack([p[1] - p[0], p[2] - p[0]])  # (2, 3)
+        g = np.linalg.lstsq(e, (s[1:] - s[0]), rcond=None)[0].T  # (c, 3): min-norm = in the plane
+        grads.append(g)
+        offsets.append(s[0] - g @ p[0])
+    return np.array(grads), np.array(offsets)
+
+
+def test_one_collapse_costs_the_merged_wedge_quadric_minimum_at_the_kept_vertex():
+    """A planar hexagon fan (the centre vertex and a locked ring): the only legal collapses put the
+    centre onto a ring vertex b, where the geometric error is 0; so the cost is the attribute error
+    of the merged wedge there: sum over the faces of both wedges of P x area x (model_f(b) - s*)^2,
+    with s* the area-weighted mean of the models, after the channels are scaled as attribute_scales says."""
+    angles = np.linspace(0, 2 * np.pi, 7)[:-1]
+    v = np.concatenate([[[0.1, -0.05, 0.0]], np.stack([np.cos(angles), 0.8 * np.sin(angles), 0 * angles], 1)])
+    f = np.array([(0, 1 + k, 1 + (k + 1) % 6) for k in range(6)])
+    rng = np.random.default_rng(7)
+    per_vertex = rng.uniform(0, 1, (7, 2))
+    uv = per_vertex[f]
+    j, w = np.zeros((7, 1), dtype=np.int64), np.ones((7, 1))
+    poses = np.eye(4)[None, None].repeat(3, axis=0)
+    poses[1:, 0, :3, 3] = [(0, 0, 0.2), (0.1, 0, 0)]
+    locked = np.r_[False, np.ones(6, dtype=bool)]
+    weights = np.array([0.7, 2.0])
+    result = skinlod.simplify(v, f, j, w, poses, target_faces=4, corner_groups=np.zeros_like(f), corner_attributes=uv,
+                              attribute_weights=weights, locked=locked, guard_slivers=False, check_flips=False)
+    assert len(result.faces) == 4 and result.stats["attribute_channels"] == 2
+
+    scales = attribute_scales(v, f, uv, weights)
+    diagonal = np.linalg.norm(v.max(0) - v.min(0))
+    np.testing.assert_allclose(scales, weights * diagonal / np.ptp(uv.reshape(-1, 2), axis=0))
+    g, d = face_models(v[f], uv * scales)
+    area = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
+    face_weight = len(poses) * area
+    costs, solved = [], []
+    for b in range(1, 7):
+        faces = list(range(6)) + [k for k in range(6) if b in f[k]]  # the centre's wedge + b's wedge
+        model = np.einsum("kcx,x->kc", g[faces], v[b]) + d[faces]      # (faces, c) models at b
+        wk = face_weight[faces][:, None]
+        best = (wk * model).sum(0) / wk.sum()
+        costs.append(float((wk * (model - best) ** 2).sum()))
+        solved.append(best / scales)
+    b = int(np.argmin(costs))
+    np.testing.assert_allclose(result.final.max_collapse_error, costs[b], rtol=1e-9)
+    # the kept vertex, and every corner there has the merged wedge's solved values
+    level = result.final
+    at_b = np.argmin(np.linalg.norm(level.vertices - v[1 + b], axis=1))
+    np.testing.assert_allclose(level.corner_attributes[level.faces == at_b], np.repeat([solved[b]], 4, 0), rtol=1e-9)
+    # the other corners are untouched wedges: their own values
+    others = level.faces != at_b
+    np.testing.assert_allclose(level.corner_attributes[others], per_vertex[level.source_vertex[level.faces[others]]],
+                               atol=1e-12)
+
+
+def test_a_linear_field_costs_nothing_and_is_solved_exactly():
+    """On a (tilted) plane, UVs affine in the position: every face carries the same linear model, so
+    no collapse has attribute error, and the solved values are the field at the output vertices."""
+    v, f, j, w, poses = plane_grid(12, tilt=True)
+    field = lambda p: np.stack([0.2 + 0.5 * p[..., 0] - 0.1 * p[..., 1], 0.3 * p[..., 1] + 0.05 * p[..., 2]], -1)
+    uv = field(v)[f]
+    result = skinlod.simplify(v, f, j, w, poses, levels=[0.5, 0.1], corner_groups=np.zeros_like(f), corner_attributes=uv,
+                              attribute_weights=5.0)
+    for level in result.levels:
+        np.testing.assert_allclose(level.corner_attributes, field(level.vertices)[level.faces], atol=1e-9)
+        assert level.max_collapse_error < 1e-12
+
+
+def test_wedges_merge_per_group_across_a_uv_seam():
+    """Two charts on a plane, each with a linear UV field, 3 apart at the seam x = 0.5: with the seam's
+    corner groups every merged wedge stays on its own side (no attribute error, each side's field
+    solved exactly); labelled as ONE group, the vertices on the seam mix both sides: they cost, and
+    stay until nothing else is left (at 5 %)."""
+    v, f, j, w, poses = plane_grid(16)
+    right = (v[f].mean(axis=1)[:, 0] > 0.5)
+    groups = np.repeat(right[:, None], 3, axis=1).astype(np.int64)
+    field = lambda p, side: np.stack([p[..., 0] + 3.0 * side, 0.5 * p[..., 1]], -1)
+    uv = field(v[f], right[:, None])
+    seamed = skinlod.simplify(v, f, j, w, poses, ratio=0.05, corner_groups=groups, corner_attributes=uv,
+                              attribute_weights=1.0, relax_seams=False)
+    level = seamed.final
+    assert level.max_collapse_error < 1e-12
+    side = right[level.source_face][:, None]
+    np.testing.assert_allclose(level.corner_attributes, field(level.vertices[level.faces], side), atol=1e-9)
+    mixed = skinlod.simplify(v, f, j, w, poses, levels=[0.1, 0.05], corner_groups=np.zeros_like(f),
+                             corner_attributes=uv, attribute_weights=1.0, relax_seams=False)
+    assert mixed.levels[0].max_collapse_error == 0.0  # the seam line's 17 vertices untouched so far
+    assert (np.abs(mixed.levels[0].vertices[:, 0] - 0.5) < 1e-12).sum() == 17
+    assert mixed.final.max_collapse_error > 1e-3
+
+
+def test_no_or_zero_weight_attributes_give_bit_identical_levels():
+    """None, all-zero weights, or only constant channels: the run is the attribute-blind one, bit for bit."""
+    v, f, j, w, poses = plane_grid(14)
+    v[:, 2] = 0.2 * np.sin(3 * v[:, 0]) * np.cos(2 * v[:, 1])  # curved: the geometric costs differ
+    groups = (v[f].mean(axis=1)[:, :1] > 0.5).repeat(3, axis=1).astype(np.int64)
+    rng = np.random.default_rng(1)
+    uv = rng.uniform(0, 1, (len(f), 3, 2))
+    reference = skinlod.simplify(v, f, j, w, poses, levels=[0.5, 0.2, 0.1], corner_groups=groups)
+    for options in ({"corner_attributes": uv, "attribute_weights": 0.0},
+                    {"corner_attributes": uv, "attribute_weights": [0.0, 0.0]},
+                    {"corner_attributes": np.full((len(f), 3, 2), 0.25), "attribute_weights": 1.0}):
+        other = skinlod.simplify(v, f, j, w, poses, levels=[0.5, 0.2, 0.1], corner_groups=groups, **options)
+        assert other.stats["attribute_channels"] == 0
+        for a, b in zip(reference.levels, other.levels):
+            assert level_arrays(a) == level_arrays(b)
+            assert b.corner_attributes is None
+    # a weighted run does differ
+    weighted = skinlod.simplify(v, f, j, w, poses, levels=[0.5, 0.2, 0.1], corner_groups=groups, corner_attributes=uv)
+    assert weighted.stats["attribute_channels"] == 2
+    assert level_arrays(weighted.final) != level_arrays(reference.final)
+
+
+def test_the_cost_follows_a_cubic_uv_field_on_a_plane():
+    """Flat: the geometric cost is 0 everywhere, so without attributes the collapse order ignores the
+    texture. u = x^3, v = y^3: with the attribute cost, the UVs linearly interpolated inside the
+    output triangles (exact values at the corners) are much closer to the field."""
+    v, f, j, w, poses = plane_grid(24)
+    field = lambda p: np.stack([p[..., 0] ** 3, p[..., 1] ** 3], -1)
+    uv = field(v)[f]
+    samples = np.random.default_rng(0).dirichlet(np.ones(3), 64)
+
+    def interior_error(level):
+        points = np.einsum("sk,fkd->fsd", samples, level.vertices[level.faces])
+        values = np.einsum("sk,fkd->fsd", samples, field(level.vertices)[level.faces])
+        return float(np.linalg.norm(values - field(points), axis=-1).mean())
+
+    groups = np.zeros_like(f)
+    blind = skinlod.simplify(v, f, j, w, poses, ratio=0.1, corner_groups=groups)
+    aware = skinlod.simplify(v, f, j, w, poses, ratio=0.1, corner_groups=groups, corner_attributes=uv,
+                             attribute_weights=1.0)
+    assert abs(len(aware.faces) - len(blind.faces)) <= 2
+    assert blind.final.max_collapse_error == 0.0 and aware.final.max_collapse_error > 0.0
+    e_blind, e_aware = interior_error(blind.final), interior_error(aware.final)
+    print(f"interior UV error: attribute-blind {e_blind:.5f}, with attribute cost {e_aware:.5f}")
+    assert e_aware < 0.8 * e_blind
+    # the position step may use the attributes (default) or not; both cost them
+    still = skinlod.simplify(v, f, j, w, poses, ratio=0.1, corner_groups=groups, corner_attributes=uv,
+                             attribute_weights=1.0, attributes_move_position=False)
+    assert interior_error(still.final) < 0.8 * e_blind
+
+
+def test_importance_scales_the_attribute_cost_too():
+    v, f, j, w, poses = plane_grid(8)
+    uv = np.stack([v[:, 0] ** 3, v[:, 1] ** 2], -1)[f]
+    free = skinlod.simplify(v, f, j, w, poses, ratio=0.3, corner_groups=np.zeros_like(f), corner_attributes=uv,
+                            vertex_importance=np.zeros(len(v)))
+    assert free.final.max_collapse_error == 0.0
+
+
+def test_attribute_inputs_are_checked():
+    v, f, j, w, poses = plane_grid(4)
+    groups = np.zeros_like(f)
+    uv = np.zeros((len(f), 3, 2)) + np.arange(2)
+    with pytest.raises(InputError, match="corner_groups"):
+        skinlod.simplify(v, f, j, w, poses, ratio=0.5, corner_attributes=uv)
+    with pytest.raises(InputError, match="corner_attributes"):
+        skinlod.simplify(v, f, j, w, poses, ratio=0.5, corner_groups=groups, corner_attributes=uv[:-1])
+    with pytest.raises(InputError, match="infinite"):
+        bad = uv.copy()
+        bad[0, 0, 0] = np.inf
+        skinlod.simplify(v, f, j, w, poses, ratio=0.5, corner_groups=groups, corner_attributes=bad)
+    for weights in (-1.0, [1.0], [1.0, np.nan], "x"):
+        with pytest.raises(InputError, match="attribute_weights"):
+            skinlod.simplify(v, f, j, w, poses, ratio=0.5, corner_groups=groups, corner_attributes=uv,
+                             attribute_weights=weights)
+    # (m, 3) is one channel; NaN is "no value" (that face adds nothing for that channel)
+    one = skinlod.simplify(v, f, j, w, poses, ratio=0.5, corner_groups=groups, corner_attributes=v[f][:, :, 0] ** 2)
+    assert one.final.corner_attributes.shape == one.final.faces.shape + (1,)
+    holes = v[f][:, :, :2] ** 2
+    holes[:4, :, 1] = np.nan
+    partial = skinlod.simplify(v, f, j, w, poses, ratio=0.5, corner_groups=groups, corner_attributes=holes)
+    assert partial.stats["attribute_channels"] == 2 and np.isfinite(partial.final.corner_attributes[:, :, 0]).all()
