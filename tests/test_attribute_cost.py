@@ -224,3 +224,163 @@ def test_attribute_inputs_are_checked():
     holes[:4, :, 1] = np.nan
     partial = skinlod.simplify(v, f, j, w, poses, ratio=0.5, corner_groups=groups, corner_attributes=holes)
     assert partial.stats["attribute_channels"] == 2 and np.isfinite(partial.final.corner_attributes[:, :, 0]).all()
+
+
+# ------------------------------------------------------------------------------------------ pipeline
+
+def test_attribute_cost_inputs_take_texcoord_and_colour(tmp_path):
+    from test_attribute_interpolation import tube
+
+    from skinlod.io import read_gltf
+    from skinlod.pipeline import ATTRIBUTE_COST_WEIGHTS, attribute_cost_inputs
+
+    mesh = read_gltf(tube(tmp_path / "tube.glb")).meshes[0]
+    values, weights, layout = attribute_cost_inputs(mesh)
+    assert layout == [("TEXCOORD_0", 2), ("COLOR_0", 4)]
+    assert values.shape == (len(mesh.faces), 3, 6)
+    np.testing.assert_array_equal(values[:, :, :2], mesh.wedge_attributes["TEXCOORD_0"][mesh.face_wedges])
+    np.testing.assert_array_equal(weights, [ATTRIBUTE_COST_WEIGHTS["TEXCOORD_0"]] * 2 + [ATTRIBUTE_COST_WEIGHTS["COLOR_0"]] * 4)
+    _, weights, layout = attribute_cost_inputs(mesh, {"COLOR_0": 2.0})
+    assert layout[1] == ("COLOR_0", 4) and weights[-1] == 2.0
+    _, _, layout = attribute_cost_inputs(mesh, {"COLOR_0": 0})
+    assert layout == [("TEXCOORD_0", 2)]
+    assert attribute_cost_inputs(mesh, 0.0) is None
+    with pytest.raises(InputError, match="NORMAL"):
+        attribute_cost_inputs(mesh, {"NORMAL": 1.0})
+    with pytest.raises(InputError, match="TEXCOORD_0"):
+        attribute_cost_inputs(mesh, {"TEXCOORD_0": -1.0})
+
+
+def test_solved_mode_on_the_tube_gives_the_linear_fields_and_consistent_seams(tmp_path):
+    """The tube's COLOR_0 and v = z / 2 are linear in z on its vertical faces, so every face carries
+    the same linear model and the solved values are the fields at the written vertices; constant
+    channels (colour G and A) keep their interpolated values; corners of one vertex and group agree."""
+    from mesh_checks import assert_valid_gltf
+    from test_attribute_interpolation import tube, tube_fields
+
+    from skinlod.io import read_gltf, write_gltf
+    from skinlod.pipeline import corner_groups, simplify_asset
+
+    asset = read_gltf(tube(tmp_path / "tube.glb"))
+    mesh = asset.meshes[0]
+    run = simplify_asset(asset, [0.25], attributes="solved")
+    lods = run.meshes[0]
+    level, geometry = lods.result.levels[0], lods.geometries[0]
+    assert lods.result.stats["attribute_channels"] == 4  # u, v, colour R and B
+    z = geometry.vertices[geometry.faces.ravel(), 2]
+    np.testing.assert_allclose(geometry.corner_attributes["COLOR_0"].reshape(-1, 4), tube_fields(z)["COLOR_0"], atol=1e-6)
+    np.testing.assert_allclose(geometry.corner_attributes["TEXCOORD_0"].reshape(-1, 2)[:, 1], z / 2, atol=1e-6)
+    assert np.isfinite(level.corner_attributes[:, :, [0, 1, 2, 4]]).all()
+    assert np.isnan(level.corner_attributes[:, :, [3, 5]]).all()
+    groups = corner_groups(mesh)
+    wedge_group = np.full(len(mesh.wedge_vertex), -1)
+    wedge_group[mesh.face_wedges.ravel()] = groups.ravel()
+    key = np.stack([geometry.faces.ravel(), wedge_group[geometry.face_wedges.ravel()]], axis=1)
+    _, inverse = np.unique(key, axis=0, return_inverse=True)
+    uv = geometry.corner_attributes["TEXCOORD_0"].reshape(-1, 2)
+    first = np.zeros(inverse.max() + 1, dtype=int)
+    first[inverse.ravel()] = np.arange(len(key))
+    assert np.array_equal(uv, uv[first[inverse.ravel()]])
+    path = tmp_path / "tube_solved.glb"
+    write_gltf(asset, path, run.replacements())
+    assert_valid_gltf(path)
+
+
+def test_pipeline_attribute_weight_zero_is_the_geometric_run_bit_for_bit():
+    from conftest import data_file
+
+    from skinlod.io import read_gltf
+    from skinlod.pipeline import simplify_asset
+
+    asset = read_gltf(data_file("khronos/Fox.glb"))
+    default = simplify_asset(asset, [0.25, 0.1])
+    assert default.meshes[0].result.stats["attribute_channels"] == 0  # off by default (interpolate)
+    for options in ({"attribute_weights": 0.0}, {"attributes": "solved", "attribute_weights": 0.0}):
+        other = simplify_asset(asset, [0.25, 0.1], **options)
+        for a, b in zip(default.meshes[0].result.levels, other.meshes[0].result.levels):
+            assert level_arrays(a) == level_arrays(b)
+        for a, b in zip(default.meshes[0].geometries, other.meshes[0].geometries):
+            for name in a.corner_attributes:
+                assert a.corner_attributes[name].tobytes() == b.corner_attributes[name].tobytes()
+    solved = simplify_asset(asset, [0.25], attributes="solved")
+    assert solved.meshes[0].result.stats["attribute_channels"] == 2
+    with pytest.raises(InputError, match="seams"):
+        simplify_asset(asset, [0.25], attributes="solved", seams=False)
+
+
+# Measured (rest pose, 30 % and 70 % of clip 0; mean |diff| in 8-bit levels, 320 px), interpolated with
+# the geometric cost (the default) -> solved with weight 0.1:
+#   CesiumMan 25 %: 1.19, 1.90, 1.62 -> 0.65, 1.46, 1.27;  10 %: 4.12, 7.24, 7.36 -> 2.77, 5.75, 6.32
+#   Fox       25 %: 2.04, 2.36, 2.49 -> 2.23, 2.41, 2.72;  10 %: 4.46, 7.39, 5.29 -> 4.34, 5.42, 4.03
+# UV distortion of the solved values (uv_distortion: at the corners, where interpolation is exact by
+# construction): CesiumMan 25 % mean 0.0003 max 0.006, 10 % 0.0012 / 0.011; Fox 25 % 0.0021 / 0.010,
+# 10 % 0.0048 / 0.026.
+SOLVED_RENDER_BOUND = {"CesiumMan": (3.0, 8.0), "Fox": (4.0, 7.0)}  # (25 %, 10 %) per frame
+SOLVED_UV_BOUND = {"CesiumMan": (0.002, 0.02), "Fox": (0.008, 0.05)}  # (mean, max) at 25 % and 10 %
+
+
+@pytest.fixture(scope="module", params=["CesiumMan", "Fox"])
+def solved_renders(request, tmp_path_factory):
+    from conftest import data_file
+
+    from skinlod.io import read_gltf, write_gltf
+    from skinlod.pipeline import simplify_asset
+    from skinlod.render import compare_renders, fit_camera, posed_positions, render_mesh
+
+    name = request.param
+    asset = read_gltf(data_file(f"khronos/{name}.glb"))
+    mesh = asset.meshes[0]
+    clip = asset.animations[0]
+    times = [None, clip.start + 0.3 * clip.duration, clip.start + 0.7 * clip.duration]
+
+    def matrices(a, m, t):
+        return a.bone_matrices(m.skin_index) if t is None else a.bone_matrices(m.skin_index, 0, t)
+
+    camera = fit_camera(np.concatenate([posed_positions(mesh, mesh.geometry(), matrices(asset, mesh, t))
+                                        for t in times]), size=320)
+    references = [render_mesh(asset, mesh, matrices(asset, mesh, t), camera) for t in times]
+    folder = tmp_path_factory.mktemp(f"solved_{name}")
+    out = {}
+    for mode in ("interpolate", "solved"):
+        run = simplify_asset(asset, [0.25, 0.1], attributes=mode)
+        out[mode] = {"run": run, "renders": []}
+        for i, ratio in enumerate((0.25, 0.1)):
+            path = folder / f"{mode}_{ratio}.glb"
+            write_gltf(asset, path, {mesh.mesh_index: run.meshes[0].geometries[i]})
+            lod = read_gltf(path)
+            lod_mesh = lod.meshes[0]
+            out[mode]["renders"].append([compare_renders(r, render_mesh(lod, lod_mesh, matrices(lod, lod_mesh, t), camera))
+                                         for r, t in zip(references, times)])
+            if ratio == 0.25:
+                out[mode]["path"] = path
+    return name, mesh, out
+
+
+def test_solved_attributes_render_closer_than_interpolated_ones(solved_renders):
+    name, _, out = solved_renders
+    for mode in ("interpolate", "solved"):
+        print(f"{name} {mode}: " + "; ".join(", ".join(f"{d['mean_abs_diff']:.2f}" for d in frames)
+                                             for frames in out[mode]["renders"]))
+    for bound, frames in zip(SOLVED_RENDER_BOUND[name], out["solved"]["renders"]):
+        for diff in frames:
+            assert diff["mean_abs_diff"] < bound and diff["silhouette_iou"] > 0.75, diff
+    mean = {mode: np.mean([d["mean_abs_diff"] for frames in out[mode]["renders"] for d in frames]) for mode in out}
+    assert mean["solved"] < 0.95 * mean["interpolate"], mean
+
+
+def test_solved_attributes_keep_the_seams_and_stay_near_the_surface_values(solved_renders):
+    from mesh_checks import assert_valid_gltf
+
+    from skinlod.attributes import seam_check, uv_distortion
+
+    name, mesh, out = solved_renders
+    run = out["solved"]["run"]
+    mean_bound, max_bound = SOLVED_UV_BOUND[name]
+    for level, geometry in zip(run.meshes[0].result.levels, run.meshes[0].geometries):
+        uv = uv_distortion(mesh, geometry)
+        print(f"{name} {len(geometry.faces)} triangles: solved UV distortion mean {uv.mean:.5f} max {uv.max:.5f}")
+        assert uv.mean < mean_bound and uv.max < max_bound, uv
+    level, geometry = run.meshes[0].result.levels[0], run.meshes[0].geometries[0]
+    seams = seam_check(mesh, geometry, level.source_face)
+    assert seams.twinned == seams.seam_edges and seams.foreign_corners == 0, seams
+    assert_valid_gltf(out["solved"]["path"])

@@ -86,9 +86,10 @@ class AttributeQuadrics {
     mixed_[into] |= mixed_[from];
   }
 
-  // A wedge whose faces span an attribute discontinuity (a merge across a seam once the seam rules
-  // were dropped, seams.hh Merge::mixes): it still costs what it costs, but its optimal values are
-  // a compromise between two charts, so optimal_values() says NaN for it.
+  // A wedge of a vertex that a collapse the full seam rules would not have made put where it is
+  // (once the rules were relaxed, seams.hh Merge::mixes): its faces may span an attribute discontinuity
+  // or lie off their chart. It still costs what it costs, but its optimal values are no value of
+  // one chart, so optimal_values() says NaN for it.
   void mark_mixed(int wedge) { mixed_[wedge] = 1; }
   bool mixed(int wedge) const { return mixed_[wedge] != 0; }
 

@@ -47,11 +47,13 @@ class ModSeamGuardT : public OpenMesh::Decimater::ModBaseT<MeshT> {
   void postprocess_collapse(const CollapseInfo& ci) override {
     seams_->apply(Base::mesh(), pending_);
     // The attribute quadrics of merged wedges are summed (the keeper label holds them).
-    if (context_->attributes.active())
-      for (int p = 0; p < pending_.n_pairs; ++p) {
-        context_->attributes.merge(pending_.pairs[p].second, pending_.pairs[p].first);
-        if (pending_.mixes) context_->attributes.mark_mixed(pending_.pairs[p].second);
-      }
+    AttributeQuadrics& attributes = context_->attributes;
+    if (!attributes.active()) return;
+    for (int p = 0; p < pending_.n_pairs; ++p) attributes.merge(pending_.pairs[p].second, pending_.pairs[p].first);
+    if (pending_.mixes) {
+      MeshT& mesh = Base::mesh();
+      for (const auto f : mesh.vf_range(ci.v1)) attributes.mark_mixed(seams_->label(f, ci.v1));
+    }
   }
 
  private:

@@ -51,9 +51,9 @@ class SeamState {
     int removed = -1, survivor = -1;
     int n_pairs = 0;
     std::array<std::pair<int, int>, 2> pairs;  // (loser label, keeper label)
-    // The merge joins attribute sets across a discontinuity (only with the rules dropped): a loser
-    // label meeting two keeper labels, or two loser labels merged into one keeper label. The keeper
-    // labels' attribute values are then no single smooth field (attribute_quadrics.hh: "mixed").
+    // With the rules relaxed: a collapse the full rules (strictness 2) would not have made, or not
+    // there (a seam corner moved, a seam crossed). The merged vertex's wedges may then join attribute
+    // sets across a discontinuity or sit off their own chart (attribute_quadrics.hh: "mixed").
     bool mixes = false;
   };
 
@@ -229,9 +229,10 @@ class SeamState {
   }
 
  private:
-  SeamRule seam_rule(const Mesh& mesh, Mesh::HalfedgeHandle h) const {
+  SeamRule seam_rule(const Mesh& mesh, Mesh::HalfedgeHandle h) const { return seam_rule(mesh, h, strictness_); }
+  SeamRule seam_rule(const Mesh& mesh, Mesh::HalfedgeHandle h, int strictness) const {
     SeamRule r;
-    if (!active_ || strictness_ == 0) return r;
+    if (!active_ || strictness == 0) return r;
     const auto a = mesh.from_vertex_handle(h), b = mesh.to_vertex_handle(h);
     const SeamKind ka = kind(mesh, a), kb = kind(mesh, b);
     if (ka == SeamKind::Interior && kb == SeamKind::Interior) return r;
@@ -249,7 +250,7 @@ class SeamState {
             is_seam_edge(mesh, mesh.edge_handle(mesh.next_halfedge_handle(next))))
           return illegal();
       }
-      if (strictness_ >= 2) {
+      if (strictness >= 2) {
         if (ka == SeamKind::Corner && kb == SeamKind::Corner) return illegal();
         if (ka == SeamKind::Corner) r.fixed = a.idx();
         if (kb == SeamKind::Corner) r.fixed = b.idx();
@@ -289,14 +290,13 @@ class SeamState {
       if (!f.is_valid()) continue;
       const int from = label(f, loser), to = label(f, keeper);
       // A loser label meeting two keeper labels (only without the rules): the first one wins.
-      if (from == to) continue;
-      if (m.n_pairs == 1 && m.pairs[0].first == from) {
-        m.mixes |= m.pairs[0].second != to;
-        continue;
-      }
+      if (from == to || (m.n_pairs == 1 && m.pairs[0].first == from)) continue;
       m.pairs[m.n_pairs++] = {from, to};
     }
-    if (strictness_ == 0 && m.n_pairs == 2 && m.pairs[0].second == m.pairs[1].second) m.mixes = true;
+    if (strictness_ < 2 && active_) {
+      const SeamRule full = seam_rule(mesh, v0v1, 2);
+      m.mixes = !full.legal || (full.fixed >= 0 && mesh.point(Mesh::VertexHandle(full.fixed)) != merged);
+    }
     return m;
   }
 

@@ -79,7 +79,7 @@ struct Level {
   std::vector<std::int64_t> corner_source;
   // (m', 3, c) with corner attributes: each output corner's wedge's best values at its vertex (the
   // minimiser of the wedge's attribute quadric, in the input's scaled units; NaN: no value, or a
-  // wedge merged across a seam after the rules were dropped); else empty.
+  // wedge of a vertex a relaxed seam rule let move or merge, see AttributeQuadrics::mixed); else empty.
   std::vector<double> corner_attributes;
   double max_collapse_error = 0.0;     // the largest collapse cost paid to reach this level
   std::size_t collapses = 0;

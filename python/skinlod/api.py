@@ -60,7 +60,8 @@ class Level:
     corner_source: np.ndarray | None = None
     # (m', 3, c) float64 when ``corner_attributes`` were given: the best value of each output corner's
     # wedge at its vertex (the minimiser of the wedge's attribute quadric; NaN for channels left out
-    # of the cost: weight 0, constant, or no value); else None.
+    # of the cost: weight 0, constant, or no value; and for the wedges of a vertex that a relaxed seam
+    # rule let move or merge, which may straddle a discontinuity or lie off their chart); else None.
     corner_attributes: np.ndarray | None = None
 
     @property

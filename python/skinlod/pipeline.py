@@ -35,20 +35,32 @@ from skinlod.io import Asset, MeshGeometry, SkinnedMesh
 
 __all__ = ["MeshLods", "LodRun", "simplify_asset", "corner_wedges", "corner_groups", "uv_charts", "split_budget",
            "rigid_method", "joint_weight", "joint_importance", "color_importance", "interpolate_corner_attributes",
-           "interpolated_attribute_names", "ATTRIBUTE_MODES"]
+           "interpolated_attribute_names", "ATTRIBUTE_MODES", "attribute_cost_inputs", "ATTRIBUTE_COST_WEIGHTS",
+           "DEFAULT_COST_BY_MODE"]
 
 # Wedge attributes that do not make seams by default: the writer recomputes normals (and rebuilds
 # tangents) from the simplified geometry, so their splits need not survive; see corner_groups.
 SHADING_ATTRIBUTES = ("NORMAL", "TANGENT")
 
-# How output corners get their attribute values: interpolated on the input surface, or copied from a wedge.
-ATTRIBUTE_MODES = ("interpolate", "copy")
+# How output corners get their attribute values: interpolated on the input surface, copied from a wedge,
+# or (the attributes in the collapse cost) solved: each wedge's optimal values from its attribute quadric.
+ATTRIBUTE_MODES = ("interpolate", "copy", "solved")
 # Vertex attributes that are interpolated (besides every morph-target delta); others (NORMAL: recomputed,
 # TANGENT: rebuilt, custom "_NAME" attributes, which may be ids) are copied from the corner's wedge.
 INTERPOLATED_PREFIXES = ("TEXCOORD_", "COLOR_")
 # A corner's sector's closest point is preferred to its chart's unless farther by more than this x the
 # bounding-box diagonal (see interpolate_corner_attributes); uv_distortion's tolerance.
 SIDE_TOLERANCE = 0.0025
+
+# The attributes whose error the collapse cost can include (seams on), and their weights when it does
+# (skinlod.simplify's attribute_weights, per channel: units in skinlod.api.attribute_scales). Chosen by
+# measurement on CesiumMan and the Fox (README, "Attribute error"); COLOR_0 takes the UVs' weight
+# relative to its own range (no test file has painted vertex colours to measure).
+ATTRIBUTE_COST_WEIGHTS = {"TEXCOORD_0": 0.1, "COLOR_0": 0.1}
+# The attribute cost when simplify_asset(attribute_weights=None): per attribute mode. Measured: with
+# interpolated (or copied) values the cost alone does not improve the renders, so it is off there;
+# solved values come from the attribute quadrics, so they take ATTRIBUTE_COST_WEIGHTS.
+DEFAULT_COST_BY_MODE = {"interpolate": 0.0, "copy": 0.0, "solved": None}
 
 # Decimation passes at most: the first, then re-runs of the meshes that take over another mesh's shortfall.
 MAX_PASSES = 4
@@ -192,6 +204,44 @@ def _split_by_normal(label: np.ndarray, normals: np.ndarray, crease_deg: float) 
                 out[w] = next_label
                 next_label += 1
     return out
+
+
+def attribute_cost_inputs(mesh: SkinnedMesh, weights: float | dict[str, float] | None = None
+                          ) -> tuple[np.ndarray, np.ndarray, list[tuple[str, int]]] | None:
+    """What :func:`skinlod.simplify` takes as ``corner_attributes`` / ``attribute_weights`` for ``mesh``:
+    ``(values (m, 3, c), weights (c,), layout)``, or None when nothing would be weighted; ``layout``
+    lists (attribute name, channels) in the order of the c channels.
+
+    The attributes are those of :data:`ATTRIBUTE_COST_WEIGHTS` the mesh has (TEXCOORD_0, and COLOR_0
+    when present), each corner's wedge's values (NaN where a primitive lacks the attribute). ``weights``:
+    None for :data:`ATTRIBUTE_COST_WEIGHTS`, a number for every attribute, or attribute name -> weight
+    (names not given keep their default; 0 leaves an attribute out).
+    """
+    if weights is None or isinstance(weights, dict):
+        table = dict(ATTRIBUTE_COST_WEIGHTS)
+        for name, w in (weights or {}).items():
+            if name not in ATTRIBUTE_COST_WEIGHTS:
+                raise InputError(f"attribute_weights: {name!r} is not one of {', '.join(ATTRIBUTE_COST_WEIGHTS)}")
+            table[name] = w
+    else:
+        table = {name: weights for name in ATTRIBUTE_COST_WEIGHTS}
+    columns, channel_weights, layout = [], [], []
+    for name, w in table.items():
+        try:
+            w = float(w)
+        except (TypeError, ValueError):
+            raise InputError(f"attribute weight of {name} must be a number, got {w!r}") from None
+        if not (np.isfinite(w) and w >= 0):
+            raise InputError(f"attribute weight of {name} must be a finite number >= 0, got {w!r}")
+        values = mesh.wedge_attributes.get(name)
+        if values is None or w == 0:
+            continue
+        columns.append(values[mesh.face_wedges])
+        channel_weights += [w] * values.shape[1]
+        layout.append((name, int(values.shape[1])))
+    if not columns:
+        return None
+    return np.concatenate(columns, axis=2), np.array(channel_weights), layout
 
 
 def _joint_bones(asset: Asset, mesh: SkinnedMesh, names: Sequence[str], descendants: bool) -> np.ndarray:
@@ -541,7 +591,7 @@ def is_full_detail(mesh: SkinnedMesh, level: Level) -> bool:
 
 
 def level_geometry(mesh: SkinnedMesh, level: Level, charts: np.ndarray, groups: np.ndarray | None = None,
-                   attributes: str = "interpolate") -> MeshGeometry:
+                   attributes: str = "interpolate", layout: Sequence[tuple[str, int]] | None = None) -> MeshGeometry:
     """The writer's geometry of one level.
 
     When the level was simplified with corner groups it says itself which input corner's wedge each
@@ -549,7 +599,13 @@ def level_geometry(mesh: SkinnedMesh, level: Level, charts: np.ndarray, groups: 
     wedge of the merged input vertex nearest to where the vertex went); else :func:`corner_wedges`.
     ``attributes="interpolate"`` adds the corners' interpolated values
     (:func:`interpolate_corner_attributes`; ``groups`` are the :func:`corner_groups` the ``charts``
-    were made from, default ``corner_groups(mesh)``); ``"copy"`` leaves every corner its wedge's values.
+    were made from, default ``corner_groups(mesh)``); ``"copy"`` leaves every corner its wedge's values;
+    ``"solved"`` interpolates too, then gives the attributes of the collapse cost (``layout``, see
+    :func:`attribute_cost_inputs`) the solved values of ``level.corner_attributes`` (each wedge's
+    attribute-quadric optimum at its vertex, clipped to the input's range of each channel) wherever
+    those are defined; wedges of vertices that a
+    relaxed seam rule let move or merge (a seam corner slid, a seam crossed: off their own chart, or
+    across a discontinuity) have none and keep their interpolated values.
 
     A full-detail level (ratio 1) is the input's own faces, vertices and wedges, with the level's
     (capped) weights: the decimater drops degenerate and duplicate faces (e.g. the back faces of
@@ -571,10 +627,21 @@ def level_geometry(mesh: SkinnedMesh, level: Level, charts: np.ndarray, groups: 
         face_primitive=mesh.face_primitive[level.source_face],
         face_wedges=face_wedges,
     )
-    if attributes == "interpolate":
+    if attributes in ("interpolate", "solved"):
         values, morph = interpolate_corner_attributes(
             mesh, level.vertices, level.faces, level.source_face, face_wedges, charts,
             corner_groups(mesh) if groups is None else groups, level.vertex_map)
+        if attributes == "solved" and level.corner_attributes is not None and layout:
+            start = 0
+            for name, width in layout:
+                solved = level.corner_attributes[:, :, start:start + width]
+                start += width
+                if name in values:
+                    # An optimum is a linear extrapolation: kept inside the input's range of each channel
+                    # (colours stay in 0..1 as glTF requires, UVs on the atlas).
+                    table = mesh.wedge_attributes[name][:, :width]
+                    solved = np.clip(solved, np.nanmin(table, axis=0), np.nanmax(table, axis=0))
+                    values[name] = np.where(np.isfinite(solved), solved, values[name])
         geometry.corner_attributes = values or None
         geometry.corner_morph_deltas = morph
     return geometry
@@ -671,6 +738,7 @@ def simplify_asset(
     importance: dict[str, float] | None = None,
     lock_joints: Sequence[str] | None = None,
     attributes: str = "interpolate",
+    attribute_weights: float | dict[str, float] | None = None,
     progress: Callable[[str, int, int], None] | None = None,
     **options,
 ) -> LodRun:
@@ -697,11 +765,26 @@ def simplify_asset(
     ``attributes``: "interpolate" (default) gives every output corner the UVs, colours and morph deltas
     of the input surface at its place (:func:`interpolate_corner_attributes`); "copy" the values of
     the one input wedge it maps to (the behaviour before interpolation).
+
+    ``attributes="solved"``: the UVs and colours in the collapse cost take each wedge's solved
+    values (the attribute quadric's optimum at the vertex: a least-squares fit over the merged region,
+    rather than exact at the corner) and the rest is interpolated; see :func:`level_geometry`.
+
+    ``attribute_weights`` (with ``seams``): the collapse cost includes the error of TEXCOORD_0 and
+    COLOR_0 (attribute quadrics, see :func:`skinlod.simplify`), weighted per attribute: a number weights
+    every attribute alike, a dict names them (others take :data:`ATTRIBUTE_COST_WEIGHTS`), 0 is the
+    geometric cost alone (bit-identical to a run without attributes); None takes
+    :data:`DEFAULT_COST_BY_MODE` of ``attributes`` (off for "interpolate" and "copy",
+    :data:`ATTRIBUTE_COST_WEIGHTS` for "solved"). See :func:`attribute_cost_inputs`.
     """
     if attributes not in ATTRIBUTE_MODES:
         raise InputError(f"attributes must be one of {', '.join(ATTRIBUTE_MODES)}; got {attributes!r}")
     if method not in METHODS:
         raise InputError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
+    if attribute_weights is None:
+        attribute_weights = DEFAULT_COST_BY_MODE[attributes]
+    if attributes == "solved" and not seams:
+        raise InputError("attributes='solved' needs seams (the attribute quadrics live on the seam-aware wedges)")
     from skinlod.poses import parse_pose_spec
 
     from .io.summary import all_triangles
@@ -724,7 +807,8 @@ def simplify_asset(
         jobs = [*asset.meshes, *rigid]
         try:
             run = _allocate_and_decimate(asset, jobs, ratios, pose_sets, method, max_influences, progress, options,
-                                         seams, normal_crease_deg, importance, lock_joints, attributes)
+                                         seams, normal_crease_deg, importance, lock_joints, attributes,
+                                         attribute_weights)
             break
         except _RigidFailure as failure:
             rigid.remove(failure.mesh)
@@ -748,7 +832,8 @@ class _RigidFailure(Exception):
 def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_sets: dict, method: str,
                            max_influences, progress, options: dict, seams: bool = True,
                            normal_crease_deg: float | None = None, importance: dict[str, float] | None = None,
-                           lock_joints: Sequence[str] | None = None, attributes: str = "interpolate") -> LodRun:
+                           lock_joints: Sequence[str] | None = None, attributes: str = "interpolate",
+                           attribute_weights: float | dict[str, float] | None = None) -> LodRun:
     face_counts = np.array([len(m.faces) for m in jobs], dtype=np.int64)
     if len(jobs) == 0 or face_counts.sum() == 0:
         raise InputError(f"{asset.path.name}: no triangles to simplify")
@@ -757,8 +842,13 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
     identity = np.eye(4)[None, None]
     groups = [corner_groups(m, normal_crease_deg) for m in jobs]
     per_mesh: list[dict] = []
+    layouts: list[list[tuple[str, int]] | None] = []
     for mesh, group in zip(jobs, groups):
         extra = dict(options, corner_groups=group) if seams else dict(options)
+        cost = attribute_cost_inputs(mesh, attribute_weights) if seams else None
+        layouts.append(None if cost is None else cost[2])
+        if cost is not None:
+            extra["corner_attributes"], extra["attribute_weights"], _ = cost
         if mesh.is_skinned and importance:
             extra["vertex_importance"] = joint_importance(asset, mesh, importance)
         if mesh.is_skinned and lock_joints:
@@ -804,7 +894,8 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
     for k, (mesh, result) in enumerate(zip(jobs, results)):
         if mesh.mesh_index not in charts:
             charts[mesh.mesh_index] = uv_charts(mesh, groups[k])
-        geometries = [level_geometry(mesh, lv, charts[mesh.mesh_index], groups[k], attributes) for lv in result.levels]
+        geometries = [level_geometry(mesh, lv, charts[mesh.mesh_index], groups[k], attributes, layouts[k])
+                      for lv in result.levels]
         lods = MeshLods(mesh=mesh, result=result, geometries=geometries, targets=[int(t) for t in targets[k]],
                         runs=int(runs[k]))
         run.meshes.append(lods)
