@@ -384,3 +384,16 @@ def test_solved_attributes_keep_the_seams_and_stay_near_the_surface_values(solve
     seams = seam_check(mesh, geometry, level.source_face)
     assert seams.twinned == seams.seam_edges and seams.foreign_corners == 0, seams
     assert_valid_gltf(out["solved"]["path"])
+
+
+@pytest.mark.parametrize("options", [{"method": "static"}, {"method": "decoro"}, {"host": "openmesh"},
+                                     {"keep_borders": False}], ids=["static", "decoro", "openmesh-host", "free-borders"])
+def test_every_method_and_host_takes_the_attribute_cost(options):
+    v, f, j, w, poses = plane_grid(16)
+    uv = np.stack([v[:, 0] ** 3, v[:, 1] ** 3], -1)[f]
+    groups = np.zeros_like(f)
+    blind = skinlod.simplify(v, f, j, w, poses, ratio=0.1, corner_groups=groups, **options)
+    aware = skinlod.simplify(v, f, j, w, poses, ratio=0.1, corner_groups=groups, corner_attributes=uv,
+                             attribute_weights=1.0, **options)
+    assert blind.final.max_collapse_error < 1e-12 < 1e-9 < aware.final.max_collapse_error  # flat: round-off alone
+    assert np.isfinite(aware.final.corner_attributes).all()

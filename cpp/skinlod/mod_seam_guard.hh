@@ -52,7 +52,10 @@ class ModSeamGuardT : public OpenMesh::Decimater::ModBaseT<MeshT> {
     for (int p = 0; p < pending_.n_pairs; ++p) attributes.merge(pending_.pairs[p].second, pending_.pairs[p].first);
     if (pending_.mixes) {
       MeshT& mesh = Base::mesh();
-      for (const auto f : mesh.vf_range(ci.v1)) attributes.mark_mixed(seams_->label(f, ci.v1));
+      for (const auto f : mesh.vf_range(ci.v1)) {
+        const int wedge = seams_->label(f, ci.v1);
+        if (wedge >= 0) attributes.mark_mixed(wedge);
+      }
     }
   }
 

@@ -240,7 +240,11 @@ std::vector<Level> decimate_levels(Host& host, Mesh& mesh, const BuiltMesh& buil
         level.faces.push_back(out_index[vh.idx()]);
         if (!corner_of_label.empty()) level.corner_source.push_back(corner_of_label[context.seams.label(fh, vh)]);
         if (attributes.active()) {
-          attributes.optimal_values(context.seams.label(fh, vh), mesh.point(vh), values.data());
+          const int wedge = context.seams.label(fh, vh);
+          if (wedge >= 0)
+            attributes.optimal_values(wedge, mesh.point(vh), values.data());
+          else
+            std::fill(values.begin(), values.end(), std::nan(""));
           level.corner_attributes.insert(level.corner_attributes.end(), values.begin(), values.end());
         }
       }

@@ -115,6 +115,7 @@ struct SimplifyContext {
     int label[kMaxWedges], parent[kMaxWedges];
     int n = 0;
     auto index_of = [&](int l) {
+      if (l < 0) return -1;  // a corner without a label (never expected)
       for (int i = 0; i < n; ++i)
         if (label[i] == l) return i;
       if (n == kMaxWedges) return -1;
