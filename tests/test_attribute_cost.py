@@ -82,7 +82,7 @@ def test_one_collapse_costs_the_merged_wedge_quadric_minimum_at_the_kept_vertex(
 
     scales = attribute_scales(v, f, uv, weights)
     diagonal = np.linalg.norm(v.max(0) - v.min(0))
-    np.testing.assert_allclose(scales, weights * diagonal / np.ptp(uv.reshape(-1, 2), axis=0))
+    np.testing.assert_allclose(scales, weights * diagonal)  # one unit for all channels: u and v alike
     g, d = face_models(v[f], uv * scales)
     area = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
     face_weight = len(poses) * area
@@ -235,14 +235,14 @@ def test_attribute_cost_inputs_take_texcoord_and_colour(tmp_path):
     from skinlod.pipeline import ATTRIBUTE_COST_WEIGHTS, attribute_cost_inputs
 
     mesh = read_gltf(tube(tmp_path / "tube.glb")).meshes[0]
-    values, weights, layout = attribute_cost_inputs(mesh)
+    values, weights, layout = attribute_cost_inputs(mesh, {"MORPH": 0})
     assert layout == [("TEXCOORD_0", 2), ("COLOR_0", 4)]
     assert values.shape == (len(mesh.faces), 3, 6)
     np.testing.assert_array_equal(values[:, :, :2], mesh.wedge_attributes["TEXCOORD_0"][mesh.face_wedges])
     np.testing.assert_array_equal(weights, [ATTRIBUTE_COST_WEIGHTS["TEXCOORD_0"]] * 2 + [ATTRIBUTE_COST_WEIGHTS["COLOR_0"]] * 4)
-    _, weights, layout = attribute_cost_inputs(mesh, {"COLOR_0": 2.0})
+    _, weights, layout = attribute_cost_inputs(mesh, {"COLOR_0": 2.0, "MORPH": 0})
     assert layout[1] == ("COLOR_0", 4) and weights[-1] == 2.0
-    _, _, layout = attribute_cost_inputs(mesh, {"COLOR_0": 0})
+    _, _, layout = attribute_cost_inputs(mesh, {"COLOR_0": 0, "MORPH": 0})
     assert layout == [("TEXCOORD_0", 2)]
     assert attribute_cost_inputs(mesh, 0.0) is None
     with pytest.raises(InputError, match="NORMAL"):
@@ -293,8 +293,8 @@ def test_pipeline_attribute_weight_zero_is_the_geometric_run_bit_for_bit():
     from skinlod.pipeline import simplify_asset
 
     asset = read_gltf(data_file("khronos/Fox.glb"))
-    default = simplify_asset(asset, [0.25, 0.1])
-    assert default.meshes[0].result.stats["attribute_channels"] == 0  # off by default (interpolate)
+    default = simplify_asset(asset, [0.25, 0.1], attributes="interpolate")
+    assert default.meshes[0].result.stats["attribute_channels"] == 0  # off with interpolated values
     for options in ({"attribute_weights": 0.0}, {"attributes": "solved", "attribute_weights": 0.0}):
         other = simplify_asset(asset, [0.25, 0.1], **options)
         for a, b in zip(default.meshes[0].result.levels, other.meshes[0].result.levels):
@@ -325,20 +325,12 @@ def solved_renders(request, tmp_path_factory):
 
     from skinlod.io import read_gltf, write_gltf
     from skinlod.pipeline import simplify_asset
-    from skinlod.render import compare_renders, fit_camera, posed_positions, render_mesh
+    from skinlod.render import reference_views
 
     name = request.param
     asset = read_gltf(data_file(f"khronos/{name}.glb"))
     mesh = asset.meshes[0]
-    clip = asset.animations[0]
-    times = [None, clip.start + 0.3 * clip.duration, clip.start + 0.7 * clip.duration]
-
-    def matrices(a, m, t):
-        return a.bone_matrices(m.skin_index) if t is None else a.bone_matrices(m.skin_index, 0, t)
-
-    camera = fit_camera(np.concatenate([posed_positions(mesh, mesh.geometry(), matrices(asset, mesh, t))
-                                        for t in times]), size=320)
-    references = [render_mesh(asset, mesh, matrices(asset, mesh, t), camera) for t in times]
+    views = reference_views(asset, mesh)
     folder = tmp_path_factory.mktemp(f"solved_{name}")
     out = {}
     for mode in ("interpolate", "solved"):
@@ -349,8 +341,7 @@ def solved_renders(request, tmp_path_factory):
             write_gltf(asset, path, {mesh.mesh_index: run.meshes[0].geometries[i]})
             lod = read_gltf(path)
             lod_mesh = lod.meshes[0]
-            out[mode]["renders"].append([compare_renders(r, render_mesh(lod, lod_mesh, matrices(lod, lod_mesh, t), camera))
-                                         for r, t in zip(references, times)])
+            out[mode]["renders"].append(views.compare(lod, lod_mesh))
             if ratio == 0.25:
                 out[mode]["path"] = path
     return name, mesh, out
@@ -397,3 +388,73 @@ def test_every_method_and_host_takes_the_attribute_cost(options):
                              attribute_weights=1.0, **options)
     assert blind.final.max_collapse_error < 1e-12 < 1e-9 < aware.final.max_collapse_error  # flat: round-off alone
     assert np.isfinite(aware.final.corner_attributes).all()
+
+
+def test_morph_targets_enter_the_cost_as_length_channels_worth_w_example_poses(tmp_path):
+    """MORPH: the tube's one target (dz = 0.1 z) gives 3 channels whose scale in the core is
+    sqrt(w / poses) whatever the size of the deltas, so a target at weight w counts like w poses."""
+    from test_attribute_interpolation import tube
+
+    from skinlod.api import attribute_scales
+    from skinlod.io import read_gltf
+    from skinlod.pipeline import attribute_cost_inputs
+
+    mesh = read_gltf(tube(tmp_path / "tube.glb")).meshes[0]
+    for w, poses in ((1.0, 16), (4.0, 1), (0.25, 4)):
+        values, weights, layout = attribute_cost_inputs(mesh, {"TEXCOORD_0": 0, "COLOR_0": 0, "MORPH": w}, poses)
+        assert layout == [("MORPH", 3)]
+        np.testing.assert_allclose(values, mesh.morph_targets[0]["POSITION"][mesh.face_wedges])
+        scales = attribute_scales(mesh.vertices, mesh.faces, values, weights)
+        # dx and dy are zero on the tube (constant channels are left out); dz takes exactly sqrt(w / poses)
+        np.testing.assert_allclose(scales, [0.0, 0.0, np.sqrt(w / poses)], rtol=1e-12)
+    assert attribute_cost_inputs(mesh, {"TEXCOORD_0": 0, "COLOR_0": 0, "MORPH": 0}) is None
+
+
+def test_morph_cost_changes_the_robot_head_only_when_asked():
+    """RobotExpressive's head has 3 morph targets: the default leaves them out of the cost (bench/
+    attributes.py: no gain measured); MORPH=1 puts 9 channels in and changes the collapses."""
+    from conftest import data_file
+
+    from skinlod.io import read_gltf
+    from skinlod.pipeline import simplify_asset
+
+    asset = read_gltf(data_file("threejs/RobotExpressive.glb"))
+    default = simplify_asset(asset, [0.5], attributes="interpolate")
+    morph = simplify_asset(asset, [0.5], attributes="interpolate", attribute_weights={"MORPH": 1.0})
+    head = [i for i, m in enumerate(default.meshes) if m.mesh.morph_targets]
+    assert head
+    for i in head:
+        assert default.meshes[i].result.stats["attribute_channels"] == 0
+        assert morph.meshes[i].result.stats["attribute_channels"] == 9
+        a, b = default.meshes[i].result.levels[0], morph.meshes[i].result.levels[0]
+        assert a.vertices.shape != b.vertices.shape or not np.array_equal(a.vertices, b.vertices)
+    # meshes without targets are untouched by the MORPH weight
+    for i, (a, b) in enumerate(zip(default.meshes, morph.meshes)):
+        if i not in head:
+            assert np.array_equal(a.result.levels[0].vertices, b.result.levels[0].vertices)
+
+
+def test_attribute_units_are_isotropic_and_offsets_and_noise_do_not_matter():
+    """The review's cases: (1) a chart with v spanning a tenth of u's range gets the same scale for u
+    and v; (2) float32 noise on an otherwise constant channel costs ~nothing (it did decide collapses
+    when each channel was scaled to its own range); (3) UVs offset by 1e4 cost the same (the channels
+    are centred before the core's quadrics) and solve to the same values."""
+    from skinlod.api import attribute_scales
+
+    v, f, j, w, poses = plane_grid(12)
+    field = v[:, 0] ** 3 + v[:, 1] ** 3
+    uv = np.stack([field, 0.1 * field], -1)[f]
+    scales = attribute_scales(v, f, uv, 1.0)
+    assert scales[0] == scales[1] > 0
+    groups = np.zeros_like(f)
+    run = dict(ratio=0.05, corner_groups=groups, attribute_weights=1.0)
+    base = skinlod.simplify(v, f, j, w, poses, corner_attributes=uv[:, :, :1], **run)
+    assert base.final.max_collapse_error > 1e-8
+    noise = 1.0 - np.float32(6e-8) * (np.arange(f.size).reshape(f.shape)[..., None] % 2)
+    with_noise = skinlod.simplify(v, f, j, w, poses, corner_attributes=np.concatenate([uv[:, :, :1], noise], axis=2), **run)
+    assert with_noise.final.max_collapse_error == pytest.approx(base.final.max_collapse_error, rel=1e-6, abs=0)
+    plain = skinlod.simplify(v, f, j, w, poses, corner_attributes=uv, **run)
+    shifted = skinlod.simplify(v, f, j, w, poses, corner_attributes=uv + 1e4, **run)
+    assert shifted.final.max_collapse_error == pytest.approx(plain.final.max_collapse_error, rel=1e-6, abs=0)
+    if np.array_equal(shifted.final.faces, plain.final.faces):
+        np.testing.assert_allclose(shifted.final.corner_attributes - 1e4, plain.final.corner_attributes, atol=1e-7)

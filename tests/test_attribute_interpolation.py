@@ -283,21 +283,13 @@ RENDER_BOUND = {"CesiumMan": 2.5, "Fox": 3.0}  # interpolated, any frame
 @pytest.fixture(scope="module", params=["CesiumMan", "Fox"])
 def textured_modes(request, tmp_path_factory):
     from skinlod.attributes import uv_distortion
-    from skinlod.render import compare_renders, fit_camera, posed_positions, render_mesh
+    from skinlod.render import reference_views
 
     name = request.param
     asset = read_gltf(data_file(f"khronos/{name}.glb"))
     mesh = asset.meshes[0]
-    clip = asset.animations[0]
-    times = [None, clip.start + 0.3 * clip.duration, clip.start + 0.7 * clip.duration]
-
-    def matrices(a, m, t):
-        return a.bone_matrices(m.skin_index) if t is None else a.bone_matrices(m.skin_index, 0, t)
-
-    camera = fit_camera(np.concatenate([posed_positions(mesh, mesh.geometry(), matrices(asset, mesh, t))
-                                        for t in times]), size=320)
-    references = [render_mesh(asset, mesh, matrices(asset, mesh, t), camera) for t in times]
-    geometry = simplify_asset(asset, [0.25]).meshes[0].geometries[0]
+    views = reference_views(asset, mesh)
+    geometry = simplify_asset(asset, [0.25], attributes="interpolate").meshes[0].geometries[0]
     folder = tmp_path_factory.mktemp(f"modes_{name}")
     out = {}
     for label, g in (("interpolate", geometry), ("copy", replace(geometry, corner_attributes=None,
@@ -307,8 +299,7 @@ def textured_modes(request, tmp_path_factory):
         lod = read_gltf(path)
         lod_mesh = lod.meshes[0]
         out[label] = {"geometry": g, "path": path, "uv": uv_distortion(mesh, g),
-                      "render": [compare_renders(r, render_mesh(lod, lod_mesh, matrices(lod, lod_mesh, t), camera))
-                                 for r, t in zip(references, times)]}
+                      "render": views.compare(lod, lod_mesh)}
     return name, mesh, out
 
 

@@ -70,19 +70,12 @@ RENDER_BOUND = {"CesiumMan": 6.0, "Fox": 5.0}
 def rendered(request, tmp_path_factory):
     from skinlod.io import read_gltf, write_gltf
     from skinlod.pipeline import simplify_asset
-    from skinlod.render import posed_positions, render_mesh
+    from skinlod.render import reference_views
 
     name = request.param
     asset = read_gltf(data_file(f"khronos/{name}.glb"))
     mesh = asset.meshes[0]
-    clip = asset.animations[0]
-    times = [None, clip.start + 0.3 * clip.duration, clip.start + 0.7 * clip.duration]
-
-    def matrices(a, m, t):
-        return a.bone_matrices(m.skin_index) if t is None else a.bone_matrices(m.skin_index, 0, t)
-
-    camera = fit_camera(np.concatenate([posed_positions(mesh, mesh.geometry(), matrices(asset, mesh, t))
-                                        for t in times]), size=320)
+    views = reference_views(asset, mesh)
     out = {}
     folder = tmp_path_factory.mktemp(f"render_{name}")
     for label, seams in (("seams", True), ("blind", False)):
@@ -91,11 +84,7 @@ def rendered(request, tmp_path_factory):
         write_gltf(asset, path, run.replacements())
         lod = read_gltf(path)
         lod_mesh = lod.meshes[0]
-        out[label] = []
-        for t in times:
-            reference = render_mesh(asset, mesh, matrices(asset, mesh, t), camera)
-            frame = render_mesh(lod, lod_mesh, matrices(lod, lod_mesh, t), camera)
-            out[label].append(compare_renders(reference, frame))
+        out[label] = views.compare(lod, lod_mesh)
     return name, out
 
 

@@ -52,6 +52,16 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
       heap_.pop();
       const EdgeHandle e(top.edge);
       if (mesh.status(e).deleted() || top.version != version_[top.edge]) continue;
+      // A change next to the edge that did not re-push it (a wedge leaving the fan of a vertex
+      // opposite a collapsed edge) leaves its entry stale: re-ranked here (a cache hit otherwise).
+      const float now = priority_->collapse_priority(CollapseInfo(mesh, mesh.halfedge_handle(e, 0)));
+      if (now != top.priority) {
+        if (now >= 0.0f)
+          heap_.push({now, top.edge, top.version});
+        else
+          parked_[top.edge] = 1;
+        continue;
+      }
       const auto heh = legal_direction(e);
       if (!heh.is_valid()) {
         parked_[top.edge] = 1;

@@ -47,6 +47,12 @@ class ModSkinnedQuadricT : public OpenMesh::Decimater::ModBaseT<MeshT> {
     add_quadrics(c.state.quadric(ci.v1.idx()), c.state.quadric(ci.v0.idx()), c.state.n_poses);
     c.update_posed(ci.v1);
     c.changed_at[ci.v1.idx()] = ++c.step;
+    // With the seam rules dropped, a removed face can be the last of its wedge at the vertex opposite
+    // the edge: that vertex's wedge sums (its edges' attribute cost) change too.
+    if (c.attributes.active() && c.seams.strictness() == 0) {
+      if (ci.vl.is_valid()) c.changed_at[ci.vl.idx()] = c.step;
+      if (ci.vr.is_valid()) c.changed_at[ci.vr.idx()] = c.step;
+    }
     max_cost_done_ = std::max(max_cost_done_, pending_.error);
   }
 

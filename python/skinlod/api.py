@@ -61,7 +61,8 @@ class Level:
     # (m', 3, c) float64 when ``corner_attributes`` were given: the best value of each output corner's
     # wedge at its vertex (the minimiser of the wedge's attribute quadric; NaN for channels left out
     # of the cost: weight 0, constant, or no value; and for the wedges of a vertex that a relaxed seam
-    # rule let move or merge, which may straddle a discontinuity or lie off their chart); else None.
+    # rule let move or merge, which may straddle a discontinuity or lie off their chart; and for
+    # vertices of vertex_importance 0, whose quadrics weigh nothing); else None.
     corner_attributes: np.ndarray | None = None
 
     @property
@@ -208,28 +209,37 @@ def attribute_scales(vertices, faces, corner_attributes, attribute_weights) -> n
     """(c,) the factor each attribute channel is multiplied by before it enters the cost (0: left out).
 
     The attribute error is added to the geometric quadric error, which is an area x a squared distance
-    summed over the example poses. Each channel is made a length first: ``weight x diagonal / range``,
-    with the bounding-box diagonal of the mesh's rest positions (used vertices) and the channel's range
-    over the corners (max - min of its finite values). So with weight w, a deviation of the attribute
-    by a fraction t of its range costs what moving the surface by ``w x t`` bounding-box diagonals costs,
-    over the same area, in every example pose (the rest-pose attribute error is counted once per pose).
-    Weight 1 on UVs that span the texture: a texture shift of 1 % of its width weighs like a 1 %-of-the-
-    diagonal displacement. Constant channels and weights of 0 give 0 (the channel is left out).
+    summed over the example poses. Each channel is made a length: ``weight x diagonal``, with the
+    bounding-box diagonal of the mesh's rest positions (used vertices). So with weight w, a deviation of
+    the attribute by t of ITS OWN units costs what moving the surface by ``w x t`` bounding-box diagonals
+    costs, over the same area, in every example pose (the rest-pose attribute error is counted once per
+    pose). UVs: weight 1 makes a texture shift of 1 % of its width weigh like a 1 %-of-the-diagonal
+    displacement, in u and v alike; colours: 1 % of full intensity. One unit for every channel, not a
+    per-channel range: a channel that barely varies (float noise on a white alpha) then costs barely
+    anything, and u and v of one chart stay isotropic. Constant channels and weights of 0 give 0.
     """
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
     a = np.asarray(corner_attributes, dtype=np.float64)
+    diagonal = _diagonal(v, f)
+    span = _channel_ranges(a)[1]
+    weights = np.broadcast_to(np.asarray(attribute_weights, dtype=np.float64), span.shape)
+    ok = np.isfinite(span) & (span > 0) & (weights > 0) & (diagonal > 0)
+    return np.where(ok, weights * diagonal, 0.0)
+
+
+def _diagonal(v: np.ndarray, f: np.ndarray) -> float:
     used = v[np.unique(f)]
-    diagonal = float(np.linalg.norm(used.max(axis=0) - used.min(axis=0)))
+    return float(np.linalg.norm(used.max(axis=0) - used.min(axis=0))) if len(used) else 0.0
+
+
+def _channel_ranges(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high - low) of every channel over its finite values (NaN / inf span where it has none)."""
     values = a.reshape(-1, a.shape[-1])
     finite = np.isfinite(values)
     with np.errstate(invalid="ignore"):
-        high = np.where(finite, values, -np.inf).max(axis=0)
         low = np.where(finite, values, np.inf).min(axis=0)
-        span = high - low
-    weights = np.broadcast_to(np.asarray(attribute_weights, dtype=np.float64), span.shape)
-    ok = np.isfinite(span) & (span > 0) & (weights > 0) & (diagonal > 0)
-    return np.where(ok, weights * diagonal / np.where(ok, span, 1.0), 0.0)
+        return low, np.where(finite, values, -np.inf).max(axis=0) - low
 
 
 def _attribute_weights(value, channels: int) -> np.ndarray:
@@ -408,8 +418,11 @@ def simplify(
             raise InputError("corner_attributes must be finite (NaN for a missing value), not infinite")
         scales = attribute_scales(v, f, values, _attribute_weights(attribute_weights, values.shape[2]))
         kept = np.flatnonzero(scales > 0)
+        # Centred on each channel's minimum: the core's quadrics subtract large products, which an
+        # offset (UVs at 1e3 with a range of 1e-3) would cancel to nothing.
+        offsets = _channel_ranges(values)[0]
         if kept.size:  # else: no attribute cost at all, exactly the attribute-blind cost
-            attributes = np.ascontiguousarray(values[:, :, kept] * scales[kept])
+            attributes = np.ascontiguousarray((values[:, :, kept] - offsets[kept]) * scales[kept])
 
     try:
         raw_levels, stats = _core.simplify(
@@ -457,7 +470,7 @@ def simplify(
         if attributes is not None:  # back to the input's units, NaN for the channels left out
             solved = np.full((len(lv["faces"]), 3, len(scales)), np.nan)
             if lv["corner_attributes"] is not None:
-                solved[:, :, kept] = lv["corner_attributes"] / scales[kept]
+                solved[:, :, kept] = lv["corner_attributes"] / scales[kept] + offsets[kept]
         out_levels.append(
             Level(
                 vertices=lv["vertices"],

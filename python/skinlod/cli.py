@@ -5,12 +5,13 @@ Exit codes: 0 success, 1 bad input (one line on stderr says why), 2 bad usage.
 from __future__ import annotations
 
 import argparse
+import math
 import json
 import os
 import sys
 import time
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 from skinlod.errors import InputError, SkinlodError
 
@@ -102,18 +103,30 @@ def _influences(text: str) -> int | None:
     return value
 
 
-def _importance(text: str) -> dict[str, float]:
+def _name_values(text: str, ok: Callable[[str, float], bool], expected: str) -> dict[str, float]:
+    """``NAME=VALUE,...`` as a dict; argparse's error naming what was ``expected`` for a bad item."""
     out = {}
     for item in text.split(","):
         name, sep, value = item.partition("=")
         try:
-            factor = float(value)
+            number = float(value)
         except ValueError:
-            factor = -1.0
-        if not sep or not name or not factor > 0:
-            raise argparse.ArgumentTypeError(f"expected JOINT=FACTOR with FACTOR > 0, got {item!r}")
-        out[name] = factor
+            number = float("nan")
+        if not sep or not name or not (math.isfinite(number) and ok(name, number)):
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {item!r}")
+        out[name] = number
     return out
+
+
+def _importance(text: str) -> dict[str, float]:
+    return _name_values(text, lambda _, factor: factor > 0, "JOINT=FACTOR with FACTOR > 0")
+
+
+def _attribute_weights(text: str) -> dict[str, float]:
+    from skinlod.pipeline import ATTRIBUTE_COST_WEIGHTS
+
+    return _name_values(text, lambda name, w: name in ATTRIBUTE_COST_WEIGHTS and w >= 0,
+                        f"ATTR=W with ATTR one of {', '.join(ATTRIBUTE_COST_WEIGHTS)} and W >= 0")
 
 
 def _add_simplify_options(p: argparse.ArgumentParser) -> None:
@@ -134,13 +147,22 @@ def _add_simplify_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--crease-angle", type=float, metavar="DEG",
                    help="also keep hard normal edges sharper than DEG degrees as seams")
     p.add_argument("--free-borders", action="store_true", help="let open borders (holes, part edges) erode")
-    p.add_argument("--attributes", choices=["interpolate", "copy"], default="interpolate",
-                   help="UVs, colours and morph deltas at each new corner: interpolated from the original "
-                        "surface of its own chart (default), or copied from one input vertex")
+    p.add_argument("--attributes", choices=["auto", "solved", "interpolate", "copy"], default="auto",
+                   help="UVs, colours and morph deltas at each new corner. solved: UVs and colours in the "
+                        "collapse cost, each corner's least-squares best value; interpolate: the original "
+                        "surface's values at the corner, in its own chart; copy: one input vertex's values. "
+                        "auto (default): solved, or interpolate with --ignore-seams")
+    p.add_argument("--attribute-weight", type=_attribute_weights, metavar="ATTR=W,...",
+                   help="weigh attribute error in the collapse cost: TEXCOORD_0, COLOR_0 (W x a shift of the "
+                        "whole range = W x a bounding-box-diagonal move) and MORPH (every morph target counts "
+                        "like W example poses); default off, TEXCOORD_0/COLOR_0=0.1 with --attributes solved")
     p.add_argument("--no-relax-seams", action="store_true",
                    help="stop at the face count where the seam rules stall instead of relaxing them")
     p.add_argument("--importance", type=_importance, metavar="JOINT=F,...",
                    help="scale the cost around these joints and their children, e.g. head=4,hand_L=2")
+    p.add_argument("--importance-color", metavar="ATTR[:CH][=F]",
+                   help="scale the cost by a painted vertex colour: 1 + (F - 1) x the channel's value, e.g. "
+                        "COLOR_0:r=10 (channel r/g/b/a, default r; F default 10)")
     p.add_argument("--lock-joints", type=lambda t: [x for x in t.split(",") if x], metavar="J1,J2",
                    help="never move vertices weighted mostly to these joints (or their children)")
     p.add_argument("--skinned-only", action="store_true",
@@ -296,7 +318,8 @@ def cmd_simplify(args, ratios: list[float | int], paths: list[Path], layout: str
                              seams=not args.ignore_seams, normal_crease_deg=args.crease_angle,
                              importance=args.importance, lock_joints=args.lock_joints,
                              keep_borders=not args.free_borders, relax_seams=not args.no_relax_seams,
-                             attributes=args.attributes)
+                             attributes=args.attributes, attribute_weights=args.attribute_weight,
+                             importance_color=args.importance_color)
     finally:
         bar.done()
     run.seconds = {"read": t_read, **run.seconds}

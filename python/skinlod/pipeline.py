@@ -34,9 +34,9 @@ from skinlod.errors import InputError
 from skinlod.io import Asset, MeshGeometry, SkinnedMesh
 
 __all__ = ["MeshLods", "LodRun", "simplify_asset", "corner_wedges", "corner_groups", "uv_charts", "split_budget",
-           "rigid_method", "joint_weight", "joint_importance", "color_importance", "interpolate_corner_attributes",
-           "interpolated_attribute_names", "ATTRIBUTE_MODES", "attribute_cost_inputs", "ATTRIBUTE_COST_WEIGHTS",
-           "DEFAULT_COST_BY_MODE"]
+           "rigid_method", "joint_weight", "joint_importance", "color_importance", "parse_color_mask",
+           "interpolate_corner_attributes", "interpolated_attribute_names", "ATTRIBUTE_MODES",
+           "attribute_cost_inputs", "ATTRIBUTE_COST_WEIGHTS", "DEFAULT_COST_BY_MODE"]
 
 # Wedge attributes that do not make seams by default: the writer recomputes normals (and rebuilds
 # tangents) from the simplified geometry, so their splits need not survive; see corner_groups.
@@ -53,14 +53,22 @@ INTERPOLATED_PREFIXES = ("TEXCOORD_", "COLOR_")
 SIDE_TOLERANCE = 0.0025
 
 # The attributes whose error the collapse cost can include (seams on), and their weights when it does
-# (skinlod.simplify's attribute_weights, per channel: units in skinlod.api.attribute_scales). Chosen by
-# measurement on CesiumMan and the Fox (README, "Attribute error"); COLOR_0 takes the UVs' weight
-# relative to its own range (no test file has painted vertex colours to measure).
-ATTRIBUTE_COST_WEIGHTS = {"TEXCOORD_0": 0.1, "COLOR_0": 0.1}
-# The attribute cost when simplify_asset(attribute_weights=None): per attribute mode. Measured: with
-# interpolated (or copied) values the cost alone does not improve the renders, so it is off there;
-# solved values come from the attribute quadrics, so they take ATTRIBUTE_COST_WEIGHTS.
-DEFAULT_COST_BY_MODE = {"interpolate": 0.0, "copy": 0.0, "solved": None}
+# (skinlod.simplify's attribute_weights, per channel: w x a shift of one UV / colour unit weighs like a
+# move of w bounding-box diagonals, see skinlod.api.attribute_scales). Chosen by measurement on
+# CesiumMan and the Fox (bench/attributes.py); COLOR_0 takes the UVs' weight (no test file has painted
+# vertex colours to measure).
+# MORPH: the POSITION deltas of every morph target, as extra example deformations: each target at
+# weight 1 costs what one more example pose costs (in length units, not range-relative).
+ATTRIBUTE_COST_WEIGHTS = {"TEXCOORD_0": 0.1, "COLOR_0": 0.1, "MORPH": 1.0}
+# The attribute cost when simplify_asset(attribute_weights=None): per attribute mode, overrides of
+# ATTRIBUTE_COST_WEIGHTS. Measured (bench/attributes.py): with interpolated (or copied) values the UV
+# cost alone does not improve the renders, so it is off there; solved values come from the attribute
+# quadrics, so they take ATTRIBUTE_COST_WEIGHTS. MORPH is off by default: on RobotExpressive (the only
+# file with morph targets) it moved collapses away from the face without lowering the morphed error
+# (50 %: 0.157 -> 0.185 % RMS at weight 1; 25 %: 0.788 -> 0.788), the interpolated deltas already
+# follow the targets as closely as the rest shape.
+DEFAULT_COST_BY_MODE = {"interpolate": {"TEXCOORD_0": 0.0, "COLOR_0": 0.0, "MORPH": 0.0},
+                        "copy": {"TEXCOORD_0": 0.0, "COLOR_0": 0.0, "MORPH": 0.0}, "solved": {"MORPH": 0.0}}
 
 # Decimation passes at most: the first, then re-runs of the meshes that take over another mesh's shortfall.
 MAX_PASSES = 4
@@ -206,16 +214,18 @@ def _split_by_normal(label: np.ndarray, normals: np.ndarray, crease_deg: float) 
     return out
 
 
-def attribute_cost_inputs(mesh: SkinnedMesh, weights: float | dict[str, float] | None = None
+def attribute_cost_inputs(mesh: SkinnedMesh, weights: float | dict[str, float] | None = None, poses: int = 1
                           ) -> tuple[np.ndarray, np.ndarray, list[tuple[str, int]]] | None:
     """What :func:`skinlod.simplify` takes as ``corner_attributes`` / ``attribute_weights`` for ``mesh``:
     ``(values (m, 3, c), weights (c,), layout)``, or None when nothing would be weighted; ``layout``
     lists (attribute name, channels) in the order of the c channels.
 
-    The attributes are those of :data:`ATTRIBUTE_COST_WEIGHTS` the mesh has (TEXCOORD_0, and COLOR_0
-    when present), each corner's wedge's values (NaN where a primitive lacks the attribute). ``weights``:
-    None for :data:`ATTRIBUTE_COST_WEIGHTS`, a number for every attribute, or attribute name -> weight
-    (names not given keep their default; 0 leaves an attribute out).
+    The attributes are those of :data:`ATTRIBUTE_COST_WEIGHTS` the mesh has (TEXCOORD_0, COLOR_0 when
+    present, MORPH: the position deltas of all morph targets, 3 channels per target), each corner's
+    wedge's values (NaN where a primitive lacks the attribute). ``weights``: None for
+    :data:`ATTRIBUTE_COST_WEIGHTS`, a number for every attribute, or attribute name -> weight (names not
+    given keep their default; 0 leaves an attribute out). ``poses``: the number of example poses of the
+    run, which a MORPH weight is relative to (weight 1: every target costs like one more pose).
     """
     if weights is None or isinstance(weights, dict):
         table = dict(ATTRIBUTE_COST_WEIGHTS)
@@ -233,15 +243,32 @@ def attribute_cost_inputs(mesh: SkinnedMesh, weights: float | dict[str, float] |
             raise InputError(f"attribute weight of {name} must be a number, got {w!r}") from None
         if not (np.isfinite(w) and w >= 0):
             raise InputError(f"attribute weight of {name} must be a finite number >= 0, got {w!r}")
-        values = mesh.wedge_attributes.get(name)
+        values = _morph_positions(mesh) if name == "MORPH" else mesh.wedge_attributes.get(name)
         if values is None or w == 0:
             continue
-        columns.append(values[mesh.face_wedges])
-        channel_weights += [w] * values.shape[1]
+        corner_values = values[mesh.face_wedges]
+        if name == "MORPH":
+            # Deltas are lengths already and the core counts a wedge's attribute error once per pose
+            # (see attribute_scales: scale = weight x diagonal): a scale of sqrt(w / poses) makes each
+            # target weigh like w example poses.
+            used = mesh.vertices[np.unique(mesh.faces)]
+            diagonal = float(np.linalg.norm(used.max(axis=0) - used.min(axis=0)))
+            scale = np.sqrt(w / max(int(poses), 1)) / diagonal if diagonal > 0 else 0.0
+            channel_weights += [scale] * values.shape[1]
+        else:
+            channel_weights += [w] * values.shape[1]
+        columns.append(corner_values)
         layout.append((name, int(values.shape[1])))
     if not columns:
         return None
     return np.concatenate(columns, axis=2), np.array(channel_weights), layout
+
+
+def _morph_positions(mesh: SkinnedMesh) -> np.ndarray | None:
+    """(wedges, 3 x targets) the POSITION deltas of every morph target that moves the mesh, or None."""
+    deltas = [np.asarray(t["POSITION"], dtype=np.float64) for t in mesh.morph_targets if "POSITION" in t]
+    deltas = [d for d in deltas if np.nan_to_num(d).any()]
+    return np.concatenate(deltas, axis=1) if deltas else None
 
 
 def _joint_bones(asset: Asset, mesh: SkinnedMesh, names: Sequence[str], descendants: bool) -> np.ndarray:
@@ -297,6 +324,31 @@ def color_importance(mesh: SkinnedMesh, attribute: str = "COLOR_0", channel: int
     value = np.zeros(len(mesh.vertices))
     np.maximum.at(value, mesh.wedge_vertex, np.nan_to_num(table[:, channel]))
     return 1.0 + float(scale) * np.clip(value, 0.0, 1.0)
+
+
+COLOR_CHANNELS = {"r": 0, "g": 1, "b": 2, "a": 3}
+
+
+def parse_color_mask(text: str) -> tuple[str, int, float]:
+    """``"ATTR[:CHANNEL][=FACTOR]"`` -> (attribute, channel, scale) for :func:`color_importance`: channel
+    r/g/b/a or 0-3 (default r), FACTOR > 1 the importance at full paint (default 10, scale FACTOR - 1)."""
+    head, sep, factor_text = text.partition("=")
+    name, _, channel_text = head.partition(":")
+    if not name.startswith("COLOR_"):
+        raise InputError(f"importance colour: expected ATTR[:CHANNEL][=FACTOR] with ATTR a COLOR_n attribute, got {text!r}")
+    channel_text = channel_text.strip().lower() or "r"
+    channel = COLOR_CHANNELS.get(channel_text)
+    if channel is None and channel_text.isdigit() and int(channel_text) < 4:
+        channel = int(channel_text)
+    if channel is None:
+        raise InputError(f"importance colour: channel must be r, g, b, a or 0-3, got {channel_text!r}")
+    try:
+        factor = float(factor_text) if sep else 10.0
+    except ValueError:
+        factor = float("nan")
+    if not (np.isfinite(factor) and factor >= 1.0):
+        raise InputError(f"importance colour: FACTOR must be a number >= 1, got {factor_text!r}")
+    return name, channel, factor - 1.0
 
 
 def uv_charts(mesh: SkinnedMesh, groups: np.ndarray | None = None) -> np.ndarray:
@@ -737,7 +789,8 @@ def simplify_asset(
     normal_crease_deg: float | None = None,
     importance: dict[str, float] | None = None,
     lock_joints: Sequence[str] | None = None,
-    attributes: str = "interpolate",
+    importance_color: str | None = None,
+    attributes: str = "auto",
     attribute_weights: float | dict[str, float] | None = None,
     progress: Callable[[str, int, int], None] | None = None,
     **options,
@@ -761,10 +814,15 @@ def simplify_asset(
     ``importance`` (joint name -> factor, see :func:`joint_importance`) scales the cost around those
     joints on every skinned mesh; ``lock_joints``: vertices weighted at least half to these joints (and
     the joints below them) never move. Both are for skinned meshes (rigid ones are left as they are).
+    ``importance_color``: a painted mask, ``"ATTR[:CHANNEL][=FACTOR]"`` (e.g. ``"COLOR_0:r=10"``; channel
+    r/g/b/a or 0-3, default r; factor at full paint, default 10): every mesh with that attribute takes
+    :func:`color_importance` (multiplied with the joints' importance); an error if no mesh has it.
 
-    ``attributes``: "interpolate" (default) gives every output corner the UVs, colours and morph deltas
-    of the input surface at its place (:func:`interpolate_corner_attributes`); "copy" the values of
-    the one input wedge it maps to (the behaviour before interpolation).
+    ``attributes``: "auto" (default) is "solved" with ``seams``, else "interpolate" (measured in
+    bench/attributes.py: solved UVs render CesiumMan 21-29 % and the Fox at 10 % 19 % closer to the
+    original for 0-10 % more geometric error). "interpolate" gives every output corner the UVs, colours
+    and morph deltas of the input surface at its place (:func:`interpolate_corner_attributes`); "copy"
+    the values of the one input wedge it maps to (the behaviour before interpolation).
 
     ``attributes="solved"``: the UVs and colours in the collapse cost take each wedge's solved
     values (the attribute quadric's optimum at the vertex: a least-squares fit over the merged region,
@@ -775,14 +833,25 @@ def simplify_asset(
     every attribute alike, a dict names them (others take :data:`ATTRIBUTE_COST_WEIGHTS`), 0 is the
     geometric cost alone (bit-identical to a run without attributes); None takes
     :data:`DEFAULT_COST_BY_MODE` of ``attributes`` (off for "interpolate" and "copy",
-    :data:`ATTRIBUTE_COST_WEIGHTS` for "solved"). See :func:`attribute_cost_inputs`.
+    :data:`ATTRIBUTE_COST_WEIGHTS` for "solved", MORPH off), and a dict's names override that default.
+    MORPH weighs the morph targets' position deltas as extra example deformations (each target like
+    that many example poses). See :func:`attribute_cost_inputs`.
     """
+    if attributes == "auto":
+        attributes = "solved" if seams else "interpolate"
     if attributes not in ATTRIBUTE_MODES:
-        raise InputError(f"attributes must be one of {', '.join(ATTRIBUTE_MODES)}; got {attributes!r}")
+        raise InputError(f"attributes must be auto or one of {', '.join(ATTRIBUTE_MODES)}; got {attributes!r}")
     if method not in METHODS:
         raise InputError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
+    mode_default = DEFAULT_COST_BY_MODE[attributes]
     if attribute_weights is None:
-        attribute_weights = DEFAULT_COST_BY_MODE[attributes]
+        attribute_weights = mode_default
+    elif isinstance(attribute_weights, dict):  # the names given, over the mode's default
+        attribute_weights = {**(mode_default or {}), **attribute_weights}
+    if not seams and attribute_weights not in (None, 0, 0.0) and not (
+            isinstance(attribute_weights, dict) and not any(attribute_weights.values())):
+        raise InputError("attribute_weights need seams (the attribute quadrics live on the seam-aware wedges); "
+                         "drop them or keep the seams")
     if attributes == "solved" and not seams:
         raise InputError("attributes='solved' needs seams (the attribute quadrics live on the seam-aware wedges)")
     from skinlod.poses import parse_pose_spec
@@ -803,12 +872,19 @@ def simplify_asset(
     t0 = time.perf_counter()
     notes: list[str] = []
     rigid = [] if skinned_only else [m for m in asset.rigid_meshes if len(m.faces)]
+    color_mask = None if importance_color is None else parse_color_mask(importance_color)
+    if color_mask is not None:
+        painted = [m.name for m in [*asset.meshes, *rigid] if color_mask[0] in m.wedge_attributes]
+        if not painted:
+            raise InputError(f"{asset.path.name}: no mesh has a {color_mask[0]} attribute to take the importance from")
+        notes.append(f"importance from {color_mask[0]} channel {color_mask[1]} (x{1 + color_mask[2]:g} at full "
+                     f"paint) on {', '.join(painted)}")
     while True:  # restarts only when a rigid mesh turns out to have nothing to simplify
         jobs = [*asset.meshes, *rigid]
         try:
             run = _allocate_and_decimate(asset, jobs, ratios, pose_sets, method, max_influences, progress, options,
                                          seams, normal_crease_deg, importance, lock_joints, attributes,
-                                         attribute_weights)
+                                         attribute_weights, color_mask)
             break
         except _RigidFailure as failure:
             rigid.remove(failure.mesh)
@@ -833,7 +909,8 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
                            max_influences, progress, options: dict, seams: bool = True,
                            normal_crease_deg: float | None = None, importance: dict[str, float] | None = None,
                            lock_joints: Sequence[str] | None = None, attributes: str = "interpolate",
-                           attribute_weights: float | dict[str, float] | None = None) -> LodRun:
+                           attribute_weights: float | dict[str, float] | None = None,
+                           color_mask: tuple[str, int, float] | None = None) -> LodRun:
     face_counts = np.array([len(m.faces) for m in jobs], dtype=np.int64)
     if len(jobs) == 0 or face_counts.sum() == 0:
         raise InputError(f"{asset.path.name}: no triangles to simplify")
@@ -845,12 +922,16 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
     layouts: list[list[tuple[str, int]] | None] = []
     for mesh, group in zip(jobs, groups):
         extra = dict(options, corner_groups=group) if seams else dict(options)
-        cost = attribute_cost_inputs(mesh, attribute_weights) if seams else None
+        n_poses = len(pose_sets[mesh.skin_index].matrices) if mesh.is_skinned else 1
+        cost = attribute_cost_inputs(mesh, attribute_weights, n_poses) if seams else None
         layouts.append(None if cost is None else cost[2])
         if cost is not None:
             extra["corner_attributes"], extra["attribute_weights"], _ = cost
         if mesh.is_skinned and importance:
             extra["vertex_importance"] = joint_importance(asset, mesh, importance)
+        if color_mask is not None and color_mask[0] in mesh.wedge_attributes:
+            painted = color_importance(mesh, *color_mask)
+            extra["vertex_importance"] = extra.get("vertex_importance", 1.0) * painted
         if mesh.is_skinned and lock_joints:
             extra["locked"] = joint_weight(asset, mesh, list(lock_joints)) >= 0.5
         per_mesh.append(extra)

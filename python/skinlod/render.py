@@ -366,3 +366,38 @@ def compare_renders(a: Frame, b: Frame) -> dict[str, float]:
     diff = np.abs(a.image - b.image)[both].mean(axis=1) * 255.0 if both.any() else np.zeros(1)
     return {"mean_abs_diff": float(diff.mean()), "p95_abs_diff": float(np.percentile(diff, 95)),
             "silhouette_iou": float(both.sum() / max(either.sum(), 1))}
+
+
+@dataclass
+class ReferenceViews:
+    """The original mesh rendered at fixed times (None: the rest pose), with the camera that frames
+    all of them: what a level is compared with (:meth:`compare`)."""
+    times: list[float | None]
+    camera: Camera
+    frames: list[Frame]
+
+    def compare(self, asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry | None = None) -> list[dict[str, float]]:
+        """:func:`compare_renders` of ``mesh`` of ``asset`` (e.g. a written level read back) at every time."""
+        return [compare_renders(ref, render_mesh(asset, mesh, pose_at(asset, mesh, t), self.camera, geometry))
+                for ref, t in zip(self.frames, self.times)]
+
+
+def pose_at(asset: Asset, mesh: SkinnedMesh, time: float | None, clip: int = 0) -> np.ndarray:
+    """(B, 4, 4) bone matrices of ``mesh``'s skin at ``time`` of ``clip`` (None: the rest pose)."""
+    if time is None:
+        return asset.bone_matrices(mesh.skin_index)
+    return asset.bone_matrices(mesh.skin_index, clip, time)
+
+
+def reference_views(asset: Asset, mesh: SkinnedMesh, fractions: tuple[float, ...] = (0.3, 0.7), size: int = 320,
+                    clip: int = 0) -> ReferenceViews:
+    """The rest pose and the frames at ``fractions`` of ``clip`` (rest only without animations)."""
+    times: list[float | None] = [None]
+    if asset.animations:
+        c = asset.animations[clip]
+        times += [c.start + f * c.duration for f in fractions]
+    camera = fit_camera(np.concatenate([posed_positions(mesh, mesh.geometry(), pose_at(asset, mesh, t, clip))
+                                        for t in times]), size=size)
+    frames = [render_mesh(asset, mesh, pose_at(asset, mesh, t, clip), camera) for t in times]
+    return ReferenceViews(times=times, camera=camera, frames=frames)
+
