@@ -5,11 +5,13 @@ mesh for all levels, the file's triangle budget split over its meshes, and the m
 corner to the input wedge (glTF vertex) whose attributes it carries (UVs, colours, morph deltas), so
 that the writer can emit real primitives.
 
-Attributes (``simplify_asset(attributes=)``): by default every output corner's UVs, colours and
-morph-target deltas are INTERPOLATED (:func:`interpolate_corner_attributes`): the value of the input
-at the closest point of the original rest surface, restricted to the corner's own chart, barycentric
-over that input face's wedges; ``attributes="copy"`` keeps the older behaviour, the values of the one
-input wedge the corner maps to. Normals are recomputed by the writer, tangents rebuilt from them.
+Attributes (``simplify_asset(attributes=)``): every output corner's UVs, colours and morph-target
+deltas are INTERPOLATED (:func:`interpolate_corner_attributes`): the value of the input at the closest
+point of the original rest surface, restricted to the corner's own chart, barycentric over that input
+face's wedges. By default (``"auto"`` with seams = ``"solved"``) the UVs and colours are also in the
+collapse cost and then take each wedge's solved value (the attribute quadric's optimum) where it has
+one; ``attributes="copy"`` keeps the oldest behaviour, the values of the one input wedge the corner
+maps to. Normals are recomputed by the writer, tangents rebuilt from them.
 
 Rigid meshes (``asset.rigid_meshes``: unskinned parts, e.g. parented to joint nodes) are simplified too,
 as one-bone meshes in their rest pose: their motion is rigid, so their rest-space error is their error
