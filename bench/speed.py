@@ -17,6 +17,10 @@ Cases
   cap      MakeHuman subdiv1 -> 10,000 with 16 poses and 1, 2, 4, 8 influences or none
   host     MakeHuman base -> 10 %: the same modules in OpenMesh's DecimaterT vs skinlod's EdgeDecimaterT
            (time and held-out error)
+  attributes  MakeHuman subdiv1 -> 10,000 with 16 poses: attribute-blind, wedge tracking (corner groups),
+           and 2 UV channels in the cost (planar-projected UVs; the file has none)
+
+The cases run replace their entries in --out; the others are kept.
 """
 from __future__ import annotations
 
@@ -66,9 +70,16 @@ def worker(job: dict) -> dict:
         out["triangles"] = int(len(r["faces"]))
     else:
         poses = random_poses(asset, mesh.skin_index, job["poses"], max_angle_deg=45.0, seed=0).matrices
+        extra = {}
+        if job.get("attributes", "none") != "none":  # seam tracking, and planar-projected UVs in the cost
+            extra["corner_groups"] = np.zeros_like(mesh.faces)
+            if job["attributes"] == "uv":
+                lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
+                extra["corner_attributes"] = ((mesh.vertices[:, :2] - lo[:2]) / (hi[:2] - lo[:2]))[mesh.faces]
+                extra["attribute_weights"] = 0.1
         t0 = time.perf_counter()
         r = simplify(mesh.vertices, mesh.faces, mesh.joints, mesh.weights, poses, target_faces=target,
-                     method=job["kind"], max_influences=job.get("cap", 4), host=job.get("host", "edge"))
+                     method=job["kind"], max_influences=job.get("cap", 4), host=job.get("host", "edge"), **extra)
         out["seconds"] = time.perf_counter() - t0
         out["collapses"] = int(r.stats["collapses"])
         out["solves"] = int(r.stats["solves"])
@@ -130,7 +141,7 @@ def main() -> int:
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     ap.add_argument("--quick", action="store_true", help="main case only, one repeat")
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--cases", default="main,poses,size,cap,host")
+    ap.add_argument("--cases", default="main,poses,size,cap,host,attributes")
     ap.add_argument("--out", type=Path, default=REPO / "bench" / "results" / "speed.json")
     args = ap.parse_args()
     if args.worker:
@@ -142,8 +153,10 @@ def main() -> int:
         return 2
     repeat = 1 if args.quick else args.repeat
     cases = ["main"] if args.quick else args.cases.split(",")
-    results: dict = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
-                                 "platform": platform.platform()}, "repeat": repeat}
+    # The cases run replace theirs in an existing results file; the others are kept.
+    results: dict = json.loads(args.out.read_text()) if args.out.exists() else {}
+    results.update({"machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
+                                "platform": platform.platform()}, "repeat": repeat})
 
     if "main" in cases:
         f = str(MAKEHUMAN["subdiv2"])
@@ -188,6 +201,16 @@ def main() -> int:
             caps[str(cap)] = median_of({"file": f, "kind": "skinlod", "target": 10000, "poses": 16, "cap": cap}, repeat)
             print(f"cap {str(cap):5s} {fmt(caps[str(cap)])}", flush=True)
         results["cap"] = caps
+
+    if "attributes" in cases:
+        # What wedge tracking (corner groups) and an attribute cost (2 UV channels) add.
+        f = str(MAKEHUMAN["subdiv1"])
+        modes = {}
+        for mode in ("none", "groups", "uv"):
+            modes[mode] = median_of({"file": f, "kind": "skinlod", "target": 10000, "poses": 16, "attributes": mode},
+                                    repeat)
+            print(f"attributes {mode:6s} {fmt(modes[mode])}", flush=True)
+        results["attributes"] = modes
 
     if "host" in cases:
         # The same modules hosted by OpenMesh's DecimaterT (halfedge-collapse host) vs EdgeDecimaterT.
