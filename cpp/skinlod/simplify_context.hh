@@ -111,7 +111,7 @@ struct SimplifyContext {
   // (the seam rules make that one to one; relaxed, a wedge meeting two is counted merged with both).
   // out: 10 numbers; group: stride() numbers of scratch.
   void merged_attribute_quadric(Mesh::HalfedgeHandle h, double* out, double* group) const {
-    constexpr int kMaxWedges = 64;  // per collapse; more (never seen) are left out of the cost
+    constexpr int kMaxWedges = 256;  // per collapse (a UV-sphere pole has ~2 x valence); more are left out
     int label[kMaxWedges], parent[kMaxWedges];
     int n = 0;
     auto index_of = [&](int l) {
