@@ -454,13 +454,26 @@ def test_missing_file_and_no_skin_messages(tmp_path, capsys):
     ["simplify", "{src}", "-o", "{out}", "--target-faces", "0"],
     ["simplify", "{src}", "-o", "{out}"],  # neither --ratio nor --target-faces
     ["lod", "{src}", "-o", "{out}", "--max-influences", "17"],
+    ["lod", "{src}", "-o", "{out}", "--ratios", "0.1,0.5"],  # levels come finest first
+    ["lod", "{src}", "-o", "{out}", "--ratios", "0.5,,0.2"],
+    ["lod", "{src}", "-o", "{out}", "--ratio", "0.5"],  # no abbreviation of --ratios
+    ["simplify", "{src}", "-o", "{out}", "--ratio", "0.5", "--poses", "anim:0"],
+    ["simplify", "{src}", "-o", "{out}", "--ratio", "0.5", "--poses", "foo:3"],
+    ["simplify", "{src}", "-o", "{out}", "--ratio", "0.5", "--poses", "random:4:400"],
+    ["evaluate", "{src}", "{src}", "--poses", "anim"],
+    ["simplify", "{src}", "-o", "{out}", "--ratio", "0.5", "--crease-angle", "500"],
+    ["simplify", "{src}", "-o", "{out}", "--ratio", "0.5", "--importance-color", "TEXCOORD_0:r=10"],
+    ["simplify", "{src}", "-o", "{out}", "--ratio", "0.5", "--attributes", "solved", "--ignore-seams"],
 ])
 def test_bad_usage_exits_2(tmp_path, capsys, argv):
     source = skinned_strip(tmp_path / "strip.glb")
     digest = sha256(source)
     code, _, err = run_cli(capsys, *[a.format(src=source, out=tmp_path / "out.glb") for a in argv])
     assert code == 2
-    assert err.strip().splitlines()[-1].startswith("skinlod ") and "error:" in err
+    # one line naming the problem, then where to look (not the whole usage block)
+    lines = err.strip().splitlines()
+    assert len(lines) == 2 and lines[0].startswith("skinlod") and "error:" in lines[0], err
+    assert lines[1].startswith("(see 'skinlod")
     assert sha256(source) == digest and not list(tmp_path.glob("out*"))
 
 
@@ -470,7 +483,6 @@ def test_output_equal_to_input_is_refused(tmp_path, capsys):
     digest = sha256(source)
     for argv in (["simplify", source, "-o", source, "--ratio", "0.5"],
                  ["lod", source, "-o", source, "--ratios", "0.5", "--layout", "single"],
-                 ["lod", source, "-o", source, "--ratios", "0.5"],
                  ["simplify", source, "-o", tmp_path / "." / "strip.glb", "--ratio", "0.5"],
                  ["simplify", source, "-o", tmp_path / "out.glb", "--ratio", "0.5", "--timings-json", source]):
         code, _, err = run_cli(capsys, *argv)
@@ -478,6 +490,40 @@ def test_output_equal_to_input_is_refused(tmp_path, capsys):
         assert err.startswith("skinlod: error: ") and len(err.strip().splitlines()) == 1
         assert sha256(source) == digest
     assert sorted(p.name for p in tmp_path.iterdir()) == ["strip.glb"]
+
+
+def test_lod_named_like_the_input_writes_only_the_level_files(tmp_path, capsys):
+    """-o input.glb with one file per level writes input_LOD0.., never input.glb itself: allowed."""
+    source = tmp_path / "strip.glb"
+    skinned_strip(source)
+    digest = sha256(source)
+    code, _, err = run_cli(capsys, "lod", source, "-o", source, "--ratios", "0.5", "-q")
+    assert code == 0, err
+    assert sha256(source) == digest
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["strip.glb", "strip_LOD0.glb", "strip_LOD1.glb"]
+
+
+def test_output_inside_a_file_is_a_clear_error(tmp_path, capsys):
+    source = skinned_strip(tmp_path / "strip.glb")
+    code, _, err = run_cli(capsys, "simplify", source, "-o", tmp_path / "strip.glb" / "x.glb", "--ratio", "0.5")
+    assert code == 1 and "is a file, not a folder" in err and len(err.strip().splitlines()) == 1
+
+
+def test_budget_notes_only_when_a_level_is_really_off(capsys):
+    """RiggedSimple at 10 %: 18 triangles for 19 (a closed mesh loses two per collapse) is on budget;
+    a weight on an attribute the file lacks is reported, not silently dropped."""
+    from conftest import data_file
+
+    source = data_file("khronos/RiggedSimple.glb")
+    code, out, _ = run_cli(capsys, "lod", source, "-o", "/dev/null/unused.glb", "--ratios", "0.5,0.1")
+    assert code == 1  # /dev/null is not a folder: refused before any work
+    import tempfile
+    with tempfile.TemporaryDirectory() as tmp:
+        code, out, err = run_cli(capsys, "lod", source, "-o", f"{tmp}/r.glb", "--ratios", "0.5,0.1",
+                                 "--attribute-weight", "COLOR_0=0.3")
+    assert code == 0, err
+    assert "could not remove more" not in out
+    assert "attribute weight of COLOR_0 has no effect: no mesh has a COLOR_0 attribute" in out
 
 
 @pytest.mark.parametrize("command", ["simplify", "lod", "inspect", "evaluate", "demo"])

@@ -116,7 +116,8 @@ def test_color_mask_parses_and_rejects():
     assert parse_color_mask("COLOR_0") == ("COLOR_0", 0, 9.0)
     assert parse_color_mask("COLOR_1:b=4") == ("COLOR_1", 2, 3.0)
     assert parse_color_mask("COLOR_0:3") == ("COLOR_0", 3, 9.0)
-    for bad in ("TEXCOORD_0", "COLOR_0:x", "COLOR_0:r=0.5", "COLOR_0=abc", "COLOR_0:7"):
+    assert parse_color_mask("COLOR_0:g=0.5") == ("COLOR_0", 1, -0.5)  # painted goes first
+    for bad in ("TEXCOORD_0", "COLOR_0:x", "COLOR_0:r=0", "COLOR_0=abc", "COLOR_0:7"):
         with pytest.raises(InputError, match="importance colour"):
             parse_color_mask(bad)
 
@@ -157,6 +158,9 @@ def test_cli_importance_color_and_attribute_weight(tmp_path):
                  "--attribute-weight", "TEXCOORD_0=0.2,MORPH=1"]) == 0
     assert out.exists() and source.read_bytes() == before
     assert main(["simplify", str(source), "-o", str(out), "--ratio", "0.3", "-q", "--importance-color", "COLOR_3"]) == 1
+    with pytest.raises(SystemExit) as exit_info:  # bad syntax is bad usage
+        main(["simplify", str(source), "-o", str(out), "--ratio", "0.3", "--importance-color", "COLOR_0:x"])
+    assert exit_info.value.code == 2
     with pytest.raises(SystemExit) as exit_info:
         main(["simplify", str(source), "-o", str(out), "--ratio", "0.3", "--attribute-weight", "NORMAL=1"])
     assert exit_info.value.code == 2

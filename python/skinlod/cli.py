@@ -28,10 +28,10 @@ Every triangle mesh is simplified: skinned meshes over the example poses, rigid 
 their rest pose; the file's triangle budget is shared by its meshes (a mesh that cannot go lower passes
 the rest to the others). --skinned-only leaves the rigid parts as they are.
 
-pose specs (--poses): 'anim:N' N frames uniform in time over all clips; 'distinct:N' the N most
-distinct frames; 'random:N[:DEG[:SEED]]' seeded random joint rotations up to DEG degrees;
-'rest'; join with '+', e.g. 'anim:16+random:8'. Default 'auto': anim:16, or random:16:45 for
-files without animation.
+pose specs (--poses): 'anim:N[:CLIP]' N frames uniform in time over all clips (or the clip named or
+numbered CLIP); 'distinct:N[:CLIP]' the N most distinct frames; 'random:N[:DEG[:SEED]]' seeded random
+joint rotations up to DEG degrees; 'rest'; join with '+', e.g. 'anim:16+random:8' or 'anim:8:Walk'.
+Default 'auto': anim:16, or random:16:45 for files without animation.
 """
 
 EPILOG_LOD = """\
@@ -81,7 +81,46 @@ def _ratio(text: str) -> float:
 
 
 def _ratios(text: str) -> list[float]:
-    return [_ratio(t) for t in text.split(",") if t.strip()]
+    items = text.split(",")
+    if any(not t.strip() for t in items):
+        raise argparse.ArgumentTypeError(f"an empty ratio in {text!r}")
+    values = [_ratio(t) for t in items]
+    if any(b >= a for a, b in zip(values, values[1:])):
+        raise argparse.ArgumentTypeError(f"ratios must decrease from LOD1 to the last level, got {text}")
+    return values
+
+
+def _pose_spec(text: str) -> str:
+    """The syntax of a pose spec ('auto' or terms); what depends on the file is checked on reading it."""
+    if text == "auto":
+        return text
+    from skinlod.poses import pose_spec_terms
+
+    try:
+        pose_spec_terms(text)
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def _crease_angle(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not 0.0 <= value <= 180.0:
+        raise argparse.ArgumentTypeError(f"an angle in degrees in [0, 180], got {text!r}")
+    return value
+
+
+def _color_mask(text: str) -> str:
+    from skinlod.pipeline import parse_color_mask
+
+    try:
+        parse_color_mask(text)
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
 
 
 def _positive_int(text: str) -> int:
@@ -134,7 +173,8 @@ def _add_simplify_options(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--max-influences", type=_influences, default=4, metavar="N",
                    help="at most N bones per vertex on every level, 1..16 or 'none' (default 4)")
-    p.add_argument("--poses", default="auto", metavar="SPEC", help="example poses (see below; default auto)")
+    p.add_argument("--poses", type=_pose_spec, default="auto", metavar="SPEC",
+                   help="example poses (see below; default auto)")
     p.add_argument("--method", choices=list(METHODS), default="skinlod",
                    help="skinlod (default: Landreneau & Schaefer), or a baseline for comparison")
     p.add_argument("--weights-type", choices=["float", "u8", "u16"], default="float",
@@ -144,7 +184,7 @@ def _add_simplify_options(p: argparse.ArgumentParser) -> None:
                         "(default), or copy each corner's source normal (custom-normal hard-surface models)")
     p.add_argument("--ignore-seams", action="store_true",
                    help="let UV, colour, morph and material seams move (lower geometric error, textures may swim)")
-    p.add_argument("--crease-angle", type=float, metavar="DEG",
+    p.add_argument("--crease-angle", type=_crease_angle, metavar="DEG",
                    help="also keep hard normal edges sharper than DEG degrees as seams")
     p.add_argument("--free-borders", action="store_true", help="let open borders (holes, part edges) erode")
     p.add_argument("--attributes", choices=["auto", "solved", "interpolate", "copy"], default="auto",
@@ -160,7 +200,7 @@ def _add_simplify_options(p: argparse.ArgumentParser) -> None:
                    help="stop at the face count where the seam rules stall instead of relaxing them")
     p.add_argument("--importance", type=_importance, metavar="JOINT=F,...",
                    help="scale the cost around these joints and their children, e.g. head=4,hand_L=2")
-    p.add_argument("--importance-color", metavar="ATTR[:CH][=F]",
+    p.add_argument("--importance-color", type=_color_mask, metavar="ATTR[:CH][=F]",
                    help="scale the cost by a painted vertex colour: 1 + (F - 1) x the channel's value, e.g. "
                         "COLOR_0:r=10 (channel r/g/b/a, default r; F default 10)")
     p.add_argument("--lock-joints", type=lambda t: [x for x in t.split(",") if x], metavar="J1,J2",
@@ -173,9 +213,17 @@ def _add_simplify_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no report")
 
 
+class _Parser(argparse.ArgumentParser):
+    """One line on bad usage (exit 2) pointing to --help, not the whole usage block."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message}\n(see '{self.prog} --help')\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog=PROG,
+        allow_abbrev=False,
         description="Levels of detail for skinned glTF characters that still look right when they animate "
         "(Landreneau & Schaefer 2009: per-pose quadrics, new rest positions AND new skin weights).",
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -184,7 +232,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
-    p = sub.add_parser("simplify", help="simplify every mesh of a file to one level",
+    p = sub.add_parser("simplify", allow_abbrev=False, help="simplify every mesh of a file to one level",
                        formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG_SIMPLIFY)
     p.add_argument("input", type=Path, help="input .glb or .gltf")
     p.add_argument("-o", "--output", type=Path, required=True, help="output .glb or .gltf (never the input)")
@@ -195,7 +243,7 @@ def build_parser() -> argparse.ArgumentParser:
                              "skinned meshes with --skinned-only)")
     _add_simplify_options(p)
 
-    p = sub.add_parser("lod", help="write an LOD chain from one decimation run",
+    p = sub.add_parser("lod", allow_abbrev=False, help="write an LOD chain from one decimation run",
                        formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG_LOD + "\n" + EPILOG_SIMPLIFY.split("\n\n", 1)[1])
     p.add_argument("input", type=Path, help="input .glb or .gltf")
     p.add_argument("-o", "--output", type=Path, required=True,
@@ -206,26 +254,26 @@ def build_parser() -> argparse.ArgumentParser:
                    help="one file per level (default) or all levels in one file as sibling meshes _LOD0, _LOD1, ...")
     _add_simplify_options(p)
 
-    p = sub.add_parser("inspect", help="what a skinned file holds: triangles, joints, influences, weights, topology",
+    p = sub.add_parser("inspect", allow_abbrev=False, help="what a skinned file holds: triangles, joints, influences, weights, topology",
                        formatter_class=argparse.RawDescriptionHelpFormatter,
                        epilog="examples:\n  skinlod inspect CesiumMan.glb\n"
                               "  skinlod inspect RobotExpressive.glb --json > robot.json\n")
     p.add_argument("input", type=Path, help="input .glb or .gltf")
     p.add_argument("--json", action="store_true", help="machine-readable output")
 
-    p = sub.add_parser("evaluate", help="surface error of a simplified file against its original, over poses",
+    p = sub.add_parser("evaluate", allow_abbrev=False, help="surface error of a simplified file against its original, over poses",
                        formatter_class=argparse.RawDescriptionHelpFormatter,
                        epilog="examples:\n  skinlod evaluate CesiumMan.glb CesiumMan_LOD2.glb --poses anim:32\n"
                               "  skinlod evaluate body.glb body_lo.glb --poses random:16:40:7 --json\n"
                               "  skinlod evaluate Fox.glb fox_skinlod.glb fox_static.glb --plot fox.png   # methods side by side\n")
     p.add_argument("original", type=Path, help="the input file the LODs were made from")
     p.add_argument("simplified", type=Path, nargs="+", help="one or more simplified files (e.g. one per method)")
-    p.add_argument("--poses", default="auto", metavar="SPEC",
+    p.add_argument("--poses", type=_pose_spec, default="auto", metavar="SPEC",
                    help="test poses (default: 32 held-out animation frames, or 32 random poses with seed 1000)")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.add_argument("--plot", type=Path, metavar="PNG", help="write the error per pose as a plot (needs matplotlib)")
 
-    p = sub.add_parser("demo", help="build the project's procedural creature, simplify it into an LOD chain, report",
+    p = sub.add_parser("demo", allow_abbrev=False, help="build the project's procedural creature, simplify it into an LOD chain, report",
                        formatter_class=argparse.RawDescriptionHelpFormatter,
                        epilog="examples:\n  skinlod demo\n  skinlod demo -o /tmp/creature --quiet\n")
     p.add_argument("-o", "--output", type=Path, default=Path("demo_out"), help="output folder (default demo_out)")
@@ -256,6 +304,16 @@ def _check_io_paths(input_path: Path, outputs: Sequence[Path]) -> None:
             raise InputError(f"{output}: the output must end in .glb or .gltf")
         if _same_file(output, input_path) or output.resolve() == input_path.resolve():
             raise InputError(f"{output}: refusing to overwrite the input file")
+        _check_folder(output)
+
+
+def _check_folder(path: Path) -> None:
+    """The folder ``path`` goes in can be made: no part of it is an existing file."""
+    for parent in path.resolve().parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise InputError(f"{path}: {parent} is a file, not a folder")
+            break
 
 
 def _lod_paths(output: Path, count: int) -> list[Path]:
@@ -304,7 +362,7 @@ def cmd_simplify(args, ratios: list[float | int], paths: list[Path], layout: str
     from skinlod.io import read_gltf, write_gltf
     from skinlod.pipeline import simplify_asset
 
-    _check_io_paths(args.input, [args.output, *paths])
+    _check_io_paths(args.input, paths)
     if args.timings_json is not None:
         if _same_file(args.timings_json, args.input) or args.timings_json.resolve() in {p.resolve() for p in paths}:
             raise InputError(f"{args.timings_json}: --timings-json must not be the input or an output")
@@ -408,6 +466,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
+        if args.command in ("simplify", "lod") and args.ignore_seams and (
+                args.attributes == "solved" or args.attribute_weight):
+            parser.error("--attributes solved and --attribute-weight need the seams (drop --ignore-seams)")
         if args.command == "simplify":
             level = args.ratio if args.ratio is not None else args.target_faces
             return cmd_simplify(args, [level], [args.output], "files")

@@ -333,7 +333,8 @@ COLOR_CHANNELS = {"r": 0, "g": 1, "b": 2, "a": 3}
 
 def parse_color_mask(text: str) -> tuple[str, int, float]:
     """``"ATTR[:CHANNEL][=FACTOR]"`` -> (attribute, channel, scale) for :func:`color_importance`: channel
-    r/g/b/a or 0-3 (default r), FACTOR > 1 the importance at full paint (default 10, scale FACTOR - 1)."""
+    r/g/b/a or 0-3 (default r), FACTOR > 0 the importance at full paint (default 10, scale FACTOR - 1;
+    below 1 the painted region goes first)."""
     head, sep, factor_text = text.partition("=")
     name, _, channel_text = head.partition(":")
     if not name.startswith("COLOR_"):
@@ -348,8 +349,8 @@ def parse_color_mask(text: str) -> tuple[str, int, float]:
         factor = float(factor_text) if sep else 10.0
     except ValueError:
         factor = float("nan")
-    if not (np.isfinite(factor) and factor >= 1.0):
-        raise InputError(f"importance colour: FACTOR must be a number >= 1, got {factor_text!r}")
+    if not (np.isfinite(factor) and factor > 0.0):
+        raise InputError(f"importance colour: FACTOR must be a number > 0, got {factor_text!r}")
     return name, channel, factor - 1.0
 
 
@@ -845,6 +846,7 @@ def simplify_asset(
         raise InputError(f"attributes must be auto or one of {', '.join(ATTRIBUTE_MODES)}; got {attributes!r}")
     if method not in METHODS:
         raise InputError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
+    user_weights = attribute_weights
     mode_default = DEFAULT_COST_BY_MODE[attributes]
     if attribute_weights is None:
         attribute_weights = mode_default
@@ -891,6 +893,8 @@ def simplify_asset(
         except _RigidFailure as failure:
             rigid.remove(failure.mesh)
             notes.append(f"rigid mesh {failure.mesh.name!r} left unchanged: {failure.error}")
+    if user_weights is not None:
+        notes += _unused_weights(asset, jobs, user_weights)
     run.pose_labels = pose_labels
     run.untouched_triangles = max(all_triangles(asset.gltf) - sum(len(m.faces) for m in jobs), 0)
     if run.untouched_triangles:
@@ -899,6 +903,21 @@ def simplify_asset(
     run.report = notes + run.report
     run.seconds = {"poses": pose_seconds, "decimate": time.perf_counter() - t0}
     return run
+
+
+def _unused_weights(asset: Asset, jobs: Sequence[SkinnedMesh], attribute_weights) -> list[str]:
+    """Report lines for attribute weights the user set on attributes no mesh has."""
+    if not isinstance(attribute_weights, dict):
+        return []
+    lines = []
+    for name, w in attribute_weights.items():
+        if not w:
+            continue
+        has = any(m.morph_targets if name == "MORPH" else name in m.wedge_attributes for m in jobs)
+        if not has:
+            what = "morph targets" if name == "MORPH" else f"a {name} attribute"
+            lines.append(f"attribute weight of {name} has no effect: no mesh has {what}")
+    return lines
 
 
 class _RigidFailure(Exception):
@@ -917,6 +936,8 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
     if len(jobs) == 0 or face_counts.sum() == 0:
         raise InputError(f"{asset.path.name}: no triangles to simplify")
     level_ratios, totals = _budgets(int(face_counts.sum()), ratios)
+    if any(b > a for a, b in zip(totals, totals[1:])):  # one greedy run makes the levels finest first
+        raise InputError(f"levels must not grow from the first to the last: budgets {totals} for {list(ratios)}")
     run = LodRun(meshes=[], ratios=level_ratios, pose_labels={}, budgets=totals)
     identity = np.eye(4)[None, None]
     groups = [corner_groups(m, normal_crease_deg) for m in jobs]
@@ -989,7 +1010,10 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
             run.report.append(f"{mesh.name}: no legal collapse left at {lods.reached[i]} triangles "
                               f"(level {i}: target {lods.targets[i]})")
     for i, (total, budget) in enumerate(zip(run.triangle_counts(), totals)):
-        if abs(total - budget) > 0.02 * budget:
-            run.report.append(f"level {i}: {total} triangles for a budget of {budget} "
-                              f"({100 * (total - budget) / budget:+.1f} %): the meshes could not remove more")
+        # A collapse removes two triangles (one at a border): a level can land one or two off.
+        if abs(total - budget) <= max(0.02 * budget, 2):
+            continue
+        why = "the meshes could not remove more" if total > budget else "the last collapses removed more than asked"
+        run.report.append(f"level {i}: {total} triangles for a budget of {budget} "
+                          f"({100 * (total - budget) / budget:+.1f} %): {why}")
     return run

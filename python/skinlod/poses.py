@@ -308,33 +308,55 @@ POSE_SPEC_HELP = ("pose spec: terms joined by '+': 'rest', 'anim:N[:CLIP]' (unif
                   "'distinct:N[:CLIP]' (most different frames), 'random:N[:MAX_DEG[:SEED]]'")
 
 
-def parse_pose_spec(spec: str, asset: Asset, skin_index: int, seed: int = 0) -> PoseSet:
-    """Poses from a spec such as ``"anim:16"``, ``"distinct:16"``, ``"random:32:45"``,
-    ``"anim:16+random:8"`` or ``"rest"`` (see ``POSE_SPEC_HELP``). The i-th random term without its
-    own seed uses ``seed + i``."""
+def pose_spec_terms(spec: str) -> list[tuple]:
+    """The terms of a pose spec, checked without an asset (syntax, counts >= 1, angles in [0, 180]):
+    ``("rest",)``, ``("anim" | "distinct", count, clip or None)``, ``("random", count, max_deg, seed or None)``.
+    InputError naming the bad term otherwise."""
     if not isinstance(spec, str) or not spec.strip():
         raise InputError(f"empty pose spec; {POSE_SPEC_HELP}")
-    sets = []
-    random_terms = 0
+    terms: list[tuple] = []
     for term in spec.split("+"):
         parts = [p.strip() for p in term.strip().split(":")]
         kind = parts[0].lower()
         try:
             if kind == "rest" and len(parts) == 1:
-                sets.append(rest_pose(asset, skin_index))
-            elif kind in ("anim", "distinct") and len(parts) in (2, 3):
-                clips = [int(parts[2]) if parts[2].isdigit() else parts[2]] if len(parts) == 3 else None
-                strategy = "uniform" if kind == "anim" else "distinct"
-                sets.append(animation_frames(asset, skin_index, int(parts[1]), strategy, clips))
+                terms.append(("rest",))
+                continue
+            if kind in ("anim", "distinct") and len(parts) in (2, 3) and all(parts):
+                clip = (int(parts[2]) if parts[2].isdigit() else parts[2]) if len(parts) == 3 else None
+                terms.append((kind, int(parts[1]), clip))
             elif kind == "random" and 2 <= len(parts) <= 4:
                 angle = float(parts[2]) if len(parts) > 2 else 45.0
-                term_seed = int(parts[3]) if len(parts) > 3 else seed + random_terms
-                random_terms += 1
-                sets.append(random_poses(asset, skin_index, int(parts[1]), angle, term_seed))
+                if not 0.0 <= angle <= 180.0:
+                    raise InputError(f"pose spec term {term!r}: MAX_DEG must be in [0, 180], got {parts[2]}")
+                terms.append(("random", int(parts[1]), angle, int(parts[3]) if len(parts) > 3 else None))
             else:
                 raise ValueError
         except ValueError as exc:
             if isinstance(exc, InputError):
                 raise
             raise InputError(f"cannot read pose spec term {term!r}; {POSE_SPEC_HELP}") from None
+        if terms[-1][1] < 1:
+            raise InputError(f"pose spec term {term!r}: the pose count N must be at least 1")
+    return terms
+
+
+def parse_pose_spec(spec: str, asset: Asset, skin_index: int, seed: int = 0) -> PoseSet:
+    """Poses from a spec such as ``"anim:16"``, ``"distinct:16"``, ``"random:32:45"``,
+    ``"anim:16+random:8"``, ``"anim:8:Walk"`` or ``"rest"`` (see ``POSE_SPEC_HELP``). The i-th random
+    term without its own seed uses ``seed + i``."""
+    sets = []
+    random_terms = 0
+    for term in pose_spec_terms(spec):
+        if term[0] == "rest":
+            sets.append(rest_pose(asset, skin_index))
+        elif term[0] in ("anim", "distinct"):
+            strategy = "uniform" if term[0] == "anim" else "distinct"
+            sets.append(animation_frames(asset, skin_index, term[1], strategy,
+                                         None if term[2] is None else [term[2]]))
+        else:
+            _, count, angle, term_seed = term
+            sets.append(random_poses(asset, skin_index, count, angle, seed + random_terms if term_seed is None
+                                     else term_seed))
+            random_terms += 1
     return union(*sets)
