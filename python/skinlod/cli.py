@@ -90,17 +90,26 @@ def _ratios(text: str) -> list[float]:
     return values
 
 
-def _pose_spec(text: str) -> str:
-    """The syntax of a pose spec ('auto' or terms); what depends on the file is checked on reading it."""
-    if text == "auto":
-        return text
-    from skinlod.poses import pose_spec_terms
-
+def _checked_by(check: Callable[[str], object], text: str) -> str:
+    """``text`` if ``check`` accepts it; its InputError as argparse's usage error (exit 2) otherwise."""
     try:
-        pose_spec_terms(text)
+        check(text)
     except InputError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
     return text
+
+
+def _pose_spec(text: str) -> str:
+    """The syntax of a pose spec ('auto' or terms); what depends on the file is checked on reading it."""
+    from skinlod.poses import pose_spec_terms
+
+    return text if text == "auto" else _checked_by(pose_spec_terms, text)
+
+
+def _color_mask(text: str) -> str:
+    from skinlod.pipeline import parse_color_mask
+
+    return _checked_by(parse_color_mask, text)
 
 
 def _crease_angle(text: str) -> float:
@@ -111,16 +120,6 @@ def _crease_angle(text: str) -> float:
     if not 0.0 <= value <= 180.0:
         raise argparse.ArgumentTypeError(f"an angle in degrees in [0, 180], got {text!r}")
     return value
-
-
-def _color_mask(text: str) -> str:
-    from skinlod.pipeline import parse_color_mask
-
-    try:
-        parse_color_mask(text)
-    except InputError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-    return text
 
 
 def _positive_int(text: str) -> int:
