@@ -314,7 +314,8 @@ def test_layout_single(tmp_path, capsys):
     result = gltf_of(out).gltf
     names = [m["name"] for m in result["meshes"]]
     for mesh in original["meshes"]:
-        for level in range(3):
+        assert names.count(mesh["name"]) == 1  # level 0 keeps its name
+        for level in (1, 2):
             assert names.count(f"{mesh['name']}_LOD{level}") == 1
     # Each level of a skinned mesh is instanced with the original node's skin; rigid levels have none.
     node_skin = {}
@@ -323,7 +324,7 @@ def test_layout_single(tmp_path, capsys):
             node_skin[result["meshes"][node["mesh"]]["name"]] = node.get("skin")
     original_skin = {original["meshes"][n["mesh"]]["name"]: n.get("skin") for n in original["nodes"] if "mesh" in n}
     for name, skin in original_skin.items():
-        assert [node_skin[f"{name}_LOD{level}"] for level in range(3)] == [skin] * 3
+        assert [node_skin[name], node_skin[f"{name}_LOD1"], node_skin[f"{name}_LOD2"]] == [skin] * 3
     assert skin_signature(gltf_of(out)) == skin_signature(gltf_of(source))
 
 
@@ -579,3 +580,19 @@ def test_seam_importance_and_lock_options(tmp_path, capsys):
     assert code == 1 and "no joint named 'nosuchjoint'" in err
     code, _, err = run_cli(capsys, "lod", source, "-o", out, "--importance", "head")
     assert code == 2 and "JOINT=FACTOR" in err
+
+
+def test_evaluate_an_msft_lod_file_lists_every_level_and_says_what_it_skips(tmp_path, capsys):
+    """RobotExpressive in one file (--layout single): level 0 keeps the names, levels 1.. are
+    <name>_LOD<i>; evaluate reports both and says that its 12 rigid parts are not evaluated."""
+    source = data_file("threejs/RobotExpressive.glb")
+    out = tmp_path / "robot.glb"
+    code, _, err = run_cli(capsys, "lod", source, "-o", out, "--ratios", "0.5", "--layout", "single", "-q")
+    assert code == 0, err
+    code, stdout, err = run_cli(capsys, "evaluate", source, out, "--poses", "random:2", "--plot",
+                                tmp_path / "new" / "plot.png")
+    assert code == 0, err
+    rows = [line.split()[1] for line in stdout.splitlines() if line.startswith("robot.glb")]
+    assert rows == ["Hand.R", "Hand.R_LOD1", "Hand.L", "Hand.L_LOD1"], stdout
+    assert "note: 12 rigid (unskinned) meshes of the original not evaluated" in stdout
+    assert (tmp_path / "new" / "plot.png").exists()

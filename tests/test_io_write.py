@@ -238,21 +238,22 @@ def test_lod_siblings_layout(tmp_path):
     again = read_gltf(out)
     doc = again.gltf
     names = [m.get("name") for m in doc["meshes"]]
-    assert names == ["fox1_LOD0", "fox1_LOD1", "fox1_LOD2"]
+    assert names == ["fox1", "fox1_LOD1", "fox1_LOD2"]  # level 0 keeps the names engines look up
     node_index = mesh.node_indices[0]
     base = asset.gltf["nodes"][node_index]["name"]
+    assert doc["nodes"][node_index]["name"] == base
     lod_nodes = {n["name"]: i for i, n in enumerate(doc["nodes"])}
-    assert doc["nodes"][node_index]["name"] == f"{base}_LOD0"
-    parent_of = {c: i for i, n in enumerate(doc["nodes"]) for c in n.get("children", [])}
-    roots = doc["scenes"][0]["nodes"]
-    for level in (1, 2):
-        sibling = lod_nodes[f"{base}_LOD{level}"]
+    ids = [lod_nodes[f"{base}_LOD{level}"] for level in (1, 2)]
+    # MSFT_lod: the original node lists its levels, which stay out of the scene graph (a viewer
+    # without the extension draws level 0 only)
+    assert doc["nodes"][node_index]["extensions"]["MSFT_lod"] == {"ids": ids}
+    assert "MSFT_lod" in doc["extensionsUsed"] and "MSFT_lod" not in doc.get("extensionsRequired", [])
+    in_graph = {c for n in doc["nodes"] for c in n.get("children", [])} | set(doc["scenes"][0]["nodes"])
+    for level, sibling in zip((1, 2), ids):
         node = doc["nodes"][sibling]
         assert node["skin"] == asset.gltf["nodes"][node_index]["skin"] and node["mesh"] == level
-        assert parent_of.get(sibling) == parent_of.get(node_index)
-        assert (sibling in roots) == (node_index in roots)
-        for key in ("translation", "rotation", "scale", "matrix"):
-            assert node.get(key) == asset.gltf["nodes"][node_index].get(key)
+        assert sibling not in in_graph
+        assert not any(key in node for key in ("translation", "rotation", "scale", "matrix"))  # skinned: ignored
     assert [len(m.faces) for m in again.meshes] == [576, 288, 288]
     assert all(m.skin_index == 0 for m in again.meshes)
     assert any("level 1 288 triangles" in line for line in report)

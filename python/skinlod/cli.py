@@ -37,7 +37,7 @@ Default 'auto': anim:16, or random:16:45 for files without animation.
 EPILOG_LOD = """\
 examples:
   skinlod lod CesiumMan.glb -o out/CesiumMan.glb --ratios 0.5,0.25,0.1  # out/CesiumMan_LOD0.glb ... _LOD3.glb
-  skinlod lod Fox.glb -o Fox_lods.glb --ratios 0.5,0.2 --layout single  # one file, meshes <name>_LOD0..2
+  skinlod lod Fox.glb -o Fox_lods.glb --ratios 0.5,0.2 --layout single  # one file: MSFT_lod levels <name>_LOD1..2
   skinlod lod RobotExpressive.glb -o out/robot.glb --ratios 0.5,0.25,0.1 --timings-json out/t.json
 
 LOD0 is the input at full detail (with the influence cap applied); LOD1.. are the ratios, all from
@@ -250,7 +250,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ratios", type=_ratios, default=[0.5, 0.25, 0.1, 0.05], metavar="R1,R2,...",
                    help="triangle ratios of LOD1, LOD2, ... (default 0.5,0.25,0.1,0.05)")
     p.add_argument("--layout", choices=["files", "single"], default="files",
-                   help="one file per level (default) or all levels in one file as sibling meshes _LOD0, _LOD1, ...")
+                   help="one file per level (default), or one file where each mesh node lists its levels "
+                        "<node>_LOD1, _LOD2, ... in the MSFT_lod extension (level 0 keeps the names)")
     _add_simplify_options(p)
 
     p = sub.add_parser("inspect", allow_abbrev=False, help="what a skinned file holds: triangles, joints, influences, weights, topology",
@@ -323,7 +324,7 @@ def _levels_text(values: Sequence[int]) -> str:
     return "/".join(str(v) for v in values)
 
 
-def _print_report(run, paths: Sequence[Path], quiet: bool) -> None:
+def _print_report(run, paths: Sequence[Path | str], quiet: bool) -> None:
     if quiet:
         return
     for line in run.report:
@@ -390,7 +391,8 @@ def cmd_simplify(args, ratios: list[float | int], paths: list[Path], layout: str
             write_gltf(asset, path, {k: [v[i]] for k, v in replacements.items()}, layout="replace",
                        weights_type=args.weights_type, normals=args.normals, normal_weighting="angle")
     run.seconds["write"] = time.perf_counter() - t0
-    _print_report(run, paths if layout != "single" else paths * len(run.ratios), args.quiet)
+    labels = paths if layout != "single" else [f"{paths[0]} LOD{i}" for i in range(len(run.ratios))]
+    _print_report(run, labels, args.quiet)
     if args.timings_json is not None:
         args.timings_json.parent.mkdir(parents=True, exist_ok=True)
         args.timings_json.write_text(json.dumps(_timings(args, run, paths, layout), indent=2) + "\n")
@@ -430,17 +432,26 @@ def cmd_evaluate(args) -> int:
     for path in (args.original, *args.simplified):
         if not path.exists():
             raise InputError(f"{path}: no such file")
+    if args.plot:  # before the work, as for -o: the folder is made, a file in the way is an error
+        _check_folder(args.plot)
+        args.plot.parent.mkdir(parents=True, exist_ok=True)
     table = evaluate_files(args.original, args.simplified, poses=args.poses)
     if args.json:
         print(json.dumps(table, indent=2, default=_json_default))
     else:
         n_poses = len(next(iter(table["pose_labels"].values())))
         print(f"{n_poses} test poses ({args.poses}); errors in % of the original's rest bounding-box diagonal")
+        rigid = table.get("rigid_meshes_skipped", 0)
+        if rigid:
+            print(f"note: {rigid} rigid (unskinned) mesh{'es' if rigid > 1 else ''} of the original not evaluated "
+                  "(only skinned meshes are posed here)")
+        names = [Path(e["file"]).name for e in table["files"]]
+        shown = names if len(set(names)) == len(names) else [e["file"] for e in table["files"]]
         print(f"{'file':32s} {'mesh':24s} {'triangles':>15s} {'RMS mean':>9s} {'RMS worst':>9s} {'max mean':>9s} {'max worst':>9s}")
-        for entry in table["files"]:
+        for entry, label in zip(table["files"], shown):
             for mesh in entry["meshes"]:
                 tris = f"{mesh['original_faces']}->{mesh['simplified_faces']}"
-                print(f"{Path(entry['file']).name[:32]:32s} {mesh['name'][:24]:24s} {tris:>15s} "
+                print(f"{label[-32:]:32s} {mesh['name'][:24]:24s} {tris:>15s} "
                       f"{mesh['mean_rms_percent']:9.4f} {max(mesh['rms_percent']):9.4f} "
                       f"{mesh['mean_max_percent']:9.4f} {max(mesh['max_percent']):9.4f}")
     if args.plot:

@@ -410,12 +410,13 @@ def _test_poses(asset, skin_index: int, spec: str):
 
 
 def _match(original_mesh, candidates):
-    """The simplified file's meshes standing for an original mesh: same name, or <name>_LOD<i>."""
+    """The simplified file's meshes standing for an original mesh: same name (level 0 of an LOD file),
+    and <name>_LOD<i> (its coarser levels, `skinlod lod --layout single`)."""
     import re
 
     exact = [m for m in candidates if m.name == original_mesh.name]
     lods = [m for m in candidates if re.fullmatch(re.escape(original_mesh.name) + r"_LOD\d+", m.name or "")]
-    return lods or exact or ([candidates[0]] if len(candidates) == 1 else [])
+    return (exact + lods) or ([candidates[0]] if len(candidates) == 1 else [])
 
 
 def evaluate_files(original_path, simplified_paths, *, poses: str = "auto", samples_per_pose: int = DEFAULT_SAMPLES,
@@ -436,7 +437,9 @@ def evaluate_files(original_path, simplified_paths, *, poses: str = "auto", samp
     original = read_gltf(original_path)
     pose_sets = {m.skin_index: _test_poses(original, m.skin_index, poses) for m in original.meshes}
     table: dict[str, Any] = {"original": str(original_path), "poses": poses,
-                             "pose_labels": {int(k): v.labels for k, v in pose_sets.items()}, "files": []}
+                             "pose_labels": {int(k): v.labels for k, v in pose_sets.items()}, "files": [],
+                             # Unskinned parts are not posed here (their motion is rigid: rest error = error).
+                             "rigid_meshes_skipped": len([m for m in original.rigid_meshes if len(m.faces)])}
     for path in simplified_paths:
         simplified = read_gltf(path)
         entry: dict[str, Any] = {"file": str(path), "meshes": []}

@@ -41,8 +41,9 @@ def write_gltf(asset: Asset, out_path: str | Path,
     ``replacements`` maps a skinned or rigid mesh's ``mesh_index`` (see :attr:`Asset.rigid_meshes`) to one
     level or a list of levels of geometry; rigid meshes are written without JOINTS_n / WEIGHTS_n.
     ``layout="replace"`` writes level 0 in place of the mesh's triangle primitives; ``"lod_siblings"``
-    renames the mesh and its nodes ``*_LOD0`` (level 0) and adds, for each level i >= 1, a mesh
-    ``<name>_LOD<i>`` instanced by a node ``<node>_LOD<i>`` (same skin, parent and transform).
+    writes level 0 there too (names unchanged) and adds, for each level i >= 1, a mesh ``<name>_LOD<i>``
+    instanced by a node ``<node>_LOD<i>`` (same skin and transform) that the original node lists in its
+    ``MSFT_lod`` extension: viewers without the extension draw level 0 only, engines with it switch.
     ``weights_type``: float32, or normalized u8/u16 whose rows sum exactly to 255/65535.
     ``normals``: "recompute" (area-weighted over the new geometry, hard edges kept; TANGENT, where a
     primitive had it, rebuilt from the new normals and the normal texture's UVs in the MikkTSpace
@@ -90,11 +91,6 @@ def write_gltf(asset: Asset, out_path: str | Path,
                 doc["meshes"][mesh_index]["primitives"] = merged
             else:
                 _add_lod_sibling(doc, mesh, level, merged)
-        if layout == "lod_siblings":
-            doc["meshes"][mesh_index]["name"] = f"{mesh.name}_LOD0"
-            for node_index in mesh.node_indices:
-                node = doc["nodes"][node_index]
-                node["name"] = f"{node.get('name') or f'node{node_index}'}_LOD0"
         report.append(f"mesh {mesh.name!r}: wrote " + ", ".join(
             f"level {i} {len(g.faces)} triangles" for i, g in enumerate(levels[:len(built)])))
 
@@ -572,7 +568,7 @@ def _merge_primitives(original: list[dict], rebuilt: dict[int, dict], mesh: Skin
 
 
 def _add_lod_sibling(doc: dict, mesh: SkinnedMesh, level: int, primitives: list[dict]) -> None:
-    """A new mesh ``<name>_LOD<level>`` and, per instancing node, a sibling node using it."""
+    """A new mesh ``<name>_LOD<level>`` and, per instancing node, an MSFT_lod node using it."""
     source_mesh = doc["meshes"][mesh.mesh_index]
     new_mesh: dict = {"name": f"{mesh.name}_LOD{level}", "primitives": primitives}
     for key in ("weights", "extras"):
@@ -584,21 +580,21 @@ def _add_lod_sibling(doc: dict, mesh: SkinnedMesh, level: int, primitives: list[
     for node_index in mesh.node_indices:
         node = nodes[node_index]
         base = node.get("name") or f"node{node_index}"
-        if base.endswith("_LOD0"):
-            base = base[:-len("_LOD0")]
         sibling = {"name": f"{base}_LOD{level}", "mesh": new_mesh_index}
-        for key in ("skin", "translation", "rotation", "scale", "matrix", "weights", "extras"):
+        # A skinned node's own transform is ignored (the joints place the mesh): not copied.
+        keys = ("skin", "weights", "extras") if "skin" in node else \
+            ("translation", "rotation", "scale", "matrix", "weights", "extras")
+        for key in keys:
             if key in node:
                 sibling[key] = copy.deepcopy(node[key])
         nodes.append(sibling)
         sibling_index = len(nodes) - 1
-        parents = [n for n in nodes[:sibling_index] if node_index in (n.get("children") or [])]
-        if parents:
-            parents[0]["children"].append(sibling_index)
-        else:
-            for scene in doc.get("scenes", []):
-                if node_index in (scene.get("nodes") or []):
-                    scene["nodes"].append(sibling_index)
+        # MSFT_lod: the LOD nodes stay out of the scene graph; the original node names them, finest first.
+        lod = node.setdefault("extensions", {}).setdefault("MSFT_lod", {"ids": []})
+        lod["ids"].append(sibling_index)
+        used = doc.setdefault("extensionsUsed", [])
+        if "MSFT_lod" not in used:
+            used.append("MSFT_lod")
         # The sibling follows the same animation channels (transform, morph weights) as its original.
         for animation in doc.get("animations", []):
             extra = [copy.deepcopy(c) for c in animation.get("channels", [])
