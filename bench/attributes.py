@@ -3,6 +3,7 @@
     python bench/attributes.py                         # textures (CesiumMan, Fox) and morphs (RobotExpressive)
     python bench/attributes.py --part morphs --morph-weights 0,0.25,1,4
     python bench/attributes.py --part textures --ratios 0.25,0.1
+    python bench/attributes.py --part scale            # a 107k-triangle textured character: time per stage
 
 Every level is made by `skinlod.pipeline.simplify_asset` (what the CLI runs: 16 example frames, seams
 kept), written to .glb and read back, so the numbers are those of the files a user gets.
@@ -12,6 +13,9 @@ original's (numpy rasteriser, unlit base colour, 320 px, mean |difference| in 8-
 pixels both cover) in the rest pose and at 30 % / 70 % of clip 0; the held-out geometric error (32
 frames between the examples, mean RMS in % of the diagonal); the UV distortion at the corners
 (skinlod.attributes.uv_distortion, in UV units); the seam edges left without their twin; decimate time.
+
+scale: MakeHuman subdiv1 with planar UVs (the file has none) through simplify_asset per attribute mode:
+the seconds of the whole call and of the core.
 
 morphs: per MORPH weight (each morph target counts like that many example poses), on the meshes with
 morph targets: the surface error of the level deformed by each target at weight 1 against the
@@ -119,6 +123,52 @@ def textures(names: list[str], ratios: list[float], folder: Path) -> dict:
     return out
 
 
+def with_planar_uvs(source: Path, out: Path) -> Path:
+    """``source`` with a TEXCOORD_0 projected on its xy bounding box (MakeHuman has none): a large
+    textured character for the timing of the attribute stages. Written with pygltflib."""
+    import pygltflib
+
+    from skinlod.io import read_gltf
+
+    mesh = read_gltf(source).meshes[0]
+    v = mesh.vertices[mesh.wedge_vertex]
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    uv = ((v[:, :2] - lo[:2]) / (hi[:2] - lo[:2])).astype(np.float32)
+    gltf = pygltflib.GLTF2().load(str(source))
+    blob = bytearray(gltf.binary_blob())
+    offset = (len(blob) + 3) // 4 * 4
+    blob += bytes(offset - len(blob)) + uv.tobytes()
+    gltf.bufferViews.append(pygltflib.BufferView(buffer=0, byteOffset=offset, byteLength=uv.nbytes, target=34962))
+    gltf.accessors.append(pygltflib.Accessor(bufferView=len(gltf.bufferViews) - 1, componentType=5126,
+                                             count=len(uv), type="VEC2"))
+    for primitive in gltf.meshes[mesh.mesh_index].primitives:
+        primitive.attributes.TEXCOORD_0 = len(gltf.accessors) - 1
+    gltf.buffers[0].byteLength = len(blob)
+    gltf.set_binary_blob(bytes(blob))
+    gltf.save_binary(str(out))
+    return out
+
+
+def scale(ratios: list[float], folder: Path) -> dict:
+    """simplify_asset on MakeHuman subdiv1 (107k triangles) with planar UVs, per attribute mode:
+    the whole call and the core's part (the rest is the corners' attributes and the level geometry)."""
+    from skinlod.io import read_gltf
+    from skinlod.pipeline import simplify_asset
+
+    path = with_planar_uvs(DATA / "makehuman/derived/MakeHuman_default_body_subdiv1.glb", folder / "uv_subdiv1.glb")
+    asset = read_gltf(path)
+    out = {}
+    for mode in ("copy", "interpolate", "solved"):
+        t0 = time.perf_counter()
+        run = simplify_asset(asset, ratios, attributes=mode)
+        total = time.perf_counter() - t0
+        core = sum(m.result.stats["seconds_setup"] + m.result.stats["seconds_decimate"] for m in run.meshes)
+        out[mode] = {"seconds": round(total, 3), "core_seconds": round(core, 3),
+                     "triangles": [int(len(g.faces)) for g in run.meshes[0].geometries]}
+        print(f"scale {mode:12s} {total:6.2f} s (core {core:.2f} s) -> {out[mode]['triangles']}", flush=True)
+    return out
+
+
 def _soup(vertices: np.ndarray, faces: np.ndarray, face_wedges: np.ndarray, deltas: np.ndarray | None):
     corners = vertices[faces].reshape(-1, 3).copy()
     if deltas is not None:
@@ -190,6 +240,13 @@ def markdown(results: dict) -> str:
                              f"| {v['held_out_rms']:.4f} | {v['uv_distortion_mean']:.4f} / {v['uv_distortion_max']:.4f} "
                              f"| {v['seam_edges_twinned']}/{v['seam_edges']} | {row['decimate_seconds']:.2f} |")
         lines.append("")
+    if "scale" in results:
+        lines += _table("MakeHuman subdiv1 (107k triangles) with planar UVs, levels 50/25/10 %: simplify_asset "
+                        "seconds", ["attributes", "total", "core", "attributes + level geometry"])
+        for mode, row in results["scale"].items():
+            lines.append(f"| {mode} | {row['seconds']:.2f} | {row['core_seconds']:.2f} | "
+                         f"{row['seconds'] - row['core_seconds']:.2f} |")
+        lines.append("")
     for name, rows in results.get("morphs", {}).items():
         lines += _table(f"{name}: morph targets at weight 1 vs the morphed original (RMS % diag, per target), "
                         "rest RMS, held-out skinned RMS",
@@ -207,7 +264,7 @@ def markdown(results: dict) -> str:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--part", choices=["textures", "morphs", "all"], default="all")
+    ap.add_argument("--part", choices=["textures", "morphs", "scale", "all"], default="all")
     ap.add_argument("--files", default="", help="comma-separated names (default: every file of the part)")
     ap.add_argument("--ratios", default="0.25,0.1")
     ap.add_argument("--morph-ratios", default="0.5,0.25,0.1")
@@ -227,7 +284,11 @@ def main() -> int:
             names = [n for n in MORPHED if not chosen or n in chosen]
             results["morphs"] = morphs(names, [float(r) for r in args.morph_ratios.split(",")],
                                        [float(w) for w in args.morph_weights.split(",")], Path(tmp))
+        if args.part in ("scale", "all"):
+            results["scale"] = scale([float(r) for r in args.morph_ratios.split(",")], Path(tmp))
     args.out.parent.mkdir(parents=True, exist_ok=True)
+    if args.part != "all" and args.out.exists():  # one part replaces its own entry
+        results = {**json.loads(args.out.read_text()), **results}
     args.out.write_text(json.dumps(results, indent=1))
     args.out.with_suffix(".md").write_text(markdown(results))
     print(f"wrote {args.out} and {args.out.with_suffix('.md')}")

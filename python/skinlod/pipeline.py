@@ -34,6 +34,7 @@ import numpy as np
 from skinlod.api import METHODS, Level, SimplifyResult, simplify
 from skinlod.errors import InputError
 from skinlod.io import Asset, MeshGeometry, SkinnedMesh
+from skinlod.rows import unique_rows
 
 __all__ = ["MeshLods", "LodRun", "simplify_asset", "corner_wedges", "corner_groups", "uv_charts", "split_budget",
            "rigid_method", "joint_weight", "joint_importance", "color_importance", "parse_color_mask",
@@ -182,7 +183,7 @@ def corner_groups(mesh: SkinnedMesh, normal_crease_deg: float | None = None) -> 
             if name not in SHADING_ATTRIBUTES:
                 columns.append(np.asarray(target[name], dtype=np.float64))
     keys = np.concatenate(columns, axis=1)
-    _, label = np.unique(keys, axis=0, return_inverse=True)
+    _, label = unique_rows(keys, return_inverse=True)
     label = label.ravel().astype(np.int64)
     normals = mesh.wedge_attributes.get("NORMAL")
     if normal_crease_deg is not None and normals is not None:
@@ -372,7 +373,7 @@ def uv_charts(mesh: SkinnedMesh, groups: np.ndarray | None = None) -> np.ndarray
     hi_w = np.where(swap, wa, wb)
     # Faces meeting at an edge with the same wedge pair are in one chart (wedges imply the vertices).
     keys = np.stack([lo_w, hi_w], axis=1)
-    _, group = np.unique(keys, axis=0, return_inverse=True)
+    _, group = unique_rows(keys, return_inverse=True)
     face_of = np.repeat(np.arange(m), 3)
     order = np.argsort(group, kind="stable")
     g_sorted, f_sorted = group.ravel()[order], face_of[order]
@@ -499,7 +500,7 @@ def interpolate_corner_attributes(mesh: SkinnedMesh, vertices: np.ndarray, faces
     wedge_group[mesh.face_wedges.ravel()] = groups.ravel()
     corner_rows = np.stack([faces.ravel(), np.repeat(charts[source_face], 3),
                             wedge_group[np.asarray(face_wedges).ravel()]], axis=1)
-    key_rows, key_of_corner = np.unique(corner_rows, axis=0, return_inverse=True)
+    key_rows, key_of_corner = unique_rows(corner_rows, return_inverse=True)
     key_of_corner = key_of_corner.ravel()
     points = vertices[key_rows[:, 0]]
 
@@ -570,7 +571,7 @@ def _chart_neighbours(mesh: SkinnedMesh, groups: np.ndarray) -> tuple[np.ndarray
     k0, k1 = np.array([0, 1, 2]), np.array([1, 2, 0])
     ga, gb = groups[:, k0].ravel(), groups[:, k1].ravel()
     keys = np.stack([np.minimum(ga, gb), np.maximum(ga, gb)], axis=1)
-    _, edge = np.unique(keys, axis=0, return_inverse=True)
+    _, edge = unique_rows(keys, return_inverse=True)
     edge = edge.ravel()
     face_of = np.repeat(np.arange(m), 3)
     order = np.argsort(edge, kind="stable")
@@ -597,7 +598,7 @@ def _sector_closest(mesh: SkinnedMesh, tri: np.ndarray, points: np.ndarray, key_
     if selected.size == 0:
         return out_sq, out_face, out_bary
     in_rows = np.stack([in_v[selected], charts[selected // 3], groups.ravel()[selected]], axis=1)
-    nodes, inverse = np.unique(np.concatenate([in_rows, key_rows]), axis=0, return_inverse=True)
+    nodes, inverse = unique_rows(np.concatenate([in_rows, key_rows]), return_inverse=True)
     inverse = inverse.ravel()
     node_in, node_key = inverse[:len(selected)], inverse[len(selected):]
     # Two corners of one input face merged into the same output vertex: the same sector.
@@ -614,7 +615,7 @@ def _sector_closest(mesh: SkinnedMesh, tri: np.ndarray, points: np.ndarray, key_
     label = _components(len(nodes), np.concatenate(a_parts), np.concatenate(b_parts))
     # (sector, input face) pairs, grown by one ring of faces across edges that are not seams (so never
     # onto the other side of a seam), then each key's candidates.
-    pairs = np.unique(np.stack([label[node_in], selected // 3], axis=1), axis=0)
+    pairs = unique_rows(np.stack([label[node_in], selected // 3], axis=1))
     f_a, f_b = _chart_neighbours(mesh, groups)
     order = np.argsort(f_a, kind="stable")
     f_a, f_b = f_a[order], f_b[order]
@@ -622,7 +623,7 @@ def _sector_closest(mesh: SkinnedMesh, tri: np.ndarray, points: np.ndarray, key_
     grow = np.repeat(np.arange(len(pairs)), hi_n - lo_n)
     step = np.arange(grow.size) - np.repeat(np.cumsum(hi_n - lo_n) - (hi_n - lo_n), hi_n - lo_n)
     grown = np.stack([pairs[grow, 0], f_b[lo_n[grow] + step]], axis=1)
-    pairs = np.unique(np.concatenate([pairs, grown]), axis=0)
+    pairs = unique_rows(np.concatenate([pairs, grown]))
     want = label[node_key]
     starts = np.searchsorted(pairs[:, 0], want, side="left")
     counts = np.searchsorted(pairs[:, 0], want, side="right") - starts

@@ -1,0 +1,32 @@
+"""Row-wise set operations on small integer tables (face keys, (vertex, chart, group) triples).
+
+``np.unique(..., axis=0)`` sorts a structured view of the rows, several times slower than a 1-D sort;
+on a 100k-face mesh the attribute interpolation spent most of its time there. Here each row is packed
+into one int64 (columns shifted to start at 0, first column most significant), so the sort is 1-D and
+the order is the same lexicographic order.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["unique_rows"]
+
+
+def unique_rows(rows: np.ndarray, return_inverse: bool = False):
+    """``np.unique(rows, axis=0[, return_inverse=True])`` for an (n, k) integer array."""
+    rows = np.asarray(rows)
+    if rows.ndim != 2 or rows.shape[0] == 0 or not np.issubdtype(rows.dtype, np.integer):
+        return np.unique(rows, axis=0, return_inverse=return_inverse)
+    low = rows.min(axis=0).astype(np.int64)
+    span = rows.max(axis=0).astype(np.int64) - low + 1
+    if float(np.prod(span.astype(np.float64))) >= 2.0 ** 62:  # would not pack: the general path
+        return np.unique(rows, axis=0, return_inverse=return_inverse)
+    stride = np.ones(len(span), dtype=np.int64)
+    for i in range(len(span) - 2, -1, -1):
+        stride[i] = stride[i + 1] * span[i + 1]
+    key = (rows.astype(np.int64) - low) @ stride
+    if return_inverse:
+        keys, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+        return rows[first], inverse.ravel()
+    _, first = np.unique(key, return_index=True)
+    return rows[first]

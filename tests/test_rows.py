@@ -1,0 +1,28 @@
+"""skinlod.rows.unique_rows: the same answer as np.unique(axis=0), by a packed 1-D key."""
+from __future__ import annotations
+
+import numpy as np
+
+from skinlod.rows import unique_rows
+
+
+def test_unique_rows_matches_numpy_including_the_inverse():
+    rng = np.random.default_rng(5)
+    for shape, low, high in (((500, 3), -4, 9), ((1000, 2), 0, 3), ((1, 4), 7, 8), ((300, 1), -100, 100)):
+        rows = rng.integers(low, high, shape)
+        expected, expected_inverse = np.unique(rows, axis=0, return_inverse=True)
+        got, inverse = unique_rows(rows, return_inverse=True)
+        np.testing.assert_array_equal(got, expected)
+        np.testing.assert_array_equal(inverse, expected_inverse.ravel())
+        np.testing.assert_array_equal(got[inverse], rows)
+        np.testing.assert_array_equal(unique_rows(rows), expected)
+
+
+def test_rows_too_wide_to_pack_and_other_inputs_take_numpy():
+    rows = np.array([[2 ** 40, -2 ** 40, 3], [0, 0, 0], [2 ** 40, -2 ** 40, 3]], dtype=np.int64)
+    got, inverse = unique_rows(rows, return_inverse=True)
+    np.testing.assert_array_equal(got, np.unique(rows, axis=0))
+    np.testing.assert_array_equal(got[inverse], rows)
+    floats = np.array([[0.5, 1.0], [0.5, 1.0], [0.25, 3.0]])
+    np.testing.assert_array_equal(unique_rows(floats), np.unique(floats, axis=0))
+    assert unique_rows(np.zeros((0, 2), dtype=np.int64)).shape == (0, 2)
