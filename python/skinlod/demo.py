@@ -3,7 +3,7 @@
 1. builds the creature (about 7,000 triangles, 20 bones, an animation clip) and writes it as glTF;
 2. reads it back like any user file and takes 16 example frames of its animation;
 3. makes an LOD chain (100 / 50 / 25 / 10 / 5 %) in one decimation run, writes one file per level
-   and one file with all levels as sibling meshes;
+   and one file with all levels (level 0 plus MSFT_lod levels);
 4. measures every level on held-out poses (animation frames between the examples, and random poses)
    against the static-QEM baseline, validates the files with the Khronos validator when available,
    and writes ``report.md`` / ``report.json`` next to the files.

@@ -1,0 +1,117 @@
+"""three.js as a real client of skinlod's output (tools/three_pose.mjs: GLTFLoader, AnimationMixer and
+its CPU skinning, in Node): the LOD files animate in three.js exactly as skinlod poses them, they stay
+close to the original as three.js draws it, and an MSFT_lod file shows level 0 only.
+
+Distances are in % of the original's rest bounding-box diagonal; the surface error is the two-sided
+RMS of skinlod.evaluate.surface_distance between triangle soups (corners at three.js's positions).
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import data_file
+
+REPO = Path(__file__).resolve().parents[1]
+SCRIPT = REPO / "tools" / "three_pose.mjs"
+
+pytestmark = pytest.mark.skipif(
+    shutil.which("node") is None or not (REPO / "tools" / "node_modules" / "three").exists(),
+    reason="node or tools/node_modules/three missing (scripts/dev setup runs npm ci in tools/)")
+
+
+def three_pose(path: Path, clip: int, time: float) -> dict[int, np.ndarray]:
+    """glTF mesh index -> (stored vertices, 3) world positions as three.js skins them (primitives in order)."""
+    proc = subprocess.run(["node", str(SCRIPT), str(path), str(clip), str(time)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    parts: dict[int, list] = {}
+    for entry in sorted(json.loads(proc.stdout)["meshes"], key=lambda e: (e["mesh"], e["primitive"])):
+        parts.setdefault(entry["mesh"], []).append(np.array(entry["positions"]).reshape(-1, 3))
+    return {mesh: np.concatenate(p) for mesh, p in parts.items()}
+
+
+def diagonal(mesh) -> float:
+    used = mesh.vertices[np.unique(mesh.faces)]
+    return float(np.linalg.norm(used.max(axis=0) - used.min(axis=0)))
+
+
+def soup(positions: np.ndarray, mesh):
+    corners = positions[mesh.face_wedges.ravel()]
+    return corners, np.arange(len(corners)).reshape(-1, 3)
+
+
+FRAMES = [(-1, 0.0), (0, 0.3), (0, 0.7)]  # rest, then fractions of clip 0's duration
+
+
+@pytest.fixture(scope="module", params=[("khronos/CesiumMan.glb", "0.25", "float"),
+                                        ("rocketbox/Male_Adult_08.glb", "0.25", "u8")],
+                ids=["CesiumMan", "Male_Adult_08-u8"])
+def lod_file(request, tmp_path_factory):
+    from skinlod.cli import main
+
+    source = data_file(request.param[0])
+    out = tmp_path_factory.mktemp("three") / "lod.glb"
+    assert main(["lod", str(source), "-o", str(out), "--ratios", request.param[1], "--weights-type",
+                 request.param[2], "-q"]) == 0
+    return source, out.with_name("lod_LOD1.glb")
+
+
+# Measured (max over vertices, per frame): CesiumMan 0.6-1.3e-5 %, Male_Adult_08 (u8 weights) 0.2-0.8e-5 %.
+def test_three_js_poses_the_lod_as_skinlod_does(lod_file):
+    from skinlod.io import read_gltf
+    from skinlod.render import posed_positions
+
+    _, path = lod_file
+    asset = read_gltf(path)
+    clip = asset.animations[0]
+    for index, t in FRAMES:
+        time = 0.0 if index < 0 else clip.start + t * clip.duration
+        theirs = three_pose(path, index, time)
+        for mesh in asset.meshes:
+            matrices = asset.bone_matrices(mesh.skin_index) if index < 0 else \
+                asset.bone_matrices(mesh.skin_index, index, time)
+            ours = posed_positions(mesh, mesh.geometry(), matrices)[mesh.wedge_vertex]
+            gap = 100 * np.abs(theirs[mesh.mesh_index] - ours).max() / diagonal(mesh)
+            print(f"{path.name} {mesh.name} frame {index}:{t}: three.js - skinlod {gap:.2e} %")
+            assert gap < 1e-4, (mesh.name, index, time, gap)
+
+
+# Measured at 25 % (rest, 30 %, 70 % of clip 0): CesiumMan 0.023 / 0.026 / 0.026 %, Male_Adult_08 0.044 /
+# 0.039 / 0.039 %.
+def test_lod_stays_close_to_the_original_as_three_js_draws_both(lod_file):
+    from skinlod.evaluate import surface_distance
+    from skinlod.io import read_gltf
+
+    source, path = lod_file
+    original, lod = read_gltf(source), read_gltf(path)
+    clip = original.animations[0]
+    for index, t in FRAMES:
+        time = 0.0 if index < 0 else clip.start + t * clip.duration
+        a, b = three_pose(source, index, time), three_pose(path, index, time)
+        for mesh, simplified in zip(original.meshes, lod.meshes):
+            rms = surface_distance(soup(a[mesh.mesh_index], mesh), soup(b[simplified.mesh_index], simplified),
+                                   samples=20000, rng=1)["rms"]
+            percent = 100 * rms / diagonal(mesh)
+            print(f"{source.name} frame {index}:{t}: {percent:.4f} %")
+            assert percent < 0.15, (source.name, index, t, percent)
+
+
+def test_three_js_draws_level_0_of_an_msft_lod_file(tmp_path):
+    """--layout single: three.js has no MSFT_lod, and the coarser levels are outside the scene graph,
+    so it draws exactly the original's meshes (level 0), not every level on top of each other."""
+    from skinlod.cli import main
+    from skinlod.io import read_gltf
+
+    source = data_file("khronos/Fox.glb")
+    out = tmp_path / "fox_lods.glb"
+    assert main(["lod", str(source), "-o", str(out), "--ratios", "0.5,0.2", "--layout", "single", "-q"]) == 0
+    drawn = three_pose(out, 0, 0.5)
+    lod = read_gltf(out)
+    assert len(lod.meshes) == 3  # the file holds all three levels
+    assert list(drawn) == [lod.meshes[0].mesh_index]
+    assert len(drawn[lod.meshes[0].mesh_index]) == len(read_gltf(source).meshes[0].wedge_vertex)
