@@ -1,0 +1,31 @@
+"""The README's Python snippets run as written (on the data files they name; the outputs go to a
+temporary folder), so the documentation cannot drift from the API."""
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from conftest import shared_data_dir
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+BLOCKS = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
+
+
+def test_the_readme_has_python_snippets():
+    assert len(BLOCKS) >= 2
+
+
+@pytest.mark.parametrize("index", range(len(BLOCKS)))
+def test_readme_snippet_runs(index, tmp_path, monkeypatch):
+    data = shared_data_dir()
+    if not data.exists():
+        pytest.skip(f"shared data not found at {data}")
+    code = BLOCKS[index]
+    for name in set(re.findall(r'read_gltf\("([^"/]+\.glb)"\)', code)):
+        matches = sorted(data.rglob(name))
+        assert matches, f"the README reads {name}, which is not in {data}"
+        code = code.replace(f'read_gltf("{name}")', f'read_gltf({str(matches[0])!r})')
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, f"README.md python block {index}", "exec"), {"__name__": "readme"})
