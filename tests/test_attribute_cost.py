@@ -408,6 +408,8 @@ def test_morph_targets_enter_the_cost_as_length_channels_worth_w_example_poses(t
         # dx and dy are zero on the tube (constant channels are left out); dz takes exactly sqrt(w / poses)
         np.testing.assert_allclose(scales, [0.0, 0.0, np.sqrt(w / poses)], rtol=1e-12)
     assert attribute_cost_inputs(mesh, {"TEXCOORD_0": 0, "COLOR_0": 0, "MORPH": 0}) is None
+    # a plain number weighs the UVs and colours only: morph targets are weighed by name
+    assert [name for name, _ in attribute_cost_inputs(mesh, 1.0)[2]] == ["TEXCOORD_0", "COLOR_0"]
 
 
 def test_morph_cost_changes_the_robot_head_only_when_asked():

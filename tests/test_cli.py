@@ -461,6 +461,7 @@ def test_missing_file_and_no_skin_messages(tmp_path, capsys):
     ["simplify", "{src}", "-o", "{out}", "--ratio", "0.5", "--poses", "anim:0"],
     ["simplify", "{src}", "-o", "{out}", "--ratio", "0.5", "--poses", "foo:3"],
     ["simplify", "{src}", "-o", "{out}", "--ratio", "0.5", "--poses", "random:4:400"],
+    ["simplify", "{src}", "-o", "{out}", "--ratio", "0.5", "--poses", "random:4:45:-1"],
     ["evaluate", "{src}", "{src}", "--poses", "anim"],
     ["simplify", "{src}", "-o", "{out}", "--ratio", "0.5", "--crease-angle", "500"],
     ["simplify", "{src}", "-o", "{out}", "--ratio", "0.5", "--importance-color", "TEXCOORD_0:r=10"],

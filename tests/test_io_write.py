@@ -487,3 +487,23 @@ def test_points_primitive_kept_unchanged(tmp_path):
     assert [p.get("mode", 4) for p in prims] == [4, 0]
     np.testing.assert_array_equal(read_float(again.source, prims[1]["attributes"]["POSITION"], "p"),
                                   read_float(asset.source, points["attributes"]["POSITION"], "p"))
+
+
+def test_msft_lod_file_simplified_again_gets_a_fresh_chain(tmp_path):
+    """An MSFT_lod file (our own --layout single) written again as one: the original node lists the
+    new levels only, finest first, not the old ones followed by the new."""
+    asset = read_gltf(data_file("khronos/Fox.glb"))
+    mesh = asset.meshes[0]
+    first = tmp_path / "first.glb"
+    write_gltf(asset, first, {0: [mesh.geometry(), half_geometry(mesh)]}, layout="lod_siblings")
+    again = read_gltf(first)
+    base = again.meshes[0]
+    second = tmp_path / "second.glb"
+    write_gltf(again, second, {base.mesh_index: [base.geometry(), half_geometry(base), half_geometry(base)]},
+               layout="lod_siblings")
+    assert_valid_gltf(second)
+    doc = read_gltf(second).gltf
+    node = doc["nodes"][base.node_indices[0]]
+    ids = node["extensions"]["MSFT_lod"]["ids"]
+    assert [doc["nodes"][i]["name"] for i in ids] == [f"{node['name']}_LOD1", f"{node['name']}_LOD2"]
+    assert ids == sorted(ids) and min(ids) > len(read_gltf(first).gltf["nodes"]) - 1

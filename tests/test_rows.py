@@ -26,3 +26,13 @@ def test_rows_too_wide_to_pack_and_other_inputs_take_numpy():
     floats = np.array([[0.5, 1.0], [0.5, 1.0], [0.25, 3.0]])
     np.testing.assert_array_equal(unique_rows(floats), np.unique(floats, axis=0))
     assert unique_rows(np.zeros((0, 2), dtype=np.int64)).shape == (0, 2)
+
+
+def test_extreme_values_do_not_wrap():
+    """The review's cases: spans that overflow int64 and uint64 values past 2**63 keep numpy's order."""
+    signed = np.array([[-2 ** 62, 0], [2 ** 62, 0], [0, 0]], dtype=np.int64)
+    np.testing.assert_array_equal(unique_rows(signed), np.unique(signed, axis=0))
+    unsigned = np.array([[2 ** 63 + 5, 1], [3, 1], [2 ** 63 + 5, 1]], dtype=np.uint64)
+    got, inverse = unique_rows(unsigned, return_inverse=True)
+    np.testing.assert_array_equal(got, np.unique(unsigned, axis=0))
+    np.testing.assert_array_equal(got[inverse], unsigned)

@@ -347,7 +347,8 @@ def simplify(
         solved values. Bit-identical to no attributes when every weight is 0.
     attribute_weights : float or (c,) floats >= 0, optional -- per channel (default
         ``DEFAULT_ATTRIBUTE_WEIGHT``); 0 leaves a channel out. Units: see :func:`attribute_scales`
-        (relative to the bounding-box diagonal and the channel's range).
+        (weight x the bounding-box diagonal: a deviation of one attribute unit weighs like a move of
+        ``weight`` diagonals).
     attributes_move_position : the attribute error also takes part in the position step (Hoppe's joint
         minimisation: the merged vertex goes where geometry and attributes are best kept); False
         keeps v* from the geometry alone and only adds the attribute error to the cost.

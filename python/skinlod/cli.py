@@ -192,9 +192,10 @@ def _add_simplify_options(p: argparse.ArgumentParser) -> None:
                         "surface's values at the corner, in its own chart; copy: one input vertex's values. "
                         "auto (default): solved, or interpolate with --ignore-seams")
     p.add_argument("--attribute-weight", type=_attribute_weights, metavar="ATTR=W,...",
-                   help="weigh attribute error in the collapse cost: TEXCOORD_0, COLOR_0 (W x a shift of the "
-                        "whole range = W x a bounding-box-diagonal move) and MORPH (every morph target counts "
-                        "like W example poses); default off, TEXCOORD_0/COLOR_0=0.1 with --attributes solved")
+                   help="weights of attribute error in the collapse cost: TEXCOORD_0, COLOR_0 (a shift of one "
+                        "UV / colour unit weighs like moving the surface by W bounding-box diagonals; default "
+                        "0.1 with solved attributes, 0 with interpolate/copy) and MORPH (every morph target "
+                        "counts like W more example poses; default 0)")
     p.add_argument("--no-relax-seams", action="store_true",
                    help="stop at the face count where the seam rules stall instead of relaxing them")
     p.add_argument("--importance", type=_importance, metavar="JOINT=F,...",
@@ -477,8 +478,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         if args.command in ("simplify", "lod") and args.ignore_seams and (
-                args.attributes == "solved" or args.attribute_weight):
-            parser.error("--attributes solved and --attribute-weight need the seams (drop --ignore-seams)")
+                args.attributes == "solved" or any((args.attribute_weight or {}).values())):
+            parser.exit(2, f"{PROG} {args.command}: error: --attributes solved and --attribute-weight need the "
+                           f"seams (drop --ignore-seams)\n(see '{PROG} {args.command} --help')\n")
         if args.command == "simplify":
             level = args.ratio if args.ratio is not None else args.target_faces
             return cmd_simplify(args, [level], [args.output], "files")

@@ -329,7 +329,10 @@ def pose_spec_terms(spec: str) -> list[tuple]:
                 angle = float(parts[2]) if len(parts) > 2 else 45.0
                 if not 0.0 <= angle <= 180.0:
                     raise InputError(f"pose spec term {term!r}: MAX_DEG must be in [0, 180], got {parts[2]}")
-                terms.append(("random", int(parts[1]), angle, int(parts[3]) if len(parts) > 3 else None))
+                seed = int(parts[3]) if len(parts) > 3 else None
+                if seed is not None and seed < 0:
+                    raise InputError(f"pose spec term {term!r}: SEED must be a non-negative integer")
+                terms.append(("random", int(parts[1]), angle, seed))
             else:
                 raise ValueError
         except ValueError as exc:

@@ -17,10 +17,14 @@ def unique_rows(rows: np.ndarray, return_inverse: bool = False):
     rows = np.asarray(rows)
     if rows.ndim != 2 or rows.shape[0] == 0 or not np.issubdtype(rows.dtype, np.integer):
         return np.unique(rows, axis=0, return_inverse=return_inverse)
-    low = rows.min(axis=0).astype(np.int64)
-    span = rows.max(axis=0).astype(np.int64) - low + 1
-    if float(np.prod(span.astype(np.float64))) >= 2.0 ** 62:  # would not pack: the general path
-        return np.unique(rows, axis=0, return_inverse=return_inverse)
+    # Spans in Python integers (an int64 difference can wrap); packing needs their product < 2**62.
+    low_ints = [int(x) for x in rows.min(axis=0)]
+    high_ints = [int(x) for x in rows.max(axis=0)]
+    spans = [hi - lo + 1 for hi, lo in zip(high_ints, low_ints)]
+    if float(np.prod([float(s) for s in spans])) >= 2.0 ** 62 or max(map(abs, low_ints + high_ints)) >= 2 ** 62:
+        return np.unique(rows, axis=0, return_inverse=return_inverse)  # would not pack: the general path
+    low = np.array(low_ints, dtype=np.int64)
+    span = np.array(spans, dtype=np.int64)
     stride = np.ones(len(span), dtype=np.int64)
     for i in range(len(span) - 2, -1, -1):
         stride[i] = stride[i + 1] * span[i + 1]

@@ -43,7 +43,8 @@ def write_gltf(asset: Asset, out_path: str | Path,
     ``layout="replace"`` writes level 0 in place of the mesh's triangle primitives; ``"lod_siblings"``
     writes level 0 there too (names unchanged) and adds, for each level i >= 1, a mesh ``<name>_LOD<i>``
     instanced by a node ``<node>_LOD<i>`` (same skin and transform) that the original node lists in its
-    ``MSFT_lod`` extension: viewers without the extension draw level 0 only, engines with it switch.
+    ``MSFT_lod`` extension (finest first): viewers without the extension draw level 0 only, and an
+    engine's importer finds the levels there (no screen-coverage hints are written).
     ``weights_type``: float32, or normalized u8/u16 whose rows sum exactly to 255/65535.
     ``normals``: "recompute" (area-weighted over the new geometry, hard edges kept; TANGENT, where a
     primitive had it, rebuilt from the new normals and the normal texture's UVs in the MikkTSpace
@@ -587,11 +588,17 @@ def _add_lod_sibling(doc: dict, mesh: SkinnedMesh, level: int, primitives: list[
         for key in keys:
             if key in node:
                 sibling[key] = copy.deepcopy(node[key])
+        # The node's other extensions (e.g. EXT_mesh_gpu_instancing) hold for its levels too.
+        others = {k: copy.deepcopy(v) for k, v in (node.get("extensions") or {}).items() if k != "MSFT_lod"}
+        if others:
+            sibling["extensions"] = others
         nodes.append(sibling)
         sibling_index = len(nodes) - 1
         # MSFT_lod: the LOD nodes stay out of the scene graph; the original node names them, finest first.
-        lod = node.setdefault("extensions", {}).setdefault("MSFT_lod", {"ids": []})
-        lod["ids"].append(sibling_index)
+        extensions = node.setdefault("extensions", {})
+        if level == 1:  # a file that had levels already (re-simplified): the new chain replaces them
+            extensions["MSFT_lod"] = {"ids": []}
+        extensions.setdefault("MSFT_lod", {"ids": []})["ids"].append(sibling_index)
         used = doc.setdefault("extensionsUsed", [])
         if "MSFT_lod" not in used:
             used.append("MSFT_lod")
