@@ -114,3 +114,17 @@ def test_full_detail_round_trip_renders_identically(tmp_path):
     diff = compare_renders(render_mesh(asset, mesh, matrices, camera),
                            render_mesh(again, again.meshes[0], again.bone_matrices(mesh.skin_index), camera))
     assert diff["mean_abs_diff"] < 0.5 and diff["silhouette_iou"] > 0.999, diff
+
+
+def test_reference_views_compare_at_the_clip_they_were_made_from():
+    """views.compare poses the level at the same clip as the references: the Fox's own mesh compared
+    with views of clip 1 matches them exactly (it used to pose clip 0 whatever the views' clip)."""
+    from skinlod.io import read_gltf
+    from skinlod.render import reference_views
+
+    asset = read_gltf(data_file("khronos/Fox.glb"))
+    mesh = asset.meshes[0]
+    views = reference_views(asset, mesh, size=96, clip=1)
+    assert views.clip == 1
+    for diff in views.compare(asset, mesh):
+        assert diff["mean_abs_diff"] < 1e-9 and diff["silhouette_iou"] == 1.0, diff

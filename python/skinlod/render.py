@@ -370,15 +370,17 @@ def compare_renders(a: Frame, b: Frame) -> dict[str, float]:
 
 @dataclass
 class ReferenceViews:
-    """The original mesh rendered at fixed times (None: the rest pose), with the camera that frames
-    all of them: what a level is compared with (:meth:`compare`)."""
+    """The original mesh rendered at fixed times of one clip (None: the rest pose), with the camera
+    that frames all of them: what a level is compared with (:meth:`compare`)."""
     times: list[float | None]
     camera: Camera
     frames: list[Frame]
+    clip: int = 0
 
     def compare(self, asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry | None = None) -> list[dict[str, float]]:
         """:func:`compare_renders` of ``mesh`` of ``asset`` (e.g. a written level read back) at every time."""
-        return [compare_renders(ref, render_mesh(asset, mesh, pose_at(asset, mesh, t), self.camera, geometry))
+        return [compare_renders(ref, render_mesh(asset, mesh, pose_at(asset, mesh, t, self.clip), self.camera,
+                                                 geometry))
                 for ref, t in zip(self.frames, self.times)]
 
 
@@ -399,5 +401,5 @@ def reference_views(asset: Asset, mesh: SkinnedMesh, fractions: tuple[float, ...
     camera = fit_camera(np.concatenate([posed_positions(mesh, mesh.geometry(), pose_at(asset, mesh, t, clip))
                                         for t in times]), size=size)
     frames = [render_mesh(asset, mesh, pose_at(asset, mesh, t, clip), camera) for t in times]
-    return ReferenceViews(times=times, camera=camera, frames=frames)
+    return ReferenceViews(times=times, camera=camera, frames=frames, clip=clip)
 
