@@ -221,15 +221,17 @@ def attribute_scales(vertices, faces, corner_attributes, attribute_weights) -> n
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
     a = np.asarray(corner_attributes, dtype=np.float64)
-    diagonal = _diagonal(v, f)
+    diagonal = bounding_diagonal(v, f)
     span = _channel_ranges(a)[1]
     weights = np.broadcast_to(np.asarray(attribute_weights, dtype=np.float64), span.shape)
     ok = np.isfinite(span) & (span > 0) & (weights > 0) & (diagonal > 0)
     return np.where(ok, weights * diagonal, 0.0)
 
 
-def _diagonal(v: np.ndarray, f: np.ndarray) -> float:
-    used = v[np.unique(f)]
+def bounding_diagonal(vertices, faces) -> float:
+    """The bounding-box diagonal of the vertices the faces use (0 for no face): the length unit of
+    the attribute weights."""
+    used = np.asarray(vertices, dtype=np.float64)[np.unique(np.asarray(faces))]
     return float(np.linalg.norm(used.max(axis=0) - used.min(axis=0))) if len(used) else 0.0
 
 

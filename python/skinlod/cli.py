@@ -214,7 +214,12 @@ def _add_simplify_options(p: argparse.ArgumentParser) -> None:
 
 
 class _Parser(argparse.ArgumentParser):
-    """One line on bad usage (exit 2) pointing to --help, not the whole usage block."""
+    """One line on bad usage (exit 2) pointing to --help, not the whole usage block; no abbreviated
+    options (``lod --ratio`` must not mean ``--ratios``). The subcommands' parsers are of this class too."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str):
         self.exit(2, f"{self.prog}: error: {message}\n(see '{self.prog} --help')\n")
@@ -223,7 +228,6 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog=PROG,
-        allow_abbrev=False,
         description="Levels of detail for skinned glTF characters that still look right when they animate "
         "(Landreneau & Schaefer 2009: per-pose quadrics, new rest positions AND new skin weights).",
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -232,7 +236,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
-    p = sub.add_parser("simplify", allow_abbrev=False, help="simplify every mesh of a file to one level",
+    p = sub.add_parser("simplify", help="simplify every mesh of a file to one level",
                        formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG_SIMPLIFY)
     p.add_argument("input", type=Path, help="input .glb or .gltf")
     p.add_argument("-o", "--output", type=Path, required=True, help="output .glb or .gltf (never the input)")
@@ -243,7 +247,7 @@ def build_parser() -> argparse.ArgumentParser:
                              "skinned meshes with --skinned-only)")
     _add_simplify_options(p)
 
-    p = sub.add_parser("lod", allow_abbrev=False, help="write an LOD chain from one decimation run",
+    p = sub.add_parser("lod", help="write an LOD chain from one decimation run",
                        formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG_LOD + "\n" + EPILOG_SIMPLIFY.split("\n\n", 1)[1])
     p.add_argument("input", type=Path, help="input .glb or .gltf")
     p.add_argument("-o", "--output", type=Path, required=True,
@@ -255,14 +259,14 @@ def build_parser() -> argparse.ArgumentParser:
                         "<node>_LOD1, _LOD2, ... in the MSFT_lod extension (level 0 keeps the names)")
     _add_simplify_options(p)
 
-    p = sub.add_parser("inspect", allow_abbrev=False, help="what a skinned file holds: triangles, joints, influences, weights, topology",
+    p = sub.add_parser("inspect", help="what a skinned file holds: triangles, joints, influences, weights, topology",
                        formatter_class=argparse.RawDescriptionHelpFormatter,
                        epilog="examples:\n  skinlod inspect CesiumMan.glb\n"
                               "  skinlod inspect RobotExpressive.glb --json > robot.json\n")
     p.add_argument("input", type=Path, help="input .glb or .gltf")
     p.add_argument("--json", action="store_true", help="machine-readable output")
 
-    p = sub.add_parser("evaluate", allow_abbrev=False, help="surface error of a simplified file against its original, over poses",
+    p = sub.add_parser("evaluate", help="surface error of a simplified file against its original, over poses",
                        formatter_class=argparse.RawDescriptionHelpFormatter,
                        epilog="examples:\n  skinlod evaluate CesiumMan.glb CesiumMan_LOD2.glb --poses anim:32\n"
                               "  skinlod evaluate body.glb body_lo.glb --poses random:16:40:7 --json\n"
@@ -274,7 +278,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.add_argument("--plot", type=Path, metavar="PNG", help="write the error per pose as a plot (needs matplotlib)")
 
-    p = sub.add_parser("demo", allow_abbrev=False, help="build the project's procedural creature, simplify it into an LOD chain, report",
+    p = sub.add_parser("demo", help="build the project's procedural creature, simplify it into an LOD chain, report",
                        formatter_class=argparse.RawDescriptionHelpFormatter,
                        epilog="examples:\n  skinlod demo\n  skinlod demo -o /tmp/creature --quiet\n")
     p.add_argument("-o", "--output", type=Path, default=Path("demo_out"), help="output folder (default demo_out)")

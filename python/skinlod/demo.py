@@ -14,7 +14,6 @@ import json
 import time
 from pathlib import Path
 
-import numpy as np
 
 RATIOS = [1.0, 0.5, 0.25, 0.1, 0.05]
 

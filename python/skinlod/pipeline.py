@@ -31,7 +31,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from skinlod.api import METHODS, Level, SimplifyResult, simplify
+from skinlod.api import METHODS, Level, SimplifyResult, bounding_diagonal, simplify
 from skinlod.errors import InputError
 from skinlod.io import Asset, MeshGeometry, SkinnedMesh
 from skinlod.rows import unique_rows
@@ -254,8 +254,7 @@ def attribute_cost_inputs(mesh: SkinnedMesh, weights: float | dict[str, float] |
             # Deltas are lengths already and the core counts a wedge's attribute error once per pose
             # (see attribute_scales: scale = weight x diagonal): a scale of sqrt(w / poses) makes each
             # target weigh like w example poses.
-            used = mesh.vertices[np.unique(mesh.faces)]
-            diagonal = float(np.linalg.norm(used.max(axis=0) - used.min(axis=0)))
+            diagonal = bounding_diagonal(mesh.vertices, mesh.faces)
             scale = np.sqrt(w / max(int(poses), 1)) / diagonal if diagonal > 0 else 0.0
             channel_weights += [scale] * values.shape[1]
         else:
@@ -853,8 +852,7 @@ def simplify_asset(
         attribute_weights = mode_default
     elif isinstance(attribute_weights, dict):  # the names given, over the mode's default
         attribute_weights = {**(mode_default or {}), **attribute_weights}
-    if not seams and attribute_weights not in (None, 0, 0.0) and not (
-            isinstance(attribute_weights, dict) and not any(attribute_weights.values())):
+    if not seams and _any_weight(attribute_weights):
         raise InputError("attribute_weights need seams (the attribute quadrics live on the seam-aware wedges); "
                          "drop them or keep the seams")
     if attributes == "solved" and not seams:
@@ -895,7 +893,7 @@ def simplify_asset(
             rigid.remove(failure.mesh)
             notes.append(f"rigid mesh {failure.mesh.name!r} left unchanged: {failure.error}")
     if user_weights is not None:
-        notes += _unused_weights(asset, jobs, user_weights)
+        notes += _unused_weights(jobs, user_weights)
     run.pose_labels = pose_labels
     run.untouched_triangles = max(all_triangles(asset.gltf) - sum(len(m.faces) for m in jobs), 0)
     if run.untouched_triangles:
@@ -906,7 +904,14 @@ def simplify_asset(
     return run
 
 
-def _unused_weights(asset: Asset, jobs: Sequence[SkinnedMesh], attribute_weights) -> list[str]:
+def _any_weight(attribute_weights) -> bool:
+    """Whether attribute weights (None, a number or name -> number) put any attribute in the cost."""
+    if isinstance(attribute_weights, dict):
+        return any(attribute_weights.values())
+    return bool(attribute_weights)
+
+
+def _unused_weights(jobs: Sequence[SkinnedMesh], attribute_weights) -> list[str]:
     """Report lines for attribute weights the user set on attributes no mesh has."""
     if not isinstance(attribute_weights, dict):
         return []
