@@ -27,34 +27,28 @@ def mesh_summary(mesh: SkinnedMesh) -> dict:
     """Numbers of one skinned mesh; influences and weight sums are per stored vertex, as stored."""
     influences = mesh.wedge_influences
     histogram = np.bincount(influences, minlength=mesh.max_influences + 1)[1:]
-    boundary, non_manifold = edge_topology(mesh.faces)
-    return {
-        "mesh_index": mesh.mesh_index,
-        "name": mesh.name,
+    return _geometry_summary(mesh, {
         "skin_index": mesh.skin_index,
-        "primitives": len(mesh.primitive_attributes),
-        "triangles": int(len(mesh.faces)),
-        "vertices_stored": int(len(mesh.wedge_vertex)),
-        "vertices_welded": int(len(mesh.vertices)),
         "max_influences": int(influences.max(initial=0)),
         "influence_histogram": [int(c) for c in histogram],
         "weight_sum_min": float(mesh.stored_weight_sums.min()),
         "weight_sum_max": float(mesh.stored_weight_sums.max()),
-        "boundary_edges": boundary,
-        "non_manifold_edges": non_manifold,
-        "closed_manifold": boundary == 0 and non_manifold == 0,
-        "morph_targets": len(mesh.morph_targets),
-        "report": list(mesh.report),
-    }
+    })
 
 
 def rigid_summary(mesh: SkinnedMesh) -> dict:
     """Numbers of one rigid (unskinned) mesh: geometry and topology only."""
+    return _geometry_summary(mesh, {"nodes": list(mesh.node_indices)})
+
+
+def _geometry_summary(mesh: SkinnedMesh, specific: dict) -> dict:
+    """What skinned and rigid meshes report alike (counts, topology, morph targets), with ``specific``
+    after the mesh's name."""
     boundary, non_manifold = edge_topology(mesh.faces)
     return {
         "mesh_index": mesh.mesh_index,
         "name": mesh.name,
-        "nodes": list(mesh.node_indices),
+        **specific,
         "primitives": len(mesh.primitive_attributes),
         "triangles": int(len(mesh.faces)),
         "vertices_stored": int(len(mesh.wedge_vertex)),
