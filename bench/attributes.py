@@ -27,8 +27,6 @@ Writes bench/results/attributes.json and attributes.md.
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import sys
 import tempfile
 import time
@@ -36,8 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-DATA = Path(os.environ.get("SKINLOD_DATA", REPO.parent / "shared" / "data"))
+from common import DATA, REPO, write_results
+
 TEXTURED = {"CesiumMan": "khronos/CesiumMan.glb", "Fox": "khronos/Fox.glb"}
 MORPHED = {"RobotExpressive": "threejs/RobotExpressive.glb"}
 # (label, simplify_asset options): the CLI default, the UV cost with solved values, attribute-blind.
@@ -177,6 +175,7 @@ def _soup(vertices: np.ndarray, faces: np.ndarray, face_wedges: np.ndarray, delt
 
 
 def morphs(names: list[str], ratios: list[float], weights: list[float], folder: Path) -> dict:
+    from skinlod.api import bounding_diagonal
     from skinlod.evaluate import surface_distance
     from skinlod.io import read_gltf, write_gltf
     from skinlod.pipeline import simplify_asset
@@ -200,8 +199,7 @@ def morphs(names: list[str], ratios: list[float], weights: list[float], folder: 
                     if not original.morph_targets:
                         continue
                     simplified = next(m for m in lod.all_meshes if m.mesh_index == original.mesh_index)
-                    used = original.vertices[np.unique(original.faces)]
-                    diagonal = float(np.linalg.norm(used.max(0) - used.min(0)))
+                    diagonal = bounding_diagonal(original.vertices, original.faces)
 
                     def err(target):
                         a = _soup(original.vertices, original.faces, original.face_wedges,
@@ -269,6 +267,7 @@ def main() -> int:
     ap.add_argument("--ratios", default="0.25,0.1")
     ap.add_argument("--morph-ratios", default="0.5,0.25,0.1")
     ap.add_argument("--morph-weights", default="0,0.25,1,4")
+    ap.add_argument("--scale-ratios", default="0.5,0.25,0.1")
     ap.add_argument("--out", type=Path, default=REPO / "bench" / "results" / "attributes.json")
     args = ap.parse_args()
     if not DATA.exists():
@@ -285,13 +284,8 @@ def main() -> int:
             results["morphs"] = morphs(names, [float(r) for r in args.morph_ratios.split(",")],
                                        [float(w) for w in args.morph_weights.split(",")], Path(tmp))
         if args.part in ("scale", "all"):
-            results["scale"] = scale([float(r) for r in args.morph_ratios.split(",")], Path(tmp))
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    if args.part != "all" and args.out.exists():  # one part replaces its own entry
-        results = {**json.loads(args.out.read_text()), **results}
-    args.out.write_text(json.dumps(results, indent=1))
-    args.out.with_suffix(".md").write_text(markdown(results))
-    print(f"wrote {args.out} and {args.out.with_suffix('.md')}")
+            results["scale"] = scale([float(r) for r in args.scale_ratios.split(",")], Path(tmp))
+    write_results(args.out, results, markdown, keep_others=args.part != "all")  # a part replaces its own entry
     return 0
 
 

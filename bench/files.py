@@ -10,15 +10,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import shutil
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-DATA = Path(os.environ.get("SKINLOD_DATA", REPO.parent / "shared" / "data"))
+from common import DATA, REPO
+
 
 
 def main() -> int:

@@ -13,13 +13,11 @@ The clips say what the character plays in this file; random poses stand for what
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import sys
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-DATA = Path(os.environ.get("SKINLOD_DATA", REPO.parent / "shared" / "data"))
+from common import DATA, REPO, write_results
+
 FILES = {"Fox": "khronos/Fox.glb", "CesiumMan": "khronos/CesiumMan.glb", "Male_Adult_08": "rocketbox/Male_Adult_08.glb"}
 SPECS = ["anim:16", "anim:16+random:4:45:0", "anim:16+random:8:45:0", "anim:12+random:4:45:0"]
 
@@ -78,10 +76,7 @@ def main() -> int:
         return 2
     ratios = [float(r) for r in args.ratios.split(",")]
     results = {name: measure(name, ratios) for name in args.files.split(",") if name}
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(results, indent=1))
-    args.out.with_suffix(".md").write_text(markdown(results))
-    print(f"wrote {args.out} and {args.out.with_suffix('.md')}")
+    write_results(args.out, results, markdown)
     return 0
 
 

@@ -28,7 +28,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import shutil
 import subprocess
 import sys
@@ -38,8 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-DATA = Path(os.environ.get("SKINLOD_DATA", REPO.parent / "shared" / "data"))
+from common import DATA, REPO
+
 FILES = {
     "RiggedSimple": "khronos/RiggedSimple.glb",
     "RiggedFigure": "khronos/RiggedFigure.glb",

@@ -37,8 +37,8 @@ import tempfile
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-DATA = Path(os.environ.get("SKINLOD_DATA", REPO.parent / "shared" / "data"))
+from common import DATA, REPO, write_results
+
 MAKEHUMAN = {
     "base": DATA / "makehuman" / "MakeHuman_default_body.glb",
     "subdiv1": DATA / "makehuman" / "derived" / "MakeHuman_default_body_subdiv1.glb",
@@ -153,10 +153,8 @@ def main() -> int:
         return 2
     repeat = 1 if args.quick else args.repeat
     cases = ["main"] if args.quick else args.cases.split(",")
-    # The cases run replace theirs in an existing results file; the others are kept.
-    results: dict = json.loads(args.out.read_text()) if args.out.exists() else {}
-    results.update({"machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
-                                "platform": platform.platform()}, "repeat": repeat})
+    results: dict = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
+                                 "platform": platform.platform()}, "repeat": repeat}
 
     if "main" in cases:
         f = str(MAKEHUMAN["subdiv2"])
@@ -221,9 +219,7 @@ def main() -> int:
             print(f"host {h:9s} {fmt(r)}  held-out RMS {r['held_out_rms_percent']:.4f} %", flush=True)
         results["host"] = hosts
 
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(results, indent=2))
-    print(f"wrote {args.out}")
+    write_results(args.out, results, keep_others=True, indent=2)  # the cases run replace theirs only
     return 0
 
 
