@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from skinlod.io import posing
 from common import DATA, REPO, write_results
 
 TEXTURED = {"CesiumMan": "khronos/CesiumMan.glb", "Fox": "khronos/Fox.glb"}
@@ -59,7 +60,7 @@ def held_out_error(asset, run, level: int, held) -> float:
         g = lods.geometries[level]
         e = pose_errors((mesh.vertices, mesh.faces, mesh.joints, mesh.weights), (g.vertices, g.faces, g.joints, g.weights),
                         held[mesh.skin_index].matrices, samples_per_pose=4000, seed=1,
-                        rest_pose=asset.bone_matrices(mesh.skin_index))
+                        rest_pose=posing.bone_matrices(asset, mesh.skin_index))
         a = _area(mesh.vertices, mesh.faces)
         total += a * np.mean(np.asarray(e.rms) ** 2)
         area += a

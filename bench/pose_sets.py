@@ -16,6 +16,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from skinlod.io import posing
 from common import DATA, REPO, write_results
 
 FILES = {"Fox": "khronos/Fox.glb", "CesiumMan": "khronos/CesiumMan.glb", "Male_Adult_08": "rocketbox/Male_Adult_08.glb"}
@@ -42,7 +43,7 @@ def measure(name: str, ratios: list[float]) -> dict:
             simplified = (level.vertices, level.faces, level.joints, level.weights)
             out[spec][str(ratio)] = {
                 test: round(pose_errors(original, simplified, poses.matrices, samples_per_pose=3000, seed=1,
-                                        rest_pose=asset.bone_matrices(skin)).mean_rms, 5)
+                                        rest_pose=posing.bone_matrices(asset, skin)).mean_rms, 5)
                 for test, poses in tests.items()}
             row = out[spec][str(ratio)]
             print(f"{name:14s} {spec:24s} {ratio:5g}  frames {row['frames']:.4f}  random {row['random']:.4f}", flush=True)

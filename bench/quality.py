@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from skinlod.io import posing
 from common import DATA, REPO
 
 FILES = {
@@ -161,7 +162,7 @@ def evaluate_file(name: str, path: Path, ratios: list[float], methods: list[str]
         for s in skins:
             full = packed[1.0].get(s)
             floor = None if full is None else pose_errors(originals[s], full, poses[s][1].matrices[:4],
-                                                          samples_per_pose=2000, rest_pose=asset.bone_matrices(s))
+                                                          samples_per_pose=2000, rest_pose=posing.bone_matrices(asset, s))
             result.setdefault("gltfpack_unsimplified_rms", {})[str(s)] = None if floor is None else floor.mean_rms
             ok = floor is not None and floor.mean_rms < 0.1  # a broken rig is off by percents
             if not ok:
@@ -189,7 +190,7 @@ def evaluate_file(name: str, path: Path, ratios: list[float], methods: list[str]
                 if surface is None:
                     continue
                 e = pose_errors(original, surface, held.matrices, samples_per_pose=args.samples, seed=1,
-                                rest_pose=asset.bone_matrices(s))
+                                rest_pose=posing.bone_matrices(asset, s))
                 levels[r].append({"area": area, "rms": e.rms, "max": e.max, "triangles": len(surface[1])})
         result["methods"][method] = {str(r): combine(v) for r, v in levels.items() if len(v) == len(skins)}
         result["methods"][method]["seconds"] = round(time.perf_counter() - t0, 2)

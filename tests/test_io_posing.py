@@ -1,4 +1,4 @@
-"""Asset.bone_matrices: parity with an independent linear-blend-skinning reference written here
+"""skinlod.io.posing.bone_matrices: parity with an independent linear-blend-skinning reference written here
 (pygltflib + numpy only: its own accessor reading, TRS / quaternion code and keyframe sampling)."""
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from conftest import data_file
 from synthetic_gltf import skinned_strip
 
 from skinlod.io import read_gltf
+from skinlod.io.posing import bone_matrices, skin_matrices
 
 FILES = ["khronos/RiggedSimple.glb", "khronos/RiggedFigure.glb", "khronos/Fox.glb", "khronos/CesiumMan.glb",
          "orange_juice_games/male_base_mesh.glb", "threejs/RobotExpressive.glb", "rocketbox/Male_Adult_08.glb",
@@ -177,7 +178,7 @@ def test_bone_matrices_match_independent_reference(relative):
         joints = np.concatenate([np.pad(p[2], ((0, 0), (0, width - p[2].shape[1]))) for p in parts])
         weights = np.concatenate([np.pad(p[3], ((0, 0), (0, width - p[3].shape[1]))) for p in parts])
         diagonal = np.linalg.norm(np.ptp(positions, axis=0))
-        ours_all = asset.bone_matrices_at(mesh.skin_index, poses)
+        ours_all = skin_matrices(asset, mesh.skin_index, poses)
         # The same wedges as skinlod's welded data, except where welding merged differing weights.
         dense_ref = np.zeros((len(positions), len(asset.skeletons[mesh.skin_index].joint_nodes)))
         np.add.at(dense_ref, (np.repeat(np.arange(len(positions)), width), joints.ravel()), weights.ravel())
@@ -200,7 +201,7 @@ def test_rest_pose_reproduces_bind_positions_up_to_rigid_motion():
     """Data README: skinning with the rest node transforms gives the stored positions back (Fox)."""
     asset = read_gltf(data_file("khronos/Fox.glb"))
     mesh = asset.meshes[0]
-    rest = Reference.deform(mesh.vertices, mesh.joints, mesh.weights, asset.bone_matrices(0))
+    rest = Reference.deform(mesh.vertices, mesh.joints, mesh.weights, bone_matrices(asset, 0))
     edges = mesh.faces[:, [0, 1]]
     ratio = np.linalg.norm(rest[edges[:, 0]] - rest[edges[:, 1]], axis=1) / \
         np.linalg.norm(mesh.vertices[edges[:, 0]] - mesh.vertices[edges[:, 1]], axis=1)
@@ -219,17 +220,17 @@ def test_linear_rotation_is_slerp_on_the_shortest_path(tmp_path):
     asset = read_gltf(skinned_strip(tmp_path / "strip.glb"))
     # Keys 0, 90, 200 degrees at t = 0, 1, 2: 200 deg is the same as -160 deg, reached the short way
     # (from 90 deg through 180 deg) after q -> -q: the midpoint is 90 + 55 = 145 deg. (Keys are float32.)
-    assert _elbow_angle(asset.bone_matrices(0, "Bend", 0.5)) == pytest.approx(45.0, abs=1e-5)
-    assert _elbow_angle(asset.bone_matrices(0, "Bend", 1.5)) == pytest.approx(145.0, abs=1e-5)
+    assert _elbow_angle(bone_matrices(asset, 0, "Bend", 0.5)) == pytest.approx(45.0, abs=1e-5)
+    assert _elbow_angle(bone_matrices(asset, 0, "Bend", 1.5)) == pytest.approx(145.0, abs=1e-5)
     # Clamped outside the keys.
-    assert _elbow_angle(asset.bone_matrices(0, "Bend", -3.0)) == pytest.approx(0.0, abs=1e-5)
-    assert _elbow_angle(asset.bone_matrices(0, 0, 9.0)) == pytest.approx(-160.0, abs=1e-5)
+    assert _elbow_angle(bone_matrices(asset, 0, "Bend", -3.0)) == pytest.approx(0.0, abs=1e-5)
+    assert _elbow_angle(bone_matrices(asset, 0, 0, 9.0)) == pytest.approx(-160.0, abs=1e-5)
 
 
 def test_step_translation(tmp_path):
     asset = read_gltf(skinned_strip(tmp_path / "strip.glb"))
     for t, y in [(0.0, 0.0), (0.99, 0.0), (1.0, 1.0), (1.7, 1.0), (2.5, 2.0)]:
-        root = asset.bone_matrices(0, "Bend", t)[0]
+        root = bone_matrices(asset, 0, "Bend", t)[0]
         assert root[1, 3] == pytest.approx(y), t
 
 
@@ -240,21 +241,21 @@ def test_cubicspline_hermite(tmp_path):
     u = 0.25
     h00, h10, h01, h11 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u, -2 * u**3 + 3 * u**2, u**3 - u**2
     expected = h00 * 1.0 + h10 * (-0.1) + h01 * 2.0 + h11 * 0.1
-    assert asset.bone_matrices(0, "Bend", 1.25)[0][1, 3] == pytest.approx(expected, abs=1e-6)
+    assert bone_matrices(asset, 0, "Bend", 1.25)[0][1, 3] == pytest.approx(expected, abs=1e-6)
     # Rotation stays a rotation (normalised after the spline).
-    linear = asset.bone_matrices(0, "Bend", 0.6)[1][:3, :3]
+    linear = bone_matrices(asset, 0, "Bend", 0.6)[1][:3, :3]
     np.testing.assert_allclose(linear @ linear.T, np.eye(3), atol=1e-6)
 
 
 def test_rest_pose_and_vectorised_batches_agree(tmp_path):
     asset = read_gltf(skinned_strip(tmp_path / "strip.glb"))
-    rest = asset.bone_matrices(0)
+    rest = bone_matrices(asset, 0)
     np.testing.assert_allclose(rest, np.tile(np.eye(4), (2, 1, 1)), atol=1e-12)
     poses = [("Bend", 0.3), (None, None), (0, 1.7), ("Bend", None)]
-    batch = asset.bone_matrices_at(0, poses)
+    batch = skin_matrices(asset, 0, poses)
     assert batch.shape == (4, 2, 4, 4)
     for pose, matrices in zip(poses, batch):
-        np.testing.assert_allclose(matrices, asset.bone_matrices(0, *pose), atol=1e-12)
+        np.testing.assert_allclose(matrices, bone_matrices(asset, 0, *pose), atol=1e-12)
 
 
 def test_unknown_animation_and_skin_are_input_errors(tmp_path):
@@ -262,8 +263,8 @@ def test_unknown_animation_and_skin_are_input_errors(tmp_path):
 
     asset = read_gltf(skinned_strip(tmp_path / "strip.glb"))
     with pytest.raises(InputError, match="no animation named 'Walk'.*'Bend'"):
-        asset.bone_matrices(0, "Walk", 0.0)
+        bone_matrices(asset, 0, "Walk", 0.0)
     with pytest.raises(InputError, match="animation 3 does not exist"):
-        asset.bone_matrices(0, 3, 0.0)
+        bone_matrices(asset, 0, 3, 0.0)
     with pytest.raises(InputError, match="skin 5"):
-        asset.bone_matrices(5)
+        bone_matrices(asset, 5)

@@ -14,6 +14,7 @@ from synthetic_gltf import Builder, add_two_bone_rig, run_gltfpack, skinned_stri
 
 from skinlod.errors import InputError
 from skinlod.io import inspect, read_gltf
+from skinlod.io.posing import bone_matrices, skin_matrices
 
 # The data README's table, per file: skinned triangles, stored vertices, joints, max influences,
 # influence histogram, stored weight-sum range, clip count, closed 2-manifold after welding.
@@ -153,7 +154,7 @@ def test_gltfpack_quantized_file_reads_like_the_original(tmp_path):
     assert len(a.faces) == len(b.faces)
 
     def posed(asset, mesh, pose):
-        matrices = asset.bone_matrices(mesh.skin_index, *pose)
+        matrices = bone_matrices(asset, mesh.skin_index, *pose)
         homogeneous = np.concatenate([mesh.vertices, np.ones((len(mesh.vertices), 1))], axis=1)
         blended = np.einsum("nk,nkij->nij", mesh.weights, matrices[mesh.joints])
         return np.einsum("nij,nj->ni", blended, homogeneous)[:, :3]
@@ -516,7 +517,7 @@ def _mutations(document, rng):
 def _read_pose_write(path: Path, out: Path) -> None:
     asset = read_gltf(path)
     for skin in asset.skeletons:
-        asset.bone_matrices_at(skin, [(None, None)] + [(c.index, 0.7) for c in asset.animations])
+        skin_matrices(asset, skin, [(None, None)] + [(c.index, 0.7) for c in asset.animations])
     from skinlod.io import write_gltf
 
     write_gltf(asset, out, {m.mesh_index: [m.geometry()] * 2 for m in asset.meshes}, layout="lod_siblings",

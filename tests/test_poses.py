@@ -6,6 +6,7 @@ import pytest
 from conftest import data_file
 from synthetic_gltf import skinned_strip
 
+from skinlod.io import posing
 from skinlod import poses
 from skinlod.errors import InputError
 from skinlod.io import read_gltf
@@ -39,7 +40,7 @@ def test_uniform_frames_share_out_by_duration(fox):
     np.testing.assert_allclose(gaps, survey.duration / 13, atol=2e-3)  # labels round to 1 ms
     assert survey.start < min(per_clip["Survey"]) and max(per_clip["Survey"]) < survey.end
     # The matrices are the asset's own posing at those times.
-    np.testing.assert_allclose(frames.matrices[0], fox.bone_matrices(0, "Survey", survey.start + survey.duration / 26),
+    np.testing.assert_allclose(frames.matrices[0], posing.bone_matrices(fox, 0, "Survey", survey.start + survey.duration / 26),
                                atol=1e-12)
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from skinlod.io import posing
 from skinlod.render import Camera, Material, _decode_png, compare_renders, fit_camera, rasterize, write_png
 from conftest import data_file
 
@@ -109,10 +110,10 @@ def test_full_detail_round_trip_renders_identically(tmp_path):
     mesh = asset.meshes[0]
     write_gltf(asset, tmp_path / "fox.glb", {mesh.mesh_index: mesh.geometry()})
     again = read_gltf(tmp_path / "fox.glb")
-    matrices = asset.bone_matrices(mesh.skin_index)
+    matrices = posing.bone_matrices(asset, mesh.skin_index)
     camera = fit_camera(mesh.vertices, size=200)
     diff = compare_renders(render_mesh(asset, mesh, matrices, camera),
-                           render_mesh(again, again.meshes[0], again.bone_matrices(mesh.skin_index), camera))
+                           render_mesh(again, again.meshes[0], posing.bone_matrices(again, mesh.skin_index), camera))
     assert diff["mean_abs_diff"] < 0.5 and diff["silhouette_iou"] > 0.999, diff
 
 

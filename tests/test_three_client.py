@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from skinlod.io import posing
 from conftest import data_file
 
 REPO = Path(__file__).resolve().parents[1]
@@ -73,8 +74,8 @@ def test_three_js_poses_the_lod_as_skinlod_does(lod_file):
         time = 0.0 if index < 0 else clip.start + t * clip.duration
         theirs = three_pose(path, index, time)
         for mesh in asset.meshes:
-            matrices = asset.bone_matrices(mesh.skin_index) if index < 0 else \
-                asset.bone_matrices(mesh.skin_index, index, time)
+            matrices = posing.bone_matrices(asset, mesh.skin_index) if index < 0 else \
+                posing.bone_matrices(asset, mesh.skin_index, index, time)
             ours = posed_positions(mesh, mesh.geometry(), matrices)[mesh.wedge_vertex]
             gap = 100 * np.abs(theirs[mesh.mesh_index] - ours).max() / diagonal(mesh)
             print(f"{path.name} {mesh.name} frame {index}:{t}: three.js - skinlod {gap:.2e} %")

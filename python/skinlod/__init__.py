@@ -8,6 +8,8 @@ The compiled core lives in ``skinlod._core``; the pure-Python parts (``skinlod.i
 """
 from __future__ import annotations
 
+import importlib
+
 __version__ = "0.1.0"
 
 _LAZY = {
@@ -21,8 +23,6 @@ _LAZY = {
 
 def __getattr__(name: str):
     if name in _LAZY:
-        import importlib
-
         return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'skinlod' has no attribute {name!r}")
 

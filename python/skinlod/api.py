@@ -14,6 +14,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from skinlod import _core  # the compiled core (skinlod.io and skinlod.poses import without it)
 from skinlod.checks import as_array
 from skinlod.errors import InputError
 
@@ -360,7 +361,6 @@ def simplify(
     SimplifyResult with ``levels`` (largest first); ``.vertices/.faces/.joints/.weights`` are
     those of the smallest level. ``joints``/``weights`` have ``max_influences`` columns.
     """
-    from skinlod import _core  # the compiled core; imported here so io/poses work without it
 
     if method not in METHODS:
         raise InputError(f"method must be one of {', '.join(METHODS)}; got {method!r}")

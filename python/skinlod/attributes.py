@@ -18,7 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from skinlod import _core
 from skinlod.io import MeshGeometry, SkinnedMesh
+from skinlod.pipeline.seams import corner_groups, uv_charts
+from skinlod.pipeline.surface import closest_on_triangles
 
 __all__ = ["SeamCheck", "UvDistortion", "seam_check", "uv_distortion", "wedge_charts", "corner_values"]
 
@@ -46,8 +49,6 @@ class UvDistortion:
 
 def _groups(mesh: SkinnedMesh) -> tuple[np.ndarray, np.ndarray]:
     """(wedge group per wedge (w,), corner groups (m, 3))."""
-    from skinlod.pipeline import corner_groups
-
     groups = corner_groups(mesh)
     per_wedge = np.full(len(mesh.wedge_vertex), -1, dtype=np.int64)
     per_wedge[mesh.face_wedges.ravel()] = groups.ravel()
@@ -56,8 +57,6 @@ def _groups(mesh: SkinnedMesh) -> tuple[np.ndarray, np.ndarray]:
 
 def wedge_charts(mesh: SkinnedMesh) -> tuple[np.ndarray, np.ndarray]:
     """(chart per input face (m,), chart per wedge (w,), -1 for wedges no face uses)."""
-    from skinlod.pipeline import uv_charts
-
     _, groups = _groups(mesh)
     charts = uv_charts(mesh, groups)
     per_wedge = np.full(len(mesh.wedge_vertex), -1, dtype=np.int64)
@@ -141,8 +140,6 @@ def uv_distortion(mesh: SkinnedMesh, geometry: MeshGeometry, attribute: str = "T
     UV came from; a texture that swims along the surface shows as the UV distance it swam. A corner's
     UV is the geometry's ``corner_attributes`` value where given (interpolated), else its wedge's.
     """
-    from skinlod import _core
-
     uv = mesh.wedge_attributes[attribute][:, :2]
     charts, wedge_chart = wedge_charts(mesh)
     faces = np.asarray(geometry.faces)
@@ -166,7 +163,7 @@ def uv_distortion(mesh: SkinnedMesh, geometry: MeshGeometry, attribute: str = "T
             gap = np.linalg.norm(points[:, None] - centre[chart_faces][None], axis=2) - radius[chart_faces][None]
             pi, fi = np.nonzero(gap <= reach[part][:, None])
             f = chart_faces[fi]
-            d2, bary = _closest_on_triangles(points[pi], tri[f, 0], tri[f, 1], tri[f, 2])
+            d2, bary = closest_on_triangles(points[pi], tri[f, 0], tri[f, 1], tri[f, 2])
             ref = np.einsum("ck,ckd->cd", bary, uv[mesh.face_wedges[f]])
             err = np.linalg.norm(corner_uv[sel[part]][pi] - ref, axis=1)
             err[np.sqrt(d2) > reach[part][pi] + 1e-12] = np.inf
@@ -187,42 +184,3 @@ def corner_values(mesh: SkinnedMesh, geometry: MeshGeometry, attribute: str) -> 
         given = np.asarray(given, dtype=np.float64)
         return given.reshape(-1, given.shape[-1])
     return mesh.wedge_attributes[attribute][np.asarray(geometry.face_wedges).ravel()]
-
-
-def _closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Closest points of p (k, 3) on triangles (a, b, c) (k, 3 each), row by row (Ericson, Real-Time
-    Collision Detection 5.1.5): (squared distances (k,), barycentric coordinates (k, 3))."""
-    ab, ac, ap = b - a, c - a, p - a
-    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
-    bp = p - b
-    d3, d4 = np.einsum("ij,ij->i", ab, bp), np.einsum("ij,ij->i", ac, bp)
-    cp = p - c
-    d5, d6 = np.einsum("ij,ij->i", ab, cp), np.einsum("ij,ij->i", ac, cp)
-    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
-    k = len(p)
-    bary = np.zeros((k, 3))
-    done = np.zeros(k, dtype=bool)
-
-    def put(mask, u, v, w):
-        nonlocal done
-        mask = mask & ~done
-        bary[mask] = np.stack([u, v, w], axis=1)[mask]
-        done |= mask
-
-    one, zero = np.ones(k), np.zeros(k)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        put((d1 <= 0) & (d2 <= 0), one, zero, zero)                       # vertex a
-        put((d3 >= 0) & (d4 <= d3), zero, one, zero)                      # vertex b
-        t = d1 / (d1 - d3)
-        put((vc <= 0) & (d1 >= 0) & (d3 <= 0), 1 - t, t, zero)           # edge ab
-        put((d6 >= 0) & (d5 <= d6), zero, zero, one)                      # vertex c
-        t = d2 / (d2 - d6)
-        put((vb <= 0) & (d2 >= 0) & (d6 <= 0), 1 - t, zero, t)           # edge ac
-        t = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-        put((va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0), zero, 1 - t, t)  # edge bc
-        denom = va + vb + vc
-        v, w = vb / denom, vc / denom
-        put(np.ones(k, dtype=bool), 1 - v - w, v, w)                      # inside
-    bary = np.nan_to_num(bary, nan=1.0 / 3.0)
-    x = bary[:, :1] * a + bary[:, 1:2] * b + bary[:, 2:] * c
-    return np.einsum("ij,ij->i", p - x, p - x), bary

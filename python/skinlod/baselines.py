@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from skinlod import _core
 from skinlod.checks import as_array
 from skinlod.errors import InputError
 
@@ -44,7 +45,6 @@ def transfer_weights(
     joints : (n', max_influences) int64 and weights : (n', max_influences) float64, each row sorted by
     decreasing weight, summing to one; unused slots are joint 0 with weight 0.
     """
-    from skinlod import _core
 
     if isinstance(max_influences, (bool, np.bool_)) or not isinstance(max_influences, (int, np.integer)) \
             or max_influences < 1:

@@ -14,18 +14,18 @@ import json
 import time
 from pathlib import Path
 
+from skinlod import characters
+from skinlod.evaluate import pose_errors
+from skinlod.io import read_gltf, write_gltf
+from skinlod.io.character_export import write_character_glb
+from skinlod.io.validator import validate
+from skinlod.pipeline import simplify_asset
+from skinlod.poses import held_out_split, random_poses, union
 
 RATIOS = [1.0, 0.5, 0.25, 0.1, 0.05]
 
 
 def run_demo(output: Path, quiet: bool = False) -> int:
-    from skinlod import characters
-    from skinlod.evaluate import pose_errors
-    from skinlod.io import read_gltf, write_gltf
-    from skinlod.io.character_export import write_character_glb
-    from skinlod.pipeline import simplify_asset
-    from skinlod.poses import held_out_split, random_poses, union
-
     say = (lambda *a: None) if quiet else print
     output = Path(output)
     output.mkdir(parents=True, exist_ok=True)
@@ -85,10 +85,6 @@ def run_demo(output: Path, quiet: bool = False) -> int:
 
 
 def _validate(paths: list[Path]) -> dict[str, str]:
-    try:
-        from skinlod.io.validator import validate
-    except ImportError:
-        return {}
     out = {}
     for path in paths:
         try:

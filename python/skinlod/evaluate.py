@@ -12,13 +12,18 @@ AABB tree). Shapes: n vertices, m faces, k influences per vertex, P poses, B bon
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from skinlod import _core
 from skinlod.checks import as_array
 from skinlod.errors import InputError
+from skinlod.io import posing, read_gltf
+from skinlod.poses import held_out_split, parse_pose_spec, random_poses
 
 __all__ = [
     "SkinnedSurface",
@@ -175,7 +180,6 @@ def _one_side(v: np.ndarray, f: np.ndarray, used: np.ndarray, target_v: np.ndarr
               samples: int, rng: np.random.Generator) -> tuple[float, float, float, float]:
     """(mean square, mean, max, area) of the distance from surface (v, f) to (target_v, target_f);
     ``used``: indices of the vertices on the surface (referenced by a face)."""
-    from skinlod import _core
 
     areas = _face_areas(v, f)
     points = _sample(v, f, areas, samples, rng, stratified=True)
@@ -400,7 +404,6 @@ def pose_errors(original, simplified, poses, *, samples_per_pose: int = DEFAULT_
 def _test_poses(asset, skin_index: int, spec: str):
     """Held-out poses for a file: frames between the default example frames, or random poses with a
     seed the simplifier never uses by default."""
-    from skinlod.poses import held_out_split, parse_pose_spec, random_poses
 
     if spec != "auto":
         return parse_pose_spec(spec, asset, skin_index)
@@ -412,7 +415,6 @@ def _test_poses(asset, skin_index: int, spec: str):
 def _match(original_mesh, candidates):
     """The simplified file's meshes standing for an original mesh: same name (level 0 of an LOD file),
     and <name>_LOD<i> (its coarser levels, `skinlod lod --layout single`)."""
-    import re
 
     exact = [m for m in candidates if m.name == original_mesh.name]
     lods = [m for m in candidates if re.fullmatch(re.escape(original_mesh.name) + r"_LOD\d+", m.name or "")]
@@ -428,10 +430,6 @@ def evaluate_files(original_path, simplified_paths, *, poses: str = "auto", samp
     LOD file with sibling meshes reports every level). Returns a JSON-ready dict: per file and mesh the
     per-pose RMS and Hausdorff distances in percent of the original's rest bounding-box diagonal.
     """
-    from pathlib import Path
-
-    from skinlod.io import read_gltf
-
     if isinstance(simplified_paths, (str, Path)):
         simplified_paths = [simplified_paths]
     original = read_gltf(original_path)
@@ -455,7 +453,7 @@ def evaluate_files(original_path, simplified_paths, *, poses: str = "auto", samp
                 remap = np.array([index[n] for n in theirs], dtype=np.int64)
                 errors = pose_errors(mesh, (other.vertices, other.faces, remap[other.joints], other.weights),
                                      pose_sets[mesh.skin_index].matrices, samples_per_pose=samples_per_pose,
-                                     seed=seed, rest_pose=original.bone_matrices(mesh.skin_index))
+                                     seed=seed, rest_pose=posing.bone_matrices(original, mesh.skin_index))
                 entry["meshes"].append({
                     "name": other.name, "original": mesh.name, "original_faces": int(len(mesh.faces)),
                     "simplified_faces": int(len(other.faces)),
@@ -494,6 +492,4 @@ def plot_pose_errors(table: dict, out_path) -> None:
 
 
 def _file_name(p) -> str:
-    from pathlib import Path
-
     return Path(p).name

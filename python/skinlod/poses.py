@@ -13,7 +13,7 @@ import numpy as np
 
 from skinlod.errors import InputError
 from skinlod.io.model import AnimationClip, Asset
-from skinlod.io.posing import skin_matrices_with_joint_rotations
+from skinlod.io.posing import skin_matrices, skin_matrices_with_joint_rotations
 
 # Weight of a clip that has a single key (zero duration) when spreading samples over clips: one frame.
 SINGLE_KEY_WEIGHT_S = 1.0 / 30.0
@@ -54,7 +54,7 @@ class PoseSet:
 
 def rest_pose(asset: Asset, skin_index: int) -> PoseSet:
     """The node transforms as stored (for a well-formed file, identity-like bind pose matrices)."""
-    return PoseSet(asset.bone_matrices_at(skin_index, [(None, None)]), ["rest"])
+    return PoseSet(skin_matrices(asset, skin_index, [(None, None)]), ["rest"])
 
 
 def from_arrays(matrices: np.ndarray, labels: Sequence[str] | None = None) -> PoseSet:
@@ -180,7 +180,7 @@ def _frames(asset: Asset, skin_index: int, pairs: list[tuple[int, float]]) -> Po
     bones = asset.skeletons[skin_index].bone_count
     if not pairs:
         return PoseSet(np.zeros((0, bones, 4, 4)), [])
-    return PoseSet(asset.bone_matrices_at(skin_index, pairs), [_label(asset, c, t) for c, t in pairs])
+    return PoseSet(skin_matrices(asset, skin_index, pairs), [_label(asset, c, t) for c, t in pairs])
 
 
 def pose_features(asset: Asset, skin_index: int, matrices: np.ndarray) -> np.ndarray:
@@ -217,7 +217,7 @@ def _distinct_times(asset: Asset, skin_index: int, clips: list[AnimationClip], c
     candidates = _uniform_times(clips, candidates_count)
     # Single-key clips appear once however many samples they were given.
     candidates = list(dict.fromkeys(candidates))
-    matrices = asset.bone_matrices_at(skin_index, candidates)
+    matrices = skin_matrices(asset, skin_index, candidates)
     picked = farthest_point_order(pose_features(asset, skin_index, matrices), count)
     if len(picked) < count:  # fewer distinct candidates than asked: repeat the most distinct ones
         picked = np.resize(picked, count)

@@ -2,7 +2,7 @@
 
     from skinlod.render import fit_camera, render_mesh, compare_renders
     camera = fit_camera(points, size=256)              # orthographic, looking at the points' bounding box
-    frame = render_mesh(asset, mesh, asset.bone_matrices(mesh.skin_index, 0, 0.5), camera)
+    frame = render_mesh(asset, mesh, posing.bone_matrices(asset, mesh.skin_index, 0, 0.5), camera)
     frame.image, frame.mask                             # (H, W, 3) floats in [0, 1], (H, W) covered pixels
     compare_renders(frame, other_frame)                 # mean |difference| in 8-bit levels, silhouette IoU
 
@@ -22,11 +22,13 @@ import struct
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
+from urllib.parse import unquote
 
 import numpy as np
 
 from skinlod.errors import InputError
-from skinlod.io import Asset, MeshGeometry, SkinnedMesh
+from skinlod.evaluate import skin
+from skinlod.io import Asset, MeshGeometry, SkinnedMesh, posing
 
 __all__ = ["Camera", "Frame", "Material", "fit_camera", "rasterize", "render_mesh", "materials_of",
            "compare_renders", "decode_image", "write_png"]
@@ -198,7 +200,6 @@ def _image_bytes(asset: Asset, image_index: int) -> tuple[bytes, str | None]:
     if uri.startswith("data:"):
         return base64.b64decode(uri.split(",", 1)[1]), mime
     base = asset.source.base_dir if asset.source.base_dir is not None else asset.path.parent
-    from urllib.parse import unquote
 
     return (Path(base) / unquote(uri)).read_bytes(), mime
 
@@ -335,7 +336,6 @@ def posed_positions(mesh: SkinnedMesh, geometry: MeshGeometry, bone_matrices: np
     """Rest positions skinned by ``bone_matrices`` (B, 4, 4) (linear blend skinning), or as they are."""
     if bone_matrices is None or not mesh.is_skinned:
         return np.asarray(geometry.vertices, dtype=np.float64)
-    from skinlod.evaluate import skin
 
     return skin(geometry.vertices, geometry.joints, geometry.weights, np.asarray(bone_matrices)[None])[0]
 
@@ -387,8 +387,8 @@ class ReferenceViews:
 def pose_at(asset: Asset, mesh: SkinnedMesh, time: float | None, clip: int = 0) -> np.ndarray:
     """(B, 4, 4) bone matrices of ``mesh``'s skin at ``time`` of ``clip`` (None: the rest pose)."""
     if time is None:
-        return asset.bone_matrices(mesh.skin_index)
-    return asset.bone_matrices(mesh.skin_index, clip, time)
+        return posing.bone_matrices(asset, mesh.skin_index)
+    return posing.bone_matrices(asset, mesh.skin_index, clip, time)
 
 
 def reference_views(asset: Asset, mesh: SkinnedMesh, fractions: tuple[float, ...] = (0.3, 0.7), size: int = 320,

@@ -1,4 +1,4 @@
-"""Row-wise set operations on small integer tables (face keys, (vertex, chart, group) triples).
+"""Row-wise set operations: small integer tables (face keys, (vertex, chart, group) triples) and float rows.
 
 ``np.unique(..., axis=0)`` sorts a structured view of the rows, several times slower than a 1-D sort;
 on a 100k-face mesh the attribute interpolation spent most of its time there. Here each row is packed
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["unique_rows"]
+__all__ = ["unique_rows", "row_keys"]
 
 
 def unique_rows(rows: np.ndarray, return_inverse: bool = False):
@@ -34,3 +34,9 @@ def unique_rows(rows: np.ndarray, return_inverse: bool = False):
         return rows[first], inverse.ravel()
     _, first = np.unique(key, return_index=True)
     return rows[first]
+
+
+def row_keys(values: np.ndarray) -> np.ndarray:
+    """One hashable (void) key per row of a float array (-0.0 and 0.0 equal; NaN rows equal)."""
+    rows = np.ascontiguousarray(np.nan_to_num(np.asarray(values, dtype=np.float64), nan=np.inf) + 0.0)
+    return rows.view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1]))).ravel()

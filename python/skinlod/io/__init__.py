@@ -4,7 +4,7 @@
     asset = read_gltf("Fox.glb")
     mesh = asset.meshes[0]                      # welded arrays: vertices, faces, joints, weights, ...
     asset.rigid_meshes                          # unskinned triangle meshes (skin_index None, one bone)
-    poses = asset.bone_matrices_at(mesh.skin_index, [("Walk", 0.3), (None, None)])   # (2,B,4,4)
+    poses = skin_matrices(asset, mesh.skin_index, [("Walk", 0.3), (None, None)])   # (2,B,4,4)
     write_gltf(asset, "Fox_lod.glb", {mesh.mesh_index: [level0, level1]}, layout="lod_siblings")
 """
 from .model import AnimationChannel, AnimationClip, Asset, MeshGeometry, Skeleton, SkinnedMesh

@@ -5,14 +5,19 @@ Matrices are row-major mathematical matrices acting on column vectors, ``M @ [x,
 """
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import Sequence, Union
+from typing import Union
 
 import numpy as np
+import pygltflib
+
+from skinlod.errors import InputError
 
 from ._container import GltfSource
+from .transforms import NodeGraph
 
 AnimationRef = Union[None, int, str]
 
@@ -155,10 +160,6 @@ class Asset:
     @cached_property
     def document(self):
         """The pygltflib ``GLTF2`` document (built on first use: decoding it is slow on big files)."""
-        import json
-
-        import pygltflib
-
         document = pygltflib.GLTF2.from_json(json.dumps(self.source.gltf), infer_missing=True)
         if self.source.is_glb and self.source.buffers:
             document.set_binary_blob(self.source.buffers[0])
@@ -176,34 +177,26 @@ class Asset:
         for mesh in self.all_meshes:
             if mesh.mesh_index == mesh_index:
                 return mesh
-        from skinlod.errors import InputError
-
         rigid = f", rigid meshes: {[m.mesh_index for m in self.rigid_meshes]}" if self.rigid_meshes else ""
         raise InputError(f"{self.path.name}: mesh {mesh_index} is not a skinned mesh "
                          f"(skinned meshes: {[m.mesh_index for m in self.meshes]}{rigid})")
 
-    def animation(self, ref: int | str) -> AnimationClip:
-        """A clip by index or name."""
-        from .posing import find_animation
-
-        return find_animation(self, ref)
-
-    def bone_matrices(self, skin_index: int, animation: AnimationRef = None, time: float | None = None) -> np.ndarray:
-        """(B,4,4) float64 skinning matrices ``global(joint) @ inverse_bind`` of skin ``skin_index``.
-
-        ``animation`` None gives the rest pose (node transforms as stored); ``time`` (s, glTF clip time)
-        is clamped to the clip's range, None meaning its start.
-        """
-        return self.bone_matrices_at(skin_index, [(animation, time)])[0]
-
-    def bone_matrices_at(self, skin_index: int, poses: Sequence[tuple[AnimationRef, float | None]]) -> np.ndarray:
-        """(P,B,4,4) float64 skinning matrices for each ``(animation, time)`` in ``poses``."""
-        from .posing import skin_matrices
-
-        return skin_matrices(self, skin_index, poses)
+    def animation(self, ref: AnimationRef) -> AnimationClip:
+        """A clip by index or by name (the first of that name)."""
+        clips = self.animations
+        if isinstance(ref, (int, np.integer)) and not isinstance(ref, bool):
+            if 0 <= int(ref) < len(clips):
+                return clips[int(ref)]
+            raise InputError(f"{self.path.name}: animation {ref} does not exist (the file has {len(clips)})")
+        if isinstance(ref, str):
+            for clip in clips:
+                if clip.name == ref:
+                    return clip
+            names = ", ".join(repr(c.name) for c in clips) or "none"
+            raise InputError(f"{self.path.name}: no animation named {ref!r} (animations: {names})")
+        raise InputError(f"animation must be None, an index or a name, not {ref!r}")
 
     @cached_property
-    def node_graph(self):
-        from .posing import NodeGraph
-
+    def node_graph(self) -> NodeGraph:
+        """Parents and rest transforms of every node (see :mod:`skinlod.io.transforms`)."""
         return NodeGraph.from_gltf(self.source)

@@ -8,27 +8,25 @@ from __future__ import annotations
 
 import copy
 import json
-import os
-import struct
 from pathlib import Path
-from typing import Iterator, Mapping, Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
 from skinlod.errors import InputError
+from skinlod.rows import row_keys
 
-from ._container import COMPRESSION_EXTENSIONS, GLB_CHUNK_BIN, GLB_CHUNK_JSON, GLB_MAGIC, decode_data_uri, resolve_uri
+from ._container import COMPRESSION_EXTENSIONS
 from .accessors import COMPONENT_DTYPES, FLOAT, UNSIGNED_BYTE, UNSIGNED_INT, UNSIGNED_SHORT
+from .buffers import (ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, BufferBuilder, atomic_write, compact, embed_images,
+                      glb_bytes, rebuild_buffer)
 from .model import Asset, MeshGeometry, SkinnedMesh
 from .reader import compact_influences
-
-ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
+from .shading import rebuilt_tangents, recomputed_normals  # noqa: F401 (recomputed_normals: part of the writer's API)
 LAYOUTS = ("replace", "lod_siblings")
 WEIGHT_TYPES = ("float", "u8", "u16")
 NORMAL_MODES = ("recompute", "copy")
 NORMAL_WEIGHTINGS = ("area", "angle")
-_IMAGE_MIME = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".webp": "image/webp",
-               ".ktx2": "image/ktx2", ".avif": "image/avif"}
 _TYPE_OF_WIDTH = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4"}
 
 
@@ -74,7 +72,7 @@ def write_gltf(asset: Asset, out_path: str | Path,
     levels_by_mesh = _normalise_replacements(asset, replacements)
     source = asset.source
     doc = copy.deepcopy(source.gltf)
-    builder = _BufferBuilder(doc, buffer_index=len(source.buffers))
+    builder = BufferBuilder(doc, buffer_index=len(source.buffers))
     report: list[str] = []
 
     for mesh_index, levels in levels_by_mesh.items():
@@ -95,9 +93,9 @@ def write_gltf(asset: Asset, out_path: str | Path,
         report.append(f"mesh {mesh.name!r}: wrote " + ", ".join(
             f"level {i} {len(g.faces)} triangles" for i, g in enumerate(levels[:len(built)])))
 
-    report.extend(_embed_images(doc, source, builder, embed_data_uris=suffix == ".glb"))
-    _compact(doc, source.gltf)
-    blob = _rebuild_buffer(doc, [*source.buffers, bytes(builder.blob)])
+    report.extend(embed_images(doc, source, builder, embed_data_uris=suffix == ".glb"))
+    compact(doc, source.gltf)
+    blob = rebuild_buffer(doc, [*source.buffers, bytes(builder.blob)])
     buffer: dict = {"byteLength": len(blob)}
     if bin_path is not None:
         buffer["uri"] = bin_path.name
@@ -106,10 +104,10 @@ def write_gltf(asset: Asset, out_path: str | Path,
         doc.pop("buffers")
     text = json.dumps(doc, separators=(",", ":"), allow_nan=False, ensure_ascii=False).encode("utf-8")
     if suffix == ".glb":
-        _atomic_write(out_path, _glb_bytes(text, blob))
+        atomic_write(out_path, glb_bytes(text, blob))
     else:
-        _atomic_write(bin_path, blob)
-        _atomic_write(out_path, text)
+        atomic_write(bin_path, blob)
+        atomic_write(out_path, text)
     return report
 
 
@@ -241,142 +239,6 @@ def encode_components(values: np.ndarray, component_type: int, normalized: bool)
     return np.clip(np.rint(scaled), low, info.max).astype(dtype)
 
 
-def recomputed_normals(vertices: np.ndarray, faces: np.ndarray, corner_source_normals: np.ndarray,
-                       weighting: str = "area") -> np.ndarray:
-    """Corner normals (m*3, 3) averaged over the faces around each vertex, smoothed only among corners
-    whose source normals were equal (so hard edges stay hard), each face oriented like its corner's
-    source normal. ``corner_source_normals`` (m*3,3) may hold NaN rows (no source normal: the face's
-    winding decides). ``weighting``: "area" (face area) or "angle" (the corner's angle: independent of
-    how polygons were triangulated; what COLLADA2GLTF and Blender use)."""
-    a, b, c = (vertices[faces[:, i]] for i in range(3))
-    face_normals = np.cross(b - a, c - a)  # length = twice the area
-    if weighting == "angle":
-        unit = face_normals / np.maximum(np.linalg.norm(face_normals, axis=1, keepdims=True), 1e-300)
-        corners = np.stack([a, b, c], axis=1)
-        to_next = np.roll(corners, -1, axis=1) - corners
-        to_prev = np.roll(corners, 1, axis=1) - corners
-        cosine = np.sum(to_next * to_prev, axis=2) / np.maximum(
-            np.linalg.norm(to_next, axis=2) * np.linalg.norm(to_prev, axis=2), 1e-300)
-        corner_weight = np.arccos(np.clip(cosine, -1.0, 1.0)).ravel()
-        corner_face_normals = np.repeat(unit, 3, axis=0) * corner_weight[:, None]
-    else:
-        corner_face_normals = np.repeat(face_normals, 3, axis=0)
-    corner_vertex = faces.ravel().astype(np.float64)
-    keys = np.ascontiguousarray(np.column_stack([corner_vertex, np.nan_to_num(corner_source_normals + 0.0,
-                                                                               nan=9.0)]))
-    _, group = np.unique(keys.view(np.dtype((np.void, 32))).ravel(), return_inverse=True)
-    group = group.ravel()
-    # A face wound against its corner's source normal (back-to-back double-sided cards, flipped authoring)
-    # counts with that normal's orientation, so such contributions do not cancel or flip the result.
-    against = np.sum(corner_face_normals * np.nan_to_num(corner_source_normals), axis=1) < 0
-    corner_face_normals[against] *= -1
-    sums = np.stack([np.bincount(group, weights=corner_face_normals[:, i]) for i in range(3)], axis=1)
-    magnitude = np.bincount(group, weights=np.linalg.norm(corner_face_normals, axis=1))
-    normal = sums[group]
-    length = np.linalg.norm(normal, axis=1, keepdims=True)
-    # Cancelled or degenerate (zero-area) neighbourhoods keep the source normal, else +z.
-    usable = (length[:, 0] > 1e-9 * magnitude[group]) & (length[:, 0] > 0)
-    fallback = np.where(np.isfinite(corner_source_normals), corner_source_normals, 0.0)
-    fallback[~np.any(fallback != 0, axis=1)] = (0.0, 0.0, 1.0)
-    return np.where(usable[:, None], normal / np.where(length > 0, length, 1.0), fallback)
-
-
-def rebuilt_tangents(positions: np.ndarray, faces: np.ndarray, normals: np.ndarray, uvs: np.ndarray
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """MikkTSpace-convention tangents of an indexed triangle mesh.
-
-    ``positions`` (n,3), ``faces`` (m,3) into them, ``normals`` (n,3) (the vertex normals the tangents
-    go with), ``uvs`` (n,2) glTF texture coordinates (origin at the image's top left). Returns
-    ``(tangents (n',4), faces (m,3) into the n' vertices, origin (n',))``: vertex i' is a copy of input
-    vertex ``origin[i']``; a vertex used by faces of both handedness (a mirrored UV layout meeting
-    itself) is split in two, one per sign, as MikkTSpace does.
-
-    As MikkTSpace (Mikkelsen 2008, mikktspace.c): each face's tangent is its UV derivative dP/du,
-    normalised; at each corner it is projected into the plane of the vertex normal, normalised and
-    weighted by the corner's angle (between the two edges, also projected); the sum over the faces
-    of the vertex with the same handedness is normalised (Gram-Schmidt against the normal). The
-    handedness of a face is the sign of its UV area with V pointing up (MikkTSpace's texture space;
-    glTF's V points down, so on glTF UVs the sign is that of the negated area: what three.js'
-    ``computeMikkTSpaceTangents(negateSign=true)`` and Blender's exporter write), stored in w so that
-    ``bitangent = cross(normal, tangent.xyz) * w`` points along -dP/dv, as the glTF spec defines it.
-
-    Where it differs from the reference implementation: (1) MikkTSpace groups the faces around a
-    vertex into fans connected through shared edges and gives each fan its own tangent; here all faces
-    of one vertex with the same handedness share one, which differs where a vertex's faces of one sign
-    are separated by faces of the other (UV fold-overs a simplification left; against mikktspace-wasm
-    1.1.1 on the corners of CesiumMan, Rocketbox and the male base mesh as read, and CesiumMan at
-    25 %: within 0.04 degrees, same w everywhere; Rocketbox at 25 %: 2 % of corners off by more than a
-    degree, p99 3.6, max 26, all but 6 at such vertices); (2) vertices are identified by equal (position, normal, UV), like
-    MikkTSpace's own welding, but never merged across the given indices; (3) a face with zero UV area
-    or zero UV derivative contributes nothing (MikkTSpace gives such "degenerate" faces the tangent
-    of a neighbouring group) and a vertex with no usable face gets any unit vector orthogonal to its
-    normal, w = +1; (4) double precision throughout (MikkTSpace: float).
-    """
-    positions = np.asarray(positions, dtype=np.float64)
-    faces = np.asarray(faces, dtype=np.int64)
-    n = len(positions)
-    unit_normals = normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
-    st = np.column_stack([uvs[:, 0], -uvs[:, 1]])  # MikkTSpace's texture space: V up
-    p = positions[faces]  # (m,3,3)
-    t = st[faces]
-    d1, d2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
-    t21, t31 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
-    area = t21[:, 0] * t31[:, 1] - t21[:, 1] * t31[:, 0]
-    v_os = t31[:, 1:2] * d1 - t21[:, 1:2] * d2  # area x dP/ds
-    length = np.linalg.norm(v_os, axis=1)
-    usable = (area != 0) & (length > 0) & np.isfinite(area)
-    face_tangent = np.where(usable[:, None], v_os * (np.sign(area) / np.where(length > 0, length, 1.0))[:, None], 0.0)
-    orient = area > 0
-
-    corner_normal = unit_normals[faces].reshape(-1, 3)
-    corner_tangent = np.repeat(face_tangent, 3, axis=0)
-    corner_tangent -= np.sum(corner_tangent * corner_normal, axis=1, keepdims=True) * corner_normal
-    corner_tangent /= np.maximum(np.linalg.norm(corner_tangent, axis=1, keepdims=True), 1e-300)
-    to_next = (np.roll(p, -1, axis=1) - p).reshape(-1, 3)
-    to_prev = (np.roll(p, 1, axis=1) - p).reshape(-1, 3)
-    for edge in (to_next, to_prev):
-        edge -= np.sum(edge * corner_normal, axis=1, keepdims=True) * corner_normal
-        edge /= np.maximum(np.linalg.norm(edge, axis=1, keepdims=True), 1e-300)
-    angle = np.arccos(np.clip(np.sum(to_next * to_prev, axis=1), -1.0, 1.0))
-
-    # Degenerate faces take, per corner, the handedness most usable faces of that vertex have (else +).
-    corner_vertex = faces.ravel()
-    corner_orient = np.repeat(orient, 3)
-    corner_usable = np.repeat(usable, 3)
-    votes = np.bincount(corner_vertex[corner_usable], weights=np.where(corner_orient[corner_usable], 1.0, -1.0),
-                        minlength=n)
-    corner_orient = np.where(corner_usable, corner_orient, votes[corner_vertex] >= 0)
-
-    # Accumulate per (equal position, normal, UV) and handedness; emit per (vertex, handedness).
-    _, identity = np.unique(_row_keys(np.column_stack([positions, unit_normals, uvs[:, :2]])), return_inverse=True)
-    identity = identity.ravel()
-    accumulate = identity[corner_vertex] * 2 + corner_orient
-    sums = np.zeros((2 * (int(identity.max(initial=0)) + 1), 3))
-    np.add.at(sums, accumulate, corner_tangent * (angle * corner_usable)[:, None])
-    out_key, new_corner = np.unique(corner_vertex * 2 + corner_orient, return_inverse=True)
-    origin = out_key // 2
-    first = np.zeros(len(out_key), dtype=np.int64)
-    first[new_corner.ravel()] = np.arange(len(corner_vertex))
-    tangent = sums[accumulate[first]]
-    normal = unit_normals[origin]
-    tangent -= np.sum(tangent * normal, axis=1, keepdims=True) * normal
-    size = np.linalg.norm(tangent, axis=1)
-    lost = ~(size > 1e-12)
-    if lost.any():  # no usable face: any direction orthogonal to the normal
-        axis = np.eye(3)[np.argmin(np.abs(normal[lost]), axis=1)]
-        tangent[lost] = axis - np.sum(axis * normal[lost], axis=1, keepdims=True) * normal[lost]
-        size[lost] = np.linalg.norm(tangent[lost], axis=1)
-    tangent /= size[:, None]
-    w = np.where(out_key % 2 == 1, 1.0, -1.0)
-    return np.column_stack([tangent, w]), new_corner.reshape(-1, 3), origin
-
-
-def _row_keys(values: np.ndarray) -> np.ndarray:
-    """One hashable (void) key per row of a float array (-0.0 and 0.0 equal; NaN rows equal)."""
-    rows = np.ascontiguousarray(np.nan_to_num(np.asarray(values, dtype=np.float64), nan=np.inf) + 0.0)
-    return rows.view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1]))).ravel()
-
-
 def _normal_texcoord(doc: dict, primitive: dict) -> str:
     """The TEXCOORD_n set the primitive's normal texture reads (``normalTexture.texCoord``, default 0)."""
     material = primitive.get("material")
@@ -387,7 +249,7 @@ def _normal_texcoord(doc: dict, primitive: dict) -> str:
 
 
 def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, level: int,
-                      builder: "_BufferBuilder", weights_type: str, normals: str, normal_weighting: str,
+                      builder: BufferBuilder, weights_type: str, normals: str, normal_weighting: str,
                       report: list[str]) -> dict[int, dict]:
     """glTF primitive dicts (by original primitive index) for one level.
 
@@ -462,7 +324,7 @@ def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
         if overrides or morph_overrides is not None:  # glTF vertex = (vertex, written values)
             key_columns = [corner_vertex[:, None].astype(np.float64), *values.values(),
                            *(d for target in target_values for d in target.values())]
-            keys = _row_keys(np.concatenate(key_columns, axis=1))
+            keys = row_keys(np.concatenate(key_columns, axis=1))
         else:  # the input's sharing: (vertex, wedge)
             keys = corner_vertex * wedge_count + corner_wedge
         _, first_corner, local = np.unique(keys, return_index=True, return_inverse=True)
@@ -609,194 +471,3 @@ def _add_lod_sibling(doc: dict, mesh: SkinnedMesh, level: int, primitives: list[
             for channel in extra:
                 channel["target"]["node"] = sibling_index
             animation.get("channels", []).extend(extra)
-
-
-# ---------------------------------------------------------------------------------------------- buffers
-
-class _BufferBuilder:
-    """Appends new accessors (one bufferView each) into a new buffer of index ``buffer_index``."""
-
-    def __init__(self, doc: dict, buffer_index: int):
-        self.doc = doc
-        self.buffer_index = buffer_index
-        self.blob = bytearray()
-
-    def add_view(self, data: bytes, target: int | None = None, stride: int | None = None) -> int:
-        self.blob += b"\0" * (-len(self.blob) % 4)
-        view: dict = {"buffer": self.buffer_index, "byteOffset": len(self.blob), "byteLength": len(data)}
-        if stride is not None:
-            view["byteStride"] = stride
-        if target is not None:
-            view["target"] = target
-        self.blob += data
-        views = self.doc.setdefault("bufferViews", [])
-        views.append(view)
-        return len(views) - 1
-
-    def add(self, values: np.ndarray, type_: str, component_type: int = FLOAT, *, normalized: bool = False,
-            target: int | None = None, bounds: bool = False) -> int:
-        values = np.ascontiguousarray(values)
-        values = values.astype(COMPONENT_DTYPES[component_type], copy=False)
-        data, stride = values.tobytes(), None
-        element = values.itemsize * (values.shape[1] if values.ndim > 1 else 1)
-        if target == ARRAY_BUFFER and element % 4:
-            # Vertex attribute elements must start on 4-byte boundaries (e.g. int8 VEC3 normals): pad each.
-            stride = element + (-element % 4)
-            padded = np.zeros((len(values), stride), dtype=np.uint8)
-            padded[:, :element] = np.frombuffer(data, dtype=np.uint8).reshape(len(values), element)
-            data = padded.tobytes()
-        accessor: dict = {"bufferView": self.add_view(data, target, stride), "componentType": component_type,
-                          "count": len(values), "type": type_}
-        if normalized:
-            accessor["normalized"] = True
-        if bounds and len(values):
-            accessor["min"] = [float(x) for x in values.min(axis=0)]
-            accessor["max"] = [float(x) for x in values.max(axis=0)]
-        accessors = self.doc.setdefault("accessors", [])
-        accessors.append(accessor)
-        return len(accessors) - 1
-
-
-def _accessor_slots(doc: dict) -> Iterator[tuple[dict, str]]:
-    """(container, key) of every accessor reference skinlod knows about."""
-    for mesh in doc.get("meshes", []):
-        for prim in mesh.get("primitives", []):
-            attributes = prim.get("attributes") or {}
-            for key in attributes:
-                yield attributes, key
-            if "indices" in prim:
-                yield prim, "indices"
-            for target in prim.get("targets") or []:
-                for key in target:
-                    yield target, key
-    for skin in doc.get("skins", []):
-        if "inverseBindMatrices" in skin:
-            yield skin, "inverseBindMatrices"
-    for animation in doc.get("animations", []):
-        for sampler in animation.get("samplers", []):
-            for key in ("input", "output"):
-                if key in sampler:
-                    yield sampler, key
-    for node in doc.get("nodes", []):
-        instancing = (node.get("extensions") or {}).get("EXT_mesh_gpu_instancing") or {}
-        attributes = instancing.get("attributes") or {}
-        for key in attributes:
-            yield attributes, key
-
-
-def _view_slots(doc: dict) -> Iterator[tuple[dict, str]]:
-    """(container, key) of every bufferView reference skinlod knows about."""
-    for accessor in doc.get("accessors", []):
-        if "bufferView" in accessor:
-            yield accessor, "bufferView"
-        sparse = accessor.get("sparse") or {}
-        for part in ("indices", "values"):
-            if "bufferView" in (sparse.get(part) or {}):
-                yield sparse[part], "bufferView"
-    for image in doc.get("images", []):
-        if "bufferView" in image:
-            yield image, "bufferView"
-
-
-def _compact(doc: dict, original: dict) -> None:
-    """Drop accessors / bufferViews that only the replaced geometry used, and remap references.
-
-    Objects the original already left unreferenced are kept: an extension skinlod does not know may
-    use them.
-    """
-    def referenced(slots) -> set[int]:
-        return {c[k] for c, k in slots if isinstance(c[k], int)}
-
-    old_accessor_count = len(original.get("accessors", []))
-    orphaned = {i for i in referenced(_accessor_slots(original)) - referenced(_accessor_slots(doc))
-                if i < old_accessor_count}
-    accessors = doc.get("accessors", [])
-    remap = {}
-    kept = []
-    for i, accessor in enumerate(accessors):
-        if i not in orphaned:
-            remap[i] = len(kept)
-            kept.append(accessor)
-    doc["accessors"] = kept
-    for container, key in _accessor_slots(doc):
-        container[key] = remap[container[key]]
-
-    old_view_count = len(original.get("bufferViews", []))
-    orphaned_views = {i for i in referenced(_view_slots(original)) - referenced(_view_slots(doc))
-                      if i < old_view_count}
-    views = doc.get("bufferViews", [])
-    view_remap = {}
-    kept_views = []
-    for i, view in enumerate(views):
-        if i not in orphaned_views:
-            view_remap[i] = len(kept_views)
-            kept_views.append(view)
-    doc["bufferViews"] = kept_views
-    for container, key in _view_slots(doc):
-        container[key] = view_remap[container[key]]
-    for key in ("accessors", "bufferViews"):
-        if not doc[key]:
-            doc.pop(key)
-
-
-def _rebuild_buffer(doc: dict, buffers: list[bytes]) -> bytes:
-    """One buffer holding every remaining bufferView; views re-pointed at buffer 0."""
-    blob = bytearray()
-    for view in doc.get("bufferViews", []):
-        offset = int(view.get("byteOffset", 0))
-        data = buffers[view["buffer"]][offset:offset + view["byteLength"]]
-        # Keep each view's offset modulo 4 so accessors inside it stay aligned as before.
-        blob += b"\0" * ((offset - len(blob)) % 4)
-        view["buffer"] = 0
-        view["byteOffset"] = len(blob)
-        blob += data
-    blob += b"\0" * (-len(blob) % 4)
-    return bytes(blob)
-
-
-def _embed_images(doc: dict, source, builder: _BufferBuilder, embed_data_uris: bool) -> list[str]:
-    """Move external image files (and, for .glb, data URIs) into bufferViews so the output stands alone."""
-    report = []
-    for index, image in enumerate(doc.get("images", [])):
-        uri = image.get("uri")
-        if not isinstance(uri, str):
-            continue
-        if uri.startswith("data:"):
-            if not embed_data_uris:
-                continue
-            data, mime = decode_data_uri(uri, f"image {index}")
-        else:
-            file = resolve_uri(source.base_dir, uri)
-            mime = image.get("mimeType") or _IMAGE_MIME.get(file.suffix.lower())
-            if not file.is_file():
-                report.append(f"image {index}: {uri!r} not found next to the input; kept as an external URI")
-                continue
-            data = file.read_bytes()
-        mime = image.get("mimeType") or mime
-        if not mime:
-            report.append(f"image {index}: unknown MIME type; kept as a URI")
-            continue
-        image.pop("uri")
-        image["mimeType"] = mime
-        image["bufferView"] = builder.add_view(data)
-    return report
-
-
-def _glb_bytes(json_bytes: bytes, blob: bytes) -> bytes:
-    json_bytes += b" " * (-len(json_bytes) % 4)
-    chunks = struct.pack("<II", len(json_bytes), GLB_CHUNK_JSON) + json_bytes
-    if blob:
-        chunks += struct.pack("<II", len(blob), GLB_CHUNK_BIN) + blob
-    return GLB_MAGIC + struct.pack("<II", 2, 12 + len(chunks)) + chunks
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    """Write via a temporary file in the same folder, so a failure never leaves half a file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.with_name(path.name + ".tmp")
-    try:
-        temporary.write_bytes(data)
-        os.replace(temporary, path)
-    except OSError as exc:
-        temporary.unlink(missing_ok=True)
-        raise InputError(f"{path}: cannot write ({exc.strerror})") from None

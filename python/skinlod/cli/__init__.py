@@ -1,0 +1,64 @@
+"""The ``skinlod`` command line: simplify, lod, inspect, evaluate, demo.
+
+One module per command (or pair of commands sharing their options): each has ``add_parser(sub)`` (or
+``add_parsers``), which registers its subcommand and sets ``run``, the function that does the work and
+returns the exit code. A new command is a new module listed in :func:`build_parser`.
+
+Exit codes: 0 success, 1 bad input (one line on stderr says why), 2 bad usage.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from typing import Sequence
+
+from skinlod import __version__
+from skinlod.errors import InputError, SkinlodError
+
+from . import demo, evaluate, inspect, simplify
+from .options import PROG, Parser
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = Parser(
+        prog=PROG,
+        description="Levels of detail for skinned glTF characters that still look right when they animate "
+        "(Landreneau & Schaefer 2009: per-pose quadrics, new rest positions AND new skin weights).",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="run 'skinlod COMMAND --help' for a command's options and examples",
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    simplify.add_parsers(sub)
+    inspect.add_parser(sub)
+    evaluate.add_parser(sub)
+    demo.add_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    args.parser = parser
+    try:
+        return args.run(args)
+    except (InputError, SkinlodError, ValueError) as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 1
+    except BrokenPipeError:  # e.g. `skinlod inspect x.glb | head`
+        try:
+            sys.stdout = open(os.devnull, "w")
+        except OSError:
+            pass
+        return 0
+    except OSError as exc:
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"{PROG}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130

@@ -1,0 +1,167 @@
+"""Option types and shared option groups of the command line, and the parser class every command uses.
+
+Each type parses one option's text or raises argparse's usage error (exit 2) naming what was expected;
+:func:`add_simplify_options` is the option group that ``simplify``, ``lod`` and other commands that
+decimate share.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+from typing import Callable
+
+from skinlod.api import METHODS
+from skinlod.errors import InputError
+from skinlod.pipeline import ATTRIBUTE_COST_WEIGHTS, parse_color_mask
+from skinlod.poses import pose_spec_terms
+
+PROG = "skinlod"
+
+
+def ratio_value(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 0.0 < value <= 1.0:
+        raise argparse.ArgumentTypeError(f"a ratio must be in (0, 1], got {text}")
+    return value
+
+
+def ratio_list(text: str) -> list[float]:
+    items = text.split(",")
+    if any(not t.strip() for t in items):
+        raise argparse.ArgumentTypeError(f"an empty ratio in {text!r}")
+    values = [ratio_value(t) for t in items]
+    if any(b >= a for a, b in zip(values, values[1:])):
+        raise argparse.ArgumentTypeError(f"ratios must decrease from LOD1 to the last level, got {text}")
+    return values
+
+
+def checked_by(check: Callable[[str], object], text: str) -> str:
+    """``text`` if ``check`` accepts it; its InputError as argparse's usage error (exit 2) otherwise."""
+    try:
+        check(text)
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def pose_spec(text: str) -> str:
+    """The syntax of a pose spec ('auto' or terms); what depends on the file is checked on reading it."""
+
+    return text if text == "auto" else checked_by(pose_spec_terms, text)
+
+
+def color_mask(text: str) -> str:
+    return checked_by(parse_color_mask, text)
+
+
+def crease_angle(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not 0.0 <= value <= 180.0:
+        raise argparse.ArgumentTypeError(f"an angle in degrees in [0, 180], got {text!r}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {text}")
+    return value
+
+
+def influences(text: str) -> int | None:
+    if text in ("none", "uncapped"):
+        return None
+    value = positive_int(text)
+    if value > 16:
+        raise argparse.ArgumentTypeError("at most 16 influences (or 'none' to lift the cap)")
+    return value
+
+
+def name_values(text: str, ok: Callable[[str, float], bool], expected: str) -> dict[str, float]:
+    """``NAME=VALUE,...`` as a dict; argparse's error naming what was ``expected`` for a bad item."""
+    out = {}
+    for item in text.split(","):
+        name, sep, value = item.partition("=")
+        try:
+            number = float(value)
+        except ValueError:
+            number = float("nan")
+        if not sep or not name or not (math.isfinite(number) and ok(name, number)):
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {item!r}")
+        out[name] = number
+    return out
+
+
+def importance_option(text: str) -> dict[str, float]:
+    return name_values(text, lambda _, factor: factor > 0, "JOINT=FACTOR with FACTOR > 0")
+
+
+def attribute_weights(text: str) -> dict[str, float]:
+    return name_values(text, lambda name, w: name in ATTRIBUTE_COST_WEIGHTS and w >= 0,
+                        f"ATTR=W with ATTR one of {', '.join(ATTRIBUTE_COST_WEIGHTS)} and W >= 0")
+
+
+def add_simplify_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--max-influences", type=influences, default=4, metavar="N",
+                   help="at most N bones per vertex on every level, 1..16 or 'none' (default 4)")
+    p.add_argument("--poses", type=pose_spec, default="auto", metavar="SPEC",
+                   help="example poses (see below; default auto)")
+    p.add_argument("--method", choices=list(METHODS), default="skinlod",
+                   help="skinlod (default: Landreneau & Schaefer), or a baseline for comparison")
+    p.add_argument("--weights-type", choices=["float", "u8", "u16"], default="float",
+                   help="storage of WEIGHTS_n: float, or normalized u8/u16 summing exactly to 1")
+    p.add_argument("--normals", choices=["recompute", "copy"], default="recompute",
+                   help="recompute normals from the simplified surface, angle-weighted, keeping hard edges "
+                        "(default), or copy each corner's source normal (custom-normal hard-surface models)")
+    p.add_argument("--ignore-seams", action="store_true",
+                   help="let UV, colour, morph and material seams move (lower geometric error, textures may swim)")
+    p.add_argument("--crease-angle", type=crease_angle, metavar="DEG",
+                   help="also keep hard normal edges sharper than DEG degrees as seams")
+    p.add_argument("--free-borders", action="store_true", help="let open borders (holes, part edges) erode")
+    p.add_argument("--attributes", choices=["auto", "solved", "interpolate", "copy"], default="auto",
+                   help="UVs, colours and morph deltas at each new corner. solved: UVs and colours in the "
+                        "collapse cost, each corner's least-squares best value; interpolate: the original "
+                        "surface's values at the corner, in its own chart; copy: one input vertex's values. "
+                        "auto (default): solved, or interpolate with --ignore-seams")
+    p.add_argument("--attribute-weight", type=attribute_weights, metavar="ATTR=W,...",
+                   help="weights of attribute error in the collapse cost: TEXCOORD_0, COLOR_0 (a shift of one "
+                        "UV / colour unit weighs like moving the surface by W bounding-box diagonals; default "
+                        "0.1 with solved attributes, 0 with interpolate/copy) and MORPH (every morph target "
+                        "counts like W more example poses; default 0)")
+    p.add_argument("--no-relax-seams", action="store_true",
+                   help="stop at the face count where the seam rules stall instead of relaxing them")
+    p.add_argument("--importance", type=importance_option, metavar="JOINT=F,...",
+                   help="scale the cost around these joints and their children, e.g. head=4,hand_L=2")
+    p.add_argument("--importance-color", type=color_mask, metavar="ATTR[:CH][=F]",
+                   help="scale the cost by a painted vertex colour: 1 + (F - 1) x the channel's value, e.g. "
+                        "COLOR_0:r=10 (channel r/g/b/a, default r; F default 10)")
+    p.add_argument("--lock-joints", type=lambda t: [x for x in t.split(",") if x], metavar="J1,J2",
+                   help="never move vertices weighted mostly to these joints (or their children)")
+    p.add_argument("--skinned-only", action="store_true",
+                   help="simplify only the skinned meshes; rigid (unskinned) meshes are copied unchanged")
+    p.add_argument("--timings-json", type=Path, metavar="PATH",
+                   help="write the seconds of read / poses / decimate / write, the triangles of every level "
+                        "and what each mesh reached, as JSON")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no report")
+
+
+class Parser(argparse.ArgumentParser):
+    """One line on bad usage (exit 2) pointing to --help, not the whole usage block; no abbreviated
+    options (``lod --ratio`` must not mean ``--ratios``). The subcommands' parsers are of this class too."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message}\n(see '{self.prog} --help')\n")

@@ -1,0 +1,41 @@
+"""Where the command line may read and write: the input exists, outputs never overwrite it, folders can be made."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Sequence
+
+from skinlod.errors import InputError
+
+
+def same_file(a: Path, b: Path) -> bool:
+    try:
+        return a.exists() and b.exists() and os.path.samefile(a, b)
+    except OSError:
+        return a.resolve() == b.resolve()
+
+
+def check_io_paths(input_path: Path, outputs: Sequence[Path]) -> None:
+    if not input_path.exists():
+        raise InputError(f"{input_path}: no such file")
+    if not input_path.is_file():
+        raise InputError(f"{input_path}: not a file")
+    for output in outputs:
+        if output.suffix.lower() not in (".glb", ".gltf"):
+            raise InputError(f"{output}: the output must end in .glb or .gltf")
+        if same_file(output, input_path) or output.resolve() == input_path.resolve():
+            raise InputError(f"{output}: refusing to overwrite the input file")
+        check_folder(output)
+
+
+def check_folder(path: Path) -> None:
+    """The folder ``path`` goes in can be made: no part of it is an existing file."""
+    for parent in path.resolve().parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise InputError(f"{path}: {parent} is a file, not a folder")
+            break
+
+
+def lod_paths(output: Path, count: int) -> list[Path]:
+    return [output.with_name(f"{output.stem}_LOD{i}{output.suffix}") for i in range(count)]

@@ -1,0 +1,170 @@
+"""``skinlod simplify`` and ``skinlod lod``: one level, or an LOD chain from one decimation run."""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+from typing import Sequence
+
+from skinlod.errors import InputError
+from skinlod.io import read_gltf, write_gltf
+from skinlod.pipeline import simplify_asset
+
+from .options import PROG, add_simplify_options, positive_int, ratio_list, ratio_value
+from .paths import check_io_paths, lod_paths, same_file
+from .progress import ProgressBar
+
+EPILOG_SIMPLIFY = """\
+examples:
+  skinlod simplify CesiumMan.glb -o CesiumMan_10.glb --ratio 0.1
+  skinlod simplify Fox.glb -o fox_lo.glb --target-faces 200 --poses distinct:24
+  skinlod simplify body.glb -o body_lo.glb --ratio 0.05 --poses random:32:40 --weights-type u8
+  skinlod simplify robot.glb -o robot_lo.glb --ratio 0.25 --skinned-only --timings-json t.json
+
+Every triangle mesh is simplified: skinned meshes over the example poses, rigid (unskinned) parts in
+their rest pose; the file's triangle budget is shared by its meshes (a mesh that cannot go lower passes
+the rest to the others). --skinned-only leaves the rigid parts as they are.
+
+pose specs (--poses): 'anim:N[:CLIP]' N frames uniform in time over all clips (or the clip named or
+numbered CLIP); 'distinct:N[:CLIP]' the N most distinct frames; 'random:N[:DEG[:SEED]]' seeded random
+joint rotations up to DEG degrees; 'rest'; join with '+', e.g. 'anim:16+random:8' or 'anim:8:Walk'.
+Default 'auto': anim:16, or random:16:45 for files without animation.
+"""
+
+EPILOG_LOD = """\
+examples:
+  skinlod lod CesiumMan.glb -o out/CesiumMan.glb --ratios 0.5,0.25,0.1  # out/CesiumMan_LOD0.glb ... _LOD3.glb
+  skinlod lod Fox.glb -o Fox_lods.glb --ratios 0.5,0.2 --layout single  # one file: MSFT_lod levels <name>_LOD1..2
+  skinlod lod RobotExpressive.glb -o out/robot.glb --ratios 0.5,0.25,0.1 --timings-json out/t.json
+
+LOD0 is the input at full detail (with the influence cap applied); LOD1.. are the ratios, all from
+one decimation run per mesh.
+"""
+
+
+def add_parsers(sub) -> None:
+    p = sub.add_parser("simplify", help="simplify every mesh of a file to one level",
+                       formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG_SIMPLIFY)
+    p.add_argument("input", type=Path, help="input .glb or .gltf")
+    p.add_argument("-o", "--output", type=Path, required=True, help="output .glb or .gltf (never the input)")
+    target = p.add_mutually_exclusive_group(required=True)
+    target.add_argument("--ratio", type=ratio_value, help="keep this fraction of the triangles, in (0, 1]")
+    target.add_argument("--target-faces", type=positive_int,
+                        help="keep about this many triangles over the meshes simplified (the whole file, or its "
+                             "skinned meshes with --skinned-only)")
+    add_simplify_options(p)
+    p.set_defaults(run=run_simplify)
+
+    p = sub.add_parser("lod", help="write an LOD chain from one decimation run",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       epilog=EPILOG_LOD + "\n" + EPILOG_SIMPLIFY.split("\n\n", 1)[1])
+    p.add_argument("input", type=Path, help="input .glb or .gltf")
+    p.add_argument("-o", "--output", type=Path, required=True,
+                   help="output path; with --layout files, LOD i is written to <stem>_LOD<i><suffix>")
+    p.add_argument("--ratios", type=ratio_list, default=[0.5, 0.25, 0.1, 0.05], metavar="R1,R2,...",
+                   help="triangle ratios of LOD1, LOD2, ... (default 0.5,0.25,0.1,0.05)")
+    p.add_argument("--layout", choices=["files", "single"], default="files",
+                   help="one file per level (default), or one file where each mesh node lists its levels "
+                        "<node>_LOD1, _LOD2, ... in the MSFT_lod extension (level 0 keeps the names)")
+    add_simplify_options(p)
+    p.set_defaults(run=run_lod)
+
+
+def _check_attribute_options(args) -> None:
+    if args.ignore_seams and (args.attributes == "solved" or any((args.attribute_weight or {}).values())):
+        args.parser.exit(2, f"{PROG} {args.command}: error: --attributes solved and --attribute-weight need the "
+                            f"seams (drop --ignore-seams)\n(see '{PROG} {args.command} --help')\n")
+
+
+def run_simplify(args) -> int:
+    _check_attribute_options(args)
+    level = args.ratio if args.ratio is not None else args.target_faces
+    return write_levels(args, [level], [args.output], "files")
+
+
+def run_lod(args) -> int:
+    _check_attribute_options(args)
+    levels = list(args.ratios)
+    if not levels:
+        args.parser.error("--ratios needs at least one ratio")
+    if levels[0] != 1.0:
+        levels = [1.0] + levels
+    paths = [args.output] if args.layout == "single" else lod_paths(args.output, len(levels))
+    return write_levels(args, levels, paths, args.layout)
+
+
+def _levels_text(values: Sequence[int]) -> str:
+    return "/".join(str(v) for v in values)
+
+
+def _print_report(run, paths: Sequence[Path | str], quiet: bool) -> None:
+    if quiet:
+        return
+    for line in run.report:
+        print(f"note: {line}")
+    if len(run.meshes) > 1 or any(any(m.stalled) for m in run.meshes):
+        for m in run.meshes:
+            kind = "skinned" if m.mesh.is_skinned else "rigid"
+            stalled = "  (stalled)" if any(m.stalled) else ""
+            print(f"mesh {m.mesh.name} ({kind}, {len(m.mesh.faces)} triangles): reached "
+                  f"{_levels_text(m.reached)} for targets {_levels_text(m.targets)}{stalled}")
+    untouched = f", {run.untouched_triangles} of them untouched" if run.untouched_triangles else ""
+    for path, ratio, count, budget in zip(paths, run.ratios, run.file_triangle_counts(), run.budgets):
+        print(f"{path}: {count} triangles (ratio {ratio:g}, budget {budget + run.untouched_triangles}{untouched})")
+    print("time: " + ", ".join(f"{k} {v:.2f} s" for k, v in run.seconds.items()))
+
+
+def _timings(args, run, paths: Sequence[Path], layout: str) -> dict:
+    return {
+        "file": str(args.input),
+        "command": args.command,
+        "layout": layout,
+        "outputs": [str(p) for p in paths],
+        "seconds": {**{k: round(v, 4) for k, v in run.seconds.items()},
+                    "total": round(sum(run.seconds.values()), 4)},
+        "ratios": run.ratios,
+        "budgets": [b + run.untouched_triangles for b in run.budgets],
+        "triangles": run.file_triangle_counts(),
+        "untouched_triangles": run.untouched_triangles,
+        "passes": run.passes,
+        "meshes": run.mesh_table(),
+    }
+
+
+def write_levels(args, ratios: list[float | int], paths: list[Path], layout: str) -> int:
+    check_io_paths(args.input, paths)
+    if args.timings_json is not None:
+        if same_file(args.timings_json, args.input) or args.timings_json.resolve() in {p.resolve() for p in paths}:
+            raise InputError(f"{args.timings_json}: --timings-json must not be the input or an output")
+    t0 = time.perf_counter()
+    asset = read_gltf(args.input, rigid=not args.skinned_only)
+    t_read = time.perf_counter() - t0
+    bar = ProgressBar(not args.quiet)
+    try:
+        run = simplify_asset(asset, ratios, poses=args.poses, method=args.method,
+                             max_influences=args.max_influences, skinned_only=args.skinned_only, progress=bar,
+                             seams=not args.ignore_seams, normal_crease_deg=args.crease_angle,
+                             importance=args.importance, lock_joints=args.lock_joints,
+                             keep_borders=not args.free_borders, relax_seams=not args.no_relax_seams,
+                             attributes=args.attributes, attribute_weights=args.attribute_weight,
+                             importance_color=args.importance_color)
+    finally:
+        bar.done()
+    run.seconds = {"read": t_read, **run.seconds}
+    t0 = time.perf_counter()
+    replacements = run.replacements()
+    if layout == "single":
+        write_gltf(asset, paths[0], replacements, layout="lod_siblings", weights_type=args.weights_type,
+                   normals=args.normals, normal_weighting="angle")
+    else:
+        for i, path in enumerate(paths):
+            write_gltf(asset, path, {k: [v[i]] for k, v in replacements.items()}, layout="replace",
+                       weights_type=args.weights_type, normals=args.normals, normal_weighting="angle")
+    run.seconds["write"] = time.perf_counter() - t0
+    labels = paths if layout != "single" else [f"{paths[0]} LOD{i}" for i in range(len(run.ratios))]
+    _print_report(run, labels, args.quiet)
+    if args.timings_json is not None:
+        args.timings_json.parent.mkdir(parents=True, exist_ok=True)
+        args.timings_json.write_text(json.dumps(_timings(args, run, paths, layout), indent=2) + "\n")
+    return 0

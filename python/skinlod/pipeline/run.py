@@ -1,0 +1,309 @@
+"""The run over a whole file: every mesh of an asset simplified to every level, timed and reported.
+
+Owns :func:`simplify_asset` and its result types (:class:`LodRun`, :class:`MeshLods`): pose sampling per
+skin, one decimation run per mesh for all levels, rigid meshes in their rest pose, and the passes that
+share the file's budget (:mod:`.budget`). Rigid meshes (unskinned parts, e.g. parented to joint nodes) are
+simplified as one-bone meshes in their rest pose: their motion is rigid, so their rest-space error is
+their error in every pose.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+
+from skinlod.api import METHODS, SimplifyResult, simplify
+from skinlod.errors import InputError
+from skinlod.io import Asset, MeshGeometry, SkinnedMesh
+from skinlod.io.summary import all_triangles
+from skinlod.poses import parse_pose_spec
+
+from .attribute_cost import (ATTRIBUTE_MODES, DEFAULT_COST_BY_MODE, any_weight, attribute_cost_inputs,
+                             unused_weight_notes)
+from .budget import MAX_PASSES, initial_targets, level_budgets, rebalance
+from .importance import color_importance, joint_importance, joint_weight, parse_color_mask
+from .levels import is_full_detail, level_geometry
+from .seams import corner_groups, uv_charts
+
+
+@dataclass
+class MeshLods:
+    mesh: SkinnedMesh
+    result: SimplifyResult
+    geometries: list[MeshGeometry]  # one per level, largest first
+    targets: list[int] = field(default_factory=list)  # face budget of each level given to this mesh (final)
+    runs: int = 1  # decimation runs this mesh took (> 1: it absorbed another mesh's shortfall)
+
+    @property
+    def reached(self) -> list[int]:
+        return [len(g.faces) for g in self.geometries]
+
+    @property
+    def stalled(self) -> list[bool]:
+        """Per level: the decimater stopped above this mesh's target (no legal collapse was left)."""
+        return [r > t for r, t in zip(self.reached, self.targets)]
+
+    def summary(self) -> dict:
+        return {"mesh_index": self.mesh.mesh_index, "name": self.mesh.name,
+                "kind": "skinned" if self.mesh.is_skinned else "rigid", "method": self.result.method,
+                "input_triangles": int(len(self.mesh.faces)), "targets": list(self.targets),
+                "reached": self.reached, "stalled": self.stalled, "runs": self.runs}
+
+
+@dataclass
+class LodRun:
+    meshes: list[MeshLods]
+    ratios: list[float]
+    pose_labels: dict[int, list[str]]  # skin index -> labels of the example poses used
+    seconds: dict[str, float] = field(default_factory=dict)  # poses, decimate
+    report: list[str] = field(default_factory=list)
+    budgets: list[int] = field(default_factory=list)  # triangles wanted per level over the simplified meshes
+    untouched_triangles: int = 0  # triangles of the file's meshes not simplified (kept as they are)
+    passes: int = 1  # decimation passes the budget allocation took
+
+    def replacements(self) -> dict[int, list[MeshGeometry]]:
+        """What :func:`skinlod.io.write_gltf` takes: mesh index -> levels."""
+        return {m.mesh.mesh_index: m.geometries for m in self.meshes}
+
+    def triangle_counts(self) -> list[int]:
+        """Triangles of each level summed over the simplified meshes."""
+        return [sum(len(m.geometries[i].faces) for m in self.meshes) for i in range(len(self.ratios))]
+
+    def file_triangle_counts(self) -> list[int]:
+        """Triangles of each level's whole file: simplified meshes plus the untouched ones."""
+        return [n + self.untouched_triangles for n in self.triangle_counts()]
+
+    def mesh_table(self) -> list[dict]:
+        """Per mesh: input triangles, target and reached triangles of every level, stalls, runs."""
+        return [m.summary() for m in self.meshes]
+
+
+def rigid_method(method: str) -> str:
+    """The rest-pose method for rigid meshes matching ``method``'s placement."""
+    return "static-optimal" if METHODS[method]["placement"] == "optimal" else "static"
+
+
+def _reached(mesh: SkinnedMesh, result: SimplifyResult) -> list[int]:
+    return [len(mesh.faces) if is_full_detail(mesh, lv) else lv.n_faces for lv in result.levels]
+
+
+def simplify_asset(
+    asset: Asset,
+    ratios: Sequence[float | int],
+    *,
+    poses: str = "auto",
+    method: str = "skinlod",
+    max_influences: int | None = 4,
+    skinned_only: bool = False,
+    seams: bool = True,
+    normal_crease_deg: float | None = None,
+    importance: dict[str, float] | None = None,
+    lock_joints: Sequence[str] | None = None,
+    importance_color: str | None = None,
+    attributes: str = "auto",
+    attribute_weights: float | dict[str, float] | None = None,
+    progress: Callable[[str, int, int], None] | None = None,
+    **options,
+) -> LodRun:
+    """Simplify every mesh of ``asset`` (skinned, and rigid unless ``skinned_only``) to each level.
+
+    ``ratios``: per level, a ratio in (0, 1] of the simplified meshes' triangles, or an integer triangle
+    count. The file's budget of each level is split over the meshes in proportion to their triangles,
+    and what a mesh cannot remove is passed to the others (see the module docstring); every mesh takes
+    ONE decimation run for all levels per pass. ``poses`` is a pose spec (see
+    :func:`skinlod.poses.parse_pose_spec`); "auto" takes 16 frames of the file's animations, or 16 seeded
+    random poses (45 degrees) when it has none. Rigid meshes use :func:`rigid_method` of ``method`` in
+    their rest pose. ``progress(mesh_name, done, expected)`` is forwarded from the decimater.
+
+    ``seams`` (default): every mesh is simplified with its :func:`corner_groups` (UV, colour, morph and
+    material seams stay seams, and every output corner carries a wedge of its own sector);
+    ``normal_crease_deg`` makes hard normal edges seams too. ``seams=False`` is the attribute-blind
+    run (corners mapped afterwards by :func:`corner_wedges`). Open borders are kept unless
+    ``keep_borders=False`` is passed (an option of :func:`skinlod.simplify`).
+
+    ``importance`` (joint name -> factor, see :func:`joint_importance`) scales the cost around those
+    joints on every skinned mesh; ``lock_joints``: vertices weighted at least half to these joints (and
+    the joints below them) never move. Both are for skinned meshes (rigid ones are left as they are).
+    ``importance_color``: a painted mask, ``"ATTR[:CHANNEL][=FACTOR]"`` (e.g. ``"COLOR_0:r=10"``; channel
+    r/g/b/a or 0-3, default r; factor at full paint, default 10): every mesh with that attribute takes
+    :func:`color_importance` (multiplied with the joints' importance); an error if no mesh has it.
+
+    ``attributes``: "auto" (default) is "solved" with ``seams``, else "interpolate" (measured in
+    bench/attributes.py: solved UVs render CesiumMan 21-29 % and the Fox at 10 % 19 % closer to the
+    original for 0-10 % more geometric error). "interpolate" gives every output corner the UVs, colours
+    and morph deltas of the input surface at its place (:func:`interpolate_corner_attributes`); "copy"
+    the values of the one input wedge it maps to (the behaviour before interpolation).
+
+    ``attributes="solved"``: the UVs and colours in the collapse cost take each wedge's solved
+    values (the attribute quadric's optimum at the vertex: a least-squares fit over the merged region,
+    rather than exact at the corner) and the rest is interpolated; see :func:`level_geometry`.
+
+    ``attribute_weights`` (with ``seams``): the collapse cost includes the error of TEXCOORD_0 and
+    COLOR_0 (attribute quadrics, see :func:`skinlod.simplify`), weighted per attribute: a number weights
+    every attribute alike, a dict names them (others take :data:`ATTRIBUTE_COST_WEIGHTS`), 0 is the
+    geometric cost alone (bit-identical to a run without attributes); None takes
+    :data:`DEFAULT_COST_BY_MODE` of ``attributes`` (off for "interpolate" and "copy",
+    :data:`ATTRIBUTE_COST_WEIGHTS` for "solved", MORPH off), and a dict's names override that default.
+    MORPH weighs the morph targets' position deltas as extra example deformations (each target like
+    that many example poses). See :func:`attribute_cost_inputs`.
+    """
+    if attributes == "auto":
+        attributes = "solved" if seams else "interpolate"
+    if attributes not in ATTRIBUTE_MODES:
+        raise InputError(f"attributes must be auto or one of {', '.join(ATTRIBUTE_MODES)}; got {attributes!r}")
+    if method not in METHODS:
+        raise InputError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
+    user_weights = attribute_weights
+    mode_default = DEFAULT_COST_BY_MODE[attributes]
+    if attribute_weights is None:
+        attribute_weights = mode_default
+    elif isinstance(attribute_weights, dict):  # the names given, over the mode's default
+        attribute_weights = {**(mode_default or {}), **attribute_weights}
+    if not seams and any_weight(attribute_weights):
+        raise InputError("attribute_weights need seams (the attribute quadrics live on the seam-aware wedges); "
+                         "drop them or keep the seams")
+    if attributes == "solved" and not seams:
+        raise InputError("attributes='solved' needs seams (the attribute quadrics live on the seam-aware wedges)")
+
+    t0 = time.perf_counter()
+    spec = poses
+    if spec == "auto":
+        spec = "anim:16" if asset.animations else "random:16:45"
+    pose_sets, pose_labels = {}, {}
+    for mesh in asset.meshes:
+        if mesh.skin_index not in pose_sets:
+            pose_sets[mesh.skin_index] = parse_pose_spec(spec, asset, mesh.skin_index)
+            pose_labels[mesh.skin_index] = list(pose_sets[mesh.skin_index].labels)
+    pose_seconds = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    notes: list[str] = []
+    rigid = [] if skinned_only else [m for m in asset.rigid_meshes if len(m.faces)]
+    color_mask = None if importance_color is None else parse_color_mask(importance_color)
+    if color_mask is not None:
+        painted = [m.name for m in [*asset.meshes, *rigid] if color_mask[0] in m.wedge_attributes]
+        if not painted:
+            raise InputError(f"{asset.path.name}: no mesh has a {color_mask[0]} attribute to take the importance from")
+        notes.append(f"importance from {color_mask[0]} channel {color_mask[1]} (x{1 + color_mask[2]:g} at full "
+                     f"paint) on {', '.join(painted)}")
+    while True:  # restarts only when a rigid mesh turns out to have nothing to simplify
+        jobs = [*asset.meshes, *rigid]
+        try:
+            run = _allocate_and_decimate(asset, jobs, ratios, pose_sets, method, max_influences, progress, options,
+                                         seams, normal_crease_deg, importance, lock_joints, attributes,
+                                         attribute_weights, color_mask)
+            break
+        except _RigidFailure as failure:
+            rigid.remove(failure.mesh)
+            notes.append(f"rigid mesh {failure.mesh.name!r} left unchanged: {failure.error}")
+    if user_weights is not None:
+        notes += unused_weight_notes(jobs, user_weights)
+    run.pose_labels = pose_labels
+    run.untouched_triangles = max(all_triangles(asset.gltf) - sum(len(m.faces) for m in jobs), 0)
+    if run.untouched_triangles:
+        why = "rigid meshes, skinned only" if skinned_only else "meshes not simplified"
+        notes.append(f"kept {run.untouched_triangles} triangles as they are ({why})")
+    run.report = notes + run.report
+    run.seconds = {"poses": pose_seconds, "decimate": time.perf_counter() - t0}
+    return run
+
+
+class _RigidFailure(Exception):
+    def __init__(self, mesh: SkinnedMesh, error: Exception):
+        super().__init__(str(error))
+        self.mesh, self.error = mesh, error
+
+
+def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_sets: dict, method: str,
+                           max_influences, progress, options: dict, seams: bool = True,
+                           normal_crease_deg: float | None = None, importance: dict[str, float] | None = None,
+                           lock_joints: Sequence[str] | None = None, attributes: str = "interpolate",
+                           attribute_weights: float | dict[str, float] | None = None,
+                           color_mask: tuple[str, int, float] | None = None) -> LodRun:
+    face_counts = np.array([len(m.faces) for m in jobs], dtype=np.int64)
+    if len(jobs) == 0 or face_counts.sum() == 0:
+        raise InputError(f"{asset.path.name}: no triangles to simplify")
+    level_ratios, totals = level_budgets(int(face_counts.sum()), ratios)
+    if any(b > a for a, b in zip(totals, totals[1:])):  # one greedy run makes the levels finest first
+        raise InputError(f"levels must not grow from the first to the last: budgets {totals} for {list(ratios)}")
+    run = LodRun(meshes=[], ratios=level_ratios, pose_labels={}, budgets=totals)
+    identity = np.eye(4)[None, None]
+    groups = [corner_groups(m, normal_crease_deg) for m in jobs]
+    per_mesh: list[dict] = []
+    layouts: list[list[tuple[str, int]] | None] = []
+    for mesh, group in zip(jobs, groups):
+        extra = dict(options, corner_groups=group) if seams else dict(options)
+        n_poses = len(pose_sets[mesh.skin_index].matrices) if mesh.is_skinned else 1
+        cost = attribute_cost_inputs(mesh, attribute_weights, n_poses) if seams else None
+        layouts.append(None if cost is None else cost[2])
+        if cost is not None:
+            extra["corner_attributes"], extra["attribute_weights"], _ = cost
+        if mesh.is_skinned and importance:
+            extra["vertex_importance"] = joint_importance(asset, mesh, importance)
+        if color_mask is not None and color_mask[0] in mesh.wedge_attributes:
+            painted = color_importance(mesh, *color_mask)
+            extra["vertex_importance"] = extra.get("vertex_importance", 1.0) * painted
+        if mesh.is_skinned and lock_joints:
+            extra["locked"] = joint_weight(asset, mesh, list(lock_joints)) >= 0.5
+        per_mesh.append(extra)
+
+    def decimate(k: int, targets: np.ndarray) -> SimplifyResult:
+        mesh = jobs[k]
+        mesh_options = per_mesh[k]
+        callback = None
+        if progress is not None:
+            callback = lambda done, expected, name=mesh.name: progress(name, done, expected)  # noqa: E731
+        levels = [int(t) for t in targets]
+        if mesh.is_skinned:
+            return simplify(mesh.vertices, mesh.faces, mesh.joints, mesh.weights, pose_sets[mesh.skin_index].matrices,
+                            levels=levels, method=method, max_influences=max_influences, progress=callback,
+                            **mesh_options)
+        n = len(mesh.vertices)
+        try:
+            return simplify(mesh.vertices, mesh.faces, np.zeros((n, 1), dtype=np.int64), np.ones((n, 1)), identity,
+                            levels=levels, method=rigid_method(method), max_influences=1, progress=callback,
+                            **mesh_options)
+        except (InputError, ValueError) as exc:  # the core says ValueError for "no usable face"
+            raise _RigidFailure(mesh, exc) from None
+
+    targets = initial_targets(face_counts, totals)
+    results: list[SimplifyResult] = [decimate(k, targets[k]) for k in range(len(jobs))]
+    runs = np.ones(len(jobs), dtype=np.int64)
+    reached = np.array([_reached(m, r) for m, r in zip(jobs, results)], dtype=np.int64).reshape(targets.shape)
+    for p in range(1, MAX_PASSES):
+        new = rebalance(targets, reached, totals, face_counts, first=p == 1)
+        again = np.nonzero((new != targets).any(axis=1))[0]
+        if again.size == 0:
+            break
+        targets = new
+        run.passes = p + 1
+        for k in again:
+            results[k] = decimate(int(k), targets[k])
+            runs[k] += 1
+            reached[k] = _reached(jobs[k], results[k])
+
+    charts: dict[int, np.ndarray] = {}
+    for k, (mesh, result) in enumerate(zip(jobs, results)):
+        if mesh.mesh_index not in charts:
+            charts[mesh.mesh_index] = uv_charts(mesh, groups[k])
+        geometries = [level_geometry(mesh, lv, charts[mesh.mesh_index], groups[k], attributes, layouts[k])
+                      for lv in result.levels]
+        lods = MeshLods(mesh=mesh, result=result, geometries=geometries, targets=[int(t) for t in targets[k]],
+                        runs=int(runs[k]))
+        run.meshes.append(lods)
+        run.report += [f"{mesh.name}: {line}" for line in mesh.report + result.report]
+        stalls = [i for i, s in enumerate(lods.stalled) if s]
+        if stalls:
+            i = stalls[0]
+            run.report.append(f"{mesh.name}: no legal collapse left at {lods.reached[i]} triangles "
+                              f"(level {i}: target {lods.targets[i]})")
+    for i, (total, budget) in enumerate(zip(run.triangle_counts(), totals)):
+        # A collapse removes two triangles (one at a border): a level can land one or two off.
+        if abs(total - budget) <= max(0.02 * budget, 2):
+            continue
+        why = "the meshes could not remove more" if total > budget else "the last collapses removed more than asked"
+        run.report.append(f"level {i}: {total} triangles for a budget of {budget} "
+                          f"({100 * (total - budget) / budget:+.1f} %): {why}")
+    return run
