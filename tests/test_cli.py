@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 import os
 import shutil
 import struct
@@ -203,7 +204,8 @@ def test_lod_through_the_console_script(tmp_path):
     assert done.returncode == 0, done.stderr
     assert sha256(source) == digest
     lines = done.stdout.splitlines()
-    assert any(line.startswith("time: read") and "decimate" in line and "write" in line for line in lines)
+    assert any(re.match(r"1 mesh, 4 levels in [0-9.]+ s \(read ", line) and "decimate" in line and "write" in line
+               for line in lines)
     for i, ratio in enumerate([1.0, 0.5, 0.25, 0.1]):
         path = tmp_path / f"fox_LOD{i}.glb"
         assert within_budget(file_triangles(gltf_of(path).gltf), round(576 * ratio))
@@ -583,9 +585,10 @@ def test_seam_importance_and_lock_options(tmp_path, capsys):
     assert code == 2 and "JOINT=FACTOR" in err
 
 
-def test_evaluate_an_msft_lod_file_lists_every_level_and_says_what_it_skips(tmp_path, capsys):
+def test_evaluate_an_msft_lod_file_measures_every_mesh_and_level(tmp_path, capsys):
     """RobotExpressive in one file (--layout single): level 0 keeps the names, levels 1.. are
-    <name>_LOD<i>; evaluate reports both and says that its 12 rigid parts are not evaluated."""
+    <name>_LOD<i>; evaluate reports the two skinned hands and the 12 rigid parts (posed with the joint
+    that carries them) at both levels, then the whole file per level, and says what it measures."""
     source = data_file("threejs/RobotExpressive.glb")
     out = tmp_path / "robot.glb"
     code, _, err = run_cli(capsys, "lod", source, "-o", out, "--ratios", "0.5", "--layout", "single", "-q")
@@ -593,7 +596,16 @@ def test_evaluate_an_msft_lod_file_lists_every_level_and_says_what_it_skips(tmp_
     code, stdout, err = run_cli(capsys, "evaluate", source, out, "--poses", "random:2", "--plot",
                                 tmp_path / "new" / "plot.png")
     assert code == 0, err
-    rows = [line.split()[1] for line in stdout.splitlines() if line.startswith("robot.glb")]
-    assert rows == ["Hand.R", "Hand.R_LOD1", "Hand.L", "Hand.L_LOD1"], stdout
-    assert "note: 12 rigid (unskinned) meshes of the original not evaluated" in stdout
+    lines = stdout.splitlines()
+    assert lines[0].startswith("errors in % of each original mesh's rest bounding-box diagonal")
+    assert any(line.startswith("test poses (skin 0): pose spec 'random:2'") for line in lines)
+    rows = {line.split()[1]: line.split()[2] for line in lines if line.startswith("robot.glb") and len(line.split()) == 8}
+    assert rows["Hand.R"] == rows["Hand.L_LOD1"] == "skinned"
+    assert rows["Head"] == rows["Head_LOD1"] == rows["Foot.L_LOD1"] == "rigid"
+    assert len(rows) == 28, rows
+    whole = [line.split() for line in lines[lines.index(next(x for x in lines if x.startswith("whole file"))) + 2:]
+             if line.startswith("robot.glb")]
+    assert [w[1] for w in whole] == ["0", "1"] and whole[0][2] == "3237"
+    assert abs(int(whole[1][2]) - 1618) <= 0.02 * 1618
+    assert float(whole[0][3]) < 1e-6 < float(whole[1][3]) < 1.0  # level 0 is the input itself
     assert (tmp_path / "new" / "plot.png").exists()

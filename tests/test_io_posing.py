@@ -12,7 +12,7 @@ from conftest import data_file
 from synthetic_gltf import skinned_strip
 
 from skinlod.io import read_gltf
-from skinlod.io.posing import bone_matrices, skin_matrices
+from skinlod.io.posing import attached_joint, bone_matrices, rest_world_matrices, rigid_pose_matrices, skin_matrices
 
 FILES = ["khronos/RiggedSimple.glb", "khronos/RiggedFigure.glb", "khronos/Fox.glb", "khronos/CesiumMan.glb",
          "orange_juice_games/male_base_mesh.glb", "threejs/RobotExpressive.glb", "rocketbox/Male_Adult_08.glb",
@@ -104,6 +104,13 @@ class Reference:
         return out
 
     def joint_matrices(self, skin_index: int, animation: int | None, t: float | None) -> np.ndarray:
+        world = self.world_function(animation, t)
+        skin = self.gltf.skins[skin_index]
+        ibm = self.array(skin.inverseBindMatrices).reshape(-1, 4, 4).transpose(0, 2, 1)
+        return np.stack([world(j) @ ibm[b] for b, j in enumerate(skin.joints)])
+
+    def world_function(self, animation: int | None, t: float | None):
+        """node index -> its world matrix in the pose (animation, t)."""
         overrides: dict[int, dict] = {}
         if animation is not None:
             anim = self.gltf.animations[animation]
@@ -120,9 +127,7 @@ class Reference:
                 cache[n] = world(self.parent[n]) @ here if n in self.parent else here
             return cache[n]
 
-        skin = self.gltf.skins[skin_index]
-        ibm = self.array(skin.inverseBindMatrices).reshape(-1, 4, 4).transpose(0, 2, 1)
-        return np.stack([world(j) @ ibm[b] for b, j in enumerate(skin.joints)])
+        return world
 
     def skinned_primitives(self):
         """(skin, positions (n,3), joints (n,s), normalised weights (n,s)) per triangle primitive of each
@@ -268,3 +273,27 @@ def test_unknown_animation_and_skin_are_input_errors(tmp_path):
         bone_matrices(asset, 0, 3, 0.0)
     with pytest.raises(InputError, match="skin 5"):
         bone_matrices(asset, 5)
+
+
+def test_rigid_parts_move_with_the_joint_that_carries_them():
+    """RobotExpressive's rigid parts, posed from their joint's skinning matrix, land where the
+    reference's node hierarchy puts them, in every sampled frame; at rest they are at their rest place."""
+    path = data_file("threejs/RobotExpressive.glb")
+    asset = read_gltf(path)
+    reference = Reference(path)
+    poses = frames(asset.animations)
+    assert len(asset.rigid_meshes) == 12
+    for mesh in asset.rigid_meshes:
+        node = int(mesh.node_indices[0])
+        carrier = attached_joint(asset, node)
+        assert carrier is not None, mesh.name
+        skin, bone = carrier
+        ours = rigid_pose_matrices(asset, node, skin_matrices(asset, skin, poses), skin, bone)
+        homogeneous = np.concatenate([mesh.vertices, np.ones((len(mesh.vertices), 1))], axis=1)
+        rest = rest_world_matrices(asset, [node])[0]
+        scale = np.linalg.norm(np.ptp(homogeneous @ rest.T, axis=0)[:3])
+        for pose, matrix in zip(poses, ours):
+            expected = homogeneous @ reference.world_function(*pose)(node).T
+            assert np.abs(homogeneous @ matrix.T - expected).max() <= 1e-6 * scale, (mesh.name, pose)
+        at_rest = rigid_pose_matrices(asset, node, skin_matrices(asset, skin, [(None, None)]), skin, bone)[0]
+        np.testing.assert_allclose(at_rest, rest, atol=1e-9 * np.abs(rest).max())

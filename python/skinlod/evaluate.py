@@ -12,9 +12,7 @@ AABB tree). Shapes: n vertices, m faces, k influences per vertex, P poses, B bon
 """
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -22,8 +20,6 @@ import numpy as np
 from skinlod import _core
 from skinlod.checks import as_array
 from skinlod.errors import InputError
-from skinlod.io import posing, read_gltf
-from skinlod.poses import held_out_split, parse_pose_spec, random_poses
 
 __all__ = [
     "SkinnedSurface",
@@ -33,8 +29,6 @@ __all__ = [
     "surface_distance",
     "pose_errors",
     "DEFAULT_SAMPLES",
-    "evaluate_files",
-    "plot_pose_errors",
 ]
 
 # Area-uniform samples per surface (per pose in pose_errors), on top of the surface's vertices.
@@ -397,99 +391,3 @@ def pose_errors(original, simplified, poses, *, samples_per_pose: int = DEFAULT_
         samples_per_pose=samples,
         seed=int(seed),
     )
-
-
-# ------------------------------------------------------------------------------------------ file level
-
-def _test_poses(asset, skin_index: int, spec: str):
-    """Held-out poses for a file: frames between the default example frames, or random poses with a
-    seed the simplifier never uses by default."""
-
-    if spec != "auto":
-        return parse_pose_spec(spec, asset, skin_index)
-    if asset.animations:
-        return held_out_split(asset, skin_index, 16, 32)[1]
-    return random_poses(asset, skin_index, 32, max_angle_deg=45.0, seed=1000)
-
-
-def _match(original_mesh, candidates):
-    """The simplified file's meshes standing for an original mesh: same name (level 0 of an LOD file),
-    and <name>_LOD<i> (its coarser levels, `skinlod lod --layout single`)."""
-
-    exact = [m for m in candidates if m.name == original_mesh.name]
-    lods = [m for m in candidates if re.fullmatch(re.escape(original_mesh.name) + r"_LOD\d+", m.name or "")]
-    return (exact + lods) or ([candidates[0]] if len(candidates) == 1 else [])
-
-
-def evaluate_files(original_path, simplified_paths, *, poses: str = "auto", samples_per_pose: int = DEFAULT_SAMPLES,
-                   seed: int = 0) -> dict:
-    """Surface error of each simplified file against the original, per skinned mesh and pose.
-
-    Each simplified file must be rigged to the original's skeleton (the same joint names, in any
-    order); its meshes are matched to the original's by name (``<name>`` or ``<name>_LOD<i>``, so an
-    LOD file with sibling meshes reports every level). Returns a JSON-ready dict: per file and mesh the
-    per-pose RMS and Hausdorff distances in percent of the original's rest bounding-box diagonal.
-    """
-    if isinstance(simplified_paths, (str, Path)):
-        simplified_paths = [simplified_paths]
-    original = read_gltf(original_path)
-    pose_sets = {m.skin_index: _test_poses(original, m.skin_index, poses) for m in original.meshes}
-    table: dict[str, Any] = {"original": str(original_path), "poses": poses,
-                             "pose_labels": {int(k): v.labels for k, v in pose_sets.items()}, "files": [],
-                             # Unskinned parts are not posed here (their motion is rigid: rest error = error).
-                             "rigid_meshes_skipped": len([m for m in original.rigid_meshes if len(m.faces)])}
-    for path in simplified_paths:
-        simplified = read_gltf(path)
-        entry: dict[str, Any] = {"file": str(path), "meshes": []}
-        for mesh in original.meshes:
-            names = original.skeletons[mesh.skin_index].joint_names
-            for other in _match(mesh, simplified.meshes):
-                theirs = simplified.skeletons[other.skin_index].joint_names
-                if sorted(theirs) != sorted(names):
-                    raise InputError(f"{path}: mesh '{other.name}' is skinned to a different skeleton than "
-                                     f"'{mesh.name}' in {original_path} ({len(theirs)} vs {len(names)} joints, "
-                                     f"or other joint names)")
-                index = {n: i for i, n in enumerate(names)}
-                remap = np.array([index[n] for n in theirs], dtype=np.int64)
-                errors = pose_errors(mesh, (other.vertices, other.faces, remap[other.joints], other.weights),
-                                     pose_sets[mesh.skin_index].matrices, samples_per_pose=samples_per_pose,
-                                     seed=seed, rest_pose=posing.bone_matrices(original, mesh.skin_index))
-                entry["meshes"].append({
-                    "name": other.name, "original": mesh.name, "original_faces": int(len(mesh.faces)),
-                    "simplified_faces": int(len(other.faces)),
-                    "rms_percent": [float(x) for x in errors.rms], "max_percent": [float(x) for x in errors.max],
-                    "mean_rms_percent": float(errors.mean_rms), "mean_max_percent": float(errors.mean_max),
-                })
-        if not entry["meshes"]:
-            raise InputError(f"{path}: no skinned mesh matches one of {original_path} "
-                             f"({', '.join(m.name for m in original.meshes)})")
-        table["files"].append(entry)
-    return table
-
-
-def plot_pose_errors(table: dict, out_path) -> None:
-    """Error per pose (x) for every simplified mesh of every file in ``table`` (from evaluate_files)."""
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        raise InputError("--plot needs matplotlib: pip install matplotlib") from None
-    fig, ax = plt.subplots(figsize=(8, 4))
-    for entry in table["files"]:
-        for mesh in entry["meshes"]:
-            ax.plot(mesh["rms_percent"], marker=".", label=f"{_file_name(entry['file'])}: {mesh['name']} "
-                                                             f"({mesh['simplified_faces']} tris)")
-    ax.set_xlabel("test pose")
-    ax.set_ylabel("RMS surface error (% of bbox diagonal)")
-    ax.set_title(f"against {_file_name(table['original'])}, poses: {table['poses']}")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out_path, dpi=110)
-    plt.close(fig)
-
-
-def _file_name(p) -> str:
-    return Path(p).name

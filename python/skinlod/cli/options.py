@@ -153,6 +153,9 @@ def add_simplify_options(p: argparse.ArgumentParser) -> None:
                    help="write the seconds of read / poses / decimate / write, the triangles of every level "
                         "and what each mesh reached, as JSON")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no report")
+    p.add_argument("-v", "--verbose", action="store_true",
+                   help="every note of the run (routine ones too) and what each mesh reached; by default one "
+                        "line per mesh at most, one per level and a summary")
 
 
 class Parser(argparse.ArgumentParser):

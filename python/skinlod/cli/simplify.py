@@ -12,6 +12,7 @@ from skinlod.io import read_gltf, write_gltf
 from skinlod.pipeline import simplify_asset
 
 from .options import PROG, add_simplify_options, positive_int, ratio_list, ratio_value
+from skinlod.notes import note_lines
 from .paths import check_io_paths, lod_paths, same_file
 from .progress import ProgressBar
 
@@ -39,7 +40,8 @@ examples:
   skinlod lod RobotExpressive.glb -o out/robot.glb --ratios 0.5,0.25,0.1 --timings-json out/t.json
 
 LOD0 is the input at full detail (with the influence cap applied); LOD1.. are the ratios, all from
-one decimation run per mesh.
+one decimation run per mesh. With --layout files every level is a complete file: it repeats the
+skeleton, the textures and the animations (--no-lod-animations leaves the clips out of LOD1..n).
 """
 
 
@@ -67,6 +69,9 @@ def add_parsers(sub) -> None:
     p.add_argument("--layout", choices=["files", "single"], default="files",
                    help="one file per level (default), or one file where each mesh node lists its levels "
                         "<node>_LOD1, _LOD2, ... in the MSFT_lod extension (level 0 keeps the names)")
+    p.add_argument("--no-lod-animations", action="store_true",
+                   help="with --layout files: leave the animations out of LOD1..n (LOD0 keeps them), for engines "
+                        "that drive every level with one skeleton's clips")
     add_simplify_options(p)
     p.set_defaults(run=run_lod)
 
@@ -98,12 +103,14 @@ def _levels_text(values: Sequence[int]) -> str:
     return "/".join(str(v) for v in values)
 
 
-def _print_report(run, paths: Sequence[Path | str], quiet: bool) -> None:
+def _print_report(run, paths: Sequence[Path | str], quiet: bool, verbose: bool = False) -> None:
+    """Notes (one line per mesh at most unless ``verbose``), one line per level, and a summary line."""
     if quiet:
         return
-    for line in run.report:
-        print(f"note: {line}")
-    if len(run.meshes) > 1 or any(any(m.stalled) for m in run.meshes):
+    names = [m.mesh.name for m in run.meshes]
+    for line in note_lines(run.report, names, verbose):
+        print(line)
+    if verbose:
         for m in run.meshes:
             kind = "skinned" if m.mesh.is_skinned else "rigid"
             stalled = "  (stalled)" if any(m.stalled) else ""
@@ -112,7 +119,12 @@ def _print_report(run, paths: Sequence[Path | str], quiet: bool) -> None:
     untouched = f", {run.untouched_triangles} of them untouched" if run.untouched_triangles else ""
     for path, ratio, count, budget in zip(paths, run.ratios, run.file_triangle_counts(), run.budgets):
         print(f"{path}: {count} triangles (ratio {ratio:g}, budget {budget + run.untouched_triangles}{untouched})")
-    print("time: " + ", ".join(f"{k} {v:.2f} s" for k, v in run.seconds.items()))
+    stalled = sum(any(m.stalled) for m in run.meshes)
+    shared = f"; {stalled} stopped above their share, the others took it over" if stalled else ""
+    detail = "" if verbose else " (--verbose: every note)"
+    print(f"{len(run.meshes)} mesh{'es' if len(run.meshes) != 1 else ''}, {len(run.ratios)} level"
+          f"{'s' if len(run.ratios) != 1 else ''} in {sum(run.seconds.values()):.2f} s ("
+          + ", ".join(f"{k} {v:.2f}" for k, v in run.seconds.items()) + f"){shared}{detail}")
 
 
 def _timings(args, run, paths: Sequence[Path], layout: str) -> dict:
@@ -129,6 +141,7 @@ def _timings(args, run, paths: Sequence[Path], layout: str) -> dict:
         "untouched_triangles": run.untouched_triangles,
         "passes": run.passes,
         "meshes": run.mesh_table(),
+        "notes": list(run.report),
     }
 
 
@@ -160,10 +173,11 @@ def write_levels(args, ratios: list[float | int], paths: list[Path], layout: str
     else:
         for i, path in enumerate(paths):
             write_gltf(asset, path, {k: [v[i]] for k, v in replacements.items()}, layout="replace",
-                       weights_type=args.weights_type, normals=args.normals, normal_weighting="angle")
+                       weights_type=args.weights_type, normals=args.normals, normal_weighting="angle",
+                       animations=i == 0 or not getattr(args, "no_lod_animations", False))
     run.seconds["write"] = time.perf_counter() - t0
     labels = paths if layout != "single" else [f"{paths[0]} LOD{i}" for i in range(len(run.ratios))]
-    _print_report(run, labels, args.quiet)
+    _print_report(run, labels, args.quiet, args.verbose)
     if args.timings_json is not None:
         args.timings_json.parent.mkdir(parents=True, exist_ok=True)
         args.timings_json.write_text(json.dumps(_timings(args, run, paths, layout), indent=2) + "\n")

@@ -151,3 +151,44 @@ def skin_matrices_with_joint_rotations(asset: Asset, skin_index: int, rotations:
     changed[:, columns] = True
     return _skinning(skeleton, graph, subset, position, translation, rotation, scale, changed)
 
+
+
+# ---------------------------------------------------------------------------------------------- rigid parts
+
+def rest_world_matrices(asset: Asset, nodes: Sequence[int]) -> np.ndarray:
+    """(len(nodes),4,4) world matrices of ``nodes`` in the rest pose (node transforms as stored)."""
+    graph = asset.node_graph
+    nodes = np.asarray(nodes, dtype=np.int64)
+    subset = graph.ancestors_closure(nodes)
+    translation, rotation, scale = _rest_trs(graph, subset, 1)
+    local = compose_trs(translation, rotation, scale)
+    local = np.where(graph.has_matrix[subset][None, :, None, None], graph.matrix[subset][None], local)
+    position = np.full(len(graph.parent), -1, dtype=np.int64)
+    position[subset] = np.arange(len(subset))
+    return graph.global_matrices(local, subset)[0][position[nodes]]
+
+
+def attached_joint(asset: Asset, node: int) -> tuple[int, int] | None:
+    """(skin index, bone) of the nearest joint at or above ``node`` among the skins of skinned meshes, or
+    None when no joint carries it (a static part). What a rigid part parented to a bone moves with."""
+    bone_of = {int(n): (skin, b) for skin, skeleton in sorted(asset.skeletons.items())
+               for b, n in enumerate(skeleton.joint_nodes)}
+    parent = asset.node_graph.parent
+    walk = int(node)
+    while walk >= 0:
+        if walk in bone_of:
+            return bone_of[walk]
+        walk = int(parent[walk])
+    return None
+
+
+def rigid_pose_matrices(asset: Asset, node: int, skin_poses: np.ndarray, skin_index: int, bone: int) -> np.ndarray:
+    """(P,4,4) world matrices of ``node`` in the poses ``skin_poses`` (P,B,4,4) of skin ``skin_index``,
+    carried by its joint ``bone`` (:func:`attached_joint`): the joint's posed world matrix
+    ``skin_poses[:, bone] @ inverse_bind[bone]^-1`` times the node's rest offset from the joint (the
+    nodes between them keep their rest transforms, as example and test poses move joints only)."""
+    skeleton = asset.skeletons[skin_index]
+    joint_rest, node_rest = rest_world_matrices(asset, [int(skeleton.joint_nodes[bone]), int(node)])
+    offset = np.linalg.solve(joint_rest, node_rest)
+    joint_world = np.asarray(skin_poses)[:, bone] @ np.linalg.inv(skeleton.inverse_bind[bone])
+    return joint_world @ offset

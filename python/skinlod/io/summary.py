@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from skinlod.notes import essential
+
 from .model import Asset, SkinnedMesh
 from .reader import TRIANGLE_MODES
 
@@ -29,6 +31,7 @@ def mesh_summary(mesh: SkinnedMesh) -> dict:
     histogram = np.bincount(influences, minlength=mesh.max_influences + 1)[1:]
     return _geometry_summary(mesh, {
         "skin_index": mesh.skin_index,
+        "joints_used": int(np.unique(mesh.joints[mesh.weights > 0]).size),
         "max_influences": int(influences.max(initial=0)),
         "influence_histogram": [int(c) for c in histogram],
         "weight_sum_min": float(mesh.stored_weight_sums.min()),
@@ -88,20 +91,27 @@ def inspect(asset: Asset) -> dict:
     (per mesh), and over skinned + rigid meshes ``all_vertices_stored`` / ``all_vertices_welded`` /
     ``all_boundary_edges`` / ``all_non_manifold_edges`` (each mesh welded on its own).
     """
-    meshes = [mesh_summary(m) for m in asset.meshes]
-    rigid = [rigid_summary(m) for m in asset.rigid_meshes]
+    gltf = asset.gltf
+    all_meshes = [mesh_summary(m) for m in asset.meshes] + [rigid_summary(m) for m in asset.rigid_meshes]
+    for summary in all_meshes:
+        summary["morph_target_names"] = morph_target_names(gltf, summary["mesh_index"], summary["morph_targets"])
+    chains = lod_chains(gltf, all_meshes)
+    # Coarser MSFT_lod levels are listed with their chain, not added to the file's totals.
+    coarser = {level["mesh_index"] for chain in chains for level in chain["levels"][1:]}
+    meshes = [m for m in all_meshes if "skin_index" in m and m["mesh_index"] not in coarser]
+    rigid = [m for m in all_meshes if "skin_index" not in m and m["mesh_index"] not in coarser]
     every = meshes + rigid
     width = max(len(m["influence_histogram"]) for m in meshes)
     histogram = np.zeros(width, dtype=np.int64)
     for m in meshes:
         histogram[:len(m["influence_histogram"])] += m["influence_histogram"]
-    gltf = asset.gltf
+    lod_triangles = sum(m["triangles"] for m in all_meshes if m["mesh_index"] in coarser)
     return {
         "file": asset.path.name,
         "bytes": asset.path.stat().st_size if asset.path.exists() else None,
         "meshes": len(gltf.get("meshes", [])),
         "primitives": sum(len(m.get("primitives", [])) for m in gltf.get("meshes", [])),
-        "all_triangles": all_triangles(gltf),
+        "all_triangles": all_triangles(gltf) - lod_triangles,
         "triangles": sum(m["triangles"] for m in meshes),
         "vertices_stored": sum(m["vertices_stored"] for m in meshes),
         "vertices_welded": sum(m["vertices_welded"] for m in meshes),
@@ -124,14 +134,63 @@ def inspect(asset: Asset) -> dict:
         "all_non_manifold_edges": sum(m["non_manifold_edges"] for m in every),
         "skinned_meshes": meshes,
         "rigid_meshes": rigid,
+        "lod_chains": chains,
+        "lod_triangles": lod_triangles,
         "report": list(asset.report),
     }
+
+
+def morph_target_names(gltf: dict, mesh_index: int, count: int) -> list[str]:
+    """The names of a mesh's morph targets: ``extras.targetNames`` (the common convention) where it
+    names them all, else ``target0``, ``target1``, ..."""
+    meshes = gltf.get("meshes") or []
+    extras = (meshes[mesh_index].get("extras") if 0 <= mesh_index < len(meshes) else None) or {}
+    names = extras.get("targetNames") if isinstance(extras, dict) else None
+    if isinstance(names, list) and len(names) == count and all(isinstance(n, str) for n in names):
+        return list(names)
+    return [f"target{i}" for i in range(count)]
+
+
+def lod_chains(gltf: dict, summaries: list[dict]) -> list[dict]:
+    """Every ``MSFT_lod`` chain of the file: the node that carries it and its levels (that node, then
+    ``ids``), each with its mesh's numbers, and the ``MSFT_screencoverage`` thresholds when given."""
+    nodes = gltf.get("nodes") or []
+    by_mesh = {m["mesh_index"]: m for m in summaries}
+    chains = []
+    for index, node in enumerate(nodes):
+        lod = (node.get("extensions") or {}).get("MSFT_lod")
+        if not isinstance(lod, dict) or not isinstance(lod.get("ids"), list):
+            continue
+        levels = []
+        for level_node in [index, *lod["ids"]]:
+            if not (isinstance(level_node, int) and 0 <= level_node < len(nodes)):
+                continue
+            mesh = by_mesh.get(nodes[level_node].get("mesh"))
+            if mesh is None:
+                continue
+            levels.append({"node": level_node, "node_name": nodes[level_node].get("name", f"node{level_node}"),
+                           "mesh_index": mesh["mesh_index"], "mesh": mesh["name"], "triangles": mesh["triangles"],
+                           "vertices": mesh["vertices_stored"], "joints": mesh.get("joints_used"),
+                           "max_influences": mesh.get("max_influences"), "morph_targets": mesh["morph_targets"]})
+        coverage = (node.get("extras") or {}).get("MSFT_screencoverage") if isinstance(node.get("extras"), dict) \
+            else None
+        chains.append({"node": index, "name": node.get("name", f"node{index}"), "levels": levels,
+                       "screen_coverage": coverage if isinstance(coverage, list) else None})
+    return chains
 
 
 def _topology(boundary: int, non_manifold: int) -> str:
     if boundary == 0 and non_manifold == 0:
         return "closed 2-manifold"
     return f"open: {boundary} boundary / {non_manifold} non-manifold edges"
+
+
+def _morphs(mesh: dict) -> str:
+    names = mesh.get("morph_target_names") or []
+    if not names:
+        return ""
+    shown = ", ".join(names[:8]) + (f", ... ({len(names) - 8} more)" if len(names) > 8 else "")
+    return f", {len(names)} morph target{'s' if len(names) != 1 else ''} ({shown})"
 
 
 def format_inspect(info: dict) -> str:
@@ -168,13 +227,28 @@ def format_inspect(info: dict) -> str:
     for m in info["skinned_meshes"]:
         lines.append(f"  {m['name']} (mesh {m['mesh_index']}, skin {m['skin_index']}, {m['primitives']} primitives): "
                      f"{m['triangles']} triangles, {m['vertices_stored']} / {m['vertices_welded']} vertices, "
-                     f"max {m['max_influences']} influences, {_topology(m['boundary_edges'], m['non_manifold_edges'])}")
+                     f"{m['joints_used']} joints, max {m['max_influences']} influences, "
+                     f"{_topology(m['boundary_edges'], m['non_manifold_edges'])}{_morphs(m)}")
     for m in rigid_meshes:
         lines.append(f"  {m['name']} (mesh {m['mesh_index']}, rigid, {m['primitives']} primitives): "
                      f"{m['triangles']} triangles, {m['vertices_stored']} / {m['vertices_welded']} vertices, "
-                     f"{_topology(m['boundary_edges'], m['non_manifold_edges'])}")
+                     f"{_topology(m['boundary_edges'], m['non_manifold_edges'])}{_morphs(m)}")
+    chains = info.get("lod_chains") or []
+    if chains:
+        lines.append(f"LOD chains (MSFT_lod): {len(chains)}, levels 1.. hold {info['lod_triangles']} more triangles "
+                     "(not in the totals above)")
+    for chain in chains:
+        coverage = f", screen coverage {chain['screen_coverage']}" if chain["screen_coverage"] else ""
+        lines.append(f"  {chain['name']} (node {chain['node']}): {len(chain['levels'])} levels{coverage}")
+        for i, level in enumerate(chain["levels"]):
+            skin = (f", {level['joints']} joints, max {level['max_influences']} influences"
+                    if level["joints"] is not None else ", rigid")
+            morphs = f", {level['morph_targets']} morph targets" if level["morph_targets"] else ""
+            lines.append(f"    level {i}: {level['node_name']} (mesh {level['mesh_index']}): {level['triangles']} "
+                         f"triangles, {level['vertices']} vertices{skin}{morphs}")
+    # Routine notes (welding stored vertices: the vertex counts above say it) are in --json only.
     notes = list(info.get("report", [])) + [f"{m['name']}: {line}" for m in info["skinned_meshes"] + rigid_meshes
-                                            for line in m.get("report", [])]
+                                            for line in essential(m.get("report", []))]
     for line in notes:
         lines.append(f"note: {line}")
     return "\n".join(lines)

@@ -33,7 +33,7 @@ _TYPE_OF_WIDTH = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4"}
 def write_gltf(asset: Asset, out_path: str | Path,
                replacements: Mapping[int, MeshGeometry | Sequence[MeshGeometry]], *,
                layout: str = "replace", weights_type: str = "float", normals: str = "recompute",
-               normal_weighting: str = "area") -> list[str]:
+               normal_weighting: str = "area", animations: bool = True) -> list[str]:
     """Write ``asset`` to ``out_path`` (``.glb`` embeds everything; ``.gltf`` writes a sibling ``.bin``).
 
     ``replacements`` maps a skinned or rigid mesh's ``mesh_index`` (see :attr:`Asset.rigid_meshes`) to one
@@ -48,8 +48,9 @@ def write_gltf(asset: Asset, out_path: str | Path,
     primitive had it, rebuilt from the new normals and the normal texture's UVs in the MikkTSpace
     convention, see :func:`rebuilt_tangents`, or dropped when the primitive has no such UVs) or
     "copy" (from the source wedges); ``normal_weighting`` "area" or "angle" for recomputed normals (angle
-    reproduces COLLADA2GLTF / Blender normals, see :func:`recomputed_normals`). Returns the report lines.
-    The input file is never written.
+    reproduces COLLADA2GLTF / Blender normals, see :func:`recomputed_normals`). ``animations=False``
+    leaves the clips out (and the data only they used): for the coarser levels of an engine that drives
+    every LOD with one skeleton's clips. Returns the report lines. The input file is never written.
     """
     if layout not in LAYOUTS:
         raise InputError(f"layout must be one of {LAYOUTS}, not {layout!r}")
@@ -93,6 +94,8 @@ def write_gltf(asset: Asset, out_path: str | Path,
         report.append(f"mesh {mesh.name!r}: wrote " + ", ".join(
             f"level {i} {len(g.faces)} triangles" for i, g in enumerate(levels[:len(built)])))
 
+    if not animations and doc.pop("animations", None):
+        report.append("animations left out")
     report.extend(embed_images(doc, source, builder, embed_data_uris=suffix == ".glb"))
     compact(doc, source.gltf)
     blob = rebuild_buffer(doc, [*source.buffers, bytes(builder.blob)])
