@@ -106,8 +106,9 @@ def union(surfaces: list[tuple]) -> tuple:
     return np.concatenate(verts), np.concatenate(faces), np.concatenate(joints), np.concatenate(weights)
 
 
-def gltfpack_levels(path: Path, ratios: list[float], asset) -> dict[float, dict[int, tuple]] | str:
-    """gltfpack -si R -sa per ratio: for each of our skins, the union of gltfpack's meshes skinned to the same
+def gltfpack_levels(path: Path, ratios: list[float], asset, aggressive: bool = True
+                    ) -> dict[float, dict[int, tuple]] | str:
+    """gltfpack -si R -sa (``aggressive``, else -si R alone) per ratio: for each of our skins, the union of gltfpack's meshes skinned to the same
     joints (by name; gltfpack renames and merges meshes), with its bone indices mapped to ours."""
     from skinlod.io import read_gltf
 
@@ -118,8 +119,8 @@ def gltfpack_levels(path: Path, ratios: list[float], asset) -> dict[float, dict[
     with tempfile.TemporaryDirectory() as tmp:
         for ratio in ratios:
             target = Path(tmp) / f"gp_{ratio}.glb"
-            proc = subprocess.run([node, str(GLTFPACK), "-i", str(path), "-o", str(target), "-si", str(ratio), "-sa",
-                                   "-noq"], capture_output=True, text=True)
+            proc = subprocess.run([node, str(GLTFPACK), "-i", str(path), "-o", str(target), "-si", str(ratio),
+                                   *(["-sa"] if aggressive else []), "-noq"], capture_output=True, text=True)
             if proc.returncode != 0:
                 return f"gltfpack failed: {proc.stderr.strip()[-300:]}"
             packed = read_gltf(target)

@@ -103,7 +103,8 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
                       std::optional<CArray<std::int64_t>> corner_groups, bool keep_borders, double seam_weight,
                       bool relax_seams, std::optional<CArray<double>> vertex_importance,
                       std::optional<CArray<std::uint8_t>> locked,
-                      std::optional<CArray<double>> corner_attributes, bool attributes_move_position) {
+                      std::optional<CArray<double>> corner_attributes, bool attributes_move_position,
+                      std::optional<CArray<std::int64_t>> wall_groups) {
   require_shape(vertices, "vertices", {-1, 3});
   require_shape(faces, "faces", {-1, 3});
   require_shape(joints, "joints", {vertices.shape(0), -1});
@@ -121,6 +122,11 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
   if (corner_groups) {
     require_shape(*corner_groups, "corner_groups", {faces.shape(0), 3});
     in.corner_groups = corner_groups->data();
+  }
+  if (wall_groups) {
+    require_shape(*wall_groups, "wall_groups", {faces.shape(0), 3});
+    if (!corner_groups) throw InputError("wall_groups need corner_groups (the seams they leave to the cost)");
+    in.wall_groups = wall_groups->data();
   }
   if (vertex_importance) {
     require_shape(*vertex_importance, "vertex_importance", {vertices.shape(0)});
@@ -200,6 +206,7 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
   r["seam_edges"] = report.seam_edges;
   r["border_edges"] = report.border_edges;
   r["seam_corners"] = report.seam_corners;
+  r["wall_edges"] = report.wall_edges;
   r["attribute_wedges"] = report.attribute_wedges;
   r["corners_released_at"] = report.corners_released_at;
   r["locked_vertices"] = report.locked_vertices;
@@ -293,7 +300,7 @@ PYBIND11_MODULE(_core, m) {
         py::arg("progress_interval") = 2000, py::arg("host") = "edge", py::arg("corner_groups") = py::none(),
         py::arg("keep_borders") = true, py::arg("seam_weight") = 1.0, py::arg("relax_seams") = true,
         py::arg("vertex_importance") = py::none(), py::arg("locked") = py::none(),
-        py::arg("corner_attributes") = py::none(), py::arg("attributes_move_position") = true,
+        py::arg("corner_attributes") = py::none(), py::arg("attributes_move_position") = true, py::arg("wall_groups") = py::none(),
         "Greedy skinned-quadric decimation to each face target; returns (levels, report).");
   m.def("solve_simplex_qp", &solve_simplex_qp_py, py::arg("H"), py::arg("a0"), py::arg("lam"),
         py::arg("start") = py::none(),

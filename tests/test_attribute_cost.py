@@ -142,6 +142,39 @@ def test_wedges_merge_per_group_across_a_uv_seam():
     assert mixed.final.max_collapse_error > 1e-3
 
 
+def test_priced_seams_are_crossed_only_where_the_attributes_allow():
+    """Priced seams (``wall_groups``): the same two charts. A seam whose UVs jump by 3 is kept while
+    anything cheaper is left (at 10 % no collapse has cost anything and the seam line is still there),
+    like the hard rule; a seam whose UVs are continuous (labels only) and whose line is not held
+    (seam_weight 0) costs nothing to move, so fewer vertices stay on it than under the hard rule (which
+    keeps every seam vertex on the line). Walls equal to
+    the corner groups (nothing priced) are the hard rule bit for bit."""
+    v, f, j, w, poses = plane_grid(16)
+    right = (v[f].mean(axis=1)[:, 0] > 0.5)
+    groups = np.repeat(right[:, None], 3, axis=1).astype(np.int64)
+    no_walls = np.zeros_like(f)
+    jump = np.stack([v[f][..., 0] + 3.0 * right[:, None], 0.5 * v[f][..., 1]], -1)
+    priced = skinlod.simplify(v, f, j, w, poses, levels=[0.1], corner_groups=groups, corner_attributes=jump,
+                              attribute_weights=1.0, relax_seams=False, wall_groups=no_walls)
+    assert priced.final.max_collapse_error < 1e-12
+    assert (np.abs(priced.final.vertices[:, 0] - 0.5) < 1e-12).sum() >= 2
+    continuous = np.stack([v[f][..., 0], 0.5 * v[f][..., 1]], -1)
+    on_line = lambda level: int((np.abs(level.vertices[:, 0] - 0.5) < 1e-9).sum())  # noqa: E731
+    options = dict(ratio=0.1, corner_groups=groups, corner_attributes=continuous, attribute_weights=1.0,
+                   relax_seams=False, seam_weight=0.0)
+    hard = skinlod.simplify(v, f, j, w, poses, **options)
+    free = skinlod.simplify(v, f, j, w, poses, wall_groups=no_walls, **options)
+    assert abs(free.final.n_faces - hard.final.n_faces) <= 2
+    assert on_line(free.final) < on_line(hard.final)
+    walls = skinlod.simplify(v, f, j, w, poses, ratio=0.05, corner_groups=groups, corner_attributes=jump,
+                             attribute_weights=1.0, relax_seams=False, wall_groups=groups)
+    strict = skinlod.simplify(v, f, j, w, poses, ratio=0.05, corner_groups=groups, corner_attributes=jump,
+                              attribute_weights=1.0, relax_seams=False)
+    assert level_arrays(walls.final) == level_arrays(strict.final)
+    with pytest.raises(InputError, match="wall_groups need corner_groups"):
+        skinlod.simplify(v, f, j, w, poses, ratio=0.5, wall_groups=groups)
+
+
 def test_no_or_zero_weight_attributes_give_bit_identical_levels():
     """None, all-zero weights, or only constant channels: the run is the attribute-blind one, bit for bit."""
     v, f, j, w, poses = plane_grid(14)

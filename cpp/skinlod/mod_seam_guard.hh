@@ -1,4 +1,5 @@
-// Legality: seams stay seams (see seams.hh for the rules). A vertex on a UV / normal / material seam
+// Legality: seams stay seams (see seams.hh for the rules); with priced seams only the walls do, and
+// the other seams are in the cost (simplify.hh SkinnedMeshInput::wall_groups). A vertex on a UV / normal / material seam
 // or an open border collapses only along a seam edge into a vertex of the same seam, seam corners
 // do not move, and interior vertices merge into seam vertices only where those are. After each
 // collapse the face corners' labels (which wedge each corner uses) are merged, so that the rules
@@ -26,7 +27,7 @@ class ModSeamGuardT : public OpenMesh::Decimater::ModBaseT<MeshT> {
 
   float collapse_priority(const CollapseInfo& ci) override {
     MeshT& mesh = Base::mesh();
-    const SeamRule rule = seams_->rule(mesh, ci.v0v1);
+    const SeamRule rule = context_->rule_of(ci.v0v1);
     if (!rule.legal) return float(Base::ILLEGAL_COLLAPSE);
     if (rule.fixed >= 0) {
       // The solved placement must be the one the rule asks for (the candidate cache re-solves when
@@ -39,13 +40,15 @@ class ModSeamGuardT : public OpenMesh::Decimater::ModBaseT<MeshT> {
 
   void preprocess_collapse(const CollapseInfo& ci) override {
     MeshT& mesh = Base::mesh();
-    const SeamRule rule = seams_->rule(mesh, ci.v0v1);
+    const SeamRule rule = context_->rule_of(ci.v0v1);
     const Vec3 merged = context_->candidate(mesh.edge_handle(ci.v0v1)).fit.position;
     pending_ = seams_->plan(mesh, ci.v0v1, merged, rule);
+    if (context_->priced) pending_walls_ = context_->walls.plan(mesh, ci.v0v1, merged, rule);
   }
 
   void postprocess_collapse(const CollapseInfo& ci) override {
     seams_->apply(Base::mesh(), pending_);
+    if (context_->priced) context_->walls.apply(Base::mesh(), pending_walls_);
     // The attribute quadrics of merged wedges are summed (the keeper label holds them).
     AttributeQuadrics& attributes = context_->attributes;
     if (!attributes.active()) return;
@@ -62,7 +65,7 @@ class ModSeamGuardT : public OpenMesh::Decimater::ModBaseT<MeshT> {
  private:
   SimplifyContext* context_ = nullptr;
   SeamState* seams_ = nullptr;
-  SeamState::Merge pending_;
+  SeamState::Merge pending_, pending_walls_;
 };
 
 }  // namespace skinlod

@@ -138,6 +138,21 @@ class SeamState {
   void relax() {
     if (strictness_ > 0) --strictness_;
   }
+  // A PRICED seam state starts at strictness 0: its seams are no walls, a collapse may cross or move
+  // them and pays for it in the cost (the attribute quadrics of the wedges it merges, the seam planes
+  // of pose_quadrics); its labels, and so the levels' corner attributes, are tracked all the same. The
+  // walls (material borders, attributes outside the cost, open borders) are a second, strict state.
+  void set_priced() { strictness_ = 0; }
+
+  // Both rules at once: illegal if either is, and the merged vertex where either one fixes it (two
+  // different fixed vertices: illegal).
+  static SeamRule combine(const SeamRule& a, const SeamRule& b) {
+    if (!a.legal || !b.legal) return illegal();
+    if (a.fixed >= 0 && b.fixed >= 0 && a.fixed != b.fixed) return illegal();
+    SeamRule r;
+    r.fixed = a.fixed >= 0 ? a.fixed : b.fixed;
+    return r;
+  }
   // Corner labels were given (the levels can say which input corner each output corner carries).
   bool tracks_corners() const { return tracks_; }
   // Labels made at the start (ids 0..n_labels()-1; merged ones stay allocated).

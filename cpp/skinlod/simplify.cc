@@ -109,7 +109,7 @@ void SimplifyContext::prefill_candidates(int threads) {
       std::vector<double> scratch;
       for (int e = t; e < n_edges; e += threads) {
         const auto h = mesh.halfedge_handle(Mesh::EdgeHandle(e), 0);
-        const SeamRule rule = seams.active() ? seams.rule(mesh, h) : SeamRule();
+        const SeamRule rule = rule_of(h);
         solve(candidates[e], h, rule, local, scratch);
         thread_rounds[t] += candidates[e].fit.rounds;
       }
@@ -266,10 +266,11 @@ std::vector<Level> decimate_levels(Host& host, Mesh& mesh, const BuiltMesh& buil
   for (const std::size_t target : face_targets) {
     if (!observer.aborted()) collapses += host.run_to(target);
     // Stalled above the target under the seam rules: relax them one step at a time.
-    while (!observer.aborted() && params.relax_seams && context.seams.has_seams() &&
-           context.seams.strictness() > 0 && host.faces() > target) {
-      (context.seams.strictness() == 2 ? report.corners_released_at : report.seams_released_at) = host.faces();
-      context.seams.relax();
+    SeamState& strict = context.strict_seams();
+    while (!observer.aborted() && params.relax_seams && strict.has_seams() && strict.strictness() > 0 &&
+           host.faces() > target) {
+      (strict.strictness() == 2 ? report.corners_released_at : report.seams_released_at) = host.faces();
+      strict.relax();
       collapses += host.run_to(target);
     }
     if (observer.aborted()) break;
@@ -300,6 +301,11 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
   SimplifyContext context(mesh, poses, params.fit);
   context.seams.init(mesh, built, input.faces, input.corner_groups, params.keep_borders);
   context.seams.set_locked(mesh, built, input.locked);
+  if (input.wall_groups != nullptr && input.corner_groups != nullptr) {
+    context.priced = true;
+    context.seams.set_priced();
+    context.walls.init(mesh, built, input.faces, input.wall_groups, params.keep_borders);
+  }
   for (const auto vh : mesh.vertices()) report.locked_vertices += context.seams.is_locked(vh);
   std::vector<char> seam_edges;
   for (const auto eh : mesh.edges()) report.border_edges += mesh.is_boundary(eh) && context.seams.is_open_border(eh);
@@ -308,6 +314,8 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
     for (const auto eh : mesh.edges()) report.seam_edges += seam_edges[eh.idx()] && !mesh.is_boundary(eh);
     for (const auto vh : mesh.vertices()) report.seam_corners += context.seams.kind(mesh, vh) == SeamKind::Corner;
   }
+  if (context.priced)
+    for (const auto eh : mesh.edges()) report.wall_edges += context.walls.is_seam_edge(mesh, eh) && !mesh.is_boundary(eh);
   std::vector<Influences> weights(mesh.n_vertices());
   for (const auto vh : mesh.vertices())
     weights[vh.idx()] = read_influences(input, built.source_vertex[vh.idx()], poses.n_bones);

@@ -50,6 +50,12 @@ struct SkinnedMeshInput {
   // (m, 3) or null: a label per face corner, the attribute set (wedge) it uses. Corners of one
   // vertex with equal labels share their attributes; edges whose faces disagree are seams.
   const std::int64_t* corner_groups = nullptr;
+  // (m, 3) or null (needs corner_groups): labels of the seams that stay WALLS under the rules above
+  // (e.g. material borders, attributes outside the cost); open borders, if kept, are walls too. Given,
+  // the other seams of corner_groups are PRICED: a collapse may cross or move them, paying the
+  // attribute error of the wedges it merges (corner_attributes) and the seam planes
+  // (PoseQuadricParams::seam_weight) for moving the seam line. Null: every seam is a wall.
+  const std::int64_t* wall_groups = nullptr;
   // (n,) or null: per-vertex importance, a factor on the vertex's quadrics (0 makes it free to
   // go, 10 makes collapses around it ten times as costly).
   const double* vertex_importance = nullptr;
@@ -91,6 +97,7 @@ struct SimplifyReport {
   std::size_t seam_edges = 0;     // inner edges on a seam (corner labels disagree) at the start
   std::size_t border_edges = 0;   // open border edges of the input (one input face) at the start
   std::size_t seam_corners = 0;   // vertices the seam rules hold in place at the start
+  std::size_t wall_edges = 0;     // with priced seams: inner edges on a wall at the start
   std::size_t attribute_wedges = 0;  // wedges carrying an attribute quadric (0: attribute-blind cost)
   std::size_t locked_vertices = 0;  // mesh vertices locked by the user
   std::size_t corners_released_at = 0;  // faces when the seam corners were released (0: never)

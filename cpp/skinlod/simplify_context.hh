@@ -47,6 +47,10 @@ struct SimplifyContext {
   std::size_t rounds = 0;  // alternations of position and weight steps, over all solves
   std::vector<double> merged_quadric;  // scratch, P x 10
   SeamState seams;                     // corner labels and seam rules (inactive without seams)
+  // With priced seams (SkinnedMeshInput::wall_groups): `seams` is priced (seams.hh set_priced) and
+  // `walls` holds the seams that stay strict; else `walls` is unused and `seams` is strict.
+  SeamState walls;
+  bool priced = false;
   AttributeQuadrics attributes;        // per corner label (wedge); inactive without corner attributes
 
   // The solved collapse of edge e, from the cache when its endpoints are unchanged.
@@ -57,7 +61,7 @@ struct SimplifyContext {
     const int b = mesh.to_vertex_handle(h).idx();
     const bool same = (c.a == a && c.b == b) || (c.a == b && c.b == a);
     // The seam rule depends on the neighbourhood, so it is checked on every use.
-    const SeamRule rule = seams.active() ? seams.rule(mesh, h) : SeamRule();
+    const SeamRule rule = rule_of(h);
     if (c.solved_at != 0 && same && changed_at[a] <= c.solved_at && changed_at[b] <= c.solved_at && c.rule == rule)
       return c;
     solve(c, h, rule, fitter, merged_quadric);
@@ -65,6 +69,15 @@ struct SimplifyContext {
     rounds += c.fit.rounds;
     return c;
   }
+
+  // The seam rule of the edge of halfedge h: the seams' (locks included), and the walls' when priced.
+  SeamRule rule_of(Mesh::HalfedgeHandle h) const {
+    const SeamRule r = seams.active() ? seams.rule(mesh, h) : SeamRule();
+    if (!priced || !walls.active()) return r;
+    return SeamState::combine(r, walls.rule(mesh, h));
+  }
+  // The state the decimater relaxes when the rules stall: the walls when priced, else the seams.
+  SeamState& strict_seams() { return priced ? walls : seams; }
 
   // Solves every edge's candidate before decimation starts, on `threads` threads: the first
   // ranking of all edges is a third of the work, and its solves are independent.

@@ -292,6 +292,7 @@ def simplify(
     corner_attributes=None,
     attribute_weights=None,
     attributes_move_position: bool = True,
+    wall_groups=None,
 ) -> SimplifyResult:
     """Simplify a skinned mesh so that it stays close to the original in the example poses.
 
@@ -327,6 +328,12 @@ def simplify(
         an interior vertex merges into a seam vertex at the seam vertex's place, and seam corners
         (where seams meet or end) do not move. Each level then has ``corner_source``: which input
         corner's attributes every output corner carries. None: no attribute seams.
+    wall_groups : (m, 3) int, optional (needs ``corner_groups``) -- PRICED seams: labels like
+        ``corner_groups`` of the seams that stay walls under the rules above (e.g. material borders,
+        attributes outside the cost; open borders too when kept). The other seams of ``corner_groups``
+        may be crossed or moved by a collapse that pays for it: the attribute error of the wedges it
+        merges (``corner_attributes``) and the seam-line planes (``seam_weight``). Wedges of vertices
+        that crossed or moved a seam have no solved ``corner_attributes`` (NaN). None: every seam is a wall.
     keep_borders : open borders (edges with one face) follow the same rules as seams (default);
         False lets border vertices move (held only by the border quadrics, ``boundary_weight``).
     seam_weight : weight of the seam-line planes (relative to the face planes, x squared edge length).
@@ -404,6 +411,13 @@ def simplify(
         groups = _array("corner_groups", corner_groups, np.int64, 2)
         if groups.shape != f.shape:
             raise InputError(f"corner_groups must have the shape of faces {f.shape}, got {groups.shape}")
+    walls = None
+    if wall_groups is not None:
+        if groups is None:
+            raise InputError("wall_groups need corner_groups (the seams they leave to the cost)")
+        walls = _array("wall_groups", wall_groups, np.int64, 2)
+        if walls.shape != f.shape:
+            raise InputError(f"wall_groups must have the shape of faces {f.shape}, got {walls.shape}")
     attributes, scales = None, None
     if corner_attributes is not None:
         if groups is None:
@@ -450,6 +464,7 @@ def simplify(
             locked=lock,
             corner_attributes=attributes,
             attributes_move_position=bool(attributes_move_position),
+            wall_groups=walls,
         )
     except ValueError as exc:  # the core's own input checks (e.g. no usable face left)
         raise InputError(str(exc)) from None

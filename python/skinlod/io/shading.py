@@ -50,6 +50,15 @@ def recomputed_normals(vertices: np.ndarray, faces: np.ndarray, corner_source_no
     return np.where(usable[:, None], normal / np.where(length > 0, length, 1.0), fallback)
 
 
+def face_corner_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(m*3, 3) every corner's own face's unit normal (by its winding); +z for degenerate faces."""
+    a, b, c = (vertices[faces[:, i]] for i in range(3))
+    normal = np.cross(b - a, c - a)
+    length = np.linalg.norm(normal, axis=1, keepdims=True)
+    unit = np.where(length > 0, normal / np.where(length > 0, length, 1.0), np.array([0.0, 0.0, 1.0]))
+    return np.repeat(unit, 3, axis=0)
+
+
 def rebuilt_tangents(positions: np.ndarray, faces: np.ndarray, normals: np.ndarray, uvs: np.ndarray
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """MikkTSpace-convention tangents of an indexed triangle mesh.

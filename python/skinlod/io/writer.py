@@ -22,17 +22,18 @@ from .buffers import (ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, BufferBuilder, atomic_
                       glb_bytes, rebuild_buffer)
 from .model import Asset, MeshGeometry, SkinnedMesh
 from .reader import compact_influences
-from .shading import rebuilt_tangents, recomputed_normals  # noqa: F401 (recomputed_normals: part of the writer's API)
+from .shading import face_corner_normals, rebuilt_tangents, recomputed_normals  # noqa: F401 (recomputed_normals: part of the writer's API)
 LAYOUTS = ("replace", "lod_siblings")
 WEIGHT_TYPES = ("float", "u8", "u16")
-NORMAL_MODES = ("recompute", "copy")
+NORMAL_MODES = ("recompute", "faceted", "copy")
 NORMAL_WEIGHTINGS = ("area", "angle")
 _TYPE_OF_WIDTH = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4"}
 
 
 def write_gltf(asset: Asset, out_path: str | Path,
                replacements: Mapping[int, MeshGeometry | Sequence[MeshGeometry]], *,
-               layout: str = "replace", weights_type: str = "float", normals: str = "recompute",
+               layout: str = "replace", weights_type: str = "float",
+               normals: str | Mapping[int, str] = "recompute",
                normal_weighting: str = "area", animations: bool = True) -> list[str]:
     """Write ``asset`` to ``out_path`` (``.glb`` embeds everything; ``.gltf`` writes a sibling ``.bin``).
 
@@ -47,7 +48,9 @@ def write_gltf(asset: Asset, out_path: str | Path,
     ``normals``: "recompute" (area-weighted over the new geometry, hard edges kept; TANGENT, where a
     primitive had it, rebuilt from the new normals and the normal texture's UVs in the MikkTSpace
     convention, see :func:`rebuilt_tangents`, or dropped when the primitive has no such UVs) or
-    "copy" (from the source wedges); ``normal_weighting`` "area" or "angle" for recomputed normals (angle
+    "faceted" (every corner takes its own face's normal: flat shading stays flat; tangents as with
+    "recompute") or "copy" (from the source wedges), or a dict mesh index -> one of those (meshes not
+    in it: "recompute"); ``normal_weighting`` "area" or "angle" for recomputed normals (angle
     reproduces COLLADA2GLTF / Blender normals, see :func:`recomputed_normals`). ``animations=False``
     leaves the clips out (and the data only they used): for the coarser levels of an engine that drives
     every LOD with one skeleton's clips. Returns the report lines. The input file is never written.
@@ -56,8 +59,9 @@ def write_gltf(asset: Asset, out_path: str | Path,
         raise InputError(f"layout must be one of {LAYOUTS}, not {layout!r}")
     if weights_type not in WEIGHT_TYPES:
         raise InputError(f"weights_type must be one of {WEIGHT_TYPES}, not {weights_type!r}")
-    if normals not in NORMAL_MODES:
-        raise InputError(f"normals must be one of {NORMAL_MODES}, not {normals!r}")
+    for mode in (normals.values() if isinstance(normals, Mapping) else [normals]):
+        if mode not in NORMAL_MODES:
+            raise InputError(f"normals must be one of {NORMAL_MODES}, not {mode!r}")
     if normal_weighting not in NORMAL_WEIGHTINGS:
         raise InputError(f"normal_weighting must be one of {NORMAL_WEIGHTINGS}, not {normal_weighting!r}")
     out_path = Path(out_path)
@@ -81,7 +85,8 @@ def write_gltf(asset: Asset, out_path: str | Path,
         if layout == "replace" and len(levels) > 1:
             report.append(f"mesh {mesh.name!r}: layout 'replace' writes level 0 only; {len(levels) - 1} "
                           "other level(s) ignored")
-        built = [_build_primitives(asset, mesh, geometry, level, builder, weights_type, normals, normal_weighting,
+        mode = normals.get(mesh_index, "recompute") if isinstance(normals, Mapping) else normals
+        built = [_build_primitives(asset, mesh, geometry, level, builder, weights_type, mode, normal_weighting,
                                    report)
                  for level, geometry in enumerate(levels[:1] if layout == "replace" else levels)]
         original_primitives = doc["meshes"][mesh_index]["primitives"]
@@ -266,9 +271,11 @@ def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
         _checked_geometry(asset, mesh, geometry, level)
     source_prims = builder.doc["meshes"][mesh.mesh_index]["primitives"]
     wedge_count = len(mesh.wedge_vertex)
-    recompute = normals == "recompute" and any("NORMAL" in a for a in mesh.primitive_attributes.values())
+    recompute = normals in ("recompute", "faceted") and any("NORMAL" in a for a in mesh.primitive_attributes.values())
     corner_normals = None
-    if recompute:
+    if recompute and normals == "faceted":
+        corner_normals = face_corner_normals(vertices, faces)
+    elif recompute:
         source_normals = mesh.wedge_attributes.get("NORMAL")
         corner_source = source_normals[face_wedges.ravel()][:, :3] if source_normals is not None \
             else np.full((faces.size, 3), np.nan)
@@ -324,7 +331,8 @@ def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
                     else mesh.morph_targets[target_index][name][corner_wedge]
             target_values.append(deltas)
 
-        if overrides or morph_overrides is not None:  # glTF vertex = (vertex, written values)
+        # glTF vertex = (vertex, written values); face normals differ per face, not per input wedge.
+        if overrides or morph_overrides is not None or (recompute and normals == "faceted"):
             key_columns = [corner_vertex[:, None].astype(np.float64), *values.values(),
                            *(d for target in target_values for d in target.values())]
             keys = row_keys(np.concatenate(key_columns, axis=1))
