@@ -55,7 +55,7 @@ TEXTURE_FILES = ["CesiumMan", "Fox"]
 # simplify_asset options of the variants a run can compare ("default" is no option at all).
 VARIANTS = {
     "default": {},
-    "hard-seams": {"seam_cost": "hard"},
+    "hard-seams": {"hard_seams": True},
     "ignore-seams": {"seams": False},
     "static": {"method": "static"},
     "smooth-normals": {"normals": "smooth"},
@@ -213,7 +213,8 @@ def geometry(names: list[str], ratios: list[float], variants: list[str], samples
 def write_level(asset, run, level: int, path: Path) -> None:
     from skinlod.io import write_gltf
 
-    write_gltf(asset, path, {m.mesh.mesh_index: m.geometries[level] for m in run.meshes})
+    write_gltf(asset, path, {m.mesh.mesh_index: m.geometries[level] for m in run.meshes},
+               normals=run.writer_normals(), normal_weighting="angle")  # as the CLI writes
 
 
 def gltfpack_file(source: Path, ratio: float, out: Path, triangles: int) -> str | None:

@@ -111,6 +111,26 @@ def attribute_weights(text: str) -> dict[str, float]:
                         f"ATTR=W with ATTR one of {', '.join(ATTRIBUTE_COST_WEIGHTS)} and W >= 0")
 
 
+def attribute_sets(text: str) -> list[str]:
+    names = [x.strip() for x in text.split(",") if x.strip()]
+    bad = [n for n in names if not (n.startswith("TEXCOORD_") and n[len("TEXCOORD_"):].isdigit())]
+    if not names or bad:
+        raise argparse.ArgumentTypeError(f"expected TEXCOORD_n names separated by commas, got {text!r}")
+    return names
+
+
+def error_floor(text: str) -> float | None:
+    if text.strip().lower() == "none":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a percentage > 0 or 'none', got {text!r}")
+    return value
+
+
 def add_simplify_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-influences", type=influences, default=4, metavar="N",
                    help="at most N bones per vertex on every level, 1..16 or 'none' (default 4)")
@@ -120,11 +140,19 @@ def add_simplify_options(p: argparse.ArgumentParser) -> None:
                    help="skinlod (default: Landreneau & Schaefer), or a baseline for comparison")
     p.add_argument("--weights-type", choices=["float", "u8", "u16"], default="float",
                    help="storage of WEIGHTS_n: float, or normalized u8/u16 summing exactly to 1")
-    p.add_argument("--normals", choices=["recompute", "copy"], default="recompute",
-                   help="recompute normals from the simplified surface, angle-weighted, keeping hard edges "
-                        "(default), or copy each corner's source normal (custom-normal hard-surface models)")
+    p.add_argument("--normals", choices=["auto", "smooth", "recompute", "copy"], default="auto",
+                   help="auto (default): flat-shaded meshes stay faceted, the input's hard edges are kept, "
+                        "other normals recomputed smooth; smooth (or recompute): smooth normals recomputed "
+                        "everywhere, hard edges only where --crease-angle says; copy: each corner's source normal")
     p.add_argument("--ignore-seams", action="store_true",
                    help="let UV, colour, morph and material seams move (lower geometric error, textures may swim)")
+    p.add_argument("--hard-seams", action="store_true",
+                   help="UV and colour seams are walls, never crossed or moved (default: priced in the cost)")
+    p.add_argument("--keep-seams", type=attribute_sets, metavar="TEXCOORD_0,...",
+                   help="count these UV sets as seams even where no material's texture reads them")
+    p.add_argument("--error-floor", type=error_floor, default=10.0, metavar="PCT",
+                   help="in files of several meshes, none past a rest-pose Hausdorff distance of PCT %% of its "
+                        "own bounding-box diagonal or with faces turned over (default 10; 'none' lifts the floor)")
     p.add_argument("--crease-angle", type=crease_angle, metavar="DEG",
                    help="also keep hard normal edges sharper than DEG degrees as seams")
     p.add_argument("--free-borders", action="store_true", help="let open borders (holes, part edges) erode")

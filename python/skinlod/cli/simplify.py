@@ -31,6 +31,24 @@ pose specs (--poses): 'anim:N[:CLIP]' N frames uniform in time over all clips (o
 numbered CLIP); 'distinct:N[:CLIP]' the N most distinct frames; 'random:N[:DEG[:SEED]]' seeded random
 joint rotations up to DEG degrees; 'rest'; join with '+', e.g. 'anim:16+random:8' or 'anim:8:Walk'.
 Default 'auto': anim:16, or random:16:45 for files without animation.
+
+seams: a TEXCOORD_n set that no texture of the primitive's material reads is not a seam and not in the
+cost (gltfpack's rule for unused UVs; --keep-seams TEXCOORD_0 counts it anyway, e.g. for a texture the
+engine assigns later). UV and colour seams are PRICED: a collapse may cross or move one when the
+texture error it makes is worth less than the geometric error it saves (--hard-seams: never). Material
+borders, morph-target seams, the input's hard normal edges and open borders are kept as walls. The
+report lists the attribute sets treated as seams and those ignored as unused.
+
+normals (--normals auto): a flat-shaded mesh (every corner normal its face's) stays faceted on every
+level, written with face normals; where a vertex has several normals (hard edges, split normals) those
+creases are kept; elsewhere normals are recomputed smooth. --normals smooth recomputes smooth normals
+everywhere (keeping only --crease-angle edges), --normals copy copies each corner's source normal.
+
+error floor: in a file of several meshes, none is simplified past a rest-pose Hausdorff distance of
+--error-floor % (default 10) of its own bounding-box diagonal, nor past 5 % of its area turned over
+against the original; a mesh at its floor keeps its triangles and the other meshes pay. When the file
+cannot reach the ratio within the floors it stops short, exits 0, and one note says so with the
+triangles of every mesh. (A file of one mesh gets the ratio asked for.)
 """
 
 EPILOG_LOD = """\
@@ -80,6 +98,9 @@ def _check_attribute_options(args) -> None:
     if args.ignore_seams and (args.attributes == "solved" or any((args.attribute_weight or {}).values())):
         args.parser.exit(2, f"{PROG} {args.command}: error: --attributes solved and --attribute-weight need the "
                             f"seams (drop --ignore-seams)\n(see '{PROG} {args.command} --help')\n")
+    if args.ignore_seams and (args.hard_seams or args.keep_seams):
+        args.parser.exit(2, f"{PROG} {args.command}: error: --hard-seams and --keep-seams say how to keep seams, "
+                            f"--ignore-seams drops them (choose one)\n(see '{PROG} {args.command} --help')\n")
 
 
 def run_simplify(args) -> int:
@@ -140,6 +161,8 @@ def _timings(args, run, paths: Sequence[Path], layout: str) -> dict:
         "triangles": run.file_triangle_counts(),
         "untouched_triangles": run.untouched_triangles,
         "passes": run.passes,
+        "stopped_short": run.stopped_short,  # levels (with lod, 1 = the first after LOD0) held by error floors
+        "floors": {str(k): v for k, v in run.floors.items()},
         "meshes": run.mesh_table(),
         "notes": list(run.report),
     }
@@ -161,7 +184,9 @@ def write_levels(args, ratios: list[float | int], paths: list[Path], layout: str
                              importance=args.importance, lock_joints=args.lock_joints,
                              keep_borders=not args.free_borders, relax_seams=not args.no_relax_seams,
                              attributes=args.attributes, attribute_weights=args.attribute_weight,
-                             importance_color=args.importance_color)
+                             importance_color=args.importance_color, hard_seams=args.hard_seams,
+                             keep_seams=args.keep_seams, normals=args.normals,
+                             error_floor=None if args.error_floor is None else args.error_floor / 100.0)
     finally:
         bar.done()
     run.seconds = {"read": t_read, **run.seconds}
@@ -169,11 +194,11 @@ def write_levels(args, ratios: list[float | int], paths: list[Path], layout: str
     replacements = run.replacements()
     if layout == "single":
         write_gltf(asset, paths[0], replacements, layout="lod_siblings", weights_type=args.weights_type,
-                   normals=args.normals, normal_weighting="angle")
+                   normals=run.writer_normals(), normal_weighting="angle")
     else:
         for i, path in enumerate(paths):
             write_gltf(asset, path, {k: [v[i]] for k, v in replacements.items()}, layout="replace",
-                       weights_type=args.weights_type, normals=args.normals, normal_weighting="angle",
+                       weights_type=args.weights_type, normals=run.writer_normals(), normal_weighting="angle",
                        animations=i == 0 or not getattr(args, "no_lod_animations", False))
     run.seconds["write"] = time.perf_counter() - t0
     labels = paths if layout != "single" else [f"{paths[0]} LOD{i}" for i in range(len(run.ratios))]

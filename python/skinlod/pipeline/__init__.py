@@ -25,13 +25,16 @@ for them, the endpoint methods ``static``.
 Budget: level i of the file should have ``ratio_i * (triangles of the simplified meshes)`` triangles.
 Each mesh gets its proportional share; a mesh can stop short of its share (every remaining collapse is
 illegal, e.g. a closed part of a few triangles), so what it could not remove is given to the meshes
-that reached theirs and those are decimated again (a few passes at most).
+that reached theirs and those are decimated again (a few passes at most). In a file of several
+meshes each mesh has an error floor (:mod:`.floors`) the budget never pushes it past.
 """
 from .attribute_cost import ATTRIBUTE_COST_WEIGHTS, ATTRIBUTE_MODES, DEFAULT_COST_BY_MODE, attribute_cost_inputs
 from .budget import split_budget
+from .floors import ERROR_FLOOR
 from .importance import color_importance, joint_importance, joint_weight, parse_color_mask
 from .levels import is_full_detail, level_geometry
-from .run import LodRun, MeshLods, rigid_method, simplify_asset
+from .run import PRICED_COST_WEIGHTS, LodRun, MeshLods, rigid_method, simplify_asset
+from .seam_sets import unread_texcoords
 from .seams import SHADING_ATTRIBUTES, corner_groups, corner_wedges, uv_charts
 from .surface import (INTERPOLATED_PREFIXES, SIDE_TOLERANCE, closest_on_triangles, interpolate_corner_attributes,
                       interpolated_attribute_names)
@@ -40,4 +43,5 @@ __all__ = ["MeshLods", "LodRun", "simplify_asset", "corner_wedges", "corner_grou
            "rigid_method", "joint_weight", "joint_importance", "color_importance", "parse_color_mask",
            "interpolate_corner_attributes", "interpolated_attribute_names", "ATTRIBUTE_MODES",
            "attribute_cost_inputs", "ATTRIBUTE_COST_WEIGHTS", "DEFAULT_COST_BY_MODE", "SHADING_ATTRIBUTES",
-           "INTERPOLATED_PREFIXES", "SIDE_TOLERANCE", "closest_on_triangles", "is_full_detail", "level_geometry"]
+           "INTERPOLATED_PREFIXES", "SIDE_TOLERANCE", "closest_on_triangles", "is_full_detail", "level_geometry",
+           "ERROR_FLOOR", "PRICED_COST_WEIGHTS", "unread_texcoords"]

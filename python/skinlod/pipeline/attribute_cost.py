@@ -38,7 +38,8 @@ DEFAULT_COST_BY_MODE = {"interpolate": {"TEXCOORD_0": 0.0, "COLOR_0": 0.0, "MORP
                         "copy": {"TEXCOORD_0": 0.0, "COLOR_0": 0.0, "MORPH": 0.0}, "solved": {"MORPH": 0.0}}
 
 
-def attribute_cost_inputs(mesh: SkinnedMesh, weights: float | dict[str, float] | None = None, poses: int = 1
+def attribute_cost_inputs(mesh: SkinnedMesh, weights: float | dict[str, float] | None = None, poses: int = 1,
+                          ignore: dict[str, np.ndarray] | None = None
                           ) -> tuple[np.ndarray, np.ndarray, list[tuple[str, int]]] | None:
     """What :func:`skinlod.simplify` takes as ``corner_attributes`` / ``attribute_weights`` for ``mesh``:
     ``(values (m, 3, c), weights (c,), layout)``, or None when nothing would be weighted; ``layout``
@@ -50,6 +51,8 @@ def attribute_cost_inputs(mesh: SkinnedMesh, weights: float | dict[str, float] |
     :data:`ATTRIBUTE_COST_WEIGHTS`, a number for every attribute, or attribute name -> weight (names not
     given keep their default; 0 leaves an attribute out). ``poses``: the number of example poses of the
     run, which a MORPH weight is relative to (weight 1: every target costs like one more pose).
+    ``ignore`` (see :func:`skinlod.pipeline.corner_groups`): wedges whose values are left out (NaN: no
+    cost there).
     """
     if weights is None or isinstance(weights, dict):
         table = dict(ATTRIBUTE_COST_WEIGHTS)
@@ -68,8 +71,11 @@ def attribute_cost_inputs(mesh: SkinnedMesh, weights: float | dict[str, float] |
         if not (np.isfinite(w) and w >= 0):
             raise InputError(f"attribute weight of {name} must be a finite number >= 0, got {w!r}")
         values = _morph_positions(mesh) if name == "MORPH" else mesh.wedge_attributes.get(name)
-        if values is None or w == 0:
+        unused = (ignore or {}).get(name)
+        if values is None or w == 0 or (unused is not None and unused.all()):
             continue
+        if unused is not None:
+            values = np.where(unused[:, None], np.nan, values)
         corner_values = values[mesh.face_wedges]
         if name == "MORPH":
             # Deltas are lengths already and the core counts a wedge's attribute error once per pose

@@ -73,8 +73,10 @@ def initial_targets(face_counts: np.ndarray, totals: list[int]) -> np.ndarray:
 
 
 def rebalance(targets: np.ndarray, reached: np.ndarray, totals: list[int], face_counts: np.ndarray,
-               first: bool) -> np.ndarray:
-    """New targets moving each level's miss (reached total - budget) onto the meshes able to take it."""
+              first: bool, floors: np.ndarray | None = None) -> np.ndarray:
+    """New targets moving each level's miss (reached total - budget) onto the meshes able to take it;
+    ``floors`` (per mesh) are the fewest faces a mesh may be given (default 1; see :mod:`.floors`)."""
+    floors = np.ones(len(targets), dtype=np.int64) if floors is None else np.asarray(floors, dtype=np.int64)
     new = targets.copy()
     levels = targets.shape[1]
     for i in range(levels):
@@ -83,7 +85,7 @@ def rebalance(targets: np.ndarray, reached: np.ndarray, totals: list[int], face_
             continue
         if miss > 0:  # meshes that reached their target can go lower (not below 1 or the next level's target)
             able = reached[:, i] <= targets[:, i]
-            room = np.where(able, new[:, i] - 1, 0)
+            room = np.where(able, np.maximum(new[:, i] - floors, 0), 0)
         else:  # meshes below their share can go higher (not above the previous level or their faces)
             ceiling = face_counts if i == 0 else new[:, i - 1]
             room = np.maximum(np.minimum(ceiling, face_counts) - new[:, i], 0)

@@ -18,14 +18,27 @@ from skinlod.api import METHODS, SimplifyResult, simplify
 from skinlod.errors import InputError
 from skinlod.io import Asset, MeshGeometry, SkinnedMesh
 from skinlod.io.summary import all_triangles
+from skinlod.normals import CREASE_DEG, normal_style
 from skinlod.poses import parse_pose_spec
 
 from .attribute_cost import (ATTRIBUTE_MODES, DEFAULT_COST_BY_MODE, any_weight, attribute_cost_inputs,
                              unused_weight_notes)
 from .budget import MAX_PASSES, initial_targets, level_budgets, rebalance
+from .floors import ERROR_FLOOR, apply_floors, floor_note
 from .importance import color_importance, joint_importance, joint_weight, parse_color_mask
 from .levels import is_full_detail, level_geometry
+from .seam_sets import seam_set_notes, unread_texcoords
 from .seams import corner_groups, uv_charts
+
+# Priced seams (the default with solved attributes): the UV / colour weights of the cost, over
+# ATTRIBUTE_COST_WEIGHTS. Crossing a seam is paid in attribute error, so the weight sets the exchange rate
+# between texture and geometry; measured on CesiumMan and the Fox (bench/defaults.py): 1.0 lowered both
+# the held-out error (Fox 10 %: 1.18 -> 1.04 %) and the texture displacement (CesiumMan 10 %: 6.9 -> 2.4 %
+# of the surface over 4 texels, Fox 66.8 -> 62.9 %) against 0.1.
+PRICED_COST_WEIGHTS = {"TEXCOORD_0": 1.0, "COLOR_0": 1.0}
+# Attributes whose seams a priced run prices (the others, and material borders, stay walls).
+PRICED_PREFIXES = ("TEXCOORD_", "COLOR_")
+NORMAL_MODES = ("auto", "smooth", "recompute", "copy")
 
 
 @dataclass
@@ -62,6 +75,14 @@ class LodRun:
     budgets: list[int] = field(default_factory=list)  # triangles wanted per level over the simplified meshes
     untouched_triangles: int = 0  # triangles of the file's meshes not simplified (kept as they are)
     passes: int = 1  # decimation passes the budget allocation took
+    normal_modes: dict[int, str] = field(default_factory=dict)  # mesh index -> the writer's normals mode
+    floors: dict[int, int] = field(default_factory=dict)  # mesh index -> fewest faces its error floor allows
+    stopped_short: list[int] = field(default_factory=list)  # levels the error floors kept above their budget
+
+    def writer_normals(self) -> dict[int, str]:
+        """What :func:`skinlod.io.write_gltf` takes as ``normals``: per mesh, "faceted" for flat-shaded
+        meshes, "recompute" or "copy" (see ``simplify_asset(normals=)``)."""
+        return dict(self.normal_modes)
 
     def replacements(self) -> dict[int, list[MeshGeometry]]:
         """What :func:`skinlod.io.write_gltf` takes: mesh index -> levels."""
@@ -104,6 +125,10 @@ def simplify_asset(
     importance_color: str | None = None,
     attributes: str = "auto",
     attribute_weights: float | dict[str, float] | None = None,
+    hard_seams: bool = False,
+    keep_seams: Sequence[str] | None = None,
+    normals: str = "auto",
+    error_floor: float | None = ERROR_FLOOR,
     progress: Callable[[str, int, int], None] | None = None,
     **options,
 ) -> LodRun:
@@ -148,6 +173,26 @@ def simplify_asset(
     :data:`ATTRIBUTE_COST_WEIGHTS` for "solved", MORPH off), and a dict's names override that default.
     MORPH weighs the morph targets' position deltas as extra example deformations (each target like
     that many example poses). See :func:`attribute_cost_inputs`.
+
+    Seams that matter (``seams``): a TEXCOORD_n set that no texture of a primitive's material reads is
+    no seam there and not in the cost (gltfpack's rule; ``keep_seams`` names sets to count anyway).
+    UV and colour seams in the cost are PRICED (``skinlod.simplify(wall_groups=)``): a collapse may
+    cross or move them, paying their attribute error and the seam planes, at the weights of
+    :data:`PRICED_COST_WEIGHTS`; material borders, morph seams, creases and open borders stay walls.
+    ``hard_seams=True`` makes every seam a wall (the rule before). The report says which sets were seams.
+
+    ``normals``: "auto" (default) reads each mesh's own normals (:func:`skinlod.normals.normal_style`):
+    a flat-shaded mesh is written with face normals ("faceted"), a creased one keeps its creases as
+    seams (``normal_crease_deg``, default :data:`skinlod.normals.CREASE_DEG`) and recomputes smooth
+    normals between them; "smooth" (or "recompute") recomputes smooth normals everywhere with creases
+    only where ``normal_crease_deg`` says; "copy" copies the source normals. The writer's modes are
+    ``run.writer_normals()``.
+
+    ``error_floor`` (default :data:`skinlod.pipeline.floors.ERROR_FLOOR`; None: off): in a file of
+    several meshes, none past a rest-pose Hausdorff distance of that fraction of its own diagonal, nor
+    with faces turned over; a mesh at its floor keeps its triangles, the others pay, and a level the
+    floors keep above its budget stops short (one report line with the triangles of every mesh;
+    ``run.stopped_short``, ``run.floors``). A file of one mesh gets the ratio asked for.
     """
     if attributes == "auto":
         attributes = "solved" if seams else "interpolate"
@@ -155,8 +200,17 @@ def simplify_asset(
         raise InputError(f"attributes must be auto or one of {', '.join(ATTRIBUTE_MODES)}; got {attributes!r}")
     if method not in METHODS:
         raise InputError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
+    if normals not in NORMAL_MODES:
+        raise InputError(f"normals must be one of {', '.join(NORMAL_MODES)}; got {normals!r}")
+    if error_floor is not None and not (np.isfinite(error_floor) and error_floor > 0):
+        raise InputError(f"error_floor must be a fraction > 0 or None, got {error_floor!r}")
+    bad_keep = [n for n in (keep_seams or ()) if not str(n).startswith("TEXCOORD_")]
+    if bad_keep:
+        raise InputError(f"keep_seams takes TEXCOORD_n names, got {', '.join(map(repr, bad_keep))}")
     user_weights = attribute_weights
     mode_default = DEFAULT_COST_BY_MODE[attributes]
+    if attributes == "solved" and seams and not hard_seams:
+        mode_default = {**mode_default, **PRICED_COST_WEIGHTS}
     if attribute_weights is None:
         attribute_weights = mode_default
     elif isinstance(attribute_weights, dict):  # the names given, over the mode's default
@@ -193,7 +247,8 @@ def simplify_asset(
         try:
             run = _allocate_and_decimate(asset, jobs, ratios, pose_sets, method, max_influences, progress, options,
                                          seams, normal_crease_deg, importance, lock_joints, attributes,
-                                         attribute_weights, color_mask)
+                                         attribute_weights, color_mask, hard_seams, keep_seams, normals,
+                                         error_floor)
             break
         except _RigidFailure as failure:
             rigid.remove(failure.mesh)
@@ -221,7 +276,9 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
                            normal_crease_deg: float | None = None, importance: dict[str, float] | None = None,
                            lock_joints: Sequence[str] | None = None, attributes: str = "interpolate",
                            attribute_weights: float | dict[str, float] | None = None,
-                           color_mask: tuple[str, int, float] | None = None) -> LodRun:
+                           color_mask: tuple[str, int, float] | None = None, hard_seams: bool = False,
+                           keep_seams: Sequence[str] | None = None, normals: str = "auto",
+                           error_floor: float | None = None) -> LodRun:
     face_counts = np.array([len(m.faces) for m in jobs], dtype=np.int64)
     if len(jobs) == 0 or face_counts.sum() == 0:
         raise InputError(f"{asset.path.name}: no triangles to simplify")
@@ -230,16 +287,29 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
         raise InputError(f"levels must not grow from the first to the last: budgets {totals} for {list(ratios)}")
     run = LodRun(meshes=[], ratios=level_ratios, pose_labels={}, budgets=totals)
     identity = np.eye(4)[None, None]
-    groups = [corner_groups(m, normal_crease_deg) for m in jobs]
+    ignored = {m.mesh_index: unread_texcoords(asset.gltf, m, keep_seams or ()) for m in jobs} if seams else {}
+    styles = {m.mesh_index: normal_style(m) for m in jobs}
+    run.normal_modes = {m.mesh_index: "copy" if normals == "copy" else
+                        "faceted" if normals == "auto" and styles[m.mesh_index] == "faceted" else "recompute"
+                        for m in jobs}
+    creases = {m.mesh_index: CREASE_DEG if normal_crease_deg is None and normals in ("auto", "copy")
+               and styles[m.mesh_index] == "creased" else normal_crease_deg for m in jobs}
+    groups = [corner_groups(m, creases[m.mesh_index], ignored.get(m.mesh_index)) for m in jobs]
     per_mesh: list[dict] = []
     layouts: list[list[tuple[str, int]] | None] = []
+    priced_names: set[str] = set()
     for mesh, group in zip(jobs, groups):
         extra = dict(options, corner_groups=group) if seams else dict(options)
         n_poses = len(pose_sets[mesh.skin_index].matrices) if mesh.is_skinned else 1
-        cost = attribute_cost_inputs(mesh, attribute_weights, n_poses) if seams else None
+        cost = attribute_cost_inputs(mesh, attribute_weights, n_poses, ignored.get(mesh.mesh_index)) if seams else None
         layouts.append(None if cost is None else cost[2])
         if cost is not None:
             extra["corner_attributes"], extra["attribute_weights"], _ = cost
+            priced = [name for name, _ in cost[2] if name.startswith(PRICED_PREFIXES)]
+            if priced and not hard_seams:  # the other seams are walls
+                priced_names.update(priced)
+                extra["wall_groups"] = corner_groups(mesh, creases[mesh.mesh_index], ignored.get(mesh.mesh_index),
+                                                     exclude=priced)
         if mesh.is_skinned and importance:
             extra["vertex_importance"] = joint_importance(asset, mesh, importance)
         if color_mask is not None and color_mask[0] in mesh.wedge_attributes:
@@ -284,6 +354,14 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
             runs[k] += 1
             reached[k] = _reached(jobs[k], results[k])
 
+    floors = np.ones(len(jobs), dtype=np.int64)
+    if error_floor is not None and len(jobs) > 1:  # the shared budget's guard (see .floors)
+        targets, reached = apply_floors(jobs, results, targets, reached, runs, floors, totals, face_counts,
+                                        decimate, _reached, error_floor)
+        run.floors = {jobs[k].mesh_index: int(floors[k]) for k in range(len(jobs)) if floors[k] > 1}
+    if seams:
+        run.report += seam_set_notes(jobs, ignored, sorted(priced_names), hard_seams)
+
     charts: dict[int, np.ndarray] = {}
     for k, (mesh, result) in enumerate(zip(jobs, results)):
         if mesh.mesh_index not in charts:
@@ -303,7 +381,13 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
         # A collapse removes two triangles (one at a border): a level can land one or two off.
         if abs(total - budget) <= max(0.02 * budget, 2):
             continue
+        if total > budget and any(m.targets[i] <= run.floors.get(m.mesh.mesh_index, 0) for m in run.meshes):
+            run.stopped_short.append(i)  # held by the floors: one note for all such levels, below
+            continue
         why = "the meshes could not remove more" if total > budget else "the last collapses removed more than asked"
         run.report.append(f"level {i}: {total} triangles for a budget of {budget} "
                           f"({100 * (total - budget) / budget:+.1f} %): {why}")
+    note = floor_note(run, totals, error_floor or 0.0)
+    if note:
+        run.report.append(note)
     return run

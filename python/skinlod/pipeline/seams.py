@@ -6,6 +6,8 @@ mapping of a level's corners back to input wedges (:func:`corner_wedges`).
 """
 from __future__ import annotations
 
+from typing import Sequence
+
 import numpy as np
 
 from skinlod.api import Level
@@ -17,7 +19,8 @@ from skinlod.rows import unique_rows
 SHADING_ATTRIBUTES = ("NORMAL", "TANGENT")
 
 
-def corner_groups(mesh: SkinnedMesh, normal_crease_deg: float | None = None) -> np.ndarray:
+def corner_groups(mesh: SkinnedMesh, normal_crease_deg: float | None = None,
+                  ignore: dict[str, np.ndarray] | None = None, exclude: Sequence[str] = ()) -> np.ndarray:
     """(m, 3) int64 label per face corner: its wedge up to duplicates, what ``simplify(corner_groups=)`` takes.
 
     Two wedges (glTF vertices) of one welded vertex get the same label when they are in the same
@@ -26,12 +29,17 @@ def corner_groups(mesh: SkinnedMesh, normal_crease_deg: float | None = None) -> 
     stores every corner as its own vertex), which would otherwise make every edge a seam. Normals and
     tangents are left out (the writer recomputes them), unless ``normal_crease_deg`` is given: then
     wedges whose normals differ by more than that angle are kept apart too (hard edges stay seams).
+    ``ignore``: attribute name -> (w,) bool, wedges whose value of that attribute does not matter (a UV
+    set no texture of their material reads, see :mod:`.seam_sets`); ``exclude``: attributes left out
+    altogether (the priced ones, for the walls of a priced-seam run).
     """
     columns = [mesh.wedge_vertex[:, None].astype(np.float64), mesh.wedge_primitive[:, None].astype(np.float64)]
     for name in sorted(mesh.wedge_attributes):
-        if name in SHADING_ATTRIBUTES:
+        if name in SHADING_ATTRIBUTES or name in exclude:
             continue
-        columns.append(np.nan_to_num(mesh.wedge_attributes[name], nan=np.inf))
+        values = np.nan_to_num(mesh.wedge_attributes[name], nan=np.inf)
+        unused = (ignore or {}).get(name)
+        columns.append(values if unused is None else np.where(unused[:, None], 0.0, values))
     for target in mesh.morph_targets:
         for name in sorted(target):
             if name not in SHADING_ATTRIBUTES:
