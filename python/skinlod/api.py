@@ -328,19 +328,13 @@ def simplify(
         an interior vertex merges into a seam vertex at the seam vertex's place, and seam corners
         (where seams meet or end) do not move. Each level then has ``corner_source``: which input
         corner's attributes every output corner carries. None: no attribute seams.
-    wall_groups : (m, 3) int, optional (needs ``corner_groups``) -- PRICED seams: labels like
-        ``corner_groups`` of the seams that stay walls under the rules above (e.g. material borders,
-        attributes outside the cost; open borders too when kept). The other seams of ``corner_groups``
-        may be crossed or moved by a collapse that pays for it: the attribute error of the wedges it
-        merges (``corner_attributes``) and the seam-line planes (``seam_weight``). Wedges of vertices
-        that crossed or moved a seam have no solved ``corner_attributes`` (NaN). None: every seam is a wall.
+    wall_groups : (m, 3) int, optional -- PRICED seams: labels of the seams that stay walls; the others
+        may be crossed or moved, paying attribute error and seam planes (wedges then unsolved, NaN).
     keep_borders : open borders (edges with one face) follow the same rules as seams (default);
         False lets border vertices move (held only by the border quadrics, ``boundary_weight``).
     seam_weight : weight of the seam-line planes (relative to the face planes, x squared edge length).
-    relax_seams : when the seam rules leave no legal collapse above a target, first let the seam
-        corners move (along their seams), then drop the rules, to reach it; both are reported
-        (``result.report``, ``stats["corners_released_at"]`` / ``["seams_released_at"]``: the face
-        count where it happened, 0 if never). False: stop at the stall instead.
+    relax_seams : when the seam rules stall above a target, release the seam corners, then the rules
+        (reported; ``stats["corners_released_at"]`` / ``["seams_released_at"]``, 0: never). False: stop.
     vertex_importance : (n,) float >= 0, optional -- a factor on each vertex's quadrics (the cost
         of moving the surface there): e.g. 10 on the face and hands keeps their detail longer, 0
         lets a region go first. See :func:`skinlod.pipeline.joint_importance` for masks from joints.
@@ -411,13 +405,9 @@ def simplify(
         groups = _array("corner_groups", corner_groups, np.int64, 2)
         if groups.shape != f.shape:
             raise InputError(f"corner_groups must have the shape of faces {f.shape}, got {groups.shape}")
-    walls = None
-    if wall_groups is not None:
-        if groups is None:
-            raise InputError("wall_groups need corner_groups (the seams they leave to the cost)")
-        walls = _array("wall_groups", wall_groups, np.int64, 2)
-        if walls.shape != f.shape:
-            raise InputError(f"wall_groups must have the shape of faces {f.shape}, got {walls.shape}")
+    walls = None if wall_groups is None else _array("wall_groups", wall_groups, np.int64, 2)
+    if walls is not None and (groups is None or walls.shape != f.shape):
+        raise InputError(f"wall_groups need corner_groups (the seams they leave to the cost), shape {f.shape}")
     attributes, scales = None, None
     if corner_attributes is not None:
         if groups is None:
