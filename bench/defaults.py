@@ -67,14 +67,15 @@ GLTFPACK_SLACK = 1.25
 
 def held_out_poses(asset, skin: int) -> np.ndarray:
     """(P, B, 4, 4): 10 frames per clip that moves the skin, plus 10 random 30-degree poses."""
+    from skinlod.io import posing
     from skinlod.poses import random_poses
 
     pairs = [(c.index, c.start + (i + 0.25) / FRAMES_PER_CLIP * c.duration)
              for c in asset.animations if c.duration > 0 for i in range(FRAMES_PER_CLIP)]
     parts = [random_poses(asset, skin, RANDOM_POSES, RANDOM_ANGLE, seed=RANDOM_SEED).matrices]
     if pairs:
-        frames = asset.bone_matrices_at(skin, pairs)
-        moving = np.abs(frames - asset.bone_matrices(skin)[None]).max(axis=(1, 2, 3)) > 1e-9
+        frames = posing.skin_matrices(asset, skin, pairs)
+        moving = np.abs(frames - posing.bone_matrices(asset, skin)[None]).max(axis=(1, 2, 3)) > 1e-9
         parts.insert(0, frames[moving])
     return np.concatenate(parts)
 
@@ -148,7 +149,7 @@ def mesh_hausdorff(mesh, vertices, faces, samples: int = 5000) -> float:
 
 def geometry(names: list[str], ratios: list[float], variants: list[str], samples: int) -> dict:
     from skinlod.evaluate import pose_errors
-    from skinlod.io import read_gltf
+    from skinlod.io import posing, read_gltf
 
     results = {}
     for name in names:
@@ -187,7 +188,7 @@ def geometry(names: list[str], ratios: list[float], variants: list[str], samples
                     if surface is None:
                         break
                     e = pose_errors(originals[s], surface, held[s], samples_per_pose=samples, seed=1,
-                                    rest_pose=asset.bone_matrices(s))
+                                    rest_pose=posing.bone_matrices(asset, s))
                     a = float(np.sum(np.linalg.norm(np.cross(*(originals[s][0][originals[s][1][:, k]]
                                                               - originals[s][0][originals[s][1][:, 0]]
                                                               for k in (1, 2))), axis=1)))

@@ -88,6 +88,7 @@ def textured_surface(asset):
     """Rest-pose triangles of every skinned mesh with TEXCOORD_0: (corners (m, 3, 3), uvs (m, 3, 2),
     texture size per face (m, 2))."""
     from skinlod.evaluate import skin
+    from skinlod.io import posing
 
     sizes = material_texture_sizes(asset)
     doc = asset.gltf
@@ -96,7 +97,7 @@ def textured_surface(asset):
         uv = mesh.wedge_attributes.get("TEXCOORD_0")
         if uv is None:
             continue
-        posed = skin(mesh.vertices, mesh.joints, mesh.weights, asset.bone_matrices(mesh.skin_index)[None])[0]
+        posed = skin(mesh.vertices, mesh.joints, mesh.weights, posing.bone_matrices(asset, mesh.skin_index)[None])[0]
         face_uv = uv[mesh.face_wedges][:, :, :2]
         ok = np.isfinite(face_uv).all(axis=(1, 2))
         prims = doc["meshes"][mesh.mesh_index]["primitives"]

@@ -1,0 +1,49 @@
+"""skinlod.pipeline.floors: no part of a file shatters under the shared budget (issue 10).
+
+RobotExpressive at 10 % without floors takes its head, shoulders and hands to 19-25 % of their own size
+(rest-pose Hausdorff); with the default floor (10 %) every mesh stays within it, the others pay, and the
+file stops short of the ratio with ONE note giving the triangles of every mesh.
+"""
+from __future__ import annotations
+
+import numpy as np
+from conftest import data_file
+
+from skinlod.evaluate import surface_distance
+from skinlod.io import read_gltf
+from skinlod.pipeline import simplify_asset
+from skinlod.pipeline.floors import ERROR_FLOOR, probe_targets
+
+
+def own_hausdorff(mesh, geometry) -> float:
+    diagonal = np.linalg.norm(np.ptp(mesh.vertices, axis=0))
+    return surface_distance(mesh, geometry, samples=5000)["max"] / diagonal
+
+
+def test_probe_targets_go_down_geometrically_without_repeats():
+    steps = probe_targets(10, 1000, 12)
+    assert steps[0] == 1000 and steps[-1] == 10 and steps == sorted(set(steps), reverse=True)
+    assert probe_targets(50, 20) == [50]
+
+
+def test_no_part_of_the_robot_shatters_and_the_run_says_where_it_stopped():
+    asset = read_gltf(data_file("threejs/RobotExpressive.glb"))
+    floored = simplify_asset(asset, [0.1])
+    worst = max(own_hausdorff(m.mesh, m.geometries[0]) for m in floored.meshes)
+    assert worst <= 0.15
+    notes = [line for line in floored.report if line.startswith("stopped short of the ratio")]
+    assert len(notes) == 1 and floored.stopped_short == [0] and floored.floors
+    for m in floored.meshes:  # every mesh's count is in the note
+        assert f"{m.mesh.name} {m.reached[0]}/{len(m.mesh.faces)}" in notes[0]
+    assert floored.triangle_counts()[0] > floored.budgets[0]
+
+    free = simplify_asset(asset, [0.1], error_floor=None)
+    assert abs(free.triangle_counts()[0] - free.budgets[0]) <= max(2, 0.02 * free.budgets[0])
+    assert max(own_hausdorff(m.mesh, m.geometries[0]) for m in free.meshes) > 0.15 > ERROR_FLOOR
+    assert not free.stopped_short and not any(line.startswith("stopped short") for line in free.report)
+
+
+def test_a_file_of_one_mesh_gets_the_ratio_asked_for():
+    asset = read_gltf(data_file("khronos/Fox.glb"))
+    run = simplify_asset(asset, [0.05])
+    assert abs(run.triangle_counts()[0] - run.budgets[0]) <= 2 and not run.floors
