@@ -20,7 +20,8 @@ gltfpack -si alone keeps its seams and stops far above the budget on these files
 "ratio" = default / the better peer (target <= 0.8). Per mesh: rest-pose two-sided Hausdorff in % of that
 mesh's own bounding-box diagonal.
 
-texture: bench/texture_displacement.py on the written files (default, --method static, gltfpack -si).
+texture: bench/texture_displacement.py on the written files (default, --method static with the new
+defaults and with --hard-seams as it was before them, gltfpack -si).
 
 shading: RobotExpressive at 50 / 25 / 10 %, every mesh (skinned and rigid): the mean angle between each
 written corner normal and its own face's normal (degrees), the rest-pose Hausdorff distance in % of the
@@ -58,6 +59,7 @@ VARIANTS = {
     "hard-seams": {"hard_seams": True},
     "ignore-seams": {"seams": False},
     "static": {"method": "static"},
+    "static-hard": {"method": "static", "hard_seams": True},  # --method static as it was (issue 10's reference)
     "smooth-normals": {"normals": "smooth"},
 }
 FRAMES_PER_CLIP = 10
@@ -200,8 +202,11 @@ def geometry(names: list[str], ratios: list[float], variants: list[str], samples
             entry["methods"][method] = row
         for variant in variants:
             for r in map(str, ratios):
+                # a peer counts where it lands near the budget (gltfpack -sa stops at 104 triangles on the Fox)
+                budget = float(r) * entry["input_triangles"]
                 peers = [entry["methods"][p][r]["mean_rms"] for p in ("gltfpack", "static-transfer")
-                         if r in entry["methods"].get(p, {})]
+                         if r in entry["methods"].get(p, {})
+                         and entry["methods"][p][r]["triangles"] <= GLTFPACK_SLACK * budget]
                 if peers and r in entry["methods"][variant]:
                     entry["methods"][variant][r]["vs_best_peer"] = entry["methods"][variant][r]["mean_rms"] / min(peers)
         entry["seconds"] = {k: round(v, 2) for k, v in seconds.items()}
@@ -381,8 +386,7 @@ def main() -> int:
         part = geometry(names, ratios or [0.1, 0.05], variants, args.samples)
     elif args.part == "texture":
         names = args.files.split(",") if args.files else TEXTURE_FILES
-        part = texture(names, ratios or [0.25, 0.1], sorted(set(variants) | {"static"}, key=variants.__contains__,
-                                                            reverse=True))
+        part = texture(names, ratios or [0.25, 0.1], variants + [v for v in ("static", "static-hard") if v not in variants])
     else:
         part = shading(ratios or [0.5, 0.25, 0.1], variants)
     previous = {}

@@ -296,7 +296,8 @@ def test_solved_mode_on_the_tube_gives_the_linear_fields_and_consistent_seams(tm
 
     asset = read_gltf(tube(tmp_path / "tube.glb"))
     mesh = asset.meshes[0]
-    run = simplify_asset(asset, [0.25], attributes="solved")
+    # the tube's material reads no texture: its UVs count only when kept; hard seams keep every wedge solved
+    run = simplify_asset(asset, [0.25], attributes="solved", keep_seams=["TEXCOORD_0"], hard_seams=True)
     lods = run.meshes[0]
     level, geometry = lods.result.levels[0], lods.geometries[0]
     assert lods.result.stats["attribute_channels"] == 4  # u, v, colour R and B
@@ -367,7 +368,9 @@ def solved_renders(request, tmp_path_factory):
     folder = tmp_path_factory.mktemp(f"solved_{name}")
     out = {}
     for mode in ("interpolate", "solved"):
-        run = simplify_asset(asset, [0.25, 0.1], attributes=mode)
+        # solved against interpolated values, with the seams as walls (priced seams let collapses cross
+        # them on purpose, so seams no longer twin; bench/defaults.py measures their texture instead)
+        run = simplify_asset(asset, [0.25, 0.1], attributes=mode, hard_seams=True)
         out[mode] = {"run": run, "renders": []}
         for i, ratio in enumerate((0.25, 0.1)):
             path = folder / f"{mode}_{ratio}.glb"
