@@ -158,8 +158,13 @@ def test_interpolation_reproduces_the_fields_at_moved_vertices_and_takes_each_si
     assert np.abs(copied - corner_z / 2).max() > 0.02  # what a copy misses
 
 
+# The tube's material samples no texture, so its UVs count as seams only when kept; its seams are walls
+# here (these tests pin the values on both sides of a kept seam).
+TUBE_SEAMS = {"keep_seams": ["TEXCOORD_0"], "hard_seams": True}
+
+
 def tube_lod(asset, attributes: str, tmp_path, ratio: float = 0.25):
-    run = simplify_asset(asset, [ratio], attributes=attributes)
+    run = simplify_asset(asset, [ratio], attributes=attributes, **TUBE_SEAMS)
     geometry = run.meshes[0].geometries[0]
     path = tmp_path / f"tube_{attributes}.glb"
     report = write_gltf(asset, path, run.replacements())
@@ -197,7 +202,7 @@ def test_simplified_tube_carries_the_fields_and_is_written_consistently(tube_ass
 
 def test_corners_of_one_vertex_and_group_get_identical_values(tube_asset):
     mesh = tube_asset.meshes[0]
-    lods = simplify_asset(tube_asset, [0.25]).meshes[0]
+    lods = simplify_asset(tube_asset, [0.25], **TUBE_SEAMS).meshes[0]
     geometry, level = lods.geometries[0], lods.result.levels[0]
     groups = corner_groups(mesh)
     wedge_group = np.full(len(mesh.wedge_vertex), -1)
