@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import importlib
 
-__version__ = "0.1.0"
+from skinlod._version import __version__
 
 _LAZY = {
     "simplify": "skinlod.api",
