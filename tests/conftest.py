@@ -1,4 +1,9 @@
-"""Shared fixtures: where the third-party data lives, and skipping cleanly when it does not."""
+"""Shared fixtures: where the third-party data lives, and what happens when it or a tool is missing.
+
+Outside CI a test whose data file or external tool (node, the glTF validator, three.js) is missing
+skips, and the run says so in one line at its start and in its summary. With ``CI=true`` the same
+test fails: a CI run never passes by skipping what it could not find.
+"""
 from __future__ import annotations
 
 import os
@@ -7,6 +12,8 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+IN_CI = os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no")
+DATA_MISSING = "third-party data"  # every skip for a missing data file says this, to be counted below
 
 
 def shared_data_dir() -> Path:
@@ -15,11 +22,18 @@ def shared_data_dir() -> Path:
     return Path(env) if env else REPO.parent / "shared" / "data"
 
 
+def unavailable(reason: str):
+    """Skip the test for a missing file or tool; with CI=true fail it instead."""
+    if IN_CI:
+        pytest.fail(f"{reason} (CI=true: a missing component fails the run instead of skipping)", pytrace=False)
+    pytest.skip(reason)
+
+
 def data_file(relative: str) -> Path:
-    """Path of a file under the shared data folder, or skip the test saying what is missing."""
+    """Path of a file under the shared data folder, or skip (CI: fail) saying what is missing."""
     path = shared_data_dir() / relative
     if not path.is_file():
-        pytest.skip(f"third-party data file not available: {path} (set SKINLOD_DATA to its folder)")
+        unavailable(f"{DATA_MISSING} file not available: {path} (set SKINLOD_DATA to its folder)")
     return path
 
 
@@ -27,5 +41,27 @@ def data_file(relative: str) -> Path:
 def shared_data() -> Path:
     folder = shared_data_dir()
     if not folder.is_dir():
-        pytest.skip(f"third-party data folder not available: {folder} (set SKINLOD_DATA)")
+        unavailable(f"{DATA_MISSING} folder not available: {folder} (set SKINLOD_DATA)")
     return folder
+
+
+def _data_line() -> str | None:
+    folder = shared_data_dir()
+    if folder.is_dir():
+        return None
+    then = "they FAIL (CI=true)" if IN_CI else "they skip"
+    return f"{DATA_MISSING} MISSING: {folder} does not exist (set SKINLOD_DATA); the tests that read it: {then}"
+
+
+def pytest_report_header(config):
+    line = _data_line()
+    return [line] if line else [f"{DATA_MISSING}: {shared_data_dir()}"]
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    line = _data_line()
+    skipped = [r for r in terminalreporter.stats.get("skipped", [])
+               if DATA_MISSING in str(getattr(r, "longrepr", ""))]
+    if line or skipped:
+        terminalreporter.write_sep("=", "missing data", yellow=True, bold=True)
+        terminalreporter.write_line(f"{line or DATA_MISSING + ' partly missing'}; {len(skipped)} tests skipped for it")

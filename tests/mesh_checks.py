@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from conftest import unavailable
+
 
 def edge_use_counts(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Undirected edges and how many faces use each."""
@@ -51,15 +53,13 @@ def face_normals(points, faces):
 
 
 def assert_valid_gltf(path) -> dict:
-    """Zero Khronos validator errors for the file (skips when node / the validator package is absent)."""
-    import pytest
-
+    """Zero Khronos validator errors for the file (skips when node / the validator package is absent; CI fails)."""
     from skinlod.io.validator import ValidatorUnavailable, validate
 
     try:
         result = validate(path)
     except ValidatorUnavailable as exc:
-        pytest.skip(f"glTF validator unavailable: {exc}")
+        unavailable(str(exc))
     errors = [m for m in result["messages"] if m.startswith("error")]
     assert result["errors"] == 0, f"{path}: {errors[:10]}"
     return result

@@ -227,11 +227,11 @@ def run_gltfpack(source: Path, target: Path, *args: str) -> Path:
     import shutil
     import subprocess
 
-    import pytest
+    from conftest import unavailable
 
     cli = Path(__file__).resolve().parents[1] / "tools" / "node_modules" / "gltfpack" / "cli.js"
     if shutil.which("node") is None or not cli.is_file():
-        pytest.skip("node or tools/node_modules/gltfpack missing (run npm ci in tools/)")
+        unavailable("node or tools/node_modules/gltfpack missing (run npm ci in tools/)")
     subprocess.run(["node", str(cli), "-i", str(source), "-o", str(target), *args], check=True,
                    capture_output=True, timeout=120)
     return target

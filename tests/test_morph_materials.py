@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import data_file
+from conftest import data_file, unavailable
 
 
 def morphed_soup(mesh, target: int | None):
@@ -59,7 +59,7 @@ def test_robot_morph_targets_keep_count_order_and_validate(robot_lods):
         try:
             result = validate(path)
         except ValidatorUnavailable as exc:
-            pytest.skip(f"glTF validator unavailable: {exc}")
+            unavailable(str(exc))
         assert result["errors"] == 0, [m for m in result["messages"] if m.startswith("error")][:5]
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import shared_data_dir
+from conftest import DATA_MISSING, shared_data_dir, unavailable
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 BLOCKS = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
@@ -21,7 +21,7 @@ def test_the_readme_has_python_snippets():
 def test_readme_snippet_runs(index, tmp_path, monkeypatch):
     data = shared_data_dir()
     if not data.exists():
-        pytest.skip(f"shared data not found at {data}")
+        unavailable(f"{DATA_MISSING} folder not found at {data} (set SKINLOD_DATA)")
     code = BLOCKS[index]
     for name in set(re.findall(r'read_gltf\("([^"/]+\.glb)"\)', code)):
         matches = sorted(data.rglob(name))

@@ -16,13 +16,13 @@ import numpy as np
 import pytest
 
 from skinlod.io import posing
-from conftest import data_file
+from conftest import IN_CI, data_file
 
 REPO = Path(__file__).resolve().parents[1]
 SCRIPT = REPO / "tools" / "three_pose.mjs"
 
 pytestmark = pytest.mark.skipif(
-    shutil.which("node") is None or not (REPO / "tools" / "node_modules" / "three").exists(),
+    not IN_CI and (shutil.which("node") is None or not (REPO / "tools" / "node_modules" / "three").exists()),
     reason="node or tools/node_modules/three missing (scripts/dev setup runs npm ci in tools/)")
 
 

@@ -15,10 +15,11 @@ import time
 from pathlib import Path
 
 from skinlod import characters
+from skinlod.errors import SkinlodError
 from skinlod.evaluate import pose_errors
 from skinlod.io import read_gltf, write_gltf
 from skinlod.io.character_export import write_character_glb
-from skinlod.io.validator import validate
+from skinlod.io.validator import ValidatorUnavailable, validate
 from skinlod.pipeline import simplify_asset
 from skinlod.poses import held_out_split, random_poses, union
 
@@ -66,7 +67,7 @@ def run_demo(output: Path, quiet: bool = False) -> int:
             row[f"{method}_max_percent"] = float(errors.mean_max)
         rows.append(row)
 
-    validation = _validate(paths + [single])
+    validation = _validate(paths + [single], say)
     report = {
         "character": {"triangles": int(len(mesh.faces)), "vertices": int(len(mesh.vertices)),
                       "bones": int(asset.skeletons[mesh.skin_index].bone_count)},
@@ -84,14 +85,19 @@ def run_demo(output: Path, quiet: bool = False) -> int:
     return 0
 
 
-def _validate(paths: list[Path]) -> dict[str, str]:
+def _validate(paths: list[Path], say) -> dict[str, str]:
+    """Validator verdict per file name; without the validator, one line says how to get it (no verdicts)."""
     out = {}
     for path in paths:
         try:
             result = validate(path)
-            out[path.name] = f"{result['errors']} errors, {result['warnings']} warnings"
-        except Exception as exc:  # the validator is optional: node or the npm package may be absent
-            out[path.name] = f"not validated ({exc})"
+        except ValidatorUnavailable as exc:  # optional: the demo's result does not depend on it
+            say(f"files not validated: {exc}")
+            return {}
+        except SkinlodError as exc:  # a validator that fails on one file says so for that file only
+            out[path.name] = f"validator failed ({exc})"
+            continue
+        out[path.name] = f"{result['errors']} errors, {result['warnings']} warnings"
     return out
 
 
@@ -116,8 +122,9 @@ def _markdown(report: dict) -> str:
             f"| {r['level']} | {r['ratio']:g} | {r['skinlod_triangles']} | {r['skinlod_rms_percent']:.4f} | "
             f"{r['static_rms_percent']:.4f} | {ratio:.2f} | {r['skinlod_max_percent']:.3f} | {r['static_max_percent']:.3f} |"
         )
-    lines += ["", "Files:"] + [f"- {f}: {report['validator'].get(Path(f).name, 'not validated')}"
-                                for f in report["files"]]
+    verdicts = report["validator"]
+    lines += ["", "Files:" if verdicts else "Files (not validated):"]
+    lines += [f"- {f}: {verdicts[Path(f).name]}" if Path(f).name in verdicts else f"- {f}" for f in report["files"]]
     lines += ["", f"Total {report['seconds']} s (decimation {report['seconds_decimate_skinlod']} s)."]
     return "\n".join(lines) + "\n"
 

@@ -1,10 +1,14 @@
-"""The Khronos glTF Validator (npm ``gltf-validator``), run through ``node tools/validate.mjs``.
+"""The Khronos glTF Validator (npm ``gltf-validator``), run by Node.js through the bundled ``validate.mjs``.
 
-The validator is a development tool of this repository (``tools/``, installed by ``npm ci``), not a
-runtime dependency: :class:`ValidatorUnavailable` says what is missing so tests can skip.
+The validator is optional: skinlod's results and exit codes never depend on it. It is looked for in
+``$SKINLOD_TOOLS/node_modules`` (a folder such as the checkout's ``tools/``), in the ``tools/`` of a
+checkout this package runs from, on ``$NODE_PATH`` and in npm's global folder
+(``npm install -g gltf-validator``). When it is absent, :class:`ValidatorUnavailable` says in one line
+how to get it.
 """
 from __future__ import annotations
 
+import functools
 import json
 import os
 import shutil
@@ -14,23 +18,55 @@ from pathlib import Path
 from skinlod.errors import InputError, SkinlodError
 
 SEVERITIES = {0: "error", 1: "warning", 2: "info", 3: "hint"}
+PACKAGE = "gltf-validator"
+RUNNER = Path(__file__).with_name("validate.mjs")
+HOW_TO_GET = f"install Node.js and run `npm install -g {PACKAGE}` (or set SKINLOD_TOOLS to a folder whose node_modules has it)"
 
 
 class ValidatorUnavailable(SkinlodError):
-    """node, ``tools/validate.mjs`` or the ``gltf-validator`` npm package cannot be found."""
+    """Node.js or the ``gltf-validator`` npm package cannot be found; the message says how to get them."""
 
 
-def find_tools_dir() -> Path:
-    """``$SKINLOD_TOOLS`` or the checkout's ``tools/`` holding validate.mjs and node_modules/gltf-validator."""
-    candidates = [Path(os.environ["SKINLOD_TOOLS"])] if os.environ.get("SKINLOD_TOOLS") else []
-    here = Path(__file__).resolve()
-    candidates += [parent / "tools" for parent in here.parents] + [Path.cwd() / "tools"]
-    for folder in candidates:
-        if (folder / "validate.mjs").is_file():
-            if not (folder / "node_modules" / "gltf-validator").is_dir():
-                raise ValidatorUnavailable(f"{folder}/node_modules/gltf-validator missing: run `npm ci` in {folder}")
-            return folder
-    raise ValidatorUnavailable("tools/validate.mjs not found (set SKINLOD_TOOLS to the repository's tools/ folder)")
+def _node() -> str:
+    node = shutil.which("node")
+    if node is None:
+        raise ValidatorUnavailable(f"glTF validator unavailable: node is not on PATH; {HOW_TO_GET}")
+    return node
+
+
+@functools.lru_cache(maxsize=None)
+def _npm_global_root() -> Path | None:
+    """npm's global ``node_modules`` (asked once per process; None without npm)."""
+    npm = shutil.which("npm")
+    if npm is None:
+        return None
+    try:
+        done = subprocess.run([npm, "root", "-g"], capture_output=True, text=True, timeout=30, check=False)
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    return Path(done.stdout.strip()) if done.returncode == 0 and done.stdout.strip() else None
+
+
+def _module_folders() -> list[Path]:
+    """``node_modules`` folders to look in, first match wins."""
+    folders = []
+    if os.environ.get("SKINLOD_TOOLS"):
+        folders.append(Path(os.environ["SKINLOD_TOOLS"]) / "node_modules")
+    # A checkout (editable install, or PYTHONPATH=python): <repo>/tools/node_modules from `npm ci`.
+    folders += [parent / "tools" / "node_modules" for parent in Path(__file__).resolve().parents]
+    folders += [Path(p) for p in os.environ.get("NODE_PATH", "").split(os.pathsep) if p]
+    return folders
+
+
+def find_validator() -> Path:
+    """Folder of the installed ``gltf-validator`` npm package, or :class:`ValidatorUnavailable`."""
+    for folder in _module_folders():
+        if (folder / PACKAGE / "package.json").is_file():
+            return folder / PACKAGE
+    global_root = _npm_global_root()
+    if global_root is not None and (global_root / PACKAGE / "package.json").is_file():
+        return global_root / PACKAGE
+    raise ValidatorUnavailable(f"glTF validator not installed: {HOW_TO_GET}")
 
 
 def validate(path: str | Path, max_issues: int = 1000, timeout: float = 120.0) -> dict:
@@ -43,12 +79,10 @@ def validate(path: str | Path, max_issues: int = 1000, timeout: float = 120.0) -
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: no such file to validate")
-    node = shutil.which("node")
-    if node is None:
-        raise ValidatorUnavailable("node (Node.js) is not on PATH")
-    tools = find_tools_dir()
+    node = _node()
+    package = find_validator()
     try:
-        done = subprocess.run([node, str(tools / "validate.mjs"), str(path.resolve()), str(max_issues)],
+        done = subprocess.run([node, str(RUNNER), str(path.resolve()), str(max_issues), str(package)],
                               capture_output=True, text=True, timeout=timeout, check=False)
     except subprocess.TimeoutExpired:
         raise SkinlodError(f"{path}: the glTF validator did not finish within {timeout:.0f} s") from None

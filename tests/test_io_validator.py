@@ -1,0 +1,48 @@
+"""skinlod.io.validator: the Khronos validator through the bundled validate.mjs, found wherever npm
+installed it, or one line saying how to get it."""
+from __future__ import annotations
+
+import pytest
+
+from conftest import REPO, data_file
+from skinlod.errors import InputError
+from skinlod.io import validator
+from skinlod.io.validator import ValidatorUnavailable, find_validator, validate
+
+
+def test_the_runner_ships_inside_the_package():
+    assert validator.RUNNER.is_file() and validator.RUNNER.parent.name == "io"
+    assert not (REPO / "tools" / "validate.mjs").exists()  # one copy, the one the wheel carries
+
+
+def test_a_checkout_finds_its_tools_folder():
+    assert find_validator() == REPO / "tools" / "node_modules" / "gltf-validator"
+
+
+def test_validates_a_real_file():
+    result = validate(data_file("khronos/Fox.glb"))
+    assert result["errors"] == 0 and isinstance(result["report"], dict)
+
+
+def test_node_path_and_skinlod_tools_are_searched(monkeypatch, tmp_path):
+    fake = tmp_path / "elsewhere" / "node_modules" / "gltf-validator"
+    fake.mkdir(parents=True)
+    (fake / "package.json").write_text("{}")
+    monkeypatch.setenv("SKINLOD_TOOLS", str(tmp_path / "elsewhere"))
+    assert find_validator() == fake
+    monkeypatch.delenv("SKINLOD_TOOLS")
+    monkeypatch.setenv("NODE_PATH", str(tmp_path / "elsewhere" / "node_modules"))
+    assert find_validator() == REPO / "tools" / "node_modules" / "gltf-validator"  # the checkout comes first
+
+
+def test_without_node_one_line_says_how_to_get_it(monkeypatch, tmp_path):
+    monkeypatch.setenv("PATH", str(tmp_path))
+    with pytest.raises(ValidatorUnavailable) as info:
+        validate(data_file("khronos/Fox.glb"))
+    message = str(info.value)
+    assert "\n" not in message and "npm install -g gltf-validator" in message and "node" in message
+
+
+def test_a_missing_file_is_an_input_error(tmp_path):
+    with pytest.raises(InputError, match="no such file"):
+        validate(tmp_path / "absent.glb")

@@ -1,0 +1,167 @@
+"""`scripts/dev wheel`: the sdist, a wheel built from it, repaired by auditwheel into a self-contained
+manylinux wheel that installs into a fresh venv outside the source tree and runs on real files.
+
+The wheel is built once for this module (a full compile from the unpacked sdist: minutes on a busy
+machine); the fresh venv takes numpy from PyPI, so it gets the newest 2.x while .venv has 1.26.
+"""
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+import tarfile
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from conftest import REPO, data_file
+from skinlod import __version__
+from skinlod.io import read_gltf
+
+VENV_BIN = Path(sys.executable).parent
+
+
+def run(cmd, **kw) -> subprocess.CompletedProcess:
+    kw.setdefault("timeout", 1800)
+    return subprocess.run([str(c) for c in cmd], capture_output=True, text=True, **kw)
+
+
+def clean_env(**extra) -> dict:
+    """The environment of a user who has nothing of this checkout: no PYTHONPATH, no SKINLOD_TOOLS."""
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("PYTHONPATH", "SKINLOD_TOOLS", "NODE_PATH", "VIRTUAL_ENV", "PYTHONHOME")}
+    env.update(extra)
+    return env
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory) -> dict:
+    out = tmp_path_factory.mktemp("dist")
+    proc = run(["bash", REPO / "scripts" / "dev", "wheel", out])
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    wheels = list(out.glob("*manylinux*.whl"))
+    sdists = list(out.glob("*.tar.gz"))
+    assert len(wheels) == 1 and len(sdists) == 1, list(out.iterdir())
+    # scripts/dev wheel reports "<wheel>\t<bytes> bytes\ttag <tag>"
+    line = next(l for l in proc.stdout.splitlines() if l.startswith(str(wheels[0])))
+    return {"wheel": wheels[0], "sdist": sdists[0], "report": line, "stderr": proc.stderr}
+
+
+@pytest.fixture(scope="module")
+def installed(built, tmp_path_factory) -> Path:
+    """A fresh venv, in a temporary folder, with only the wheel (and its dependencies from PyPI)."""
+    venv = tmp_path_factory.mktemp("user") / "venv"
+    assert run([sys.executable, "-m", "venv", venv]).returncode == 0
+    proc = run([venv / "bin" / "python", "-m", "pip", "install", "-q", "--disable-pip-version-check", built["wheel"]],
+               env=clean_env())
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return venv
+
+
+def test_the_wheel_is_manylinux_and_consistent_with_its_tag(built):
+    wheel = built["wheel"]
+    tag = wheel.stem.split("-")[-1]
+    assert re.fullmatch(r"manylinux_2_\d+_x86_64", tag), wheel.name
+    assert f"tag {tag}" in built["report"] and f"{wheel.stat().st_size} bytes" in built["report"]
+    shown = run([VENV_BIN / "auditwheel", "show", wheel], env={**os.environ, "PATH": f"{VENV_BIN}:{os.environ['PATH']}"})
+    assert shown.returncode == 0, shown.stderr
+    text = " ".join(shown.stdout.split())
+    assert f'is consistent with the following platform tag: "{tag}"' in text, shown.stdout
+    names = zipfile.ZipFile(wheel).namelist()
+    bundled = [n for n in names if n.startswith("skinlod.libs/")]
+    assert any("libOpenMeshCore" in n for n in bundled) and any("libOpenMeshTools" in n for n in bundled), bundled
+    assert any(re.fullmatch(r"skinlod/_core\.cpython-\d+-x86_64-linux-gnu\.so", n) for n in names)
+    assert 200_000 < wheel.stat().st_size < 5_000_000  # the core + two OpenMesh libraries, nothing else big
+
+
+def test_twine_accepts_the_sdist_and_the_wheel(built):
+    proc = run([VENV_BIN / "twine", "check", "--strict", built["sdist"], built["wheel"]])
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert proc.stdout.count("PASSED") == 2, proc.stdout
+
+
+def test_the_wheel_is_built_from_the_sdist_and_holds_the_tree_package(built):
+    """The sdist carries everything the build needs (scripts/dev wheel compiled the wheel from it), and
+    the wheel's package is the tree's: the same files, byte for byte."""
+    with tarfile.open(built["sdist"]) as sdist:
+        members = {m.name.split("/", 1)[1] for m in sdist.getmembers() if "/" in m.name}
+    for needed in ("CMakeLists.txt", "pyproject.toml", "README.md", "LICENSE", "CHANGELOG.md",
+                   "cpp/bindings.cpp", "cpp/skinlod/simplify.cc", "python/skinlod/_version.py"):
+        assert needed in members, needed
+    assert not any(m.startswith((".venv/", "build/", "tools/node_modules/", "bench/results/")) for m in members)
+    assert "python -m build (sdist, then the wheel from it)" in built["stderr"]
+
+    tree = {p.relative_to(REPO / "python").as_posix(): p.read_bytes()
+            for p in (REPO / "python" / "skinlod").rglob("*") if p.is_file() and "__pycache__" not in p.parts}
+    with zipfile.ZipFile(built["wheel"]) as wheel:
+        package = {n: wheel.read(n) for n in wheel.namelist()
+                   if n.startswith("skinlod/") and not re.search(r"/_core\.[^/]*\.so$", n)}
+        metadata = wheel.read(next(n for n in wheel.namelist() if n.endswith(".dist-info/METADATA"))).decode()
+    assert package.keys() == tree.keys()
+    assert all(package[name] == tree[name] for name in tree), [n for n in tree if package[n] != tree[n]]
+    assert f"\nVersion: {__version__}\n" in metadata
+    assert "Requires-Dist: numpy>=1.26" in metadata and "Requires-Dist: pygltflib<2,>=1.16" in metadata
+
+
+def test_the_installed_extension_loads_no_system_openmesh(installed):
+    found = run([installed / "bin" / "python", "-c", "import skinlod._core as c; print(c.__file__)"],
+                env=clean_env(), cwd=installed.parent)
+    assert found.returncode == 0, found.stderr
+    extension = Path(found.stdout.strip())
+    assert installed in extension.parents
+    ldd = run(["ldd", extension])
+    assert ldd.returncode == 0, ldd.stderr
+    openmesh = [l.strip() for l in ldd.stdout.splitlines() if "OpenMesh" in l]
+    assert len(openmesh) == 2, ldd.stdout
+    for line in openmesh:
+        target = line.split("=>")[1].split("(")[0].strip()
+        assert Path(target).parent.name == "skinlod.libs" and installed in Path(target).parents, line
+    assert "not found" not in ldd.stdout, ldd.stdout
+
+
+def test_the_installed_wheel_simplifies_real_files(installed, tmp_path):
+    fox, cesium = data_file("khronos/Fox.glb"), data_file("khronos/CesiumMan.glb")
+    skinlod = installed / "bin" / "skinlod"
+    env = clean_env()
+    version = run([skinlod, "--version"], env=env, cwd=tmp_path)
+    assert version.returncode == 0 and version.stdout.strip() == f"skinlod {__version__}", version
+    numpy = run([installed / "bin" / "python", "-c", "import numpy, skinlod; print(numpy.__version__, skinlod.__file__)"],
+                env=env, cwd=tmp_path)
+    numpy_version, package_file = numpy.stdout.split()
+    assert int(numpy_version.split(".")[0]) >= 2, numpy_version  # the newest numpy: 2.x
+    assert REPO not in Path(package_file).parents and installed in Path(package_file).parents
+
+    simplified = run([skinlod, "simplify", fox, "-o", tmp_path / "fox_25.glb", "--ratio", "0.25", "-q"], env=env, cwd=tmp_path)
+    assert simplified.returncode == 0, simplified.stderr
+    lods = run([skinlod, "lod", cesium, "-o", tmp_path / "lods" / "CesiumMan.glb", "--ratios", "0.5,0.1", "-q"],
+               env=env, cwd=tmp_path)
+    assert lods.returncode == 0, lods.stderr
+    assert sorted(p.name for p in (tmp_path / "lods").iterdir()) == [f"CesiumMan_LOD{i}.glb" for i in range(3)]
+
+    # the same answer as the development build (.venv, numpy 1.26) gives
+    reference = run([VENV_BIN / "skinlod", "simplify", fox, "-o", tmp_path / "fox_dev.glb", "--ratio", "0.25", "-q"])
+    assert reference.returncode == 0, reference.stderr
+    mine, theirs = read_gltf(tmp_path / "fox_25.glb").meshes[0], read_gltf(tmp_path / "fox_dev.glb").meshes[0]
+    assert mine.faces.shape == theirs.faces.shape and len(mine.faces) < 0.3 * 576
+    assert abs(mine.vertices - theirs.vertices).max() < 1e-5 * abs(theirs.vertices).max()
+
+
+def test_the_installed_wheel_validates_with_npm_or_says_how_in_one_line(installed, tmp_path):
+    """No checkout around: with the validator on NODE_PATH it validates; without it the demo says once
+    how to get it and still exits 0."""
+    python = installed / "bin" / "python"
+    data = data_file("khronos/Fox.glb")
+    code = "import sys; from skinlod.io.validator import validate; print(validate(sys.argv[1])['errors'])"
+    with_npm = run([python, "-c", code, data], env=clean_env(NODE_PATH=str(REPO / "tools" / "node_modules")), cwd=tmp_path)
+    assert with_npm.returncode == 0 and with_npm.stdout.strip() == "0", with_npm.stderr
+
+    # an empty npm prefix: npm's global folder has no validator, whatever this machine has installed
+    no_npm = clean_env(npm_config_prefix=str(tmp_path / "npm"))
+    demo = run([installed / "bin" / "skinlod", "demo", "-o", tmp_path / "demo"], env=no_npm, cwd=tmp_path)
+    assert demo.returncode == 0, demo.stderr
+    lines = [l for l in (demo.stdout + demo.stderr).splitlines() if "gltf-validator" in l]
+    assert len(lines) == 1 and "npm install -g gltf-validator" in lines[0], demo.stdout
+    assert "Files (not validated):" in demo.stdout
+    assert "validate.mjs" not in demo.stdout + demo.stderr
