@@ -54,8 +54,16 @@ def _data_line() -> str | None:
 
 
 def pytest_report_header(config):
+    return [] if _data_line() else [f"{DATA_MISSING}: {shared_data_dir()}"]
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_sessionstart(session):
+    """The missing data folder in one line at the start, even with -q (which hides the header)."""
     line = _data_line()
-    return [line] if line else [f"{DATA_MISSING}: {shared_data_dir()}"]
+    reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+    if line and reporter is not None:
+        reporter.write_line(line, yellow=True, bold=True)
 
 
 def pytest_terminal_summary(terminalreporter, exitstatus, config):

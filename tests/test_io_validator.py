@@ -36,9 +36,11 @@ def test_node_path_and_skinlod_tools_are_searched(monkeypatch, tmp_path):
 
 
 def test_without_node_one_line_says_how_to_get_it(monkeypatch, tmp_path):
+    glb = tmp_path / "some.glb"
+    glb.write_bytes(b"glTF")
     monkeypatch.setenv("PATH", str(tmp_path))
     with pytest.raises(ValidatorUnavailable) as info:
-        validate(data_file("khronos/Fox.glb"))
+        validate(glb)
     message = str(info.value)
     assert "\n" not in message and "npm install -g gltf-validator" in message and "node" in message
 

@@ -6,6 +6,7 @@ machine); the fresh venv takes numpy from PyPI, so it gets the newest 2.x while 
 """
 from __future__ import annotations
 
+import io
 import os
 import re
 import subprocess
@@ -15,7 +16,9 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from elftools.elf.elffile import ELFFile
 
+import skinlod._core
 from conftest import REPO, data_file
 from skinlod import __version__
 from skinlod.io import read_gltf
@@ -26,6 +29,12 @@ VENV_BIN = Path(sys.executable).parent
 def run(cmd, **kw) -> subprocess.CompletedProcess:
     kw.setdefault("timeout", 1800)
     return subprocess.run([str(c) for c in cmd], capture_output=True, text=True, **kw)
+
+
+def code_sections(data: bytes) -> dict[str, bytes]:
+    """The machine code and constant data of a shared library (what auditwheel's patchelf leaves alone)."""
+    elf = ELFFile(io.BytesIO(data))
+    return {s.name: s.data() for s in elf.iter_sections() if s.name in (".text", ".rodata", ".data", ".eh_frame")}
 
 
 def clean_env(**extra) -> dict:
@@ -84,7 +93,7 @@ def test_twine_accepts_the_sdist_and_the_wheel(built):
 
 def test_the_wheel_is_built_from_the_sdist_and_holds_the_tree_package(built):
     """The sdist carries everything the build needs (scripts/dev wheel compiled the wheel from it), and
-    the wheel's package is the tree's: the same files, byte for byte."""
+    the wheel is the tree's: the same package files byte for byte, the same machine code as .venv's."""
     with tarfile.open(built["sdist"]) as sdist:
         members = {m.name.split("/", 1)[1] for m in sdist.getmembers() if "/" in m.name}
     for needed in ("CMakeLists.txt", "pyproject.toml", "README.md", "LICENSE", "CHANGELOG.md",
@@ -99,10 +108,16 @@ def test_the_wheel_is_built_from_the_sdist_and_holds_the_tree_package(built):
         package = {n: wheel.read(n) for n in wheel.namelist()
                    if n.startswith("skinlod/") and not re.search(r"/_core\.[^/]*\.so$", n)}
         metadata = wheel.read(next(n for n in wheel.namelist() if n.endswith(".dist-info/METADATA"))).decode()
+        extension = wheel.read(next(n for n in wheel.namelist() if re.search(r"^skinlod/_core\.[^/]*\.so$", n)))
+        licenses = [n for n in wheel.namelist() if ".dist-info/licenses/" in n]
     assert package.keys() == tree.keys()
     assert all(package[name] == tree[name] for name in tree), [n for n in tree if package[n] != tree[n]]
     assert f"\nVersion: {__version__}\n" in metadata
     assert "Requires-Dist: numpy>=1.26" in metadata and "Requires-Dist: pygltflib<2,>=1.16" in metadata
+    assert any(n.endswith("licenses/OpenMesh.txt") for n in licenses), licenses  # the bundled library's license
+    # the same compiled code as the tree's own build (the .venv's editable install, current by its stamp)
+    here = code_sections(Path(skinlod._core.__file__).read_bytes())
+    assert len(here) == 4 and code_sections(extension) == here
 
 
 def test_the_installed_extension_loads_no_system_openmesh(installed):
