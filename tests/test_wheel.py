@@ -106,7 +106,7 @@ def test_the_wheel_is_built_from_the_sdist_and_holds_the_tree_package(built):
             for p in (REPO / "python" / "skinlod").rglob("*") if p.is_file() and "__pycache__" not in p.parts}
     with zipfile.ZipFile(built["wheel"]) as wheel:
         package = {n: wheel.read(n) for n in wheel.namelist()
-                   if n.startswith("skinlod/") and not re.search(r"/_core\.[^/]*\.so$", n)}
+                   if n.startswith("skinlod/") and not n.endswith("/") and not re.search(r"/_core\.[^/]*\.so$", n)}
         metadata = wheel.read(next(n for n in wheel.namelist() if n.endswith(".dist-info/METADATA"))).decode()
         extension = wheel.read(next(n for n in wheel.namelist() if re.search(r"^skinlod/_core\.[^/]*\.so$", n)))
         licenses = [n for n in wheel.namelist() if ".dist-info/licenses/" in n]
