@@ -40,8 +40,9 @@ def test_the_version_is_written_once():
 
 
 def test_skinlod_version_prints_it():
-    proc = subprocess.run([sys.executable, "-m", "skinlod.cli", "--version"], capture_output=True, text=True)
-    assert proc.returncode == 0 and proc.stdout.strip().endswith(__version__), proc
+    console_script = Path(sys.executable).parent / "skinlod"  # the entry point pip installed
+    proc = subprocess.run([str(console_script), "--version"], capture_output=True, text=True)
+    assert proc.returncode == 0 and proc.stdout.strip() == f"skinlod {__version__}", proc
 
 
 def test_the_changelog_has_the_current_version():
