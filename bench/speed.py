@@ -19,6 +19,10 @@ Cases
            (time and held-out error)
   attributes  MakeHuman subdiv1 -> 10,000 with 16 poses: attribute-blind, wedge tracking (corner groups),
            and 2 UV channels in the cost (planar-projected UVs; the file has none)
+  command  the whole `skinlod simplify FILE -o OUT --ratio 0.1 -q` (defaults) on CesiumMan and MakeHuman
+           subdiv2: wall seconds and peak memory of the process; with --baseline-src DIR also the same
+           command from another version's python/ folder (e.g. `git archive main python`, the built
+           _core copied in), runs alternating, medians compared (not in the default --cases)
 
 The cases run replace their entries in --out; the others are kept.
 """
@@ -120,6 +124,47 @@ def run_gltfpack(file: Path, ratio: float) -> dict:
         return {"seconds": seconds, "bytes": out.stat().st_size}
 
 
+def run_command(file: Path, source: str | None) -> dict:
+    """``skinlod simplify`` with its defaults in a fresh process (from ``source``'s package if given)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        prelude = f"import sys; sys.path.insert(0, {source!r}); " if source else ""
+        code = prelude + "from skinlod.cli import main; sys.exit(main())" if source else \
+            "import sys; from skinlod.cli import main; sys.exit(main())"
+        t0 = time.perf_counter()
+        proc = subprocess.Popen([sys.executable, "-c", code, "simplify", str(file), "-o", str(Path(tmp) / "out.glb"),
+                                 "--ratio", "0.1", "-q"], stderr=subprocess.PIPE)
+        _, status, usage = os.wait4(proc.pid, 0)
+        seconds = time.perf_counter() - t0
+        if status != 0:
+            raise RuntimeError(f"skinlod simplify {file} failed: {proc.stderr.read().decode()[-400:]}")
+        return {"seconds": seconds, "peak_rss_mb": usage.ru_maxrss / 1024.0}
+
+
+COMMAND_FILES = {"CesiumMan": DATA / "khronos" / "CesiumMan.glb", "subdiv2": MAKEHUMAN["subdiv2"]}
+
+
+def command_case(repeat: int, baseline: str | None, names: list[str]) -> dict:
+    out = {}
+    for name, file in ((n, COMMAND_FILES[n]) for n in names):
+        runs = {"current": [], **({"baseline": []} if baseline else {})}
+        for _ in range(repeat):  # alternating, so that the machine's load hits both alike
+            runs["current"].append(run_command(file, None))
+            if baseline:
+                runs["baseline"].append(run_command(file, baseline))
+        entry = {kind: {"seconds": statistics.median(r["seconds"] for r in rs),
+                        "peak_rss_mb": statistics.median(r["peak_rss_mb"] for r in rs),
+                        "runs_seconds": [round(r["seconds"], 3) for r in rs]} for kind, rs in runs.items()}
+        if baseline:
+            entry["seconds_ratio"] = entry["current"]["seconds"] / entry["baseline"]["seconds"]
+            entry["memory_ratio"] = entry["current"]["peak_rss_mb"] / entry["baseline"]["peak_rss_mb"]
+        out[name] = entry
+        print(f"command {name}: " + "; ".join(f"{k} {v['seconds']:.2f} s {v['peak_rss_mb']:.0f} MB"
+                                             for k, v in entry.items() if isinstance(v, dict))
+              + (f"; current / baseline {entry['seconds_ratio']:.3f}x time, {entry['memory_ratio']:.3f}x memory"
+                 if baseline else ""), flush=True)
+    return out
+
+
 def median_of(job: dict, repeat: int) -> dict:
     runs = [run_worker(job) for _ in range(repeat)]
     med = dict(runs[0])
@@ -143,6 +188,8 @@ def main() -> int:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--cases", default="main,poses,size,cap,host,attributes")
     ap.add_argument("--out", type=Path, default=REPO / "bench" / "results" / "speed.json")
+    ap.add_argument("--baseline-src", help="command case: also run the CLI from this folder's skinlod package")
+    ap.add_argument("--command-files", default="CesiumMan,subdiv2", help="command case: which files")
     args = ap.parse_args()
     if args.worker:
         print(json.dumps(worker(json.loads(args.worker))))
@@ -218,6 +265,9 @@ def main() -> int:
         for h, r in hosts.items():
             print(f"host {h:9s} {fmt(r)}  held-out RMS {r['held_out_rms_percent']:.4f} %", flush=True)
         results["host"] = hosts
+
+    if "command" in cases:
+        results["command"] = command_case(repeat, args.baseline_src, args.command_files.split(","))
 
     write_results(args.out, results, keep_others=True, indent=2)  # the cases run replace theirs only
     return 0

@@ -7,7 +7,10 @@ import pytest
 
 import skinlod
 from skinlod.errors import InputError
+from skinlod.io import read_gltf
+from skinlod.pipeline import simplify_asset
 from conftest import data_file
+from synthetic_gltf import skinned_strip
 from test_attributes import seamed_grid
 
 
@@ -164,3 +167,12 @@ def test_cli_importance_color_and_attribute_weight(tmp_path):
     with pytest.raises(SystemExit) as exit_info:
         main(["simplify", str(source), "-o", str(out), "--ratio", "0.3", "--attribute-weight", "NORMAL=1"])
     assert exit_info.value.code == 2
+
+
+def test_simplify_asset_names_a_malformed_importance_or_lock_argument(tmp_path):
+    asset = read_gltf(skinned_strip(tmp_path / "strip.glb"))
+    for kwargs, words in (({"importance": "head=4"}, "importance must be a mapping"),
+                          ({"importance": {"root": -1}}, "importance: expected"),
+                          ({"lock_joints": "root"}, "lock_joints must be a list")):
+        with pytest.raises(ValueError, match=words):
+            simplify_asset(asset, [0.5], **kwargs)

@@ -17,6 +17,7 @@ import numpy as np
 from skinlod import _core  # the compiled core (skinlod.io and skinlod.poses import without it)
 from skinlod.checks import as_array
 from skinlod.errors import InputError
+from skinlod.limits import DEFAULT_MAX_MEMORY, MAX_LEVELS, check_core_memory, out_of_memory
 
 __all__ = ["simplify", "SimplifyResult", "Level", "METHODS", "prepare_skin", "prepare_poses", "attribute_scales",
            "DEFAULT_ATTRIBUTE_WEIGHT"]
@@ -116,9 +117,8 @@ def prepare_poses(poses, n_bones_needed: int) -> np.ndarray:
             raise InputError("poses must be affine: the last row of every 4x4 bone matrix must be [0, 0, 0, 1]")
         p = np.ascontiguousarray(p[:, :, :3, :])
     if p.shape[1] < n_bones_needed:
-        raise InputError(
-            f"joints refer to bone {n_bones_needed - 1} but poses have only {p.shape[1]} bones (poses.shape[1])"
-        )
+        raise InputError(f"joints refer to bone {n_bones_needed - 1} but poses have only {p.shape[1]} bones "
+                         "(poses.shape[1])")
     return p
 
 
@@ -141,10 +141,8 @@ def prepare_skin(vertices, faces, joints, weights) -> tuple[np.ndarray, np.ndarr
     j = _array("joints", joints, np.int64, 2)
     w = _array("weights", weights, np.float64, 2)
     if j.shape[0] != len(v) or w.shape != j.shape:
-        raise InputError(
-            f"joints and weights must both have shape (n, k) with n = {len(v)} vertices; "
-            f"got joints {j.shape} and weights {w.shape}"
-        )
+        raise InputError(f"joints and weights must both have shape (n, k) with n = {len(v)} vertices; "
+                         f"got joints {j.shape} and weights {w.shape}")
     if j.shape[1] == 0:
         raise InputError("joints and weights have no influence columns (k = 0)")
     if (j < 0).any():
@@ -159,9 +157,8 @@ def prepare_skin(vertices, faces, joints, weights) -> tuple[np.ndarray, np.ndarr
         raise InputError(f"weights[{row}] are all zero: vertex {row} is bound to no bone")
     off = np.abs(sums - 1.0) > 1e-6
     if off.any():
-        report.append(
-            f"renormalised weights on {int(off.sum())} of {len(v)} vertices (sums {sums.min():.3f}-{sums.max():.3f})"
-        )
+        report.append(f"renormalised weights on {int(off.sum())} of {len(v)} vertices "
+                      f"(sums {sums.min():.3f}-{sums.max():.3f})")
         w = w / sums[:, None]
     return v, f, j, w, report
 
@@ -175,8 +172,8 @@ def _face_targets(n_faces: int, target_faces, ratio, levels) -> list[int]:
     elif ratio is not None:
         items = [float(ratio)]
     else:
-        if isinstance(levels, (int, float, str)) or len(levels) == 0:
-            raise InputError("levels must be a non-empty sequence of ratios in (0, 1] or face counts")
+        if isinstance(levels, (int, float, str)) or not 0 < len(levels) <= MAX_LEVELS:
+            raise InputError(f"levels must be a non-empty sequence of at most {MAX_LEVELS} ratios in (0, 1] or face counts")
         items = [_as_count(x) if isinstance(x, (int, np.integer)) else float(x) for x in levels]
     targets = []
     for item in items:
@@ -293,6 +290,7 @@ def simplify(
     attribute_weights=None,
     attributes_move_position: bool = True,
     wall_groups=None,
+    max_memory: int | None = DEFAULT_MAX_MEMORY,
 ) -> SimplifyResult:
     """Simplify a skinned mesh so that it stays close to the original in the example poses.
 
@@ -356,6 +354,7 @@ def simplify(
     attributes_move_position : the attribute error also takes part in the position step (Hoppe's joint
         minimisation: the merged vertex goes where geometry and attributes are best kept); False
         keeps v* from the geometry alone and only adds the attribute error to the cost.
+    max_memory : bytes the core may need (None: no limit); see :func:`skinlod.limits.check_core_memory`.
 
     Returns
     -------
@@ -383,9 +382,7 @@ def simplify(
     targets = _face_targets(len(f), target_faces, ratio, levels)
     preset = METHODS[method]
     if preset["poses"] == "rest":
-        example_poses = np.ascontiguousarray(
-            np.broadcast_to(np.eye(4)[:3], (1, example_poses.shape[1], 3, 4))
-        )
+        example_poses = np.ascontiguousarray(np.broadcast_to(np.eye(4)[:3], (1, example_poses.shape[1], 3, 4)))
     cap = UNCAPPED_INFLUENCES if max_influences is None else int(max_influences)
     importance = None
     if vertex_importance is not None:
@@ -431,6 +428,7 @@ def simplify(
         if kept.size:  # else: no attribute cost at all, exactly the attribute-blind cost
             attributes = np.ascontiguousarray((values[:, :, kept] - offsets[kept]) * scales[kept])
 
+    need = check_core_memory(v, f, example_poses, attributes, max_memory)
     try:
         raw_levels, stats = _core.simplify(
             v, f, j, w, example_poses, targets,
@@ -458,6 +456,8 @@ def simplify(
         )
     except ValueError as exc:  # the core's own input checks (e.g. no usable face left)
         raise InputError(str(exc)) from None
+    except MemoryError:  # std::bad_alloc in the core (pybind11 turns it into MemoryError)
+        raise out_of_memory(need) from None
     stats = dict(stats)
     for key, label in (
         ("split_vertices", "duplicated {} vertices so that non-manifold faces could be kept"),

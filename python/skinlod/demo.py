@@ -16,6 +16,7 @@ from pathlib import Path
 
 from skinlod import characters
 from skinlod.evaluate import pose_errors
+from skinlod.files import FileGuard
 from skinlod.io import read_gltf, write_gltf
 from skinlod.io.character_export import write_character_glb
 from skinlod.io.validator import validate
@@ -49,10 +50,11 @@ def run_demo(output: Path, quiet: bool = False) -> int:
 
     paths = [output / f"creature_LOD{i}.glb" for i in range(len(RATIOS))]
     replacements = chain.replacements()
+    guard = FileGuard()  # every file of the demo written once, never over the creature it read
     for i, path in enumerate(paths):
-        write_gltf(asset, path, {k: [v[i]] for k, v in replacements.items()}, layout="replace")
+        write_gltf(asset, path, {k: [v[i]] for k, v in replacements.items()}, layout="replace", guard=guard)
     single = output / "creature_lods.glb"
-    write_gltf(asset, single, replacements, layout="lod_siblings")
+    write_gltf(asset, single, replacements, layout="lod_siblings", guard=guard)
 
     original = (mesh.vertices, mesh.faces, mesh.joints, mesh.weights)
     rows = []
@@ -78,8 +80,8 @@ def run_demo(output: Path, quiet: bool = False) -> int:
         "seconds": round(time.perf_counter() - t_start, 2),
         "seconds_decimate_skinlod": round(chain.seconds["decimate"], 3),
     }
-    (output / "report.json").write_text(json.dumps(report, indent=2))
-    (output / "report.md").write_text(_markdown(report))
+    guard.write_text(output / "report.json", json.dumps(report, indent=2))
+    guard.write_text(output / "report.md", _markdown(report))
     say(_markdown(report))
     return 0
 

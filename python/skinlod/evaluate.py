@@ -20,6 +20,7 @@ import numpy as np
 from skinlod import _core
 from skinlod.checks import as_array
 from skinlod.errors import InputError
+from skinlod.limits import MAX_SAMPLES, check_count
 
 __all__ = [
     "SkinnedSurface",
@@ -217,6 +218,7 @@ def _mesh_of(name: str, mesh) -> tuple[np.ndarray, np.ndarray]:
 def _sample_count(samples) -> int:
     if isinstance(samples, (bool, np.bool_)) or not isinstance(samples, (int, np.integer)) or samples < 1:
         raise InputError(f"samples must be a positive integer, got {samples!r}")
+    check_count(int(samples), MAX_SAMPLES, "samples per surface")
     return int(samples)
 
 

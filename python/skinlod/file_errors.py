@@ -118,27 +118,29 @@ def _as_skinned(original: PosedMesh, original_asset: Asset, simplified: Asset, o
 
 
 def evaluate_files(original_path, simplified_paths, *, poses: str = "auto", samples_per_pose: int = DEFAULT_SAMPLES,
-                   seed: int = 0) -> dict:
+                   seed: int = 0, allowed_roots=()) -> dict:
     """Surface error of each simplified file against the original, per mesh, level and pose.
 
     Each simplified file must be rigged to the original's skeleton (the same joint names, in any
     order); its meshes are matched to the original's by name (``<name>`` is level 0 of an LOD file,
     ``<name>_LOD<i>`` its level i), rigid meshes to rigid meshes. Returns a JSON-ready dict: per file and
     mesh the per-pose RMS and Hausdorff distances and the worst pose, and per level of each file the
-    whole file's error, all in percent (see :data:`PERCENT_OF`).
+    whole file's error, all in percent (see :data:`PERCENT_OF`); and ``read_files``, every file read (the
+    inputs and their resources: what a plot must not overwrite). ``allowed_roots``: see ``read_gltf``.
     """
     if isinstance(simplified_paths, (str, Path)):
         simplified_paths = [simplified_paths]
-    original = read_gltf(original_path)
+    original = read_gltf(original_path, allowed_roots=allowed_roots)
     meshes, descriptions = posed_meshes(original, poses)
     table: dict[str, Any] = {
         "original": str(original_path), "poses": poses, "percent_of": PERCENT_OF,
         "pose_sets": {int(k): v for k, v in descriptions.items()},
         "pose_labels": {int(k): list(test_poses(original, k, poses)[0].labels) for k in sorted(original.skeletons)},
-        "files": [],
+        "files": [], "read_files": [str(p) for p in (original.path, *original.source.resources)],
     }
     for path in simplified_paths:
-        simplified = read_gltf(path)
+        simplified = read_gltf(path, allowed_roots=allowed_roots)
+        table["read_files"] += [str(p) for p in (simplified.path, *simplified.source.resources)]
         entry: dict[str, Any] = {"file": str(path), "meshes": []}
         levels: dict[int, dict[int, tuple]] = {}  # level -> original mesh position -> arrays
         for k, posed in enumerate(meshes):

@@ -9,9 +9,11 @@ more than one level, the chain's error against its triangle count: the curve to 
 """
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 from skinlod.errors import InputError
+from skinlod.files import FileGuard
 
 MATPLOTLIB_HINT = "--plot needs matplotlib: pip install 'skinlod[plot]'"
 
@@ -35,8 +37,9 @@ def chain_rows(table: dict) -> list[dict]:
     return sorted(rows, key=lambda r: -r["triangles"])
 
 
-def plot_evaluation(table: dict, out_path) -> None:
-    """Write the error per pose (and, over a chain, error against triangles) of ``table`` to ``out_path``."""
+def plot_evaluation(table: dict, out_path, guard: FileGuard | None = None) -> None:
+    """Write the error per pose (and, over a chain, error against triangles) of ``table`` to ``out_path``
+    (format from the suffix), through ``guard`` (by default one protecting the table's ``read_files``)."""
     plt = require_matplotlib()
     chain = chain_rows(table)
     several = len(chain) > 1
@@ -72,8 +75,14 @@ def plot_evaluation(table: dict, out_path) -> None:
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(out_path, dpi=110)
-    plt.close(fig)
+    image = io.BytesIO()  # rendered in memory: the file itself is written by the guard, never through a link
+    try:
+        fig.savefig(image, dpi=110, format=Path(out_path).suffix.lower().lstrip(".") or "png")
+    except ValueError as exc:
+        raise InputError(f"{out_path}: cannot write a plot in this format ({exc})") from None
+    finally:
+        plt.close(fig)
+    (guard if guard is not None else FileGuard(table.get("read_files", []))).write_bytes(out_path, image.getvalue())
 
 
 def _name(path) -> str:

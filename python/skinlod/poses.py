@@ -12,6 +12,7 @@ from typing import Sequence
 import numpy as np
 
 from skinlod.errors import InputError
+from skinlod.limits import MAX_POSES, check_count
 from skinlod.io.model import AnimationClip, Asset
 from skinlod.io.posing import skin_matrices, skin_matrices_with_joint_rotations
 
@@ -107,8 +108,9 @@ def _skin(asset: Asset, skin_index: int) -> int:
 
 
 def _check_count(count: int) -> None:
-    if not isinstance(count, (int, np.integer)) or count < 0:
+    if isinstance(count, (bool, np.bool_)) or not isinstance(count, (int, np.integer)) or count < 0:
         raise InputError(f"pose count must be a non-negative integer, got {count!r}")
+    check_count(int(count), MAX_POSES, "pose count")
 
 
 def _moving_clips(asset: Asset, skin_index: int, clips: Sequence[AnimationClip]) -> list[AnimationClip]:
@@ -341,6 +343,8 @@ def pose_spec_terms(spec: str) -> list[tuple]:
             raise InputError(f"cannot read pose spec term {term!r}; {POSE_SPEC_HELP}") from None
         if terms[-1][1] < 1:
             raise InputError(f"pose spec term {term!r}: the pose count N must be at least 1")
+    check_count(sum(t[1] for t in terms if t[0] != "rest") + sum(t[0] == "rest" for t in terms), MAX_POSES,
+                f"pose spec {spec[:60]!r}: poses in all")
     return terms
 
 

@@ -22,13 +22,13 @@ import struct
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
-from urllib.parse import unquote
 
 import numpy as np
 
 from skinlod.errors import InputError
 from skinlod.evaluate import skin
 from skinlod.io import Asset, MeshGeometry, SkinnedMesh, posing
+from skinlod.io.resources import read_regular_file
 
 __all__ = ["Camera", "Frame", "Material", "fit_camera", "rasterize", "render_mesh", "materials_of",
            "compare_renders", "decode_image", "write_png"]
@@ -199,9 +199,10 @@ def _image_bytes(asset: Asset, image_index: int) -> tuple[bytes, str | None]:
     uri = image.get("uri", "")
     if uri.startswith("data:"):
         return base64.b64decode(uri.split(",", 1)[1]), mime
-    base = asset.source.base_dir if asset.source.base_dir is not None else asset.path.parent
-
-    return (Path(base) / unquote(uri)).read_bytes(), mime
+    file = asset.source.image_files.get(image_index)  # resolved (and allowed) by the reader's resource policy
+    if file is None:
+        raise InputError(f"image {image_index}: {uri!r} was not resolved when the file was read")
+    return read_regular_file(file, f"image {image_index}: {uri!r}"), mime
 
 
 def materials_of(asset: Asset, mesh: SkinnedMesh) -> dict[int, Material]:

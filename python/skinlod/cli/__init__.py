@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import warnings
 from typing import Sequence
 
 from skinlod import __version__
@@ -18,6 +19,7 @@ from skinlod.errors import InputError, SkinlodError
 
 from . import demo, evaluate, inspect, simplify
 from .options import PROG, Parser
+from .output import error
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -38,6 +40,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    # Arithmetic on a hostile file's NaN / overflowing values warns before the checks refuse it: the
+    # user gets the one error line, not numpy's warnings.
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return _main(argv)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
@@ -47,7 +57,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return args.run(args)
     except (InputError, SkinlodError, ValueError) as exc:
-        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        error(exc)
+        return 1
+    except MemoryError:  # the estimates (skinlod.limits) missed: still one line, not a traceback
+        error("out of memory (fewer poses or a coarser input, or a lower --max-memory)")
+        return 1
+    except RecursionError:
+        error("the input is nested too deeply to process")
         return 1
     except BrokenPipeError:  # e.g. `skinlod inspect x.glb | head`
         try:
@@ -57,7 +73,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     except OSError as exc:
         where = f"{exc.filename}: " if exc.filename else ""
-        print(f"{PROG}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        error(f"{where}{exc.strerror or exc}")
         return 1
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)

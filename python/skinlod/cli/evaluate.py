@@ -7,11 +7,13 @@ from pathlib import Path
 
 from skinlod.errors import InputError
 from skinlod.file_errors import evaluate_files
+from skinlod.files import FileGuard
 from skinlod.plots import chain_rows, plot_evaluation, require_matplotlib
 
 from .inspect import json_default
-from .options import pose_spec
-from .paths import check_folder
+from .options import add_allow_path, pose_spec
+from .output import say
+from .paths import check_folder, guard_for
 
 
 def add_parser(sub) -> None:
@@ -34,6 +36,7 @@ def add_parser(sub) -> None:
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.add_argument("--plot", type=Path, metavar="PNG",
                    help="plot the error per pose and, over a chain, against triangle count (needs skinlod[plot])")
+    add_allow_path(p)
     p.set_defaults(run=run_evaluate)
 
 
@@ -44,16 +47,16 @@ def run_evaluate(args) -> int:
     if args.plot:  # before the work: the plotting library is there, the folder can be made
         require_matplotlib()
         check_folder(args.plot)
-        args.plot.parent.mkdir(parents=True, exist_ok=True)
-    table = evaluate_files(args.original, args.simplified, poses=args.poses)
+        guard_for([args.original, *args.simplified], [args.plot])  # not over an input, before the work
+    table = evaluate_files(args.original, args.simplified, poses=args.poses, allowed_roots=args.allow_path)
     if args.json:
-        print(json.dumps(table, indent=2, default=json_default))
+        print(json.dumps(table, indent=2, default=json_default))  # ASCII: control characters come out escaped
     else:
-        print("\n".join(format_table(table)))
+        say("\n".join(format_table(table)))
     if args.plot:
-        plot_evaluation(table, args.plot)
+        plot_evaluation(table, args.plot, guard=FileGuard(table["read_files"]))
         if not args.json:
-            print(f"wrote {args.plot}")
+            say(f"wrote {args.plot}")
     return 0
 
 

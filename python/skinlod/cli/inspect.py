@@ -11,6 +11,9 @@ from skinlod.errors import InputError
 from skinlod.io import inspect, read_gltf
 from skinlod.io.summary import format_inspect
 
+from .options import add_allow_path
+from .output import say
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser("inspect", help="what a skinned file holds: triangles, joints, influences, weights, topology",
@@ -19,17 +22,18 @@ def add_parser(sub) -> None:
                               "  skinlod inspect RobotExpressive.glb --json > robot.json\n")
     p.add_argument("input", type=Path, help="input .glb or .gltf")
     p.add_argument("--json", action="store_true", help="machine-readable output")
+    add_allow_path(p)
     p.set_defaults(run=run_inspect)
 
 
 def run_inspect(args) -> int:
     if not args.input.exists():
         raise InputError(f"{args.input}: no such file")
-    info = inspect(read_gltf(args.input))
+    info = inspect(read_gltf(args.input, allowed_roots=args.allow_path))
     if args.json:
-        print(json.dumps(info, indent=2, default=json_default))
+        print(json.dumps(info, indent=2, default=json_default))  # ASCII: control characters come out escaped
     else:
-        print(format_inspect(info))
+        say(format_inspect(info))
     return 0
 
 

@@ -13,10 +13,11 @@ from typing import Callable
 
 from skinlod.api import METHODS
 from skinlod.errors import InputError
+from skinlod.limits import DEFAULT_MAX_MEMORY, MAX_LEVELS, parse_size
 from skinlod.pipeline import ATTRIBUTE_COST_WEIGHTS, parse_color_mask
 from skinlod.poses import pose_spec_terms
 
-PROG = "skinlod"
+from .output import PROG, one_line
 
 
 def ratio_value(text: str) -> float:
@@ -33,6 +34,8 @@ def ratio_list(text: str) -> list[float]:
     items = text.split(",")
     if any(not t.strip() for t in items):
         raise argparse.ArgumentTypeError(f"an empty ratio in {text!r}")
+    if len(items) > MAX_LEVELS:
+        raise argparse.ArgumentTypeError(f"at most {MAX_LEVELS} levels, got {len(items)}")
     values = [ratio_value(t) for t in items]
     if any(b >= a for a, b in zip(values, values[1:])):
         raise argparse.ArgumentTypeError(f"ratios must decrease from LOD1 to the last level, got {text}")
@@ -131,6 +134,19 @@ def error_floor(text: str) -> float | None:
     return value
 
 
+def memory_size(text: str) -> int:
+    try:
+        return parse_size(text)
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def add_allow_path(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--allow-path", action="append", type=Path, default=[], metavar="DIR",
+                   help="also read buffers and images that the file's URIs name inside DIR (repeatable); by "
+                        "default only files inside the input's own folder are read")
+
+
 def add_simplify_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-influences", type=influences, default=4, metavar="N",
                    help="at most N bones per vertex on every level, 1..16 or 'none' (default 4)")
@@ -180,6 +196,14 @@ def add_simplify_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--timings-json", type=Path, metavar="PATH",
                    help="write the seconds of read / poses / decimate / write, the triangles of every level "
                         "and what each mesh reached, as JSON")
+    add_allow_path(p)
+    p.add_argument("--max-memory", type=memory_size, default=DEFAULT_MAX_MEMORY, metavar="SIZE",
+                   help="refuse (exit 1, saying how much it would need) a decimation estimated to need more memory "
+                        "than SIZE, e.g. 8G (default 16G: fits a 24 GB machine)")
+    p.add_argument("--strict", action="store_true",
+                   help="refuse an input with spec violations skinlod cannot repair (default: write it and warn; "
+                        "what it can repair, such as stale min/max or non-unit quaternions, is always repaired "
+                        "and reported)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no report")
     p.add_argument("-v", "--verbose", action="store_true",
                    help="every note of the run (routine ones too) and what each mesh reached; by default one "
@@ -195,4 +219,4 @@ class Parser(argparse.ArgumentParser):
         super().__init__(*args, **kwargs)
 
     def error(self, message: str):
-        self.exit(2, f"{self.prog}: error: {message}\n(see '{self.prog} --help')\n")
+        self.exit(2, f"{one_line(f'{self.prog}: error: {message}')}\n(see '{self.prog} --help')\n")

@@ -1,4 +1,5 @@
-"""Where the command line may read and write: the input exists, outputs never overwrite it, folders can be made."""
+"""Where the command line may read and write: the input exists, outputs never overwrite it, folders can be made,
+and every file a command writes is checked against every file it read (:func:`guard_for`)."""
 from __future__ import annotations
 
 import os
@@ -6,6 +7,8 @@ from pathlib import Path
 from typing import Sequence
 
 from skinlod.errors import InputError
+from skinlod.files import FileGuard
+from skinlod.io.buffers import written_files
 
 
 def same_file(a: Path, b: Path) -> bool:
@@ -39,3 +42,11 @@ def check_folder(path: Path) -> None:
 
 def lod_paths(output: Path, count: int) -> list[Path]:
     return [output.with_name(f"{output.stem}_LOD{i}{output.suffix}") for i in range(count)]
+
+
+def guard_for(reads: Sequence[Path], outputs: Sequence[Path]) -> FileGuard:
+    """The command's :class:`FileGuard`: ``outputs`` (a .gltf with its .bin) checked against every file read
+    and each other before the work starts; every write of the command then goes through it."""
+    guard = FileGuard(reads)
+    guard.plan([f for output in outputs for f in written_files(output)])
+    return guard

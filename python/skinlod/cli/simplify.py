@@ -9,11 +9,13 @@ from typing import Sequence
 
 from skinlod.errors import InputError
 from skinlod.io import read_gltf, write_gltf
+from skinlod.io.conformance import REPAIRED, unrepaired_problems
+from skinlod.notes import note_lines
 from skinlod.pipeline import simplify_asset
 
 from .options import PROG, add_simplify_options, positive_int, ratio_list, ratio_value
-from skinlod.notes import note_lines
-from .paths import check_io_paths, lod_paths, same_file
+from .output import say, warning
+from .paths import check_io_paths, guard_for, lod_paths
 from .progress import ProgressBar
 
 EPILOG_SIMPLIFY = """\
@@ -130,22 +132,22 @@ def _print_report(run, paths: Sequence[Path | str], quiet: bool, verbose: bool =
         return
     names = [m.mesh.name for m in run.meshes]
     for line in note_lines(run.report, names, verbose):
-        print(line)
+        say(line)
     if verbose:
         for m in run.meshes:
             kind = "skinned" if m.mesh.is_skinned else "rigid"
             stalled = "  (stalled)" if any(m.stalled) else ""
-            print(f"mesh {m.mesh.name} ({kind}, {len(m.mesh.faces)} triangles): reached "
-                  f"{_levels_text(m.reached)} for targets {_levels_text(m.targets)}{stalled}")
+            say(f"mesh {m.mesh.name} ({kind}, {len(m.mesh.faces)} triangles): reached "
+                f"{_levels_text(m.reached)} for targets {_levels_text(m.targets)}{stalled}")
     untouched = f", {run.untouched_triangles} of them untouched" if run.untouched_triangles else ""
     for path, ratio, count, budget in zip(paths, run.ratios, run.file_triangle_counts(), run.budgets):
-        print(f"{path}: {count} triangles (ratio {ratio:g}, budget {budget + run.untouched_triangles}{untouched})")
+        say(f"{path}: {count} triangles (ratio {ratio:g}, budget {budget + run.untouched_triangles}{untouched})")
     stalled = sum(any(m.stalled) for m in run.meshes)
     shared = f"; {stalled} stopped above their share, the others took it over" if stalled else ""
     detail = "" if verbose else " (--verbose: every note)"
-    print(f"{len(run.meshes)} mesh{'es' if len(run.meshes) != 1 else ''}, {len(run.ratios)} level"
-          f"{'s' if len(run.ratios) != 1 else ''} in {sum(run.seconds.values()):.2f} s ("
-          + ", ".join(f"{k} {v:.2f}" for k, v in run.seconds.items()) + f"){shared}{detail}")
+    say(f"{len(run.meshes)} mesh{'es' if len(run.meshes) != 1 else ''}, {len(run.ratios)} level"
+        f"{'s' if len(run.ratios) != 1 else ''} in {sum(run.seconds.values()):.2f} s ("
+        + ", ".join(f"{k} {v:.2f}" for k, v in run.seconds.items()) + f"){shared}{detail}")
 
 
 def _timings(args, run, paths: Sequence[Path], layout: str) -> dict:
@@ -170,12 +172,16 @@ def _timings(args, run, paths: Sequence[Path], layout: str) -> dict:
 
 def write_levels(args, ratios: list[float | int], paths: list[Path], layout: str) -> int:
     check_io_paths(args.input, paths)
-    if args.timings_json is not None:
-        if same_file(args.timings_json, args.input) or args.timings_json.resolve() in {p.resolve() for p in paths}:
-            raise InputError(f"{args.timings_json}: --timings-json must not be the input or an output")
     t0 = time.perf_counter()
-    asset = read_gltf(args.input, rigid=not args.skinned_only)
+    asset = read_gltf(args.input, rigid=not args.skinned_only, allowed_roots=args.allow_path)
     t_read = time.perf_counter() - t0
+    # Every file written (levels, .bin, timings) against every file read, before the work.
+    guard = guard_for([asset.path, *asset.source.resources],
+                      [*paths, *([args.timings_json] if args.timings_json is not None else [])])
+    problems = unrepaired_problems(asset.gltf)
+    if problems and args.strict:
+        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+        raise InputError(f"{args.input}: {problems[0]}{more}; refused (--strict)")
     bar = ProgressBar(not args.quiet)
     try:
         run = simplify_asset(asset, ratios, poses=args.poses, method=args.method,
@@ -186,24 +192,30 @@ def write_levels(args, ratios: list[float | int], paths: list[Path], layout: str
                              attributes=args.attributes, attribute_weights=args.attribute_weight,
                              importance_color=args.importance_color, hard_seams=args.hard_seams,
                              keep_seams=args.keep_seams, normals=args.normals,
-                             error_floor=None if args.error_floor is None else args.error_floor / 100.0)
+                             error_floor=None if args.error_floor is None else args.error_floor / 100.0,
+                             max_memory=args.max_memory)
     finally:
         bar.done()
     run.seconds = {"read": t_read, **run.seconds}
     t0 = time.perf_counter()
     replacements = run.replacements()
+    written: list[str] = []
     if layout == "single":
-        write_gltf(asset, paths[0], replacements, layout="lod_siblings", weights_type=args.weights_type,
-                   normals=run.writer_normals(), normal_weighting="angle")
+        written += write_gltf(asset, paths[0], replacements, layout="lod_siblings", weights_type=args.weights_type,
+                              normals=run.writer_normals(), normal_weighting="angle", guard=guard)
     else:
         for i, path in enumerate(paths):
-            write_gltf(asset, path, {k: [v[i]] for k, v in replacements.items()}, layout="replace",
-                       weights_type=args.weights_type, normals=run.writer_normals(), normal_weighting="angle",
-                       animations=i == 0 or not getattr(args, "no_lod_animations", False))
+            written += write_gltf(asset, path, {k: [v[i]] for k, v in replacements.items()}, layout="replace",
+                                  weights_type=args.weights_type, normals=run.writer_normals(),
+                                  normal_weighting="angle", guard=guard,
+                                  animations=i == 0 or not getattr(args, "no_lod_animations", False))
     run.seconds["write"] = time.perf_counter() - t0
+    # Repairs of the input are the same in every file written: reported once each.
+    run.report += list(dict.fromkeys(line for line in written if line.startswith(REPAIRED)))
     labels = paths if layout != "single" else [f"{paths[0]} LOD{i}" for i in range(len(run.ratios))]
     _print_report(run, labels, args.quiet, args.verbose)
+    for line in problems if not args.quiet else []:
+        warning(f"{line} (passed through; --strict refuses such files)")
     if args.timings_json is not None:
-        args.timings_json.parent.mkdir(parents=True, exist_ok=True)
-        args.timings_json.write_text(json.dumps(_timings(args, run, paths, layout), indent=2) + "\n")
+        guard.write_text(args.timings_json, json.dumps(_timings(args, run, paths, layout), indent=2) + "\n")
     return 0

@@ -5,16 +5,17 @@ property this library does not know about (extensions, extras, unknown keys) pas
 """
 from __future__ import annotations
 
-import base64
 import json
 import struct
-import urllib.parse
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Iterable
 
 from skinlod.errors import InputError
+from skinlod.limits import MAX_JSON_DEPTH
 
 from ._structure import check_structure
+from .resources import ResourcePolicy, decode_data_uri, read_regular_file
 
 GLB_MAGIC = b"glTF"
 GLB_CHUNK_JSON = 0x4E4F534A
@@ -22,6 +23,19 @@ GLB_CHUNK_BIN = 0x004E4942
 
 # Extensions that change how geometry bytes must be decoded: reading through them would be silently wrong.
 COMPRESSION_EXTENSIONS = ("KHR_draco_mesh_compression", "EXT_meshopt_compression", "KHR_meshopt_compression")
+
+# Extensions a file may list in extensionsRequired: skinlod decodes them (quantized accessors) or they
+# change only what it copies unchanged (materials, textures, lights, instancing). A reader must refuse
+# any other required extension (spec 2.0, "Specifying Extensions"); the compression ones get their own
+# message (check_no_compression).
+SUPPORTED_REQUIRED_EXTENSIONS = frozenset({
+    "KHR_mesh_quantization", "KHR_texture_transform", "KHR_texture_basisu", "KHR_lights_punctual",
+    "KHR_materials_unlit", "KHR_materials_emissive_strength", "KHR_materials_clearcoat", "KHR_materials_ior",
+    "KHR_materials_sheen", "KHR_materials_specular", "KHR_materials_transmission", "KHR_materials_volume",
+    "KHR_materials_iridescence", "KHR_materials_anisotropy", "KHR_materials_dispersion",
+    "KHR_materials_variants", "KHR_materials_pbrSpecularGlossiness", "EXT_texture_webp", "EXT_texture_avif",
+    "EXT_mesh_gpu_instancing", "MSFT_lod", "MSFT_texture_dds",
+})
 
 # First bytes of files people rename by mistake, to say what the file actually is.
 _KNOWN_MAGICS = (
@@ -44,6 +58,8 @@ class GltfSource:
     base_dir: Path
     is_glb: bool
     resources: list[Path] = field(default_factory=list)  # external files that were read (never written)
+    # image index -> the file its URI names, resolved and allowed by the ResourcePolicy (may not exist)
+    image_files: dict[int, Path] = field(default_factory=dict)
 
     def buffer_view_bytes(self, view_index: int, what: str) -> memoryview:
         """Bytes of bufferView ``view_index`` (range-checked); ``what`` names the user for errors."""
@@ -78,17 +94,44 @@ def _reject_constant(name: str):
     raise ValueError(f"{name} is not valid JSON")
 
 
+def _too_deep(document, limit: int) -> bool:
+    """True when arrays / objects nest deeper than ``limit`` (iterative: no recursion to exhaust)."""
+    stack = [(document, 1)]
+    while stack:
+        value, depth = stack.pop()
+        if depth > limit:
+            return True
+        children = value.values() if isinstance(value, dict) else value
+        stack.extend((child, depth + 1) for child in children if isinstance(child, (dict, list)))
+    return False
+
+
 def _parse_json(text_bytes: bytes, path: Path) -> dict:
     try:
-        document = json.loads(text_bytes.decode("utf-8-sig"), parse_constant=_reject_constant)
-    except (UnicodeDecodeError, ValueError) as exc:  # JSONDecodeError is a ValueError
+        text = text_bytes.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: the glTF JSON is not UTF-8 ({exc})") from None
+    try:
+        document = json.loads(text, parse_constant=_reject_constant)
+    except RecursionError:
+        document = None
+    except ValueError as exc:  # JSONDecodeError is a ValueError
         raise InputError(f"{path}: the glTF JSON cannot be parsed ({exc})") from None
+    # Copying and writing the document recurse: refuse depths they could not handle.
+    if document is None or _too_deep(document, MAX_JSON_DEPTH):
+        raise InputError(f"{path}: the glTF JSON nests deeper than {MAX_JSON_DEPTH} levels; refused")
     if not isinstance(document, dict):
         raise InputError(f"{path}: the glTF JSON is not an object")
     version = str(document.get("asset", {}).get("version", "")) if isinstance(document.get("asset"), dict) else ""
     if not version.startswith("2."):
         raise InputError(f"{path}: not a glTF 2.0 file (asset.version is {version or 'missing'!r})")
     check_structure(document, path.name)
+    unknown = [e for e in document.get("extensionsRequired", [])
+               if e not in SUPPORTED_REQUIRED_EXTENSIONS and e not in COMPRESSION_EXTENSIONS]
+    if unknown:
+        names = ", ".join(repr(e[:60]) for e in unknown[:5])
+        raise InputError(f"{path}: the file requires extension(s) {names}, which skinlod does not support "
+                         "(a reader must refuse such a file)")
     return document
 
 
@@ -123,36 +166,17 @@ def _split_glb(data: bytes, path: Path) -> tuple[dict, bytes | None]:
     return _parse_json(json_chunk, path), bin_chunk
 
 
-def decode_data_uri(uri: str, what: str) -> tuple[bytes, str | None]:
-    """Bytes and MIME type of a ``data:`` URI (base64 or percent-encoded)."""
-    header, sep, payload = uri.partition(",")
-    if not sep:
-        raise InputError(f"{what}: malformed data URI")
-    mime = header[5:].split(";")[0] or None
-    try:
-        if header.endswith(";base64"):
-            return base64.b64decode(payload, validate=False), mime
-        return urllib.parse.unquote_to_bytes(payload), mime
-    except ValueError as exc:
-        raise InputError(f"{what}: undecodable data URI ({exc})") from None
+def load_source(path: str | Path, allowed_roots: Iterable[str | Path] = ()) -> GltfSource:
+    """Read ``path`` (``.glb`` or ``.gltf``) and all its buffers; the file is only read, never written.
 
-
-def resolve_uri(base_dir: Path, uri: str) -> Path:
-    """File path of a relative URI (percent-decoded, as the spec requires)."""
-    return base_dir / urllib.parse.unquote(uri)
-
-
-def load_source(path: str | Path) -> GltfSource:
-    """Read ``path`` (``.glb`` or ``.gltf``) and all its buffers; the file is only read, never written."""
+    External URIs resolve inside the file's folder or ``allowed_roots`` only (see
+    :class:`skinlod.io.resources.ResourcePolicy`)."""
     path = Path(path)
     if not path.exists():
         raise InputError(f"{path}: no such file")
     if not path.is_file():
         raise InputError(f"{path}: not a file")
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise InputError(f"{path}: cannot be read ({exc.strerror})") from None
+    data = read_regular_file(path, str(path))
     is_glb = data[:4] == GLB_MAGIC
     bin_chunk = None
     if is_glb:
@@ -164,11 +188,15 @@ def load_source(path: str | Path) -> GltfSource:
         document = _parse_json(data, path)
 
     base_dir = path.parent
+    policy = ResourcePolicy(base_dir, allowed_roots)
     buffers: list[bytes] = []
     resources: list[Path] = []
     for index, buffer in enumerate(document.get("buffers", [])):
         what = f"{path.name}: buffer {index}"
         uri = buffer.get("uri")
+        declared = buffer.get("byteLength")
+        if not isinstance(declared, int) or declared < 0:
+            raise InputError(f"{what}: byteLength missing or invalid ({declared!r})")
         if uri is None:
             if not is_glb or index != 0:
                 raise InputError(f"{what} has no uri and is not the GLB binary chunk")
@@ -178,30 +206,26 @@ def load_source(path: str | Path) -> GltfSource:
         elif uri.startswith("data:"):
             content, _ = decode_data_uri(uri, what)
         else:
-            file = resolve_uri(base_dir, uri)
+            file = policy.resolve(uri, what)
             if not file.is_file():
                 raise InputError(f"{what}: external file {uri!r} not found next to {path.name}")
-            try:
-                content = file.read_bytes()
-            except OSError as exc:
-                raise InputError(f"{what}: external file {uri!r} cannot be read ({exc.strerror})") from None
+            content = policy.read(file, what, uri)
             resources.append(file)
-        declared = buffer.get("byteLength")
-        if not isinstance(declared, int) or declared < 0:
-            raise InputError(f"{what}: byteLength missing or invalid ({declared!r})")
         if len(content) < declared:
             raise InputError(f"{what} holds {len(content)} bytes, fewer than its byteLength {declared} "
                              "(truncated file?)")
         # Views are checked against the declared length (the BIN chunk may carry padding past it).
         buffers.append(content if len(content) == declared else content[:declared])
-    for image in document.get("images", []):
+    image_files: dict[int, Path] = {}
+    for index, image in enumerate(document.get("images", [])):
         uri = image.get("uri")
         if isinstance(uri, str) and not uri.startswith("data:"):
-            file = resolve_uri(base_dir, uri)
+            file = policy.resolve(uri, f"{path.name}: image {index}")
+            image_files[index] = file
             if file.is_file():
                 resources.append(file)
     return GltfSource(path=path, gltf=document, buffers=buffers, base_dir=base_dir, is_glb=is_glb,
-                      resources=resources)
+                      resources=resources, image_files=image_files)
 
 
 def check_no_compression(source: GltfSource) -> None:

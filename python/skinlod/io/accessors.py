@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from skinlod.errors import InputError
+from skinlod.limits import MAX_ACCESSOR_COUNT, check_count
 
 from ._container import GltfSource
 
@@ -99,6 +100,7 @@ def read_accessor(source: GltfSource, index: int, what: str) -> np.ndarray:
             raise InputError(f"{where}: count {count} is implausibly large for an accessor without bufferView")
         values = np.zeros((count, n), dtype)
     else:
+        check_count(count, MAX_ACCESSOR_COUNT, f"{where}: element count")
         stride = source.gltf.get("bufferViews", [])[view_index].get("byteStride") \
             if isinstance(view_index, int) and 0 <= view_index < len(source.gltf.get("bufferViews", [])) else None
         values = _gather(source, view_index, int(acc.get("byteOffset", 0)), count, dtype, n,

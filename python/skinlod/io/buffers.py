@@ -2,21 +2,19 @@
 
 Owns how arrays become bytes in the output's buffer (:class:`BufferBuilder`), how data the replaced
 geometry no longer uses is dropped (:func:`compact`, :func:`rebuild_buffer`), how external images are
-embedded, and how a file lands on disk (:func:`glb_bytes`, :func:`atomic_write`).
+embedded, and the GLB container (:func:`glb_bytes`; files land on disk through :mod:`skinlod.files`).
 """
 from __future__ import annotations
 
-import os
 import struct
 from pathlib import Path
 from typing import Iterator
 
 import numpy as np
 
-from skinlod.errors import InputError
-
-from ._container import GLB_CHUNK_BIN, GLB_CHUNK_JSON, GLB_MAGIC, decode_data_uri, resolve_uri
+from ._container import GLB_CHUNK_BIN, GLB_CHUNK_JSON, GLB_MAGIC
 from .accessors import COMPONENT_DTYPES, FLOAT
+from .resources import decode_data_uri, read_regular_file
 
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
 _IMAGE_MIME = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".webp": "image/webp",
@@ -176,12 +174,12 @@ def embed_images(doc: dict, source, builder: BufferBuilder, embed_data_uris: boo
                 continue
             data, mime = decode_data_uri(uri, f"image {index}")
         else:
-            file = resolve_uri(source.base_dir, uri)
-            mime = image.get("mimeType") or _IMAGE_MIME.get(file.suffix.lower())
-            if not file.is_file():
+            file = source.image_files.get(index)  # resolved by the reader's resource policy
+            if file is None or not file.is_file():
                 report.append(f"image {index}: {uri!r} not found next to the input; kept as an external URI")
                 continue
-            data = file.read_bytes()
+            mime = image.get("mimeType") or _IMAGE_MIME.get(file.suffix.lower())
+            data = read_regular_file(file, f"image {index}: {uri!r}")
         mime = image.get("mimeType") or mime
         if not mime:
             report.append(f"image {index}: unknown MIME type; kept as a URI")
@@ -192,21 +190,31 @@ def embed_images(doc: dict, source, builder: BufferBuilder, embed_data_uris: boo
     return report
 
 
+def target_accessors(builder: BufferBuilder, deltas: dict[str, np.ndarray], first_corner: np.ndarray,
+                      attributes: dict[str, int], orphans: set[str]) -> dict[str, int]:
+    """One morph target's accessors: only attributes the primitive has (else a validator error, so the others
+    go to ``orphans``), POSITION / NORMAL / TANGENT deltas as VEC3, TEXCOORD_n / COLOR_n at the base's width."""
+    out = {}
+    for name, d in deltas.items():
+        if name != "POSITION" and name not in attributes:
+            orphans.add(name)
+            continue
+        width = 3 if name in ("POSITION", "NORMAL", "TANGENT") else \
+            {"VEC2": 2, "VEC3": 3, "VEC4": 4}.get(builder.doc["accessors"][attributes[name]]["type"], 3)
+        out[name] = builder.add(np.nan_to_num(d[first_corner][:, :width]).astype(np.float32), {2: "VEC2", 3: "VEC3", 4: "VEC4"}[width],
+                                target=ARRAY_BUFFER, bounds=name == "POSITION")
+    return out
+
+
+def written_files(out_path: str | Path) -> list[Path]:
+    """The files ``write_gltf`` writes for ``out_path``: the file, and its ``.bin`` for ``.gltf``."""
+    out_path = Path(out_path)
+    return [out_path, out_path.with_suffix(".bin")] if out_path.suffix.lower() == ".gltf" else [out_path]
+
+
 def glb_bytes(json_bytes: bytes, blob: bytes) -> bytes:
     json_bytes += b" " * (-len(json_bytes) % 4)
     chunks = struct.pack("<II", len(json_bytes), GLB_CHUNK_JSON) + json_bytes
     if blob:
         chunks += struct.pack("<II", len(blob), GLB_CHUNK_BIN) + blob
     return GLB_MAGIC + struct.pack("<II", 2, 12 + len(chunks)) + chunks
-
-
-def atomic_write(path: Path, data: bytes) -> None:
-    """Write via a temporary file in the same folder, so a failure never leaves half a file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.with_name(path.name + ".tmp")
-    try:
-        temporary.write_bytes(data)
-        os.replace(temporary, path)
-    except OSError as exc:
-        temporary.unlink(missing_ok=True)
-        raise InputError(f"{path}: cannot write ({exc.strerror})") from None

@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from skinlod.files import write_bytes
+
 from .posing import matrix_to_quaternion
 
 FLOAT, UNSIGNED_SHORT, UNSIGNED_INT = 5126, 5123, 5125
@@ -139,6 +141,5 @@ def write_character_glb(character, path: str | Path, **kwargs) -> Path:
     out = struct.pack("<III", 0x46546C67, 2, 12 + 8 + len(text) + 8 + len(data))
     out += struct.pack("<II", len(text), 0x4E4F534A) + text + struct.pack("<II", len(data), 0x004E4942) + data
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_bytes(out)
+    write_bytes(path, out)
     return path

@@ -3,10 +3,11 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
+from typing import Iterable
 
 import numpy as np
 
-from skinlod.errors import InputError
+from skinlod.errors import InputError, ResourceLimitError
 
 from ._container import GltfSource, check_no_compression, load_source
 from .accessors import FLOAT, UNSIGNED_BYTE, UNSIGNED_INT, UNSIGNED_SHORT, accessor_info, read_accessor, read_float
@@ -22,8 +23,12 @@ WEIGHT_SUM_TOLERANCE = 1e-4
 WEIGHT_CONFLICT_TOLERANCE = 1e-6
 
 
-def read_gltf(path: str | Path, *, rigid: bool = True) -> Asset:
+def read_gltf(path: str | Path, *, rigid: bool = True, allowed_roots: Iterable[str | Path] = ()) -> Asset:
     """Read a skinned ``.glb`` / ``.gltf`` file (never modified).
+
+    External buffer and image URIs are read only inside the file's folder, or inside ``allowed_roots``
+    (folders); absolute paths, ``..`` climbing out, links leading out, devices and ``/proc`` raise
+    :class:`skinlod.errors.UnsafePathError` naming the URI (see :mod:`skinlod.io.resources`).
 
     Returns an :class:`Asset` with one :class:`SkinnedMesh` per glTF mesh instanced by a skinned node,
     the :class:`Skeleton` of every skin those use, and every animation clip. With ``rigid`` (default),
@@ -33,16 +38,18 @@ def read_gltf(path: str | Path, *, rigid: bool = True) -> Asset:
     naming the file / mesh / primitive / accessor on bad input.
     """
     try:
-        return _read(path, rigid)
+        return _read(path, rigid, allowed_roots)
     except InputError:
         raise
+    except MemoryError:
+        raise ResourceLimitError(f"{path}: not enough memory to read the file") from None
     except (TypeError, AttributeError, KeyError, IndexError, ValueError, OverflowError) as exc:
         # Backstop: a malformed file that got past the structural checks is still an input error.
         raise InputError(f"{path}: malformed glTF ({type(exc).__name__}: {exc})") from exc
 
 
-def _read(path: str | Path, rigid: bool = True) -> Asset:
-    source = load_source(path)
+def _read(path: str | Path, rigid: bool, allowed_roots: Iterable[str | Path]) -> Asset:
+    source = load_source(path, allowed_roots)
     check_no_compression(source)
     gltf = source.gltf
     file_name = source.path.name

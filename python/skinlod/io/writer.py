@@ -14,14 +14,17 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from skinlod.errors import InputError
+from skinlod.files import FileGuard
 from skinlod.rows import row_keys
 
 from ._container import COMPRESSION_EXTENSIONS
 from .accessors import COMPONENT_DTYPES, FLOAT, UNSIGNED_BYTE, UNSIGNED_INT, UNSIGNED_SHORT
-from .buffers import (ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, BufferBuilder, atomic_write, compact, embed_images,
-                      glb_bytes, rebuild_buffer)
+from .buffers import (ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, BufferBuilder, compact, embed_images, glb_bytes, rebuild_buffer,
+                      target_accessors)
+from .conformance import REPAIRED, repair_bounds, repair_document
 from .model import Asset, MeshGeometry, SkinnedMesh
 from .reader import compact_influences
+from .resources import encode_uri
 from .shading import face_corner_normals, rebuilt_tangents, recomputed_normals  # noqa: F401 (recomputed_normals: part of the writer's API)
 LAYOUTS = ("replace", "lod_siblings")
 WEIGHT_TYPES = ("float", "u8", "u16")
@@ -34,7 +37,8 @@ def write_gltf(asset: Asset, out_path: str | Path,
                replacements: Mapping[int, MeshGeometry | Sequence[MeshGeometry]], *,
                layout: str = "replace", weights_type: str = "float",
                normals: str | Mapping[int, str] = "recompute",
-               normal_weighting: str = "area", animations: bool = True) -> list[str]:
+               normal_weighting: str = "area", animations: bool = True,
+               guard: FileGuard | None = None) -> list[str]:
     """Write ``asset`` to ``out_path`` (``.glb`` embeds everything; ``.gltf`` writes a sibling ``.bin``).
 
     ``replacements`` maps a skinned or rigid mesh's ``mesh_index`` (see :attr:`Asset.rigid_meshes`) to one
@@ -53,7 +57,9 @@ def write_gltf(asset: Asset, out_path: str | Path,
     in it: "recompute"); ``normal_weighting`` "area" or "angle" for recomputed normals (angle
     reproduces COLLADA2GLTF / Blender normals, see :func:`recomputed_normals`). ``animations=False``
     leaves the clips out (and the data only they used): for the coarser levels of an engine that drives
-    every LOD with one skeleton's clips. Returns the report lines. The input file is never written.
+    every LOD with one skeleton's clips. Returns the report lines (repairs of the input start with
+    ``REPAIRED``, :mod:`skinlod.io.conformance`). The files (:func:`skinlod.io.buffers.written_files`) go
+    through ``guard`` (:class:`skinlod.files.FileGuard`, new if None): never the input.
     """
     if layout not in LAYOUTS:
         raise InputError(f"layout must be one of {LAYOUTS}, not {layout!r}")
@@ -69,16 +75,17 @@ def write_gltf(asset: Asset, out_path: str | Path,
     if suffix not in (".glb", ".gltf"):
         raise InputError(f"{out_path}: output must end in .glb or .gltf")
     bin_path = out_path.with_suffix(".bin") if suffix == ".gltf" else None
-    protected = {asset.path.resolve(), *(p.resolve() for p in asset.source.resources)}
+    guard = guard if guard is not None else FileGuard()
+    guard.add_reads([asset.path, *asset.source.resources])
     for target in (out_path, bin_path):
-        if target is not None and target.resolve() in protected:
-            raise InputError(f"{target}: refusing to overwrite the input file {asset.path} or one of its resources")
+        if target is not None:
+            guard.check(target)
 
     levels_by_mesh = _normalise_replacements(asset, replacements)
     source = asset.source
     doc = copy.deepcopy(source.gltf)
     builder = BufferBuilder(doc, buffer_index=len(source.buffers))
-    report: list[str] = []
+    report: list[str] = repair_document(doc, source, builder.add)
 
     for mesh_index, levels in levels_by_mesh.items():
         mesh = asset.mesh(mesh_index)
@@ -101,21 +108,22 @@ def write_gltf(asset: Asset, out_path: str | Path,
 
     if not animations and doc.pop("animations", None):
         report.append("animations left out")
+    report.extend(repair_bounds(doc, source))
     report.extend(embed_images(doc, source, builder, embed_data_uris=suffix == ".glb"))
     compact(doc, source.gltf)
     blob = rebuild_buffer(doc, [*source.buffers, bytes(builder.blob)])
     buffer: dict = {"byteLength": len(blob)}
     if bin_path is not None:
-        buffer["uri"] = bin_path.name
+        buffer["uri"] = encode_uri(bin_path.name)
     doc["buffers"] = [buffer] if blob else []
     if not blob:
         doc.pop("buffers")
     text = json.dumps(doc, separators=(",", ":"), allow_nan=False, ensure_ascii=False).encode("utf-8")
     if suffix == ".glb":
-        atomic_write(out_path, glb_bytes(text, blob))
+        guard.write_bytes(out_path, glb_bytes(text, blob))
     else:
-        atomic_write(bin_path, blob)
-        atomic_write(out_path, text)
+        guard.write_bytes(bin_path, blob)
+        guard.write_bytes(out_path, text)
     return report
 
 
@@ -300,6 +308,7 @@ def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
     weight_columns = _encode_weights(joints, weights, weights_type, asset.skeletons[mesh.skin_index].bone_count) \
         if mesh.is_skinned else []
     filled_missing = 0
+    orphans: set[str] = set()
     out: dict[int, dict] = {}
     for prim_index in sorted(mesh.primitive_attributes):
         face_ids = np.nonzero(face_primitive == prim_index)[0]
@@ -376,11 +385,7 @@ def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
                                                              target=ARRAY_BUFFER)
             attributes[f"WEIGHTS_{set_number}"] = builder.add(weight_column[out_vertex], "VEC4", weight_ctype,
                                                               normalized=weight_ctype != FLOAT, target=ARRAY_BUFFER)
-        targets = []
-        for deltas in target_values:
-            targets.append({name: builder.add(np.nan_to_num(d[first_corner]).astype(np.float32), "VEC3",
-                                              target=ARRAY_BUFFER, bounds=name == "POSITION")
-                            for name, d in deltas.items()})
+        targets = [target_accessors(builder, deltas, first_corner, attributes, orphans) for deltas in target_values]
         index_type = UNSIGNED_SHORT if count <= 65535 else UNSIGNED_INT  # 65535 is the u16 restart value
         index_dtype = np.uint16 if index_type == UNSIGNED_SHORT else np.uint32
         primitive: dict = {"attributes": attributes,
@@ -398,6 +403,9 @@ def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
         if targets:
             primitive["targets"] = targets
         out[prim_index] = primitive
+    if orphans and level == 0:
+        report.append(f"{REPAIRED} mesh {mesh.name!r}: dropped the morph target deltas of {', '.join(sorted(orphans))} "
+                      "(the primitive has no such attribute)")
     if filled_missing:
         report.append(f"mesh {mesh.name!r} level {level}: {filled_missing} vertices took attributes from a wedge "
                       "of a primitive without them; filled with zeros")

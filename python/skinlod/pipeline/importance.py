@@ -6,6 +6,8 @@ made from skeleton joints (:func:`joint_importance`, :func:`joint_weight`) or a 
 """
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from typing import Sequence
 
 import numpy as np
@@ -93,3 +95,32 @@ def parse_color_mask(text: str) -> tuple[str, int, float]:
     if not (np.isfinite(factor) and factor > 0.0):
         raise InputError(f"importance colour: FACTOR must be a number > 0, got {factor_text!r}")
     return name, channel, factor - 1.0
+
+
+def checked_importance(importance) -> dict[str, float] | None:
+    """``importance`` (None, or a mapping joint name -> factor >= 0) as a dict; InputError (a ValueError)
+    naming the argument otherwise (e.g. the CLI's text ``"head=4"`` passed as is)."""
+    if importance is None:
+        return None
+    if not isinstance(importance, Mapping):
+        raise InputError(f"importance must be a mapping of joint name -> factor, e.g. {{'head': 4.0}}; "
+                         f"got {type(importance).__name__} {str(importance)[:60]!r}")
+    out = {}
+    for name, factor in importance.items():
+        try:
+            value = float(factor)
+        except (TypeError, ValueError):
+            value = math.nan
+        if not isinstance(name, str) or not math.isfinite(value) or value < 0:
+            raise InputError(f"importance: expected joint name -> finite factor >= 0, got {name!r}: {factor!r}")
+        out[name] = value
+    return out
+
+
+def checked_joint_names(names, argument: str) -> list[str] | None:
+    """A sequence of joint names (not one string, whose letters would be taken as names) as a list."""
+    if names is None:
+        return None
+    if isinstance(names, str) or not all(isinstance(n, str) for n in names):
+        raise InputError(f"{argument} must be a list of joint names, e.g. ['head'], got {str(names)[:60]!r}")
+    return list(names)

@@ -25,7 +25,8 @@ from .attribute_cost import (ATTRIBUTE_MODES, DEFAULT_COST_BY_MODE, any_weight, 
                              unused_weight_notes)
 from .budget import MAX_PASSES, initial_targets, level_budgets, rebalance
 from .floors import ERROR_FLOOR, apply_floors, floor_note
-from .importance import color_importance, joint_importance, joint_weight, parse_color_mask
+from .importance import (checked_importance, checked_joint_names, color_importance, joint_importance, joint_weight,
+                         parse_color_mask)
 from .levels import is_full_detail, level_geometry
 from .seam_sets import seam_set_notes, unread_texcoords
 from .seams import corner_groups, uv_charts
@@ -194,6 +195,8 @@ def simplify_asset(
     floors keep above its budget stops short (one report line with the triangles of every mesh;
     ``run.stopped_short``, ``run.floors``). A file of one mesh gets the ratio asked for.
     """
+    importance = checked_importance(importance)
+    lock_joints = checked_joint_names(lock_joints, "lock_joints")
     if attributes == "auto":
         attributes = "solved" if seams else "interpolate"
     if attributes not in ATTRIBUTE_MODES:

@@ -1,0 +1,39 @@
+"""The fuzz suite (tests/fuzz_engine.py) on a fixed seed: every case exits 0 with a readable output, or
+1 / 2 with one line, with no traceback, signal, hang, memory growth, terminal escape, modified input,
+file touched outside the output folder, leaked secret or accepted attack. A long run: bench/fuzz.py."""
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from conftest import shared_data_dir
+from fuzz_engine import FAILURES, SEED_FILES, generate_cases, run_cases
+
+CI_SEED = 20261217
+CI_RANDOM_CASES = 300     # plus the fixed URI / link / argument families: about 40 s on 2 shared cores
+CI_VALIDATED_OUTPUTS = 6  # outputs also checked by the Khronos validator (no error the input lacks)
+
+
+def _data_dir():
+    folder = shared_data_dir()
+    missing = [f for f in SEED_FILES if not (folder / f).is_file()]
+    if missing:
+        message = f"fuzz seed files missing under {folder}: {', '.join(missing)} (set SKINLOD_DATA)"
+        if os.environ.get("CI") == "true":
+            pytest.fail(message)
+        pytest.skip(message)
+    return folder
+
+
+def test_fuzz_fixed_seed():
+    cases = generate_cases(CI_SEED, CI_RANDOM_CASES, _data_dir())
+    result = run_cases(cases, timeout=60.0, validate_outputs=CI_VALIDATED_OUTPUTS)
+    counts = result["counts"]
+    print(f"\nfuzz seed {CI_SEED}: {result['cases']} cases in {result['seconds']:.1f} s: "
+          + ", ".join(f"{k} {v}" for k, v in counts.items() if v))
+    shown = "\n".join(f"{name}: {problems}: {detail[-400:]}" for name, problems, detail in result["failures"][:10])
+    assert not any(counts[f] for f in FAILURES), shown
+    # The suite must exercise every outcome, or it tests nothing.
+    assert counts["output"] > 20 and counts["refused"] > 100 and counts["usage"] > 5
+    assert result["validated"] == CI_VALIDATED_OUTPUTS
