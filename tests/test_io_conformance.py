@@ -38,8 +38,8 @@ def _non_unit_rotations(b):
     b.gltf["animations"][0]["samplers"][0]["output"] = b.accessor(rotations)
 
 
-def _stale_bounds(b):
-    b.gltf["accessors"][b.gltf["meshes"][0]["primitives"][0]["attributes"]["POSITION"]]["max"] = [9.0, 9.0, 9.0]
+def _stale_bounds(b):  # on data passed through (the simplified mesh's own accessors are new)
+    b.gltf["accessors"][b.gltf["animations"][0]["samplers"][0]["input"]]["max"] = [9.0]
 
 
 def _duplicate_joint(b):
