@@ -346,6 +346,14 @@ def _argument_cases(rng: random.Random, data: bytes, stem: str) -> list[Case]:
     return cases
 
 
+def _try_as_gltf(document, blob: bytes):
+    """:func:`as_gltf` of a mutated document, or None when the mutation broke what it needs."""
+    try:
+        return as_gltf(document, blob)
+    except (TypeError, KeyError, IndexError, AttributeError, ValueError):
+        return None
+
+
 def generate_cases(seed: int, count: int, data_dir: Path) -> list[Case]:
     """``count`` random mutation cases (byte / JSON / accessor levels over the seed files), plus the fixed
     families (URIs, links, arguments) for each seed file once."""
@@ -371,8 +379,9 @@ def generate_cases(seed: int, count: int, data_dir: Path) -> list[Case]:
         else:
             mutated_doc, mutated_blob = (_mutate_json(document, rng), blob) if family == "json" else \
                 _mutate_accessor(document, blob, rng)
-            if as_text and isinstance(mutated_doc, dict) and "buffers" in mutated_doc and mutated_doc["buffers"]:
-                gltf, resources = as_gltf(mutated_doc, mutated_blob)
+            converted = _try_as_gltf(mutated_doc, mutated_blob) if as_text else None
+            if converted is not None:
+                gltf, resources = converted
                 files = {f"in/{k}": v for k, v in resources.items()} | {"in/in.gltf": json.dumps(gltf).encode()}
                 name = "in.gltf"
             else:
