@@ -1,4 +1,4 @@
-"""The ``skinlod`` command line: simplify, lod, inspect, evaluate, demo.
+"""The ``skinlod`` command line: simplify, lod, batch, inspect, evaluate, demo.
 
 One module per command (or pair of commands sharing their options): each has ``add_parser(sub)`` (or
 ``add_parsers``), which registers its subcommand and sets ``run``, the function that does the work and
@@ -16,7 +16,7 @@ from typing import Sequence
 from skinlod import __version__
 from skinlod.errors import InputError, SkinlodError
 
-from . import demo, evaluate, inspect, simplify
+from . import batch, demo, evaluate, inspect, simplify
 from .options import PROG, Parser
 
 
@@ -31,6 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     simplify.add_parsers(sub)
+    batch.add_parser(sub)
     inspect.add_parser(sub)
     evaluate.add_parser(sub)
     demo.add_parser(sub)

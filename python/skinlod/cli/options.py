@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Callable
 
 from skinlod.api import METHODS
+from skinlod.batch import settings as known
 from skinlod.errors import InputError
 from skinlod.pipeline import ATTRIBUTE_COST_WEIGHTS, parse_color_mask
 from skinlod.poses import pose_spec_terms
@@ -27,16 +28,6 @@ def ratio_value(text: str) -> float:
     if not 0.0 < value <= 1.0:
         raise argparse.ArgumentTypeError(f"a ratio must be in (0, 1], got {text}")
     return value
-
-
-def ratio_list(text: str) -> list[float]:
-    items = text.split(",")
-    if any(not t.strip() for t in items):
-        raise argparse.ArgumentTypeError(f"an empty ratio in {text!r}")
-    values = [ratio_value(t) for t in items]
-    if any(b >= a for a, b in zip(values, values[1:])):
-        raise argparse.ArgumentTypeError(f"ratios must decrease from LOD1 to the last level, got {text}")
-    return values
 
 
 def checked_by(check: Callable[[str], object], text: str) -> str:
@@ -168,3 +159,36 @@ class Parser(argparse.ArgumentParser):
 
     def error(self, message: str):
         self.exit(2, f"{self.prog}: error: {message}\n(see '{self.prog} --help')\n")
+
+
+def _typed(check: Callable[[Any], Any]) -> Callable[[str], Any]:
+    def parse(text: str) -> Any:
+        try:
+            return check(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    return parse
+
+
+def add_level_options(p: argparse.ArgumentParser) -> None:
+    """--ratios | --targets, --max-error, --layout, --naming, --screen-coverage (lod and batch)."""
+    budget = p.add_mutually_exclusive_group()
+    budget.add_argument("--ratios", type=_typed(known.check_ratios), default=known.DEFAULT_RATIOS,
+                        metavar="R1,R2,...", help="triangle ratios of LOD1, LOD2, ... (default 0.5,0.25,0.1,0.05)")
+    budget.add_argument("--targets", type=_typed(known.check_targets), metavar="N1,N2,...",
+                        help="triangles of the whole file at LOD1, LOD2, ..., e.g. 20000,5000,1500 (each level "
+                             "lands within 2 %%; a target above the input keeps the input)")
+    p.add_argument("--max-error", type=_typed(lambda t: known.check("max_error", t)), metavar="E",
+                   help="stop a level early (more triangles) where it would be more than E %% of the bounding-box "
+                        "diagonal off the original (RMS distance, worst example pose)")
+    p.add_argument("--layout", choices=known.LAYOUTS, default="files",
+                   help="one file per level (default), or one file where each mesh node lists its levels "
+                        "<node>_LOD1, _LOD2, ... in the MSFT_lod extension (level 0 keeps the names)")
+    p.add_argument("--naming", choices=known.NAMINGS, default="plain",
+                   help="node and mesh names for an engine's importer: unity (_LOD0.._LODn on every level, "
+                        "LOD Group), unreal (LOD0 keeps its names, _LOD1.. for the others), godot (_LOD0.._LODn "
+                        "and visibility ranges in the node extras), plain (default); see the README")
+    p.add_argument("--screen-coverage", type=_typed(known.check_coverage), metavar="C0,C1,...",
+                   help="--layout single: MSFT_screencoverage, the screen height fraction below which each level "
+                        "hands over to the next, finest first (default: the square root of each next level's "
+                        "triangle ratio, halved; the last value culls)")

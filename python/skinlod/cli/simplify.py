@@ -2,16 +2,19 @@
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import time
 from pathlib import Path
 from typing import Sequence
 
+from skinlod.batch.levels import level_list
+from skinlod.error_budget import simplify_within_error
 from skinlod.errors import InputError
 from skinlod.io import read_gltf, write_gltf
 from skinlod.pipeline import simplify_asset
 
-from .options import PROG, add_simplify_options, positive_int, ratio_list, ratio_value
+from .options import PROG, add_level_options, add_simplify_options, positive_int, ratio_value
 from skinlod.notes import note_lines
 from .paths import check_io_paths, lod_paths, same_file
 from .progress import ProgressBar
@@ -64,11 +67,7 @@ def add_parsers(sub) -> None:
     p.add_argument("input", type=Path, help="input .glb or .gltf")
     p.add_argument("-o", "--output", type=Path, required=True,
                    help="output path; with --layout files, LOD i is written to <stem>_LOD<i><suffix>")
-    p.add_argument("--ratios", type=ratio_list, default=[0.5, 0.25, 0.1, 0.05], metavar="R1,R2,...",
-                   help="triangle ratios of LOD1, LOD2, ... (default 0.5,0.25,0.1,0.05)")
-    p.add_argument("--layout", choices=["files", "single"], default="files",
-                   help="one file per level (default), or one file where each mesh node lists its levels "
-                        "<node>_LOD1, _LOD2, ... in the MSFT_lod extension (level 0 keeps the names)")
+    add_level_options(p)
     p.add_argument("--no-lod-animations", action="store_true",
                    help="with --layout files: leave the animations out of LOD1..n (LOD0 keeps them), for engines "
                         "that drive every level with one skeleton's clips")
@@ -90,10 +89,10 @@ def run_simplify(args) -> int:
 
 def run_lod(args) -> int:
     _check_attribute_options(args)
-    levels = list(args.ratios)
-    if not levels:
-        args.parser.error("--ratios needs at least one ratio")
-    if levels[0] != 1.0:
+    if args.screen_coverage is not None and args.layout != "single":
+        args.parser.error("--screen-coverage is for --layout single (MSFT_screencoverage)")
+    levels = list(args.targets or args.ratios)  # targets: counted against the whole file on reading it
+    if args.targets or levels[0] != 1.0:
         levels = [1.0] + levels
     paths = [args.output] if args.layout == "single" else lod_paths(args.output, len(levels))
     return write_levels(args, levels, paths, args.layout)
@@ -154,8 +153,13 @@ def write_levels(args, ratios: list[float | int], paths: list[Path], layout: str
     asset = read_gltf(args.input, rigid=not args.skinned_only)
     t_read = time.perf_counter() - t0
     bar = ProgressBar(not args.quiet)
+    if getattr(args, "targets", None):
+        ratios = level_list(asset, {"targets": args.targets, "skinned_only": args.skinned_only})
+    simplify = simplify_asset
+    if getattr(args, "max_error", None) is not None:
+        simplify = functools.partial(simplify_within_error, max_error=args.max_error)
     try:
-        run = simplify_asset(asset, ratios, poses=args.poses, method=args.method,
+        run = simplify(asset, ratios, poses=args.poses, method=args.method,
                              max_influences=args.max_influences, skinned_only=args.skinned_only, progress=bar,
                              seams=not args.ignore_seams, normal_crease_deg=args.crease_angle,
                              importance=args.importance, lock_joints=args.lock_joints,
@@ -167,14 +171,16 @@ def write_levels(args, ratios: list[float | int], paths: list[Path], layout: str
     run.seconds = {"read": t_read, **run.seconds}
     t0 = time.perf_counter()
     replacements = run.replacements()
+    naming = getattr(args, "naming", "plain")
     if layout == "single":
         write_gltf(asset, paths[0], replacements, layout="lod_siblings", weights_type=args.weights_type,
-                   normals=args.normals, normal_weighting="angle")
+                   normals=args.normals, normal_weighting="angle", naming=naming,
+                   screen_coverage=args.screen_coverage)
     else:
         for i, path in enumerate(paths):
             write_gltf(asset, path, {k: [v[i]] for k, v in replacements.items()}, layout="replace",
                        weights_type=args.weights_type, normals=args.normals, normal_weighting="angle",
-                       animations=i == 0 or not getattr(args, "no_lod_animations", False))
+                       animations=i == 0 or not getattr(args, "no_lod_animations", False), naming=naming, level=i)
     run.seconds["write"] = time.perf_counter() - t0
     labels = paths if layout != "single" else [f"{paths[0]} LOD{i}" for i in range(len(run.ratios))]
     _print_report(run, labels, args.quiet, args.verbose)

@@ -22,7 +22,7 @@ WEIGHT_SUM_TOLERANCE = 1e-4
 WEIGHT_CONFLICT_TOLERANCE = 1e-6
 
 
-def read_gltf(path: str | Path, *, rigid: bool = True) -> Asset:
+def read_gltf(path: str | Path, *, rigid: bool = True, require_skin: bool = True) -> Asset:
     """Read a skinned ``.glb`` / ``.gltf`` file (never modified).
 
     Returns an :class:`Asset` with one :class:`SkinnedMesh` per glTF mesh instanced by a skinned node,
@@ -30,10 +30,11 @@ def read_gltf(path: str | Path, *, rigid: bool = True) -> Asset:
     ``asset.rigid_meshes`` also holds every triangle mesh instanced only by nodes without a skin (as
     one-bone records, ``skin_index=None``); a rigid mesh that cannot be read is left out with a note in
     ``asset.report`` (the writer then copies it unchanged). Raises :class:`skinlod.errors.InputError`
-    naming the file / mesh / primitive / accessor on bad input.
+    naming the file / mesh / primitive / accessor on bad input. ``require_skin=False`` also accepts a
+    file of rigid meshes only (a prop in an asset library): ``asset.meshes`` is then empty.
     """
     try:
-        return _read(path, rigid)
+        return _read(path, rigid, require_skin)
     except InputError:
         raise
     except (TypeError, AttributeError, KeyError, IndexError, ValueError, OverflowError) as exc:
@@ -41,7 +42,7 @@ def read_gltf(path: str | Path, *, rigid: bool = True) -> Asset:
         raise InputError(f"{path}: malformed glTF ({type(exc).__name__}: {exc})") from exc
 
 
-def _read(path: str | Path, rigid: bool = True) -> Asset:
+def _read(path: str | Path, rigid: bool = True, require_skin: bool = True) -> Asset:
     source = load_source(path)
     check_no_compression(source)
     gltf = source.gltf
@@ -64,7 +65,7 @@ def _read(path: str | Path, rigid: bool = True) -> Asset:
             raise InputError(f"{file_name}: node {node_index} refers to skin {skin_index!r}, "
                              f"but the file has {len(skins)} skins")
         users.setdefault(mesh_index, []).append((node_index, skin_index))
-    if not users:
+    if not users and require_skin:
         raise InputError(f"{file_name}: no skinned mesh (no node has both a mesh and a skin); "
                          "skinlod simplifies skinned characters")
 
@@ -83,12 +84,14 @@ def _read(path: str | Path, rigid: bool = True) -> Asset:
         if other_skins:
             mesh.report.append(f"mesh is also instanced with skin(s) {other_skins}; posed with skin {skin_index}")
         skinned.append(mesh)
-    if not skinned:
+    if not skinned and users:
         raise InputError(f"{file_name}: no skinned triangle mesh (skinned meshes have only points/lines)")
     used_skins = {m.skin_index for m in skinned}
     skeletons = {k: v for k, v in skeletons.items() if k in used_skins}
     animations = [read_animation(source, i) for i in range(len(gltf.get("animations", [])))]
-    rigid_meshes = _read_rigid_meshes(source, users, asset_report) if rigid else []
+    rigid_meshes = _read_rigid_meshes(source, users, asset_report) if rigid or not users else []
+    if not skinned and not rigid_meshes:
+        raise InputError(f"{file_name}: no triangle mesh to simplify")
     return Asset(path=source.path, source=source, meshes=skinned, skeletons=skeletons,
                  animations=animations, report=asset_report, rigid_meshes=rigid_meshes)
 

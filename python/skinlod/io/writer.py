@@ -21,6 +21,8 @@ from .accessors import COMPONENT_DTYPES, FLOAT, UNSIGNED_BYTE, UNSIGNED_INT, UNS
 from .buffers import (ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, BufferBuilder, atomic_write, compact, embed_images,
                       glb_bytes, rebuild_buffer)
 from .model import Asset, MeshGeometry, SkinnedMesh
+from .lod_scene import move_lods_to_their_scene
+from .naming import IN_SCENE, NAMINGS, arrange_single, rename_level
 from .reader import compact_influences
 from .shading import rebuilt_tangents, recomputed_normals  # noqa: F401 (recomputed_normals: part of the writer's API)
 LAYOUTS = ("replace", "lod_siblings")
@@ -33,7 +35,8 @@ _TYPE_OF_WIDTH = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4"}
 def write_gltf(asset: Asset, out_path: str | Path,
                replacements: Mapping[int, MeshGeometry | Sequence[MeshGeometry]], *,
                layout: str = "replace", weights_type: str = "float", normals: str = "recompute",
-               normal_weighting: str = "area", animations: bool = True) -> list[str]:
+               normal_weighting: str = "area", animations: bool = True, naming: str = "plain", level: int = 0,
+               screen_coverage: Sequence[float] | None = None) -> list[str]:
     """Write ``asset`` to ``out_path`` (``.glb`` embeds everything; ``.gltf`` writes a sibling ``.bin``).
 
     ``replacements`` maps a skinned or rigid mesh's ``mesh_index`` (see :attr:`Asset.rigid_meshes`) to one
@@ -42,7 +45,10 @@ def write_gltf(asset: Asset, out_path: str | Path,
     writes level 0 there too (names unchanged) and adds, for each level i >= 1, a mesh ``<name>_LOD<i>``
     instanced by a node ``<node>_LOD<i>`` (same skin and transform) that the original node lists in its
     ``MSFT_lod`` extension (finest first): viewers without the extension draw level 0 only, and an
-    engine's importer finds the levels there (no screen-coverage hints are written).
+    engine's importer finds the levels there, with ``MSFT_screencoverage`` in the node's extras
+    (``screen_coverage``, or :func:`skinlod.io.naming.default_coverage`).
+    ``naming``: the node and mesh names of an engine's convention (see :mod:`skinlod.io.naming`);
+    ``level``: which level a ``"replace"`` file holds, for those names.
     ``weights_type``: float32, or normalized u8/u16 whose rows sum exactly to 255/65535.
     ``normals``: "recompute" (area-weighted over the new geometry, hard edges kept; TANGENT, where a
     primitive had it, rebuilt from the new normals and the normal texture's UVs in the MikkTSpace
@@ -54,6 +60,8 @@ def write_gltf(asset: Asset, out_path: str | Path,
     """
     if layout not in LAYOUTS:
         raise InputError(f"layout must be one of {LAYOUTS}, not {layout!r}")
+    if naming not in NAMINGS:
+        raise InputError(f"naming must be one of {NAMINGS}, not {naming!r}")
     if weights_type not in WEIGHT_TYPES:
         raise InputError(f"weights_type must be one of {WEIGHT_TYPES}, not {weights_type!r}")
     if normals not in NORMAL_MODES:
@@ -75,6 +83,8 @@ def write_gltf(asset: Asset, out_path: str | Path,
     doc = copy.deepcopy(source.gltf)
     builder = BufferBuilder(doc, buffer_index=len(source.buffers))
     report: list[str] = []
+    chains: dict[int, list[int]] = {}  # level-0 node -> its LOD nodes (lod_siblings)
+    face_counts: dict[int, list[int]] = {}
 
     for mesh_index, levels in levels_by_mesh.items():
         mesh = asset.mesh(mesh_index)
@@ -85,17 +95,25 @@ def write_gltf(asset: Asset, out_path: str | Path,
                                    report)
                  for level, geometry in enumerate(levels[:1] if layout == "replace" else levels)]
         original_primitives = doc["meshes"][mesh_index]["primitives"]
-        for level, primitives in enumerate(built):
+        for i, primitives in enumerate(built):
             merged = _merge_primitives(original_primitives, primitives, mesh)
-            if level == 0:
+            if i == 0:
                 doc["meshes"][mesh_index]["primitives"] = merged
             else:
-                _add_lod_sibling(doc, mesh, level, merged)
+                for node_index, lod_index in _add_lod_sibling(doc, mesh, i, merged):
+                    chains.setdefault(node_index, []).append(lod_index)
+                    face_counts[node_index] = [len(g.faces) for g in levels]
+        if layout == "replace" and naming != "plain":
+            rename_level(doc, mesh_index, mesh.node_indices, level, naming)
         report.append(f"mesh {mesh.name!r}: wrote " + ", ".join(
             f"level {i} {len(g.faces)} triangles" for i, g in enumerate(levels[:len(built)])))
 
     if not animations and doc.pop("animations", None):
         report.append("animations left out")
+    if chains:
+        arrange_single(doc, chains, face_counts, naming, screen_coverage, list(levels_by_mesh))
+        if naming not in IN_SCENE:
+            move_lods_to_their_scene(doc, builder, chains)
     report.extend(embed_images(doc, source, builder, embed_data_uris=suffix == ".glb"))
     compact(doc, source.gltf)
     blob = rebuild_buffer(doc, [*source.buffers, bytes(builder.blob)])
@@ -433,8 +451,9 @@ def _merge_primitives(original: list[dict], rebuilt: dict[int, dict], mesh: Skin
     return merged
 
 
-def _add_lod_sibling(doc: dict, mesh: SkinnedMesh, level: int, primitives: list[dict]) -> None:
-    """A new mesh ``<name>_LOD<level>`` and, per instancing node, an MSFT_lod node using it."""
+def _add_lod_sibling(doc: dict, mesh: SkinnedMesh, level: int, primitives: list[dict]) -> list[tuple[int, int]]:
+    """A new mesh ``<name>_LOD<level>`` and, per instancing node, an MSFT_lod node using it; returns
+    (node, its new LOD node) pairs."""
     source_mesh = doc["meshes"][mesh.mesh_index]
     new_mesh: dict = {"name": f"{mesh.name}_LOD{level}", "primitives": primitives}
     for key in ("weights", "extras"):
@@ -443,6 +462,7 @@ def _add_lod_sibling(doc: dict, mesh: SkinnedMesh, level: int, primitives: list[
     doc["meshes"].append(new_mesh)
     new_mesh_index = len(doc["meshes"]) - 1
     nodes = doc["nodes"]
+    added = []
     for node_index in mesh.node_indices:
         node = nodes[node_index]
         base = node.get("name") or f"node{node_index}"
@@ -474,3 +494,5 @@ def _add_lod_sibling(doc: dict, mesh: SkinnedMesh, level: int, primitives: list[
             for channel in extra:
                 channel["target"]["node"] = sibling_index
             animation.get("channels", []).extend(extra)
+        added.append((node_index, sibling_index))
+    return added

@@ -1,0 +1,114 @@
+"""One file's LOD chain from a settings dict: what ``skinlod lod`` does, as a function of its settings.
+
+Used by every batch worker; the settings are those of :mod:`skinlod.batch.settings`.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from skinlod.error_budget import held_out_errors, simplify_within_error
+from skinlod.io import Asset, read_gltf, write_gltf
+from skinlod.io.summary import all_triangles
+from skinlod.io.validator import ValidatorUnavailable, validate
+from skinlod.pipeline import LodRun, simplify_asset
+
+
+def output_names(relative: str, settings: dict[str, Any], levels: int) -> list[str]:
+    """Relative output paths of an asset: ``<dir>/<stem>_LOD<i>.glb`` per level, or ``<dir>/<stem>.glb``."""
+    folder, _, name = relative.rpartition("/")
+    stem = name.rsplit(".", 1)[0]
+    prefix = f"{folder}/" if folder else ""
+    if settings["layout"] == "single":
+        return [f"{prefix}{stem}.glb"]
+    return [f"{prefix}{stem}_LOD{i}.glb" for i in range(levels)]
+
+
+def pipeline_options(settings: dict[str, Any]) -> dict[str, Any]:
+    """The keyword arguments of :func:`skinlod.pipeline.simplify_asset` for these settings."""
+    return dict(poses=settings["poses"], method=settings["method"], max_influences=settings["max_influences"],
+                skinned_only=settings["skinned_only"], seams=not settings["ignore_seams"],
+                normal_crease_deg=settings["crease_angle"], importance=settings["importance"],
+                lock_joints=settings["lock_joints"], keep_borders=not settings["free_borders"],
+                relax_seams=not settings["no_relax_seams"], attributes=settings["attributes"],
+                attribute_weights=settings["attribute_weight"], importance_color=settings["importance_color"])
+
+
+def level_list(asset: Asset, settings: dict[str, Any]) -> list[float | int]:
+    """LOD0 (the input, capped) then the ratios, or the triangle targets of the WHOLE file: a target
+    counts the triangles left as they are (``skinned_only``) too, so they are taken off it."""
+    if settings.get("targets"):
+        simplified = [*asset.meshes, *([] if settings["skinned_only"] else asset.rigid_meshes)]
+        untouched = max(all_triangles(asset.gltf) - sum(len(m.faces) for m in simplified), 0)
+        return [1.0] + [max(1, int(t) - untouched) for t in settings["targets"]]
+    return [1.0] + list(settings["ratios"])
+
+
+def level_stats(asset: Asset, run: LodRun, settings: dict[str, Any]) -> list[dict[str, Any]]:
+    """Per level: triangles of the file, welded vertices and used joints of the simplified meshes,
+    the widest influence count and the cap."""
+    rows = []
+    for i, triangles in enumerate(run.file_triangle_counts()):
+        vertices, joints, widest = 0, set(), 0
+        for lods in run.meshes:
+            geometry = lods.geometries[i]
+            vertices += len(geometry.vertices)
+            if lods.mesh.is_skinned and geometry.weights is not None and len(geometry.weights):
+                used = geometry.weights > 0
+                widest = max(widest, int(used.sum(axis=1).max()))
+                names = asset.skeletons[lods.mesh.skin_index].joint_names
+                joints.update(names[int(j)] for j in np.unique(geometry.joints[used]))
+        rows.append({"level": i, "triangles": int(triangles), "vertices": int(vertices), "joints": len(joints),
+                     "influences": widest, "influence_cap": settings["max_influences"]})
+    return rows
+
+
+def write_levels(asset: Asset, run: LodRun, paths: list[Path], settings: dict[str, Any]) -> list[str]:
+    """The files of the chain: one per level, or one with MSFT_lod (``layout = "single"``)."""
+    options = dict(weights_type=settings["weights_type"], normals=settings["normals"], normal_weighting="angle",
+                   naming=settings["naming"])
+    replacements = run.replacements()
+    if settings["layout"] == "single":
+        return write_gltf(asset, paths[0], replacements, layout="lod_siblings",
+                          screen_coverage=settings["screen_coverage"], **options)
+    report = []
+    for i, path in enumerate(paths):
+        report += write_gltf(asset, path, {k: [v[i]] for k, v in replacements.items()}, layout="replace",
+                             level=i, animations=i == 0 or not settings["no_lod_animations"], **options)
+    return report
+
+
+def make_lods(source: Path, relative: str, staging: Path, settings: dict[str, Any]
+              ) -> tuple[list[str], list[dict], list[str], dict | None]:
+    """Read ``source``, simplify, write its files under ``staging`` (relative names kept); returns the
+    relative names, the per-level rows, the notes and the validator's counts (None unless asked)."""
+    # A library holds props too: a file of rigid meshes only is simplified in its rest pose.
+    asset = read_gltf(source, rigid=not settings["skinned_only"], require_skin=False)
+    levels = level_list(asset, settings)
+    if settings["max_error"] is not None:
+        run = simplify_within_error(asset, levels, settings["max_error"], **pipeline_options(settings))
+    else:
+        run = simplify_asset(asset, levels, **pipeline_options(settings))
+    names = output_names(relative, settings, len(run.ratios))
+    paths = [staging / name for name in names]
+    write_levels(asset, run, paths, settings)
+    rows = level_stats(asset, run, settings)
+    for row, name in zip(rows, names * len(rows) if len(names) == 1 else names):
+        row["file"] = name
+    if settings["evaluate"]:
+        for row, error in zip(rows, held_out_errors(asset, run)):
+            row["held_out_rms_percent"] = error
+    validator = None
+    if settings["validate"]:
+        counts = {"errors": 0, "warnings": 0}
+        try:
+            for path in paths:
+                result = validate(path)
+                counts["errors"] += result["errors"]
+                counts["warnings"] += result["warnings"]
+        except ValidatorUnavailable as exc:
+            counts = {"unavailable": str(exc)}
+        validator = counts
+    return names, rows, list(run.report), validator

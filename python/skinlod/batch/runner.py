@@ -1,0 +1,149 @@
+"""A batch from start to end: discover, settle each asset's settings, skip what is current, run the
+rest on a backend (local workers or Ray), stream every record into the manifest, summarise.
+
+Incremental: an asset is skipped when its manifest record succeeded with the same input fingerprint
+(its bytes and external resources) and the same settings hash, and its outputs are all there.
+Resumable: outputs appear only by rename once complete (:mod:`.worker`), the manifest is rewritten
+after each asset, and stale staging folders are swept at start, so a batch killed at any moment
+and run again ends with exactly the files of an uninterrupted run.
+"""
+from __future__ import annotations
+
+import fcntl
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from skinlod import __version__
+from skinlod.errors import InputError
+
+from . import settings as known
+from .config import BatchConfig
+from .discovery import discover, fingerprint
+from .local import run_local
+from .manifest import Manifest
+from .ray_backend import run_ray
+from .worker import STAGING, process_asset
+
+LOCK = ".skinlod-batch.lock"
+SAVE_INTERVAL = 1.0  # seconds between manifest rewrites during a batch
+
+
+@dataclass
+class BatchSummary:
+    total: int = 0
+    processed: list[str] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)
+    failed: dict[str, str] = field(default_factory=dict)  # asset -> error
+    seconds: float = 0.0
+
+    @property
+    def exit_code(self) -> int:
+        return 1 if self.failed else 0
+
+
+def plan(sources: list[str | Path], outdir: Path, config: BatchConfig | None,
+         command_line: dict[str, Any]) -> list[dict[str, Any]]:
+    """One task per asset found: source, relative path, effective settings and their hash, fingerprint."""
+    config = config or BatchConfig()
+    tasks = []
+    for asset in discover(sources, exclude=outdir):
+        effective = config.effective(asset.relative, command_line)
+        problem = known.consistent(effective)
+        if problem:
+            raise InputError(f"{asset.relative}: {problem}")
+        try:
+            input_hash = fingerprint(asset.path)
+        except OSError as exc:
+            input_hash = f"unreadable: {exc.strerror}"
+        tasks.append({"relative": asset.relative, "source": str(asset.path.resolve()), "outdir": str(outdir.resolve()),
+                      "settings": effective, "settings_hash": known.settings_hash(effective, __version__),
+                      "input_hash": input_hash})
+    return tasks
+
+
+def _size(path: str) -> int:
+    try:
+        return Path(path).stat().st_size
+    except OSError:
+        return 0
+
+
+def _lock(outdir: Path):
+    handle = open(outdir / LOCK, "w")
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        handle.close()
+        raise InputError(f"{outdir}: another skinlod batch is writing into this folder") from None
+    return handle
+
+
+def run_batch(sources: list[str | Path], outdir: Path, *, config: BatchConfig | None = None,
+              command_line: dict[str, Any] | None = None, jobs: int = 1, ray_address: str | None = None,
+              use_ray: bool = False, retries: int = 2, timeout: float | None = None, force: bool = False,
+              progress: Callable[[dict[str, Any], int, int], None] | None = None,
+              function: Callable[[dict], dict] = process_asset) -> BatchSummary:
+    """Process every asset of ``sources`` into ``outdir``; see the module docstring.
+
+    ``command_line``: settings given as options (over the config's defaults, under its overrides).
+    ``progress(record, done, total)`` is called after each asset (skipped ones included). ``function``
+    processes one task (:func:`.worker.process_asset`; another module-level function in tests)."""
+    start = time.perf_counter()
+    outdir = Path(outdir)
+    if outdir.exists() and not outdir.is_dir():
+        raise InputError(f"{outdir}: is a file, not a folder")
+    tasks = plan(sources, outdir, config, command_line or {})
+    outdir.mkdir(parents=True, exist_ok=True)
+    lock = _lock(outdir)
+    try:
+        shutil.rmtree(outdir / STAGING, ignore_errors=True)  # what a killed run was writing
+        manifest = Manifest.load(outdir)
+        summary = BatchSummary(total=len(tasks))
+        todo = []
+        for task in tasks:
+            if not force and manifest.is_current(task["relative"], task["input_hash"], task["settings_hash"]):
+                summary.skipped.append(task["relative"])
+                previous = manifest.records[task["relative"]]
+                if previous["status"] != "ok":
+                    summary.failed[task["relative"]] = f"{previous.get('error')} (unchanged since the last run)"
+                if progress:
+                    progress({**manifest.records[task["relative"]], "skipped": True}, len(summary.skipped), len(tasks))
+            else:
+                todo.append(task)
+
+        todo_failed: list[str] = []
+
+        last_save = [0.0]
+
+        def on_record(record: dict[str, Any]) -> None:
+            manifest.put(record)
+            # Rewriting the whole manifest per asset is quadratic in a big library: at most once a
+            # second (a killed run reruns the few assets finished since, to the same bytes).
+            if time.monotonic() - last_save[0] >= SAVE_INTERVAL:
+                manifest.save(__version__)
+                last_save[0] = time.monotonic()
+            if record["status"] == "ok":
+                summary.processed.append(record["asset"])
+            else:
+                summary.failed[record["asset"]] = record.get("error") or "failed"
+                todo_failed.append(record["asset"])
+            if progress:
+                progress(record, len(summary.skipped) + len(summary.processed) + len(todo_failed), len(tasks))
+
+        # Largest first (by bytes, a proxy for work): the last asset to start is a small one, so the
+        # workers finish together instead of one waiting on a big file at the end.
+        todo.sort(key=lambda t: (-_size(t["source"]), t["relative"]))
+        if todo:
+            if use_ray:
+                run_ray(todo, on_record, ray_address, retries, cpus=jobs if jobs > 1 else None, function=function)
+            else:
+                run_local(todo, on_record, max(1, jobs), retries, timeout, function)
+        manifest.save(__version__)
+        shutil.rmtree(outdir / STAGING, ignore_errors=True)
+    finally:
+        lock.close()
+    summary.seconds = time.perf_counter() - start
+    return summary

@@ -1,0 +1,47 @@
+"""--targets lands within 2 % of each triangle count; --max-error levels stay under E on held-out poses."""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from skinlod.characters import bent_cylinder, creature
+from skinlod.cli import main
+from skinlod.error_budget import held_out_errors, simplify_within_error
+from skinlod.io import read_gltf
+from skinlod.io.character_export import write_character_glb
+
+
+@pytest.fixture(scope="module")
+def creature_file(tmp_path_factory):
+    return write_character_glb(creature(), tmp_path_factory.mktemp("creature") / "creature.glb")
+
+
+def test_targets_within_two_percent(creature_file, tmp_path):
+    timings = tmp_path / "t.json"
+    assert main(["lod", str(creature_file), "-o", str(tmp_path / "c.glb"), "--targets", "3000,1000,300",
+                 "--timings-json", str(timings), "-q"]) == 0
+    triangles = json.loads(timings.read_text())["triangles"]
+    assert triangles[0] == len(read_gltf(creature_file).meshes[0].faces)
+    for got, want in zip(triangles[1:], [3000, 1000, 300]):
+        assert abs(got - want) <= 0.02 * want, (got, want)
+
+
+def test_targets_must_decrease(creature_file, tmp_path):
+    with pytest.raises(SystemExit) as info:
+        main(["lod", str(creature_file), "-o", str(tmp_path / "c.glb"), "--targets", "300,1000"])
+    assert info.value.code == 2
+
+
+def test_max_error_levels_stay_under_the_bound_on_held_out_poses(tmp_path):
+    path = write_character_glb(bent_cylinder(bones=4, rings_per_bone=10), tmp_path / "cylinder.glb")
+    asset = read_gltf(path)
+    free = simplify_within_error(asset, [1.0, 0.2, 0.05], 1e9)  # no bound: the ratios as asked
+    bound = 0.5 * held_out_errors(asset, free)[-1]  # a bound the coarse levels exceed
+    run = simplify_within_error(asset, [1.0, 0.2, 0.05], bound)
+    errors = held_out_errors(asset, run)
+    assert all(e <= bound for e in errors), (errors, bound)
+    counts, free_counts = run.file_triangle_counts(), free.file_triangle_counts()
+    assert counts[-1] > free_counts[-1]  # the last level stopped early ...
+    assert counts == sorted(counts, reverse=True)  # ... and the levels still decrease
+    assert any("stopped at" in line for line in run.report)
