@@ -75,17 +75,28 @@ def _kill_and_resume(corpus: Path, out: Path, duration: float, seed: int) -> dic
             "resume_seconds": round(seconds, 2), "resume_exit_code": code, "leftover_partial_files": leftovers}
 
 
-def _check_levels(records: dict[str, dict], ratios: list[float]) -> list[str]:
-    problems = []
+def _stalled(record: dict, level: int) -> bool:
+    """The pipeline's own note that a level could not get lower (closed parts, seam rules)."""
+    return any(note.startswith(f"level {level}: ") and "could not remove more" in note for note in record["notes"])
+
+
+def _check_levels(records: dict[str, dict], budgets) -> dict:
+    """Levels within 2 % of their budget; the misses the pipeline reported as stalls; the others."""
+    within, stalls, misses = 0, [], []
     for name, r in records.items():
         if r["status"] != "ok":
             continue
         levels = [lv["triangles"] for lv in r["levels"]]
-        for ratio, got in zip(ratios, levels[1:]):
-            want = ratio * levels[0]
-            if abs(got - want) > max(2, 0.02 * want):
-                problems.append(f"{name}: {got} triangles for a budget of {want:.0f}")
-    return problems
+        for i, got in enumerate(levels[1:], 1):
+            want = budgets(levels[0], i)
+            miss = 100.0 * (got - want) / want
+            if abs(got - want) <= max(2, 0.02 * want):
+                within += 1
+            elif _stalled(r, i):
+                stalls.append(f"{name} level {i}: {got} for {want:.0f} ({miss:+.1f} %)")
+            else:
+                misses.append(f"{name} level {i}: {got} for {want:.0f} ({miss:+.1f} %)")
+    return {"within_2_percent": within, "stalled": stalls, "missed": misses}
 
 
 def _validate(out: Path, records: dict[str, dict]) -> dict:
@@ -126,7 +137,7 @@ def main() -> int:
         failed = sorted(k for k, r in reference.items() if r["status"] != "ok")
         results["correctness"] = {
             "failed": failed, "failed_are_the_broken_ones": failed == sorted(names["broken"]),
-            "level_budget_misses": _check_levels(reference, [0.5, 0.25, 0.1, 0.05]),
+            "levels": _check_levels(reference, lambda total, i: [0.5, 0.25, 0.1, 0.05][i - 1] * total),
             "validator_on_originals": _validate(work / "jobs1", reference),
             "jobs2_identical_to_jobs1": _outputs(work / "jobs2") == _outputs(work / "jobs1"),
             "ray_identical_to_jobs1": _outputs(work / "ray2") == _outputs(work / "jobs1"),
@@ -140,13 +151,8 @@ def main() -> int:
         # --targets and --max-error on the shared files themselves.
         originals = corpus / "original"
         _batch(originals, work / "targets", "--targets", "2000,800,300", "--jobs", "2")
-        misses = []
-        for name, r in _records(work / "targets").items():
-            levels = [lv["triangles"] for lv in r["levels"]]
-            for want, got in zip([2000, 800, 300], levels[1:]):
-                want = min(want, levels[0])
-                misses.append(round(100.0 * (got - want) / want, 2))
-        results["targets"] = {"worst_miss_percent": max(misses, key=abs), "levels": len(misses)}
+        results["targets"] = _check_levels(_records(work / "targets"),
+                                           lambda total, i: min([2000, 800, 300][i - 1], total))
         bound = 0.5
         _batch(originals, work / "max_error", "--max-error", str(bound), "--evaluate", "--jobs", "2",
                "--ratios", "0.25,0.1,0.05")

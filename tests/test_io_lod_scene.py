@@ -1,5 +1,9 @@
 """--layout single in Blender (bpy from PyPI): level 0 shows, the other levels are imported hidden, and
-every rigid part's levels stay on their bone at level 0's place; the file still validates."""
+every rigid part's levels are bound to the bone level 0 hangs from, where the glTF puts level 0.
+
+Blender itself places RobotExpressive's bone-parented parts away from where the glTF (and three.js)
+puts them once the clip poses them (its bone-parent import with the armature's x100 scale); the levels
+follow the glTF, so they are compared with the glTF's level-0 place, computed here."""
 from __future__ import annotations
 
 import importlib.util
@@ -9,10 +13,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from conftest import shared_data_dir
 from skinlod.cli import main
+from skinlod.io import read_gltf
+from skinlod.io.lod_scene import local_matrix
+from skinlod.io.posing import skin_matrices
 
 BLENDER_SCRIPT = r"""
 import json, sys
@@ -37,14 +45,15 @@ for o in bpy.data.objects:
     facts["meshes"][o.name] = {"parent_type": o.parent_type if o.parent else None,
                                "parent_bone": o.parent_bone or None,
                                "armature": arm[0].object.name if arm and arm[0].object else None,
-                               "groups": [g.name for g in o.vertex_groups][:2]}
+                               "groups": sorted({o.vertex_groups[g.group].name for v in o.data.vertices
+                                                 for g in v.groups if g.weight > 0})}
 # Show the hidden levels to measure where they are.
 def unexclude(children):
     for c in children:
         c.exclude = False
         unexclude(c.children)
 unexclude(layer.layer_collection.children)
-layer.update()
+bpy.context.scene.frame_set(1)
 for name, info in facts["meshes"].items():
     info["centre"] = centre(bpy.data.objects[name])
 print("FACTS" + json.dumps(facts))
@@ -85,15 +94,36 @@ def test_blender_shows_level_0_only(blender_facts):
     assert len(hidden) == 2 * len(visible)  # both coarser levels imported, hidden
 
 
+def _gltf_centres(path: Path) -> dict[str, list[float]]:
+    """Centre of every rigid part hanging from a joint at the first clip's start, as the glTF places it,
+    in Blender's axes (x, -z, y)."""
+    asset = read_gltf(path)
+    doc = asset.gltf
+    skin_index = sorted(asset.skeletons)[0]
+    skeleton = asset.skeletons[skin_index]
+    posed = skin_matrices(asset, skin_index, [(0, 0.0)])[0]
+    out = {}
+    for mesh in asset.rigid_meshes:
+        node = mesh.node_indices[0]
+        parent = next((p for p, n in enumerate(doc["nodes"]) if node in n.get("children", [])), None)
+        if parent not in list(skeleton.joint_nodes):
+            continue
+        slot = list(skeleton.joint_nodes).index(parent)
+        world = posed[slot] @ np.linalg.inv(skeleton.inverse_bind[slot]) @ local_matrix(doc["nodes"][node])
+        c = (world @ np.r_[mesh.vertices.mean(axis=0), 1.0])[:3]
+        out[doc["nodes"][node]["name"]] = [c[0], -c[2], c[1]]
+    return out
+
+
 def test_blender_rigid_levels_stay_on_their_bone(blender_facts):
     meshes = blender_facts["meshes"]
     rigid = {n: m for n, m in meshes.items() if "_LOD" not in n and m["parent_type"] == "BONE"}
     assert len(rigid) >= 10  # RobotExpressive: head, torso, limbs hang from joints
+    centres = _gltf_centres(_robot())
+    height = 4.0  # RobotExpressive is about 4.6 units tall in Blender
     for name, info in rigid.items():
-        level0 = info["centre"]
-        scale = max(1e-6, max(abs(c) for c in level0))
         for level in (1, 2):
             lod = meshes[f"{name}_LOD{level}"]
-            assert lod["armature"] is not None and lod["groups"] == [info["parent_bone"]]
-            offset = max(abs(a - b) for a, b in zip(lod["centre"], level0))
-            assert offset < 0.05 * scale + 0.02, (name, level, lod["centre"], level0)
+            assert lod["armature"] == "RobotArmature" and lod["groups"] == [info["parent_bone"]], (name, lod)
+            offset = max(abs(a - b) for a, b in zip(lod["centre"], centres[name]))
+            assert offset < 0.03 * height, (name, level, lod["centre"], centres[name])

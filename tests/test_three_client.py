@@ -114,5 +114,7 @@ def test_three_js_draws_level_0_of_an_msft_lod_file(tmp_path):
     drawn = three_pose(out, 0, 0.5)
     lod = read_gltf(out)
     assert len(lod.meshes) == 3  # the file holds all three levels
-    assert list(drawn) == [lod.meshes[0].mesh_index]
-    assert len(drawn[lod.meshes[0].mesh_index]) == len(read_gltf(source).meshes[0].wedge_vertex)
+    # One mesh drawn, level 0 (its vertex count). The skeleton's nodes are in both of the file's scenes
+    # (the LOD scene needs them), and three.js loses the mesh index of such reused nodes: key -1.
+    assert len(drawn) == 1
+    assert len(next(iter(drawn.values()))) == len(read_gltf(source).meshes[0].wedge_vertex)

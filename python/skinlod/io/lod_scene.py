@@ -5,15 +5,19 @@ default scene holds level 0 only:
 viewers without MSFT_lod draw level 0, and Blender's importer puts a non-default scene in a collection
 it excludes from the view layer (hidden, not deleted), where it would otherwise put scene-less nodes
 at the world origin. A scene root has no parent, so a RIGID part's levels (a mesh hanging from a joint
-node) are written skinned to that joint, one influence of weight 1 with the part's own local matrix as
-inverse bind matrix: they follow the bone exactly where level 0 is (Blender: an Armature modifier on
-the same armature). A rigid part under a plain (non-joint) node keeps its transform and no parent.
+node) are written skinned to that joint with the character's own skin, one influence of weight 1:
+their vertices are moved into the joint's bind space (its inverse bind matrix, inverted, times the
+part's local matrix), so they follow the bone exactly where level 0 is and an importer treats them
+like the skinned levels (Blender: the same armature, an Armature modifier). A rigid part under a
+plain node, or instanced twice, keeps its transform and no parent.
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
-from .accessors import FLOAT, UNSIGNED_BYTE
+from .accessors import FLOAT, UNSIGNED_BYTE, UNSIGNED_SHORT
 
 ARRAY_BUFFER = 34962
 LOD_SCENE_NAME = "LOD levels (MSFT_lod)"
@@ -33,8 +37,8 @@ def local_matrix(node: dict) -> np.ndarray:
     return out
 
 
-def _add_skin_attributes(doc: dict, builder, mesh_index: int, done: set[int]) -> None:
-    """JOINTS_0 = 0 and WEIGHTS_0 = (1, 0, 0, 0) on every primitive of a rigid LOD mesh (once)."""
+def _add_skin_attributes(doc: dict, builder, mesh_index: int, slot: int, done: set[int]) -> None:
+    """JOINTS_0 = (slot, 0, 0, 0) and WEIGHTS_0 = (1, 0, 0, 0) on every primitive of a rigid LOD mesh (once)."""
     if mesh_index in done:
         return
     done.add(mesh_index)
@@ -42,33 +46,58 @@ def _add_skin_attributes(doc: dict, builder, mesh_index: int, done: set[int]) ->
         count = doc["accessors"][primitive["attributes"]["POSITION"]]["count"]
         weights = np.zeros((count, 4), dtype=np.float32)
         weights[:, 0] = 1.0
-        primitive["attributes"]["JOINTS_0"] = builder.add(np.zeros((count, 4), dtype=np.uint8), "VEC4", UNSIGNED_BYTE,
+        joints = np.zeros((count, 4), dtype=np.uint16 if slot > 255 else np.uint8)
+        joints[:, 0] = slot
+        primitive["attributes"]["JOINTS_0"] = builder.add(joints, "VEC4",
+                                                          UNSIGNED_SHORT if slot > 255 else UNSIGNED_BYTE,
                                                           target=ARRAY_BUFFER)
         primitive["attributes"]["WEIGHTS_0"] = builder.add(weights, "VEC4", FLOAT, target=ARRAY_BUFFER)
 
 
-def move_lods_to_their_scene(doc: dict, builder, chains: dict[int, list[int]]) -> None:
+def rigid_binding(asset, doc: dict, mesh) -> tuple[int, int, np.ndarray] | None:
+    """(skin, joint slot in it, the matrix taking the part's vertices into that joint's bind space) for
+    the levels of a rigid ``mesh`` hanging from a joint of a character's skin, or None."""
+    if mesh.is_skinned or len(mesh.node_indices) != 1:
+        return None
+    node = mesh.node_indices[0]
+    parent = next((p for p, n in enumerate(doc["nodes"]) if node in n.get("children", [])), None)
+    for skin_index in sorted(asset.skeletons):
+        skeleton = asset.skeletons[skin_index]
+        hits = np.nonzero(np.asarray(skeleton.joint_nodes) == parent)[0]
+        if parent is not None and len(hits):
+            inverse_bind = np.asarray(skeleton.inverse_bind[hits[0]], dtype=np.float64)
+            return skin_index, int(hits[0]), np.linalg.inv(inverse_bind) @ local_matrix(doc["nodes"][node])
+    return None
+
+
+def to_bind_space(geometry, matrix: np.ndarray):
+    """A copy of a level's geometry with its vertices (and morph deltas, by the linear part) moved by
+    ``matrix`` (4 x 4)."""
+    vertices = np.asarray(geometry.vertices, dtype=np.float64) @ matrix[:3, :3].T + matrix[:3, 3]
+    morph = None
+    if geometry.corner_morph_deltas is not None:
+        morph = [{name: np.asarray(d, dtype=np.float64) @ matrix[:3, :3].T for name, d in target.items()}
+                 for target in geometry.corner_morph_deltas]
+    return replace(geometry, vertices=vertices, corner_morph_deltas=morph)
+
+
+def move_lods_to_their_scene(doc: dict, builder, chains: dict[int, list[int]],
+                             bindings: dict[int, tuple[int, int]]) -> None:
     """Put every LOD node of ``chains`` (level-0 node -> LOD nodes) in a scene of their own, the default
-    scene unchanged; rigid parts' levels skinned to their joint (see the module docstring)."""
+    scene unchanged; ``bindings`` (level-0 node -> skin, joint slot): the rigid parts whose levels were
+    moved into their joint's bind space, skinned to that joint of that skin here."""
     nodes = doc["nodes"]
     parents = {c: p for p, node in enumerate(nodes) for c in node.get("children", [])}
-    joints = {j for skin in doc.get("skins", []) for j in skin.get("joints", [])}
     skinned_meshes: set[int] = set()
     roots = []
     for node_index, lods in chains.items():
-        node = nodes[node_index]
-        parent = parents.get(node_index)
-        if "skin" not in node and parent in joints:
-            inverse_bind = local_matrix(node).T.reshape(1, 16)  # column-major, as glTF stores matrices
-            doc.setdefault("skins", []).append({
-                "name": f"{node.get('name') or f'node{node_index}'}_LOD", "joints": [parent],
-                "inverseBindMatrices": builder.add(inverse_bind.astype(np.float32), "MAT4", FLOAT)})
-            skin_index = len(doc["skins"]) - 1
+        if node_index in bindings:
+            skin_index, slot = bindings[node_index]
             for lod in lods:
                 for key in ("translation", "rotation", "scale", "matrix"):
                     nodes[lod].pop(key, None)
                 nodes[lod]["skin"] = skin_index
-                _add_skin_attributes(doc, builder, nodes[lod]["mesh"], skinned_meshes)
+                _add_skin_attributes(doc, builder, nodes[lod]["mesh"], slot, skinned_meshes)
         roots.extend(lods)
     if not roots:
         return

@@ -21,7 +21,7 @@ from .accessors import COMPONENT_DTYPES, FLOAT, UNSIGNED_BYTE, UNSIGNED_INT, UNS
 from .buffers import (ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, BufferBuilder, atomic_write, compact, embed_images,
                       glb_bytes, rebuild_buffer)
 from .model import Asset, MeshGeometry, SkinnedMesh
-from .lod_scene import move_lods_to_their_scene
+from .lod_scene import move_lods_to_their_scene, rigid_binding, to_bind_space
 from .naming import IN_SCENE, NAMINGS, arrange_single, rename_level
 from .reader import compact_influences
 from .shading import rebuilt_tangents, recomputed_normals  # noqa: F401 (recomputed_normals: part of the writer's API)
@@ -85,12 +85,17 @@ def write_gltf(asset: Asset, out_path: str | Path,
     report: list[str] = []
     chains: dict[int, list[int]] = {}  # level-0 node -> its LOD nodes (lod_siblings)
     face_counts: dict[int, list[int]] = {}
+    bindings: dict[int, tuple] = {}  # level-0 node of a rigid part on a joint -> (skin, joint slot)
 
     for mesh_index, levels in levels_by_mesh.items():
         mesh = asset.mesh(mesh_index)
         if layout == "replace" and len(levels) > 1:
             report.append(f"mesh {mesh.name!r}: layout 'replace' writes level 0 only; {len(levels) - 1} "
                           "other level(s) ignored")
+        binding = rigid_binding(asset, doc, mesh) if layout == "lod_siblings" and naming not in IN_SCENE else None
+        if binding is not None:  # the coarser levels of a part on a joint: skinned to it (see io.lod_scene)
+            bindings[mesh.node_indices[0]] = binding[:2]
+            levels = levels[:1] + [to_bind_space(g, binding[2]) for g in levels[1:]]
         built = [_build_primitives(asset, mesh, geometry, level, builder, weights_type, normals, normal_weighting,
                                    report)
                  for level, geometry in enumerate(levels[:1] if layout == "replace" else levels)]
@@ -113,7 +118,7 @@ def write_gltf(asset: Asset, out_path: str | Path,
     if chains:
         arrange_single(doc, chains, face_counts, naming, screen_coverage, list(levels_by_mesh))
         if naming not in IN_SCENE:
-            move_lods_to_their_scene(doc, builder, chains)
+            move_lods_to_their_scene(doc, builder, chains, bindings)
     report.extend(embed_images(doc, source, builder, embed_data_uris=suffix == ".glb"))
     compact(doc, source.gltf)
     blob = rebuild_buffer(doc, [*source.buffers, bytes(builder.blob)])
