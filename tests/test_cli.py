@@ -319,14 +319,18 @@ def test_layout_single(tmp_path, capsys):
         assert names.count(mesh["name"]) == 1  # level 0 keeps its name
         for level in (1, 2):
             assert names.count(f"{mesh['name']}_LOD{level}") == 1
-    # Each level of a skinned mesh is instanced with the original node's skin; rigid levels have none.
+    # Each level of a skinned mesh is instanced with the original node's skin; a rigid part keeps none at
+    # level 0, and its coarser levels (outside the default scene, without a parent) are skinned to the
+    # joint it hangs from with the character's skin (io.lod_scene).
     node_skin = {}
     for node in result["nodes"]:
         if "mesh" in node:
             node_skin[result["meshes"][node["mesh"]]["name"]] = node.get("skin")
     original_skin = {original["meshes"][n["mesh"]]["name"]: n.get("skin") for n in original["nodes"] if "mesh" in n}
     for name, skin in original_skin.items():
-        assert [node_skin[name], node_skin[f"{name}_LOD1"], node_skin[f"{name}_LOD2"]] == [skin] * 3
+        levels = [node_skin[name], node_skin[f"{name}_LOD1"], node_skin[f"{name}_LOD2"]]
+        assert levels == ([skin] * 3 if skin is not None else [None] + [levels[1]] * 2)
+        assert levels[1] is not None
     assert skin_signature(gltf_of(out)) == skin_signature(gltf_of(source))
 
 
