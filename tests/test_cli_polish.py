@@ -35,9 +35,11 @@ def test_inspect_of_an_msft_lod_file_lists_each_chain_and_keeps_level_0_totals(r
     lines = out.splitlines()
     assert "triangles:        3237 (544 skinned, 2693 rigid in 12 unskinned meshes)" in lines  # not 3 levels summed
     assert any(line.startswith("LOD chains (MSFT_lod): 14, levels 1.. hold") for line in lines)
-    head = lines.index("  Head (node 13): 3 levels")
+    head = next(i for i, line in enumerate(lines) if line.startswith("  Head (node 13): 3 levels, screen coverage ["))
     assert lines[head + 1].startswith("    level 0: Head (mesh 2): 810 triangles")
-    assert lines[head + 2].startswith("    level 1: Head_LOD1") and lines[head + 2].endswith("rigid, 3 morph targets")
+    # The coarser levels of a rigid part are skinned to its joint (one bone, weight 1: io.lod_scene).
+    assert lines[head + 2].startswith("    level 1: Head_LOD1") and \
+        lines[head + 2].endswith("1 joints, max 1 influences, 3 morph targets")
     hand = next(i for i, line in enumerate(lines) if line.startswith("  Hand.R (node"))
     assert "joints, max 4 influences" in lines[hand + 3]
     info = inspect(read_gltf(robot_single))

@@ -22,6 +22,7 @@ import numpy as np
 from skinlod.errors import InputError
 from skinlod.evaluate import DEFAULT_SAMPLES, pose_errors, skin, surface_distance
 from skinlod.io import Asset, SkinnedMesh, posing, read_gltf
+from skinlod.io.lod_scene import local_matrix
 from skinlod.poses import PoseSet, held_out_split, parse_pose_spec, random_poses
 
 PERCENT_OF = ("each original mesh's rest bounding-box diagonal (whole-file rows: the file's, over all its "
@@ -88,8 +89,14 @@ def _level_of(name: str, original_name: str) -> int | None:
     return int(match.group(1)) if match and name[:match.start()] == original_name else None
 
 
+def _bound_to_one_joint(mesh: SkinnedMesh) -> bool:
+    """A rigid part's level written skinned to its joint (--layout single, io.lod_scene): one bone, weight 1."""
+    return mesh.is_skinned and len(np.unique(mesh.joints[:, 0])) == 1 and bool(np.all(mesh.weights[:, 0] == 1.0))
+
+
 def _candidates(simplified: Asset, original: PosedMesh) -> list[tuple[int, SkinnedMesh]]:
-    pool = simplified.meshes if original.kind == "skinned" else simplified.rigid_meshes
+    pool = simplified.meshes if original.kind == "skinned" else \
+        simplified.rigid_meshes + [m for m in simplified.meshes if _bound_to_one_joint(m)]
     found = [(level, m) for m in pool if (level := _level_of(m.name, original.mesh.name)) is not None]
     if not found and len(pool) == 1 and original.kind == "skinned":
         found = [(0, pool[0])]  # one mesh on each side: a renamed mesh is still that mesh
@@ -105,6 +112,12 @@ def _arrays(mesh: SkinnedMesh, kind: str) -> tuple[np.ndarray, np.ndarray, np.nd
 
 def _as_skinned(original: PosedMesh, original_asset: Asset, simplified: Asset, other: SkinnedMesh, path) -> tuple:
     """(vertices, faces, joints, weights) of ``other`` in the bone order of ``original``'s poses."""
+    if original.kind == "rigid" and other.is_skinned:  # back from the joint's bind space to the part's own
+        inverse_bind = simplified.skeletons[other.skin_index].inverse_bind[int(other.joints[0, 0])]
+        matrix = np.linalg.inv(local_matrix(simplified.gltf["nodes"][original.mesh.node_indices[0]])) @ inverse_bind
+        n = len(other.vertices)
+        return other.vertices @ matrix[:3, :3].T + matrix[:3, 3], other.faces, np.zeros((n, 1), dtype=np.int64), \
+            np.ones((n, 1))
     if original.kind == "rigid":
         return _arrays(other, "rigid")
     names = original_asset.skeletons[original.mesh.skin_index].joint_names

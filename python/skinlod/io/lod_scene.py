@@ -81,6 +81,16 @@ def to_bind_space(geometry, matrix: np.ndarray):
     return replace(geometry, vertices=vertices, corner_morph_deltas=morph)
 
 
+def bind_rigid_levels(asset, doc: dict, mesh, levels: list, bindings: dict[int, tuple[int, int]]) -> list:
+    """``levels`` with the coarser ones in their joint's bind space when ``mesh`` is a rigid part on a
+    joint (recorded in ``bindings``: level-0 node -> skin, joint slot); else ``levels`` unchanged."""
+    binding = rigid_binding(asset, doc, mesh)
+    if binding is None:
+        return levels
+    bindings[mesh.node_indices[0]] = binding[:2]
+    return levels[:1] + [to_bind_space(g, binding[2]) for g in levels[1:]]
+
+
 def move_lods_to_their_scene(doc: dict, builder, chains: dict[int, list[int]],
                              bindings: dict[int, tuple[int, int]]) -> None:
     """Put every LOD node of ``chains`` (level-0 node -> LOD nodes) in a scene of their own, the default

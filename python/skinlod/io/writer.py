@@ -21,7 +21,7 @@ from .accessors import COMPONENT_DTYPES, FLOAT, UNSIGNED_BYTE, UNSIGNED_INT, UNS
 from .buffers import (ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, BufferBuilder, atomic_write, compact, embed_images,
                       glb_bytes, rebuild_buffer)
 from .model import Asset, MeshGeometry, SkinnedMesh
-from .lod_scene import move_lods_to_their_scene, rigid_binding, to_bind_space
+from .lod_scene import bind_rigid_levels, move_lods_to_their_scene
 from .naming import IN_SCENE, NAMINGS, arrange_single, rename_level
 from .reader import compact_influences
 from .shading import rebuilt_tangents, recomputed_normals  # noqa: F401 (recomputed_normals: part of the writer's API)
@@ -45,10 +45,8 @@ def write_gltf(asset: Asset, out_path: str | Path,
     writes level 0 there too (names unchanged) and adds, for each level i >= 1, a mesh ``<name>_LOD<i>``
     instanced by a node ``<node>_LOD<i>`` (same skin and transform) that the original node lists in its
     ``MSFT_lod`` extension (finest first): viewers without the extension draw level 0 only, and an
-    engine's importer finds the levels there, with ``MSFT_screencoverage`` in the node's extras
-    (``screen_coverage``, or :func:`skinlod.io.naming.default_coverage`).
-    ``naming``: the node and mesh names of an engine's convention (see :mod:`skinlod.io.naming`);
-    ``level``: which level a ``"replace"`` file holds, for those names.
+    engine's importer finds the levels there, with MSFT_screencoverage (``screen_coverage`` or the default
+    rule) in the node's extras. ``naming``, ``level`` (of a ``"replace"`` file): see :mod:`skinlod.io.naming`.
     ``weights_type``: float32, or normalized u8/u16 whose rows sum exactly to 255/65535.
     ``normals``: "recompute" (area-weighted over the new geometry, hard edges kept; TANGENT, where a
     primitive had it, rebuilt from the new normals and the normal texture's UVs in the MikkTSpace
@@ -92,10 +90,8 @@ def write_gltf(asset: Asset, out_path: str | Path,
         if layout == "replace" and len(levels) > 1:
             report.append(f"mesh {mesh.name!r}: layout 'replace' writes level 0 only; {len(levels) - 1} "
                           "other level(s) ignored")
-        binding = rigid_binding(asset, doc, mesh) if layout == "lod_siblings" and naming not in IN_SCENE else None
-        if binding is not None:  # the coarser levels of a part on a joint: skinned to it (see io.lod_scene)
-            bindings[mesh.node_indices[0]] = binding[:2]
-            levels = levels[:1] + [to_bind_space(g, binding[2]) for g in levels[1:]]
+        if layout == "lod_siblings" and naming not in IN_SCENE:  # a part on a joint: levels skinned to it
+            levels = bind_rigid_levels(asset, doc, mesh, levels, bindings)
         built = [_build_primitives(asset, mesh, geometry, level, builder, weights_type, normals, normal_weighting,
                                    report)
                  for level, geometry in enumerate(levels[:1] if layout == "replace" else levels)]
