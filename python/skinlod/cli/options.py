@@ -9,15 +9,16 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 from skinlod.api import METHODS
+from skinlod.batch import settings as known
 from skinlod.errors import InputError
 from skinlod.limits import DEFAULT_MAX_MEMORY, MAX_LEVELS, parse_size
 from skinlod.pipeline import ATTRIBUTE_COST_WEIGHTS, parse_color_mask
 from skinlod.poses import pose_spec_terms
 
-from .output import PROG, one_line
+from .output import one_line
 
 
 def ratio_value(text: str) -> float:
@@ -220,3 +221,36 @@ class Parser(argparse.ArgumentParser):
 
     def error(self, message: str):
         self.exit(2, f"{one_line(f'{self.prog}: error: {message}')}\n(see '{self.prog} --help')\n")
+
+
+def _typed(check: Callable[[Any], Any]) -> Callable[[str], Any]:
+    def parse(text: str) -> Any:
+        try:
+            return check(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    return parse
+
+
+def add_level_options(p: argparse.ArgumentParser) -> None:
+    """--ratios | --targets, --max-error, --layout, --naming, --screen-coverage (lod and batch)."""
+    budget = p.add_mutually_exclusive_group()
+    budget.add_argument("--ratios", type=_typed(known.check_ratios), default=known.DEFAULT_RATIOS,
+                        metavar="R1,R2,...", help="triangle ratios of LOD1, LOD2, ... (default 0.5,0.25,0.1,0.05)")
+    budget.add_argument("--targets", type=_typed(known.check_targets), metavar="N1,N2,...",
+                        help="triangles of the whole file at LOD1, LOD2, ..., e.g. 20000,5000,1500 (each level "
+                             "lands within 2 %%; a target above the input keeps the input)")
+    p.add_argument("--max-error", type=_typed(lambda t: known.check("max_error", t)), metavar="E",
+                   help="stop a level early (more triangles) where it would be more than E %% of the bounding-box "
+                        "diagonal off the original (RMS distance, worst example pose)")
+    p.add_argument("--layout", choices=known.LAYOUTS, default="files",
+                   help="one file per level (default), or one file where each mesh node lists its levels "
+                        "<node>_LOD1, _LOD2, ... in the MSFT_lod extension (level 0 keeps the names)")
+    p.add_argument("--naming", choices=known.NAMINGS, default="plain",
+                   help="node and mesh names for an engine's importer: unity (_LOD0.._LODn on every level, "
+                        "LOD Group), unreal (LOD0 keeps its names, _LOD1.. for the others), godot (_LOD0.._LODn "
+                        "and visibility ranges in the node extras), plain (default); see the README")
+    p.add_argument("--screen-coverage", type=_typed(known.check_coverage), metavar="C0,C1,...",
+                   help="--layout single: MSFT_screencoverage, the screen height fraction below which each level "
+                        "hands over to the next, finest first (default: the square root of each next level's "
+                        "triangle ratio, halved; the last value culls)")

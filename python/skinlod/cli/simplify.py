@@ -2,19 +2,22 @@
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import time
 from pathlib import Path
 from typing import Sequence
 
+from skinlod.batch.levels import level_list
+from skinlod.error_budget import simplify_within_error
 from skinlod.errors import InputError
 from skinlod.io import read_gltf, write_gltf
 from skinlod.io.conformance import REPAIRED, unrepaired_problems
 from skinlod.notes import note_lines
 from skinlod.pipeline import simplify_asset
 
-from .options import PROG, add_simplify_options, positive_int, ratio_list, ratio_value
-from .output import say, warning
+from .options import add_level_options, add_simplify_options, positive_int, ratio_value
+from .output import PROG, say, warning
 from .paths import check_io_paths, guard_for, lod_paths
 from .progress import ProgressBar
 
@@ -84,11 +87,7 @@ def add_parsers(sub) -> None:
     p.add_argument("input", type=Path, help="input .glb or .gltf")
     p.add_argument("-o", "--output", type=Path, required=True,
                    help="output path; with --layout files, LOD i is written to <stem>_LOD<i><suffix>")
-    p.add_argument("--ratios", type=ratio_list, default=[0.5, 0.25, 0.1, 0.05], metavar="R1,R2,...",
-                   help="triangle ratios of LOD1, LOD2, ... (default 0.5,0.25,0.1,0.05)")
-    p.add_argument("--layout", choices=["files", "single"], default="files",
-                   help="one file per level (default), or one file where each mesh node lists its levels "
-                        "<node>_LOD1, _LOD2, ... in the MSFT_lod extension (level 0 keeps the names)")
+    add_level_options(p)
     p.add_argument("--no-lod-animations", action="store_true",
                    help="with --layout files: leave the animations out of LOD1..n (LOD0 keeps them), for engines "
                         "that drive every level with one skeleton's clips")
@@ -113,10 +112,10 @@ def run_simplify(args) -> int:
 
 def run_lod(args) -> int:
     _check_attribute_options(args)
-    levels = list(args.ratios)
-    if not levels:
-        args.parser.error("--ratios needs at least one ratio")
-    if levels[0] != 1.0:
+    if args.screen_coverage is not None and args.layout != "single":
+        args.parser.error("--screen-coverage is for --layout single (MSFT_screencoverage)")
+    levels = list(args.targets or args.ratios)  # targets: counted against the whole file on reading it
+    if args.targets or levels[0] != 1.0:
         levels = [1.0] + levels
     paths = [args.output] if args.layout == "single" else lod_paths(args.output, len(levels))
     return write_levels(args, levels, paths, args.layout)
@@ -183,8 +182,13 @@ def write_levels(args, ratios: list[float | int], paths: list[Path], layout: str
         more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
         raise InputError(f"{args.input}: {problems[0]}{more}; refused (--strict)")
     bar = ProgressBar(not args.quiet)
+    if getattr(args, "targets", None):
+        ratios = level_list(asset, {"targets": args.targets, "skinned_only": args.skinned_only})
+    simplify = simplify_asset
+    if getattr(args, "max_error", None) is not None:
+        simplify = functools.partial(simplify_within_error, max_error=args.max_error)
     try:
-        run = simplify_asset(asset, ratios, poses=args.poses, method=args.method,
+        run = simplify(asset, ratios, poses=args.poses, method=args.method,
                              max_influences=args.max_influences, skinned_only=args.skinned_only, progress=bar,
                              seams=not args.ignore_seams, normal_crease_deg=args.crease_angle,
                              importance=args.importance, lock_joints=args.lock_joints,
@@ -200,15 +204,18 @@ def write_levels(args, ratios: list[float | int], paths: list[Path], layout: str
     t0 = time.perf_counter()
     replacements = run.replacements()
     written: list[str] = []
+    naming = getattr(args, "naming", "plain")
     if layout == "single":
         written += write_gltf(asset, paths[0], replacements, layout="lod_siblings", weights_type=args.weights_type,
-                              normals=run.writer_normals(), normal_weighting="angle", guard=guard)
+                              normals=run.writer_normals(), normal_weighting="angle", guard=guard, naming=naming,
+                              screen_coverage=args.screen_coverage)
     else:
         for i, path in enumerate(paths):
             written += write_gltf(asset, path, {k: [v[i]] for k, v in replacements.items()}, layout="replace",
                                   weights_type=args.weights_type, normals=run.writer_normals(),
                                   normal_weighting="angle", guard=guard,
-                                  animations=i == 0 or not getattr(args, "no_lod_animations", False))
+                                  animations=i == 0 or not getattr(args, "no_lod_animations", False),
+                                  naming=naming, level=i)
     run.seconds["write"] = time.perf_counter() - t0
     # Repairs of the input are the same in every file written: reported once each.
     run.report += list(dict.fromkeys(line for line in written if line.startswith(REPAIRED)))

@@ -23,7 +23,8 @@ WEIGHT_SUM_TOLERANCE = 1e-4
 WEIGHT_CONFLICT_TOLERANCE = 1e-6
 
 
-def read_gltf(path: str | Path, *, rigid: bool = True, allowed_roots: Iterable[str | Path] = ()) -> Asset:
+def read_gltf(path: str | Path, *, rigid: bool = True, allowed_roots: Iterable[str | Path] = (),
+              require_skin: bool = True) -> Asset:
     """Read a skinned ``.glb`` / ``.gltf`` file (never modified).
 
     External buffer and image URIs are read only inside the file's folder, or inside ``allowed_roots``
@@ -35,10 +36,11 @@ def read_gltf(path: str | Path, *, rigid: bool = True, allowed_roots: Iterable[s
     ``asset.rigid_meshes`` also holds every triangle mesh instanced only by nodes without a skin (as
     one-bone records, ``skin_index=None``); a rigid mesh that cannot be read is left out with a note in
     ``asset.report`` (the writer then copies it unchanged). Raises :class:`skinlod.errors.InputError`
-    naming the file / mesh / primitive / accessor on bad input.
+    naming the file / mesh / primitive / accessor on bad input. ``require_skin=False`` also accepts a
+    file of rigid meshes only (a prop in an asset library): ``asset.meshes`` is then empty.
     """
     try:
-        return _read(path, rigid, allowed_roots)
+        return _read(path, rigid, allowed_roots, require_skin)
     except InputError:
         raise
     except MemoryError:
@@ -48,7 +50,7 @@ def read_gltf(path: str | Path, *, rigid: bool = True, allowed_roots: Iterable[s
         raise InputError(f"{path}: malformed glTF ({type(exc).__name__}: {exc})") from exc
 
 
-def _read(path: str | Path, rigid: bool, allowed_roots: Iterable[str | Path]) -> Asset:
+def _read(path: str | Path, rigid: bool, allowed_roots: Iterable[str | Path], require_skin: bool = True) -> Asset:
     source = load_source(path, allowed_roots)
     check_no_compression(source)
     gltf = source.gltf
@@ -71,7 +73,7 @@ def _read(path: str | Path, rigid: bool, allowed_roots: Iterable[str | Path]) ->
             raise InputError(f"{file_name}: node {node_index} refers to skin {skin_index!r}, "
                              f"but the file has {len(skins)} skins")
         users.setdefault(mesh_index, []).append((node_index, skin_index))
-    if not users:
+    if not users and require_skin:
         raise InputError(f"{file_name}: no skinned mesh (no node has both a mesh and a skin); "
                          "skinlod simplifies skinned characters")
 
@@ -90,12 +92,14 @@ def _read(path: str | Path, rigid: bool, allowed_roots: Iterable[str | Path]) ->
         if other_skins:
             mesh.report.append(f"mesh is also instanced with skin(s) {other_skins}; posed with skin {skin_index}")
         skinned.append(mesh)
-    if not skinned:
+    if not skinned and users:
         raise InputError(f"{file_name}: no skinned triangle mesh (skinned meshes have only points/lines)")
     used_skins = {m.skin_index for m in skinned}
     skeletons = {k: v for k, v in skeletons.items() if k in used_skins}
     animations = [read_animation(source, i) for i in range(len(gltf.get("animations", [])))]
-    rigid_meshes = _read_rigid_meshes(source, users, asset_report) if rigid else []
+    rigid_meshes = _read_rigid_meshes(source, users, asset_report) if rigid or not users else []
+    if not skinned and not rigid_meshes:
+        raise InputError(f"{file_name}: no triangle mesh to simplify")
     return Asset(path=source.path, source=source, meshes=skinned, skeletons=skeletons,
                  animations=animations, report=asset_report, rigid_meshes=rigid_meshes)
 

@@ -18,11 +18,14 @@ from skinlod.files import FileGuard
 from skinlod.rows import row_keys
 
 from ._container import COMPRESSION_EXTENSIONS
-from .accessors import COMPONENT_DTYPES, FLOAT, UNSIGNED_BYTE, UNSIGNED_INT, UNSIGNED_SHORT
+from .accessors import FLOAT, UNSIGNED_INT, UNSIGNED_SHORT
 from .buffers import (ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, BufferBuilder, compact, embed_images, glb_bytes, rebuild_buffer,
                       target_accessors)
 from .conformance import REPAIRED, repair_bounds, repair_document
+from .encoding import encode_components, encode_skin_sets, quantize_weights  # noqa: F401 (quantize_weights: API)
 from .model import Asset, MeshGeometry, SkinnedMesh
+from .lod_scene import bind_rigid_levels, move_lods_to_their_scene
+from .naming import IN_SCENE, NAMINGS, arrange_single, rename_level
 from .reader import compact_influences
 from .resources import encode_uri
 from .shading import face_corner_normals, rebuilt_tangents, recomputed_normals  # noqa: F401 (recomputed_normals: part of the writer's API)
@@ -38,7 +41,8 @@ def write_gltf(asset: Asset, out_path: str | Path,
                layout: str = "replace", weights_type: str = "float",
                normals: str | Mapping[int, str] = "recompute",
                normal_weighting: str = "area", animations: bool = True,
-               guard: FileGuard | None = None) -> list[str]:
+               guard: FileGuard | None = None, naming: str = "plain", level: int = 0,
+               screen_coverage: Sequence[float] | None = None) -> list[str]:
     """Write ``asset`` to ``out_path`` (``.glb`` embeds everything; ``.gltf`` writes a sibling ``.bin``).
 
     ``replacements`` maps a skinned or rigid mesh's ``mesh_index`` (see :attr:`Asset.rigid_meshes`) to one
@@ -47,7 +51,8 @@ def write_gltf(asset: Asset, out_path: str | Path,
     writes level 0 there too (names unchanged) and adds, for each level i >= 1, a mesh ``<name>_LOD<i>``
     instanced by a node ``<node>_LOD<i>`` (same skin and transform) that the original node lists in its
     ``MSFT_lod`` extension (finest first): viewers without the extension draw level 0 only, and an
-    engine's importer finds the levels there (no screen-coverage hints are written).
+    engine's importer finds the levels there, with MSFT_screencoverage (``screen_coverage`` or the default
+    rule) in the node's extras. ``naming``, ``level`` (of a ``"replace"`` file): see :mod:`skinlod.io.naming`.
     ``weights_type``: float32, or normalized u8/u16 whose rows sum exactly to 255/65535.
     ``normals``: "recompute" (area-weighted over the new geometry, hard edges kept; TANGENT, where a
     primitive had it, rebuilt from the new normals and the normal texture's UVs in the MikkTSpace
@@ -63,6 +68,8 @@ def write_gltf(asset: Asset, out_path: str | Path,
     """
     if layout not in LAYOUTS:
         raise InputError(f"layout must be one of {LAYOUTS}, not {layout!r}")
+    if naming not in NAMINGS:
+        raise InputError(f"naming must be one of {NAMINGS}, not {naming!r}")
     if weights_type not in WEIGHT_TYPES:
         raise InputError(f"weights_type must be one of {WEIGHT_TYPES}, not {weights_type!r}")
     for mode in (normals.values() if isinstance(normals, Mapping) else [normals]):
@@ -86,6 +93,9 @@ def write_gltf(asset: Asset, out_path: str | Path,
     doc = copy.deepcopy(source.gltf)
     builder = BufferBuilder(doc, buffer_index=len(source.buffers))
     report: list[str] = repair_document(doc, source, builder.add)
+    chains: dict[int, list[int]] = {}  # level-0 node -> its LOD nodes (lod_siblings)
+    face_counts: dict[int, list[int]] = {}
+    bindings: dict[int, tuple] = {}  # level-0 node of a rigid part on a joint -> (skin, joint slot)
 
     for mesh_index, levels in levels_by_mesh.items():
         mesh = asset.mesh(mesh_index)
@@ -93,21 +103,31 @@ def write_gltf(asset: Asset, out_path: str | Path,
             report.append(f"mesh {mesh.name!r}: layout 'replace' writes level 0 only; {len(levels) - 1} "
                           "other level(s) ignored")
         mode = normals.get(mesh_index, "recompute") if isinstance(normals, Mapping) else normals
+        if layout == "lod_siblings" and naming not in IN_SCENE:  # a part on a joint: levels skinned to it
+            levels = bind_rigid_levels(asset, doc, mesh, levels, bindings)
         built = [_build_primitives(asset, mesh, geometry, level, builder, weights_type, mode, normal_weighting,
                                    report)
                  for level, geometry in enumerate(levels[:1] if layout == "replace" else levels)]
         original_primitives = doc["meshes"][mesh_index]["primitives"]
-        for level, primitives in enumerate(built):
+        for i, primitives in enumerate(built):
             merged = _merge_primitives(original_primitives, primitives, mesh)
-            if level == 0:
+            if i == 0:
                 doc["meshes"][mesh_index]["primitives"] = merged
             else:
-                _add_lod_sibling(doc, mesh, level, merged)
+                for node_index, lod_index in _add_lod_sibling(doc, mesh, i, merged):
+                    chains.setdefault(node_index, []).append(lod_index)
+                    face_counts[node_index] = [len(g.faces) for g in levels]
+        if layout == "replace" and naming != "plain":
+            rename_level(doc, mesh_index, mesh.node_indices, level, naming)
         report.append(f"mesh {mesh.name!r}: wrote " + ", ".join(
             f"level {i} {len(g.faces)} triangles" for i, g in enumerate(levels[:len(built)])))
 
     if not animations and doc.pop("animations", None):
         report.append("animations left out")
+    if chains:
+        arrange_single(doc, chains, face_counts, naming, screen_coverage, list(levels_by_mesh))
+        if naming not in IN_SCENE:
+            move_lods_to_their_scene(doc, builder, chains, bindings)
     report.extend(repair_bounds(doc, source))
     report.extend(embed_images(doc, source, builder, embed_data_uris=suffix == ".glb"))
     compact(doc, source.gltf)
@@ -232,29 +252,6 @@ def _checked_corner_values(mesh: SkinnedMesh, geometry: MeshGeometry, m: int, wh
 
 # ---------------------------------------------------------------------------------------------- geometry
 
-def quantize_weights(weights: np.ndarray, total: int) -> np.ndarray:
-    """(n,q) rows summing to 1 -> (n,q) int64 rows summing exactly to ``total`` (largest remainder)."""
-    scaled = weights * total
-    base = np.floor(scaled).astype(np.int64)
-    deficit = total - base.sum(axis=1)
-    remainder = scaled - base
-    order = np.argsort(-remainder, axis=1, kind="stable")
-    rank = np.empty_like(order)
-    np.put_along_axis(rank, order, np.arange(weights.shape[1])[None, :].repeat(len(weights), 0), axis=1)
-    return base + (rank < deficit[:, None])
-
-
-def encode_components(values: np.ndarray, component_type: int, normalized: bool) -> np.ndarray:
-    """Float values (count,c) -> array of ``component_type`` (the inverse of the reader's decoding)."""
-    if component_type == FLOAT:
-        return values.astype(np.float32)
-    dtype = COMPONENT_DTYPES[component_type]
-    info = np.iinfo(dtype)
-    scaled = values * (info.max if normalized else 1.0)
-    low = -info.max if normalized and info.min < 0 else info.min  # normalized signed: -max..max
-    return np.clip(np.rint(scaled), low, info.max).astype(dtype)
-
-
 def _normal_texcoord(doc: dict, primitive: dict) -> str:
     """The TEXCOORD_n set the primitive's normal texture reads (``normalTexture.texCoord``, default 0)."""
     material = primitive.get("material")
@@ -305,7 +302,7 @@ def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
             report.append(f"mesh {mesh.name!r}: dropped TANGENT of primitive(s) {dropped} (normals were recomputed, "
                           "so the stored tangent frames no longer match, and the primitive has no UVs to rebuild "
                           "them from; renderers derive tangents, e.g. MikkTSpace)")
-    weight_columns = _encode_weights(joints, weights, weights_type, asset.skeletons[mesh.skin_index].bone_count) \
+    weight_columns = encode_skin_sets(joints, weights, weights_type, asset.skeletons[mesh.skin_index].bone_count) \
         if mesh.is_skinned else []
     filled_missing = 0
     orphans: set[str] = set()
@@ -414,30 +411,6 @@ def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
     return out
 
 
-def _encode_weights(joints: np.ndarray, weights: np.ndarray, weights_type: str,
-                    bone_count: int) -> list[tuple[np.ndarray, np.ndarray, int, int]]:
-    """(joints, weights, weight componentType, joint componentType) per JOINTS_i/WEIGHTS_i set."""
-    if weights_type == "float":
-        values, weight_ctype = weights.astype(np.float32), FLOAT
-    else:
-        total = 255 if weights_type == "u8" else 65535
-        quantized = quantize_weights(weights, total)
-        values = quantized.astype(np.uint8 if total == 255 else np.uint16)
-        weight_ctype = UNSIGNED_BYTE if total == 255 else UNSIGNED_SHORT
-    joints = np.where(values > 0, joints, 0)  # unused slots point at joint 0
-    used = max(int((values > 0).sum(axis=1).max(initial=1)), 1)
-    # Quantization can zero a small weight; compaction already sorted rows by decreasing weight.
-    width = -(-used // 4) * 4
-    pad = width - joints.shape[1]
-    if pad > 0:
-        joints = np.pad(joints, ((0, 0), (0, pad)))
-        values = np.pad(values, ((0, 0), (0, pad)))
-    joints, values = joints[:, :width], values[:, :width]
-    joint_dtype, joint_ctype = (np.uint8, UNSIGNED_BYTE) if bone_count <= 256 else (np.uint16, UNSIGNED_SHORT)
-    joints = joints.astype(joint_dtype)
-    return [(joints[:, i:i + 4], values[:, i:i + 4], weight_ctype, joint_ctype) for i in range(0, width, 4)]
-
-
 def _merge_primitives(original: list[dict], rebuilt: dict[int, dict], mesh: SkinnedMesh) -> list[dict]:
     """Original primitive order: triangle primitives replaced (or dropped when empty), others kept."""
     merged = []
@@ -449,8 +422,9 @@ def _merge_primitives(original: list[dict], rebuilt: dict[int, dict], mesh: Skin
     return merged
 
 
-def _add_lod_sibling(doc: dict, mesh: SkinnedMesh, level: int, primitives: list[dict]) -> None:
-    """A new mesh ``<name>_LOD<level>`` and, per instancing node, an MSFT_lod node using it."""
+def _add_lod_sibling(doc: dict, mesh: SkinnedMesh, level: int, primitives: list[dict]) -> list[tuple[int, int]]:
+    """A new mesh ``<name>_LOD<level>`` and, per instancing node, an MSFT_lod node using it; returns
+    (node, its new LOD node) pairs."""
     source_mesh = doc["meshes"][mesh.mesh_index]
     new_mesh: dict = {"name": f"{mesh.name}_LOD{level}", "primitives": primitives}
     for key in ("weights", "extras"):
@@ -459,6 +433,7 @@ def _add_lod_sibling(doc: dict, mesh: SkinnedMesh, level: int, primitives: list[
     doc["meshes"].append(new_mesh)
     new_mesh_index = len(doc["meshes"]) - 1
     nodes = doc["nodes"]
+    added = []
     for node_index in mesh.node_indices:
         node = nodes[node_index]
         base = node.get("name") or f"node{node_index}"
@@ -490,3 +465,5 @@ def _add_lod_sibling(doc: dict, mesh: SkinnedMesh, level: int, primitives: list[
             for channel in extra:
                 channel["target"]["node"] = sibling_index
             animation.get("channels", []).extend(extra)
+        added.append((node_index, sibling_index))
+    return added
