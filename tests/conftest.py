@@ -29,3 +29,19 @@ def shared_data() -> Path:
     if not folder.is_dir():
         pytest.skip(f"third-party data folder not available: {folder} (set SKINLOD_DATA)")
     return folder
+
+
+# Screenshots the browser tests keep for a person to look at (one per test file), listed at the end of the run.
+KEPT_SCREENSHOTS: list[Path] = []
+
+
+@pytest.fixture(scope="session")
+def screenshot_dir(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.getbasetemp() / "screenshots"
+    folder.mkdir(exist_ok=True)
+    return folder
+
+
+def pytest_terminal_summary(terminalreporter):
+    for path in KEPT_SCREENSHOTS:
+        terminalreporter.write_line(f"screenshot kept: {path}")

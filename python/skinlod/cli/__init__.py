@@ -1,4 +1,4 @@
-"""The ``skinlod`` command line: simplify, lod, inspect, evaluate, demo.
+"""The ``skinlod`` command line: simplify, lod, inspect, evaluate, view, demo.
 
 One module per command (or pair of commands sharing their options): each has ``add_parser(sub)`` (or
 ``add_parsers``), which registers its subcommand and sets ``run``, the function that does the work and
@@ -16,7 +16,7 @@ from typing import Sequence
 from skinlod import __version__
 from skinlod.errors import InputError, SkinlodError
 
-from . import demo, evaluate, inspect, simplify
+from . import demo, evaluate, inspect, simplify, view
 from .options import PROG, Parser
 
 
@@ -33,6 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     simplify.add_parsers(sub)
     inspect.add_parser(sub)
     evaluate.add_parser(sub)
+    view.add_parser(sub)
     demo.add_parser(sub)
     return parser
 

@@ -15,6 +15,7 @@ from .options import PROG, add_simplify_options, positive_int, ratio_list, ratio
 from skinlod.notes import note_lines
 from .paths import check_io_paths, lod_paths, same_file
 from .progress import ProgressBar
+from .view import add_report_option, check_report_path, lod_report
 
 EPILOG_SIMPLIFY = """\
 examples:
@@ -90,6 +91,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--no-lod-animations", action="store_true",
                    help="with --layout files: leave the animations out of LOD1..n (LOD0 keeps them), for engines "
                         "that drive every level with one skeleton's clips")
+    add_report_option(p)
     add_simplify_options(p)
     p.set_defaults(run=run_lod)
 
@@ -117,6 +119,7 @@ def run_lod(args) -> int:
     if levels[0] != 1.0:
         levels = [1.0] + levels
     paths = [args.output] if args.layout == "single" else lod_paths(args.output, len(levels))
+    check_report_path(args.report)
     return write_levels(args, levels, paths, args.layout)
 
 
@@ -203,6 +206,8 @@ def write_levels(args, ratios: list[float | int], paths: list[Path], layout: str
     run.seconds["write"] = time.perf_counter() - t0
     labels = paths if layout != "single" else [f"{paths[0]} LOD{i}" for i in range(len(run.ratios))]
     _print_report(run, labels, args.quiet, args.verbose)
+    if getattr(args, "report", None) is not None:
+        lod_report(args, asset, run, paths, layout)
     if args.timings_json is not None:
         args.timings_json.parent.mkdir(parents=True, exist_ok=True)
         args.timings_json.write_text(json.dumps(_timings(args, run, paths, layout), indent=2) + "\n")

@@ -1,0 +1,82 @@
+"""``skinlod view`` and ``lod --report``: one self-contained HTML page of the levels animating."""
+from __future__ import annotations
+
+import argparse
+import tempfile
+from pathlib import Path
+
+from skinlod.errors import InputError
+from skinlod.io import write_gltf
+from skinlod.report import write_report
+
+from .progress import ProgressBar
+
+EPILOG_VIEW = """\
+examples:
+  skinlod view CesiumMan.glb out/CesiumMan_LOD1.glb out/CesiumMan_LOD2.glb -o CesiumMan.html
+  skinlod lod Fox.glb -o out/Fox.glb --ratios 0.5,0.25,0.1 --report out/Fox.html   # the same page, from lod
+
+The page is one file that opens from disk with no server and no network: three.js and the models are
+inside it. It plays the file's clips on the original and every level in sync (clip chooser, scrubber,
+orbit, wireframe and texture toggles; a file without animation plays seeded random poses), colours
+each level by its distance to the deformed original in the current pose (one legend per page, in % of
+the bounding-box diagonal; rigid parts grey), and shows the levels' table (held-out RMS and max as
+'skinlod evaluate' measures them) and plots of error against triangles and over the clip's time
+(click a level's worst frame to go there). An original over 100,000 triangles is drawn decimated, and
+the page says so; only the levels named are embedded.
+
+three.js is not part of skinlod; it is looked up in $SKINLOD_THREE (three's npm package folder), a
+skinlod checkout's tools/node_modules/three, node_modules/three above the working folder, then the
+global npm folder ('npm install -g three').
+"""
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("view", help="write one HTML page: the original and its levels animating side by side",
+                       formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG_VIEW)
+    p.add_argument("original", type=Path, help="the input file the levels were made from")
+    p.add_argument("levels", type=Path, nargs="*", help="level files, finest first (each is embedded, nothing else)")
+    p.add_argument("-o", "--output", type=Path, required=True, help="the .html to write")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no summary")
+    p.set_defaults(run=run_view)
+
+
+def add_report_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--report", type=Path, metavar="HTML",
+                   help="also write a self-contained HTML page of the levels animating (see 'skinlod view --help')")
+
+
+def check_report_path(path: Path | None) -> None:
+    if path is not None and path.suffix.lower() not in (".html", ".htm"):
+        raise InputError(f"{path}: the report must end in .html")
+
+
+def report(original: Path, levels: list[Path], out: Path, quiet: bool, **options) -> None:
+    bar = ProgressBar(not quiet)
+    try:
+        info = write_report(original, levels, out, progress=bar, **options)
+    finally:
+        bar.done()
+    if not quiet:
+        parts = ", ".join(f"{k} {v / 1e6:.2f} MB" for k, v in info.sizes.items())
+        print(f"wrote {out}: {info.bytes / 1e6:.2f} MB ({parts}) in {info.seconds:.1f} s")
+
+
+def lod_report(args, asset, run, paths: list[Path], layout: str) -> None:
+    """lod's --report: levels 1.. (level 0 is the input with the influence cap, the page's original)."""
+    made = sum(v for k, v in run.seconds.items() if k in ("poses", "decimate"))
+    with tempfile.TemporaryDirectory(prefix="skinlod-lod-") as scratch:
+        levels = paths[1:]
+        if layout == "single":  # the page embeds one file per level
+            replacements = run.replacements()
+            levels = [Path(scratch) / f"{args.input.stem}_LOD{i}.glb" for i in range(1, len(run.ratios))]
+            for i, path in enumerate(levels, start=1):
+                write_gltf(asset, path, {k: [v[i]] for k, v in replacements.items()}, layout="replace",
+                           weights_type=args.weights_type, normals=args.normals, normal_weighting="angle")
+        report(args.input, levels, args.report, args.quiet, seconds=[made] * len(levels),
+               notes=[f"One decimation run made every level: its {made:.2f} s are each level's seconds."])
+
+
+def run_view(args) -> int:
+    report(args.original, list(args.levels), args.output, args.quiet)
+    return 0

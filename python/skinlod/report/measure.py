@@ -1,0 +1,181 @@
+"""What the report shows, measured in Python: the levels' table, the clips' frames, per-vertex error of
+each level in every measured frame (for the page's colouring) and the two-sided error over time.
+
+Distances are in percent of each original mesh's rest bounding-box diagonal, as in
+:mod:`skinlod.evaluate`. Levels are matched to the original's skinned meshes by name (``<name>`` or
+``<name>_LOD<i>``, or the only mesh) and rigged to its skeleton by joint names.
+"""
+from __future__ import annotations
+
+import os
+import re
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from skinlod import _core
+from skinlod.errors import InputError
+from skinlod.evaluate import pose_errors, skin
+from skinlod.io import Asset, SkinnedMesh
+
+__all__ = ["Clip", "LevelRow", "MeshErrors", "level_row", "clip_frames", "matched_meshes", "frame_errors",
+           "FRAMES_PER_SECOND", "MAX_FRAMES", "TIME_PLOT_SAMPLES"]
+
+# Error frames per second of clip, and at most this many over all clips (long or many clips get fewer
+# per second): the page interpolates between them, colours do not need the file's key rate.
+FRAMES_PER_SECOND = 20.0
+MAX_FRAMES = 400
+# The error-over-time plot measures a subset of those frames two-sided (evaluate's metric), at most
+# this many over all clips and at least PLOT_MIN_FRAMES per clip, with this many area samples per
+# surface and frame (evaluate's default is 10,000 for the table; 2,000 keeps the per-frame RMS within
+# about 1.5 % and costs a fifth).
+PLOT_FRAMES = 120
+PLOT_MIN_FRAMES = 6
+PLOT_FRAMES_PER_SECOND = 10.0
+TIME_PLOT_SAMPLES = 2_000
+
+
+@dataclass
+class Clip:
+    """One clip of the original as the page plays it; ``times`` (s, glTF clip time) are its measured frames."""
+
+    index: int
+    name: str
+    start: float
+    end: float
+    times: np.ndarray  # (K,) float64
+    plot: np.ndarray   # (k,) int64: the frames (indices into times) of the error-over-time plot
+
+
+@dataclass
+class LevelRow:
+    """One row of the levels table."""
+
+    label: str
+    file: str
+    triangles: int
+    vertices: int
+    joints: int        # joints with a non-zero weight somewhere (over all skins)
+    influences: int    # most non-zero weights on one vertex
+    heldout_rms: float | None = None   # mean over held-out poses of the RMS, % of the diagonal (worst mesh)
+    heldout_max: float | None = None   # largest max over held-out poses, % of the diagonal (worst mesh)
+    seconds: float | None = None
+
+
+@dataclass
+class MeshErrors:
+    """A level's skinned mesh against the original's, in every measured frame."""
+
+    mesh_index: int                   # glTF mesh index in the LEVEL's file
+    vertex_percent: np.ndarray        # (F, n) float32: each welded vertex's distance to the deformed original
+    wedge_vertex: np.ndarray          # (w,) int64: stored vertex (primitives in order) -> welded vertex
+    primitives: dict[int, tuple[int, int]]  # glTF primitive index -> (offset, count) in wedge_vertex
+    rms: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (sum of k,) two-sided RMS per plot frame
+    max: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (sum of k,) two-sided max per plot frame
+
+
+def level_row(label: str, file: str, asset: Asset) -> LevelRow:
+    """Triangles, vertices, joints used and most influences of every triangle mesh in ``asset``."""
+    meshes = asset.all_meshes
+    joints_used: set[tuple[int, int]] = set()
+    influences = 0
+    for mesh in asset.meshes:
+        live = mesh.weights > 0
+        joints_used.update((mesh.skin_index, int(j)) for j in np.unique(mesh.joints[live]))
+        if len(live):
+            influences = max(influences, int(live.sum(axis=1).max()))
+    return LevelRow(label=label, file=file, triangles=int(sum(len(m.faces) for m in meshes)),
+                    vertices=int(sum(len(m.vertices) for m in meshes)), joints=len(joints_used),
+                    influences=influences)
+
+
+def clip_frames(asset: Asset, frames_per_second: float = FRAMES_PER_SECOND, max_frames: int = MAX_FRAMES) -> list[Clip]:
+    """The original's clips with measured frame times, uniform in each clip."""
+    clips = [c for c in asset.animations if c.channels]
+    total = sum(max(c.duration, 0.0) for c in clips)
+    rate = min(frames_per_second, max(max_frames - 2 * len(clips), len(clips)) / total) if total > 0 else 0.0
+    plot_rate = min(PLOT_FRAMES_PER_SECOND, max(PLOT_FRAMES - PLOT_MIN_FRAMES * len(clips), 0) / total) if total > 0 else 0.0
+    out = []
+    for clip in clips:
+        count = max(2, int(round(clip.duration * rate)) + 1) if clip.duration > 0 else 1
+        shown = min(count, PLOT_MIN_FRAMES + int(round(clip.duration * plot_rate)))
+        out.append(Clip(index=clip.index, name=clip.name or f"clip {clip.index}", start=float(clip.start),
+                        end=float(clip.end), times=np.linspace(clip.start, clip.end, count),
+                        plot=np.unique(np.rint(np.linspace(0, count - 1, shown)).astype(np.int64))))
+    return out
+
+
+def matched_meshes(original: SkinnedMesh, level: Asset) -> list[SkinnedMesh]:
+    """The level's skinned meshes standing for ``original`` (same name, ``<name>_LOD<i>``, or the only one)."""
+    same = [m for m in level.meshes if m.name == original.name]
+    lods = [m for m in level.meshes if re.fullmatch(re.escape(original.name) + r"_LOD\d+", m.name or "")]
+    return (same + lods) or ([level.meshes[0]] if len(level.meshes) == 1 else [])
+
+
+def _remapped_joints(original_asset: Asset, original: SkinnedMesh, level_asset: Asset, mesh: SkinnedMesh) -> np.ndarray:
+    names = original_asset.skeletons[original.skin_index].joint_names
+    theirs = level_asset.skeletons[mesh.skin_index].joint_names
+    if sorted(theirs) != sorted(names):
+        raise InputError(f"{level_asset.path.name}: mesh '{mesh.name}' is skinned to a different skeleton than "
+                         f"'{original.name}' in {original_asset.path.name}")
+    index = {n: i for i, n in enumerate(names)}
+    return np.array([index[n] for n in theirs], dtype=np.int64)[mesh.joints]
+
+
+def _diagonal(mesh: SkinnedMesh, rest: np.ndarray) -> float:
+    used = np.unique(mesh.faces)
+    posed = skin(mesh.vertices, mesh.joints, mesh.weights, rest[None])[0][used]
+    diagonal = float(np.linalg.norm(posed.max(axis=0) - posed.min(axis=0)))
+    if not diagonal > 0:
+        raise InputError(f"mesh '{mesh.name}': zero bounding-box diagonal in the rest pose")
+    return diagonal
+
+
+def frame_matrices(asset: Asset, skin_index: int, clips: list[Clip]) -> np.ndarray:
+    """(F, B, 4, 4) skinning matrices at every measured frame of ``clips`` in order; the rest pose alone
+    when there is no clip."""
+    poses = [(clip.index, float(t)) for clip in clips for t in clip.times] or [(None, None)]
+    return asset.bone_matrices_at(skin_index, poses)
+
+
+def frame_errors(original_asset: Asset, levels: list[Asset], clips: list[Clip], *,
+                 time_plot_samples: int = TIME_PLOT_SAMPLES) -> list[list[MeshErrors]]:
+    """Per level, for each of its skinned meshes: every welded vertex's distance to the deformed original
+    in every measured frame, and the two-sided RMS and max in the plot frames
+    (:func:`skinlod.evaluate.pose_errors` with ``time_plot_samples`` samples)."""
+    out: list[list[MeshErrors]] = [[] for _ in levels]
+    plot = np.concatenate([c.plot + offset for c, offset in zip(clips, np.cumsum([0] + [len(c.times) for c in clips]))]) \
+        if clips else np.zeros(1, dtype=np.int64)
+    for original in original_asset.meshes:
+        matrices = frame_matrices(original_asset, original.skin_index, clips)
+        rest = original_asset.bone_matrices(original.skin_index)
+        scale = 100.0 / _diagonal(original, rest)
+        posed_original = skin(original.vertices, original.joints, original.weights, matrices)
+        parts = []  # (level, mesh, joints, posed vertices (F, n, 3))
+        for level_index, level in enumerate(levels):
+            for mesh in matched_meshes(original, level):
+                joints = _remapped_joints(original_asset, original, level, mesh)
+                parts.append((level_index, mesh, joints, skin(mesh.vertices, joints, mesh.weights, matrices)))
+        if not parts:
+            continue
+        sizes = np.cumsum([0] + [len(p[1].vertices) for p in parts])
+        distances = np.empty((len(matrices), sizes[-1]), dtype=np.float32)
+        for f in range(len(matrices)):  # one tree of the deformed original per frame, for every level
+            sq, _, _ = _core.closest_points(posed_original[f], original.faces,
+                                            np.concatenate([p[3][f] for p in parts]))
+            distances[f] = np.sqrt(np.maximum(sq, 0.0)) * scale
+        with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:  # the C++ queries release the GIL
+            plotted = list(pool.map(lambda part: pose_errors(
+                original, (part[1].vertices, part[1].faces, part[2], part[1].weights), matrices[plot],
+                samples_per_pose=time_plot_samples, rest_pose=rest), parts))
+        for i, ((level_index, mesh, joints, _), errors) in enumerate(zip(parts, plotted)):
+            primitives = {}
+            for prim in np.unique(mesh.wedge_primitive):
+                where = np.flatnonzero(mesh.wedge_primitive == prim)
+                primitives[int(prim)] = (int(where[0]), len(where))
+            out[level_index].append(MeshErrors(mesh_index=mesh.mesh_index,
+                                               vertex_percent=distances[:, sizes[i]:sizes[i + 1]],
+                                               wedge_vertex=mesh.wedge_vertex, primitives=primitives,
+                                               rms=errors.rms, max=errors.max))
+    return out
