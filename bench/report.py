@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import statistics
 import subprocess
@@ -35,14 +36,14 @@ DRIVER = REPO / "tools" / "report_browser.mjs"
 def markdown(results: dict) -> str:
     lines = ["# skinlod view: the HTML report", "",
              "`python bench/report.py` (levels from `skinlod lod --ratios 0.5,0.25,0.1`, the page shows the original "
-             "and LOD1-3; Debian Chromium headless with SwiftShader WebGL; a shared 2-core machine, medians).", "",
-             "| file (triangles) | levels | HTML size | three.js / models / errors in it | write (s) | first animated frame (s) | wall to first frame (s) | screenshots |",
-             "|---|---|---:|---|---:|---:|---:|---|"]
+             "and LOD1-3; Debian Chromium headless with SwiftShader WebGL; a shared 2-core machine, medians; 'load' is the 1-minute load average when the page was written, 'CPU' the process's CPU seconds over all threads).", "",
+             "| file (triangles) | levels | HTML size | three.js / models / errors in it | write (s) | write, CPU (s) | load | first animated frame (s) | wall to first frame (s) | screenshots |",
+             "|---|---|---:|---|---:|---:|---:|---:|---:|---|"]
     for name, r in results.items():
         sizes = " / ".join(f"{r['sizes'].get(k, 0) / 1e6:.2f}" for k in ("three.js", "models", "errors"))
         shots = ", ".join(f"`{p}`" for p in r["screenshots"])
         lines.append(f"| {name} ({r['triangles']:,}) | {r['levels']} | {r['html_bytes'] / 1e6:.2f} MB | {sizes} MB | "
-                     f"{r['write_seconds']:.2f} | {r['first_frame_seconds']:.2f} | {r['wall_first_frame_seconds']:.2f} | {shots} |")
+                     f"{r['write_seconds']:.2f} | {r['write_cpu_seconds']:.2f} | {r['load_average']:.1f} | {r['first_frame_seconds']:.2f} | {r['wall_first_frame_seconds']:.2f} | {shots} |")
     return "\n".join(lines) + "\n"
 
 
@@ -67,11 +68,12 @@ def main() -> int:
             assert skinlod(["lod", str(source), "-o", str(out / f"{name}.glb"), "--ratios", args.ratios, "-q"]) == 0
             levels = sorted(out.glob(f"{name}_LOD*.glb"))[1:]
             page = Path(tmp) / f"{name}.html"
-            write_seconds = []
+            write_seconds, write_cpu = [], []
             for _ in range(args.repeat):
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 info = write_report(source, levels, page)
                 write_seconds.append(time.perf_counter() - t0)
+                write_cpu.append(time.process_time() - c0)
             first, wall, result = [], [], {}
             for run in range(args.repeat):
                 proc = subprocess.run(["node", str(DRIVER), str(page), str(Path(tmp) / f"shots_{name}_{run}"), "800"],
@@ -92,6 +94,7 @@ def main() -> int:
                 "file": FILES[name], "triangles": sum(len(m.faces) for m in read_gltf(source).all_meshes),
                 "levels": ", ".join(f"{r.label} {r.triangles:,}" for r in info.rows[1:]),
                 "html_bytes": info.bytes, "sizes": info.sizes, "write_seconds": statistics.median(write_seconds),
+                "write_cpu_seconds": statistics.median(write_cpu), "load_average": os.getloadavg()[0],
                 "first_frame_seconds": statistics.median(first), "wall_first_frame_seconds": statistics.median(wall),
                 "notes": info.notes, "screenshots": kept, "repeat": args.repeat,
             }

@@ -32,7 +32,8 @@ from skinlod.evaluate import evaluate_files
 from skinlod.io import read_gltf, write_gltf
 from skinlod.pipeline import simplify_asset
 
-from .measure import Clip, LevelRow, MeshErrors, clip_frames, frame_errors, level_row
+from .measure import (TEST_CLIP_DEGREES, TEST_CLIP_POSES, TEST_CLIP_SECONDS, Clip, LevelRow, MeshErrors,
+                      clip_frames, frame_errors, level_row, test_pose_clip)
 from .page import Payloads, render_page
 from .three_source import MISSING_HINT, ThreeModules, find_three, three_modules
 
@@ -132,6 +133,27 @@ def _error_entry(errors: MeshErrors, legend: float, payloads: Payloads) -> dict:
             "primitives": {str(p): {"offset": o, "count": c} for p, (o, c) in errors.primitives.items()}}
 
 
+def _joint_nodes(original, asset) -> dict[str, int]:
+    """Original joint node -> the same joint's node in ``asset`` (by joint name), for the test-pose clip."""
+    names: dict[str, int] = {}
+    for skeleton in asset.skeletons.values():
+        names.update(zip(skeleton.joint_names, (int(n) for n in skeleton.joint_nodes)))
+    out = {}
+    for skeleton in original.skeletons.values():
+        for name, node in zip(skeleton.joint_names, skeleton.joint_nodes):
+            if name in names:
+                out[str(int(node))] = names[name]
+    return out
+
+
+def _keys(clip: Clip) -> dict | None:
+    """A made clip's keys for the page: times and, per original joint node, (K, 4) local rotations."""
+    if clip.key_times is None:
+        return None
+    return {"times": clip.key_times.tolist(),
+            "rotations": {str(n): np.round(q, 6).ravel().tolist() for n, q in clip.key_rotations.items()}}
+
+
 def _clip_series(level: list[MeshErrors], clips: list[Clip]) -> list[dict]:
     """Per clip, the level's two-sided RMS and max in each frame (its worst mesh in that clip)."""
     out, offset = [], 0
@@ -215,6 +237,11 @@ def write_report(original_path, level_paths, out_path, *, labels: Sequence[str] 
         notes += [f"{original_path.name}: {line}" for line in original.report]
         rows = [level_row("original", str(original_path), original)]
         clips = clip_frames(original)
+        if not clips and original.skeletons:
+            clips = [test_pose_clip(original)]
+            notes.append(f"{original_path.name} has no animation: the views play {TEST_CLIP_POSES} seeded random poses "
+                         f"(joints rotated up to {TEST_CLIP_DEGREES:g} degrees), {TEST_CLIP_SECONDS:g} s apart, "
+                         "starting and ending in the rest pose.")
         original_bytes, original = _glb_bytes(original, original_path, scratch)
         step("read")
         level_assets = []
@@ -239,7 +266,8 @@ def write_report(original_path, level_paths, out_path, *, labels: Sequence[str] 
             notes.append(original_note)
         step("display copy")
         models = [{"label": "original", "file": original_path.name, "triangles": shown_triangles,
-                   "blob": payloads.add(original_bytes, "models"), "note": original_note}]
+                   "blob": payloads.add(original_bytes, "models"), "note": original_note,
+                   "joint_nodes": _joint_nodes(original, original)}]
         measured = frame_errors(original, [a for _, _, a, _ in level_assets], clips)
         step("error in every frame")
         legend = legend_percent if legend_percent is not None else legend_top(measured)
@@ -247,7 +275,8 @@ def write_report(original_path, level_paths, out_path, *, labels: Sequence[str] 
         series: list[list[dict]] = [[] for _ in clips]
         for index, ((label, path, asset, data_bytes), level) in enumerate(zip(level_assets, measured), start=1):
             models.append({"label": label, "file": path.name, "triangles": rows[index].triangles,
-                           "blob": payloads.add(data_bytes, "models"), "note": None})
+                           "blob": payloads.add(data_bytes, "models"), "note": None,
+                           "joint_nodes": _joint_nodes(original, asset)})
             errors[str(index)] = [_error_entry(m, legend, payloads) for m in level]
             for c, values in enumerate(_clip_series(level, clips)):
                 series[c].append({"model": index, **values})
@@ -255,14 +284,13 @@ def write_report(original_path, level_paths, out_path, *, labels: Sequence[str] 
             notes.append("Rigid (unskinned) parts are not measured: grey in the error colours, left out of the "
                          "table's error, as in skinlod evaluate.")
         if not clips:
-            notes.append(f"{original_path.name} has no animation: every view shows the rest pose, and the error "
-                         "colours are those of the rest pose.")
+            notes.append(f"{original_path.name} has no skin: every view shows the rest pose.")
         offset = 0
         clip_data = []
         for clip in clips:
             clip_data.append({"index": clip.index, "name": clip.name, "start": clip.start, "end": clip.end,
                               "offset": offset, "times": [round(float(t), 5) for t in clip.times],
-                              "plot": clip.plot.tolist()})
+                              "plot": clip.plot.tolist(), "keys": _keys(clip)})
             offset += len(clip.times)
         data = {"generator": f"skinlod {__version__}", "three": three.version, "legend_percent": legend,
                 "models": models, "clips": clip_data, "series": series, "errors": errors,

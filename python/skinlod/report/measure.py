@@ -18,8 +18,10 @@ from skinlod import _core
 from skinlod.errors import InputError
 from skinlod.evaluate import pose_errors, skin
 from skinlod.io import Asset, SkinnedMesh
+from skinlod.io.posing import quaternion_multiply, skin_matrices_with_joint_rotations, slerp
 
-__all__ = ["Clip", "LevelRow", "MeshErrors", "level_row", "clip_frames", "matched_meshes", "frame_errors",
+__all__ = ["Clip", "LevelRow", "MeshErrors", "level_row", "clip_frames", "test_pose_clip", "matched_meshes",
+           "frame_errors",
            "FRAMES_PER_SECOND", "MAX_FRAMES", "TIME_PLOT_SAMPLES"]
 
 # Error frames per second of clip, and at most this many over all clips (long or many clips get fewer
@@ -46,6 +48,11 @@ class Clip:
     end: float
     times: np.ndarray  # (K,) float64
     plot: np.ndarray   # (k,) int64: the frames (indices into times) of the error-over-time plot
+    # A clip the file does not have (test poses for a file without animation): joint node -> (K, 4)
+    # local rotations (rest rotation, then a random one; x, y, z, w) at key_times, slerped in between.
+    key_times: np.ndarray | None = None
+    key_rotations: dict[int, np.ndarray] | None = None
+    key_extra: np.ndarray | None = None  # (K, J, 4) the random rotations alone, joints in key_rotations order
 
 
 @dataclass
@@ -106,6 +113,49 @@ def clip_frames(asset: Asset, frames_per_second: float = FRAMES_PER_SECOND, max_
     return out
 
 
+TEST_CLIP_POSES = 6        # random poses in the clip made for a file without animation (rest at both ends)
+TEST_CLIP_SECONDS = 1.0    # between two of them
+TEST_CLIP_DEGREES = 45.0   # largest random joint rotation, as skinlod's default random poses
+TEST_CLIP_SEED = 1000      # evaluate's held-out random poses use this seed too
+
+
+def test_pose_clip(asset: Asset, poses: int = TEST_CLIP_POSES, seconds: float = TEST_CLIP_SECONDS,
+                   max_angle_deg: float = TEST_CLIP_DEGREES, seed: int = TEST_CLIP_SEED) -> Clip:
+    """A looping clip through ``poses`` seeded random poses of every skin's joints (each rotated by a
+    random axis and an angle up to ``max_angle_deg`` after its rest rotation), starting and ending in
+    the rest pose: what the page plays for a file without animation."""
+    joints = np.unique(np.concatenate([s.joint_nodes for s in asset.skeletons.values()]))
+    rng = np.random.default_rng(seed)
+    axes = rng.normal(size=(poses, len(joints), 3))
+    axes /= np.maximum(np.linalg.norm(axes, axis=-1, keepdims=True), 1e-12)
+    half = np.radians(rng.uniform(0.0, max_angle_deg, size=(poses, len(joints)))) / 2
+    random = np.concatenate([axes * np.sin(half)[..., None], np.cos(half)[..., None]], axis=-1)
+    identity = np.tile([0.0, 0.0, 0.0, 1.0], (1, len(joints), 1))
+    extra = np.concatenate([identity, random, identity])
+    key_times = np.arange(len(extra)) * float(seconds)
+    rest = asset.node_graph.rotation[joints]
+    local = quaternion_multiply(np.broadcast_to(rest, extra.shape), extra)
+    count = max(2, int(round(key_times[-1] * FRAMES_PER_SECOND)) + 1)
+    shown = min(count, PLOT_MIN_FRAMES + int(round(key_times[-1] * PLOT_FRAMES_PER_SECOND)))
+    return Clip(index=-1, name="test poses (the file has no animation)", start=0.0, end=float(key_times[-1]),
+                times=np.linspace(0.0, key_times[-1], count),
+                plot=np.unique(np.rint(np.linspace(0, count - 1, shown)).astype(np.int64)),
+                key_times=key_times, key_rotations={int(j): local[:, i] for i, j in enumerate(joints)},
+                key_extra=extra)
+
+
+def _test_clip_matrices(asset: Asset, skin_index: int, clip: Clip) -> np.ndarray:
+    """(K, B, 4, 4) skinning matrices at ``clip.times``: the key rotations slerped, as three.js does."""
+    spacing = clip.key_times[1] - clip.key_times[0]
+    k = np.minimum((clip.times / spacing).astype(np.int64), len(clip.key_times) - 2)
+    u = clip.times / spacing - k
+    joints = list(clip.key_rotations)
+    columns = [joints.index(int(n)) for n in asset.skeletons[skin_index].joint_nodes]
+    extra = clip.key_extra[:, columns]
+    rotations = slerp(extra[k], extra[k + 1], np.broadcast_to(u[:, None], extra[k].shape[:2]))
+    return skin_matrices_with_joint_rotations(asset, skin_index, rotations)
+
+
 def matched_meshes(original: SkinnedMesh, level: Asset) -> list[SkinnedMesh]:
     """The level's skinned meshes standing for ``original`` (same name, ``<name>_LOD<i>``, or the only one)."""
     same = [m for m in level.meshes if m.name == original.name]
@@ -135,8 +185,11 @@ def _diagonal(mesh: SkinnedMesh, rest: np.ndarray) -> float:
 def frame_matrices(asset: Asset, skin_index: int, clips: list[Clip]) -> np.ndarray:
     """(F, B, 4, 4) skinning matrices at every measured frame of ``clips`` in order; the rest pose alone
     when there is no clip."""
-    poses = [(clip.index, float(t)) for clip in clips for t in clip.times] or [(None, None)]
-    return asset.bone_matrices_at(skin_index, poses)
+    if not clips:
+        return asset.bone_matrices_at(skin_index, [(None, None)])
+    parts = [_test_clip_matrices(asset, skin_index, clip) if clip.key_times is not None
+             else asset.bone_matrices_at(skin_index, [(clip.index, float(t)) for t in clip.times]) for clip in clips]
+    return np.concatenate(parts)
 
 
 def frame_errors(original_asset: Asset, levels: list[Asset], clips: list[Clip], *,

@@ -78,6 +78,17 @@ function errorEntry(modelIndex, meshIndex) {
   return entries.find((e) => e.mesh === meshIndex) || null;
 }
 
+// A clip the file does not have (test poses): quaternion tracks on the joints' nodes, by uuid.
+async function madeClip(gltf, clip, jointNodes) {
+  const tracks = [];
+  for (const [node, values] of Object.entries(clip.keys.rotations)) {
+    if (jointNodes[node] === undefined) continue;
+    const object = await gltf.parser.getDependency('node', jointNodes[node]);
+    tracks.push(new THREE.QuaternionKeyframeTrack(object.uuid + '.quaternion', clip.keys.times, values));
+  }
+  return new THREE.AnimationClip(clip.name, clip.end, tracks);
+}
+
 async function loadModel(info, index) {
   const bytes = await payload(info.blob);
   const gltf = await new GLTFLoader().parseAsync(bytes.buffer, '');
@@ -86,11 +97,13 @@ async function loadModel(info, index) {
   lights(scene);
   scene.add(gltf.scene);
   const mixer = new THREE.AnimationMixer(gltf.scene);
-  const actions = gltf.animations.map((clip) => {
-    const action = mixer.clipAction(clip);
-    action.play();
-    return action;
-  });
+  const actions = [];  // one per data.clips entry
+  for (const clip of data.clips) {
+    let three = clip.keys ? await madeClip(gltf, clip, info.joint_nodes || {}) : gltf.animations[clip.index];
+    const action = three ? mixer.clipAction(three) : null;
+    if (action) action.play();
+    actions.push(action);
+  }
   const meshes = [];
   const maps = new Map();  // error entry -> Uint32Array stored vertex -> measured vertex
   for (const entry of (data.errors[String(index)] || [])) {
@@ -170,6 +183,7 @@ function updateErrorColours() {
 function applyPose() {
   for (const model of models) {
     model.actions.forEach((action, i) => {
+      if (!action) return;
       action.enabled = i === state.clip;
       action.setEffectiveWeight(i === state.clip ? 1 : 0);
       action.time = state.time;
