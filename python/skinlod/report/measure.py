@@ -21,8 +21,7 @@ from skinlod.io import Asset, SkinnedMesh
 from skinlod.io.posing import quaternion_multiply, skin_matrices_with_joint_rotations, slerp
 
 __all__ = ["Clip", "LevelRow", "MeshErrors", "level_row", "clip_frames", "test_pose_clip", "matched_meshes",
-           "frame_errors",
-           "FRAMES_PER_SECOND", "MAX_FRAMES", "TIME_PLOT_SAMPLES"]
+           "frame_plan", "frame_matrices", "frame_errors", "FRAMES_PER_SECOND", "MAX_FRAMES", "TIME_PLOT_SAMPLES"]
 
 # Error frames per second of clip, and at most this many over all clips (long or many clips get fewer
 # per second): the page interpolates between them, colours do not need the file's key rate.
@@ -31,10 +30,12 @@ MAX_FRAMES = 400
 # The error-over-time plot measures a subset of those frames two-sided (evaluate's metric), at most
 # this many over all clips and at least PLOT_MIN_FRAMES per clip, with this many area samples per
 # surface and frame (evaluate's default is 10,000 for the table; 2,000 keeps the per-frame RMS within
-# about 1.5 % and costs a fifth).
-PLOT_FRAMES = 120
+# about 1.5 % and costs a fifth). Big originals get fewer frames (frame_plan).
+PLOT_FRAMES = 60
 PLOT_MIN_FRAMES = 6
 PLOT_FRAMES_PER_SECOND = 10.0
+FRAME_TRIANGLES = 20_000_000
+PLOT_TRIANGLES = 4_000_000
 TIME_PLOT_SAMPLES = 2_000
 
 
@@ -97,19 +98,43 @@ def level_row(label: str, file: str, asset: Asset) -> LevelRow:
                     influences=influences)
 
 
-def clip_frames(asset: Asset, frames_per_second: float = FRAMES_PER_SECOND, max_frames: int = MAX_FRAMES) -> list[Clip]:
-    """The original's clips with measured frame times, uniform in each clip."""
-    clips = [c for c in asset.animations if c.channels]
-    total = sum(max(c.duration, 0.0) for c in clips)
-    rate = min(frames_per_second, max(max_frames - 2 * len(clips), len(clips)) / total) if total > 0 else 0.0
-    plot_rate = min(PLOT_FRAMES_PER_SECOND, max(PLOT_FRAMES - PLOT_MIN_FRAMES * len(clips), 0) / total) if total > 0 else 0.0
+def frame_plan(durations: list[float], triangles: int) -> list[tuple[int, int]]:
+    """Per clip of ``durations`` seconds: (measured frames, plot frames) for an original of ``triangles``
+    skinned triangles. FRAMES_PER_SECOND and PLOT_FRAMES_PER_SECOND, within MAX_FRAMES and PLOT_FRAMES
+    over all clips shared by duration, and fewer on big originals (each frame builds a tree of the
+    deformed original: at most FRAME_TRIANGLES and PLOT_TRIANGLES triangles' worth of them)."""
+    n, total = len(durations), sum(d for d in durations if d > 0)
+    frame_cap = min(MAX_FRAMES, max(4 * n, FRAME_TRIANGLES // max(triangles, 1)))
+    plot_cap = min(PLOT_FRAMES, max(3 * n, PLOT_TRIANGLES // max(triangles, 1)))
     out = []
-    for clip in clips:
-        count = max(2, int(round(clip.duration * rate)) + 1) if clip.duration > 0 else 1
-        shown = min(count, PLOT_MIN_FRAMES + int(round(clip.duration * plot_rate)))
+    for d in durations:
+        if not d > 0:
+            out.append((1, 1))
+            continue
+        share = d / total
+        count = max(2, min(int(round(d * FRAMES_PER_SECOND)) + 1, int(frame_cap * share)))
+        shown = max(2, min(count, int(round(d * PLOT_FRAMES_PER_SECOND)) + 1,
+                           max(int(plot_cap * share), min(PLOT_MIN_FRAMES, plot_cap // n))))
+        out.append((count, shown))
+    return out
+
+
+def _plot_indices(count: int, shown: int) -> np.ndarray:
+    return np.unique(np.rint(np.linspace(0, count - 1, shown)).astype(np.int64))
+
+
+def _skinned_triangles(asset: Asset) -> int:
+    return int(sum(len(m.faces) for m in asset.meshes))
+
+
+def clip_frames(asset: Asset) -> list[Clip]:
+    """The original's clips with measured frame times, uniform in each clip (see :func:`frame_plan`)."""
+    clips = [c for c in asset.animations if c.channels]
+    out = []
+    for clip, (count, shown) in zip(clips, frame_plan([c.duration for c in clips], _skinned_triangles(asset))):
         out.append(Clip(index=clip.index, name=clip.name or f"clip {clip.index}", start=float(clip.start),
                         end=float(clip.end), times=np.linspace(clip.start, clip.end, count),
-                        plot=np.unique(np.rint(np.linspace(0, count - 1, shown)).astype(np.int64))))
+                        plot=_plot_indices(count, shown)))
     return out
 
 
@@ -135,12 +160,10 @@ def test_pose_clip(asset: Asset, poses: int = TEST_CLIP_POSES, seconds: float = 
     key_times = np.arange(len(extra)) * float(seconds)
     rest = asset.node_graph.rotation[joints]
     local = quaternion_multiply(np.broadcast_to(rest, extra.shape), extra)
-    count = max(2, int(round(key_times[-1] * FRAMES_PER_SECOND)) + 1)
-    shown = min(count, PLOT_MIN_FRAMES + int(round(key_times[-1] * PLOT_FRAMES_PER_SECOND)))
+    [(count, shown)] = frame_plan([float(key_times[-1])], _skinned_triangles(asset))
     return Clip(index=-1, name="test poses (the file has no animation)", start=0.0, end=float(key_times[-1]),
                 times=np.linspace(0.0, key_times[-1], count),
-                plot=np.unique(np.rint(np.linspace(0, count - 1, shown)).astype(np.int64)),
-                key_times=key_times, key_rotations={int(j): local[:, i] for i, j in enumerate(joints)},
+                plot=_plot_indices(count, shown), key_times=key_times, key_rotations={int(j): local[:, i] for i, j in enumerate(joints)},
                 key_extra=extra)
 
 
