@@ -17,8 +17,8 @@ from skinlod.errors import InputError
 from skinlod.io import read_gltf
 from skinlod.io.character_export import write_character_glb
 from skinlod.report import three_source, write_report
-from skinlod.io.posing import skin_matrices_with_joint_rotations
-from skinlod.report.measure import MAX_FRAMES, clip_frames, frame_errors, frame_matrices, level_row, test_pose_clip
+from skinlod.io.posing import bone_matrices, skin_matrices_with_joint_rotations
+from skinlod.report.measure import MAX_FRAMES, clip_frames, frame_errors, frame_matrices, level_row, random_pose_clip
 
 REPO = Path(__file__).resolve().parents[1]
 THREE = REPO / "tools" / "node_modules" / "three"
@@ -154,13 +154,13 @@ def test_file_without_animation_plays_seeded_test_poses(tmp_path):
     source = write_character_glb(still, tmp_path / "still.glb")
     original = read_gltf(source)
     assert not original.animations
-    clip = test_pose_clip(original)
+    clip = random_pose_clip(original)
     assert clip.index == -1 and clip.times[0] == 0 and clip.times[-1] == clip.end == clip.key_times[-1]
     matrices = frame_matrices(original, 0, [clip])
     at_keys = np.searchsorted(clip.times, clip.key_times)
     assert np.allclose(clip.times[at_keys], clip.key_times)
     # at its keys the clip is the rest pose (ends) and the seeded rotations applied after the rest rotation
-    assert np.allclose(matrices[at_keys[0]], original.bone_matrices(0), atol=1e-9)
+    assert np.allclose(matrices[at_keys[0]], bone_matrices(original, 0), atol=1e-9)
     assert np.allclose(matrices[at_keys], skin_matrices_with_joint_rotations(original, 0, clip.key_extra), atol=1e-9)
     assert not np.allclose(matrices[at_keys[1]], matrices[at_keys[0]])
     lod = tmp_path / "lod.glb"

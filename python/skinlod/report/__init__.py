@@ -33,7 +33,7 @@ from skinlod.io import read_gltf, write_gltf
 from skinlod.pipeline import simplify_asset
 
 from .measure import (TEST_CLIP_DEGREES, TEST_CLIP_POSES, TEST_CLIP_SECONDS, Clip, LevelRow, MeshErrors,
-                      clip_frames, frame_errors, level_row, test_pose_clip)
+                      clip_frames, frame_errors, level_row, random_pose_clip)
 from .page import Payloads, render_page
 from .three_source import MISSING_HINT, ThreeModules, find_three, three_modules
 
@@ -238,7 +238,7 @@ def write_report(original_path, level_paths, out_path, *, labels: Sequence[str] 
         rows = [level_row("original", str(original_path), original)]
         clips = clip_frames(original)
         if not clips and original.skeletons:
-            clips = [test_pose_clip(original)]
+            clips = [random_pose_clip(original)]
             notes.append(f"{original_path.name} has no animation: the views play {TEST_CLIP_POSES} seeded random poses "
                          f"(joints rotated up to {TEST_CLIP_DEGREES:g} degrees), {TEST_CLIP_SECONDS:g} s apart, "
                          "starting and ending in the rest pose.")
@@ -267,6 +267,7 @@ def write_report(original_path, level_paths, out_path, *, labels: Sequence[str] 
         step("display copy")
         models = [{"label": "original", "file": original_path.name, "triangles": shown_triangles,
                    "blob": payloads.add(original_bytes, "models"), "note": original_note,
+                   "full_triangles": rows[0].triangles if original_note else None,
                    "joint_nodes": _joint_nodes(original, original)}]
         measured = frame_errors(original, [a for _, _, a, _ in level_assets], clips)
         step("error in every frame")

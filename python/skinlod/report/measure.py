@@ -18,9 +18,10 @@ from skinlod import _core
 from skinlod.errors import InputError
 from skinlod.evaluate import pose_errors, skin
 from skinlod.io import Asset, SkinnedMesh
-from skinlod.io.posing import quaternion_multiply, skin_matrices_with_joint_rotations, slerp
+from skinlod.io.posing import bone_matrices, skin_matrices, skin_matrices_with_joint_rotations
+from skinlod.io.transforms import quaternion_multiply, slerp
 
-__all__ = ["Clip", "LevelRow", "MeshErrors", "level_row", "clip_frames", "test_pose_clip", "matched_meshes",
+__all__ = ["Clip", "LevelRow", "MeshErrors", "level_row", "clip_frames", "random_pose_clip", "matched_meshes",
            "frame_plan", "frame_matrices", "frame_errors", "FRAMES_PER_SECOND", "MAX_FRAMES", "TIME_PLOT_SAMPLES"]
 
 # Error frames per second of clip, and at most this many over all clips (long or many clips get fewer
@@ -144,7 +145,7 @@ TEST_CLIP_DEGREES = 45.0   # largest random joint rotation, as skinlod's default
 TEST_CLIP_SEED = 1000      # evaluate's held-out random poses use this seed too
 
 
-def test_pose_clip(asset: Asset, poses: int = TEST_CLIP_POSES, seconds: float = TEST_CLIP_SECONDS,
+def random_pose_clip(asset: Asset, poses: int = TEST_CLIP_POSES, seconds: float = TEST_CLIP_SECONDS,
                    max_angle_deg: float = TEST_CLIP_DEGREES, seed: int = TEST_CLIP_SEED) -> Clip:
     """A looping clip through ``poses`` seeded random poses of every skin's joints (each rotated by a
     random axis and an angle up to ``max_angle_deg`` after its rest rotation), starting and ending in
@@ -209,9 +210,9 @@ def frame_matrices(asset: Asset, skin_index: int, clips: list[Clip]) -> np.ndarr
     """(F, B, 4, 4) skinning matrices at every measured frame of ``clips`` in order; the rest pose alone
     when there is no clip."""
     if not clips:
-        return asset.bone_matrices_at(skin_index, [(None, None)])
+        return skin_matrices(asset, skin_index, [(None, None)])
     parts = [_test_clip_matrices(asset, skin_index, clip) if clip.key_times is not None
-             else asset.bone_matrices_at(skin_index, [(clip.index, float(t)) for t in clip.times]) for clip in clips]
+             else skin_matrices(asset, skin_index, [(clip.index, float(t)) for t in clip.times]) for clip in clips]
     return np.concatenate(parts)
 
 
@@ -225,7 +226,7 @@ def frame_errors(original_asset: Asset, levels: list[Asset], clips: list[Clip], 
         if clips else np.zeros(1, dtype=np.int64)
     for original in original_asset.meshes:
         matrices = frame_matrices(original_asset, original.skin_index, clips)
-        rest = original_asset.bone_matrices(original.skin_index)
+        rest = bone_matrices(original_asset, original.skin_index)
         scale = 100.0 / _diagonal(original, rest)
         posed_original = skin(original.vertices, original.joints, original.weights, matrices)
         parts = []  # (level, mesh, joints, posed vertices (F, n, 3))

@@ -4,6 +4,7 @@
 import * as THREE from 'three';
 import { GLTFLoader } from 'three/examples/jsm/loaders/GLTFLoader.js';
 import { OrbitControls } from 'three/examples/jsm/controls/OrbitControls.js';
+import { RoomEnvironment } from 'three/examples/jsm/environments/RoomEnvironment.js';
 
 const data = JSON.parse(document.getElementById('skinlod-data').textContent);
 const $ = (id) => document.getElementById(id);
@@ -64,10 +65,12 @@ const controls = new OrbitControls(camera, canvas);
 controls.enableDamping = false;
 
 const models = [];  // per data.models entry: {info, scene, mixer, actions, meshes, label}
+// Image-based light: metallic glTF materials (metallicFactor defaults to 1) are black without it.
+const environment = new THREE.PMREMGenerator(renderer).fromScene(new RoomEnvironment(), 0.04).texture;
 
 function lights(scene) {
-  scene.add(new THREE.HemisphereLight(0xffffff, 0x555560, 2.2));
-  const sun = new THREE.DirectionalLight(0xffffff, 1.6);
+  scene.add(new THREE.HemisphereLight(0xffffff, 0x555560, 1.2));
+  const sun = new THREE.DirectionalLight(0xffffff, 1.4);
   sun.position.set(1, 2, 1.5);
   scene.add(sun);
   scene.add(sun.target);
@@ -94,6 +97,7 @@ async function loadModel(info, index) {
   const gltf = await new GLTFLoader().parseAsync(bytes.buffer, '');
   const scene = new THREE.Scene();
   scene.background = new THREE.Color(0xeef0f3);
+  scene.environment = environment;
   lights(scene);
   scene.add(gltf.scene);
   const mixer = new THREE.AnimationMixer(gltf.scene);
@@ -469,7 +473,10 @@ async function main() {
     const model = await loadModel(data.models[i], i);
     const label = document.createElement('div');
     label.className = 'viewport-label';
-    label.textContent = `${data.models[i].label} \u00b7 ${data.models[i].triangles.toLocaleString('en')} triangles`;
+    const shown = data.models[i].triangles.toLocaleString('en');
+    label.textContent = data.models[i].full_triangles
+      ? `${data.models[i].label} \u00b7 drawn decimated: ${shown} of ${data.models[i].full_triangles.toLocaleString('en')} triangles`
+      : `${data.models[i].label} \u00b7 ${shown} triangles`;
     if (data.models[i].note) label.title = data.models[i].note;
     labels.appendChild(label);
     model.label = label;
