@@ -132,8 +132,13 @@ def test_view_bad_input_is_one_line_and_exit_1(chain, tmp_path, capsys):
     bad = tmp_path / "bad.glb"
     bad.write_bytes(b"glTF not really")
     assert main(["view", str(source), str(bad), "-o", str(tmp_path / "r.html")]) == 1
+    other = write_character_glb(characters.bent_cylinder(), tmp_path / "other.glb")  # another skeleton
+    assert main(["view", str(source), str(other), "-o", str(tmp_path / "r.html")]) == 1
+    assert main(["view", str(source), str(levels[1]), "-o", str(source.with_suffix(".html")), "-q"]) == 0
+    assert main(["view", str(source), "-o", str(source)]) == 1  # never the input
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 3 and all(line.startswith("skinlod: error: ") for line in err)
+    assert len(err) == 5 and all(line.startswith("skinlod: error: ") for line in err), err
+    assert "different skeleton" in err[3]
     assert not (tmp_path / "r.html").exists()
     with pytest.raises(SystemExit) as usage:
         main(["view", str(source)])  # no -o
