@@ -101,6 +101,20 @@ def test_error_colours_appear_when_turned_on(session):
     assert blue.sum() > 0.2 * levels.sum() and blue_before.sum() < 0.01 * levels.sum()
 
 
+def test_texture_and_wireframe_toggles_change_the_views(session):
+    plain, clay, wire = (image(session["screenshots"][k]) for k in ("paused", "clay", "wireframe"))
+    inside = silhouette(plain, clay)
+    # the creature's orange material gives way to grey clay (red and blue channels level)
+    orange = (plain[..., 0] > plain[..., 2] + 40) & inside
+    grey = (np.abs(clay[..., 0] - clay[..., 2]) < 12) & inside
+    assert orange.sum() > 0.5 * inside.sum() and grey.sum() > 0.8 * inside.sum()
+    # wireframe: the background shows through between the coarsest level's edges (the last view, below
+    # the labels; about a third of its clay silhouette at 346 triangles)
+    last = (slice(40, None), slice(2 * plain.shape[1] // 3, None))
+    solid = silhouette(clay)[last]
+    assert (solid & ~silhouette(wire)[last]).sum() > 0.2 * solid.sum()
+
+
 def test_worst_frame_marker_jumps_there(session):
     assert session["worstMarkers"] == 2  # one per level
     assert session["timeAfterWorstClick"] == pytest.approx(session["worstTarget"], abs=1e-6)

@@ -2,7 +2,8 @@
 // downloads a browser) and print what happened as JSON: console errors, network requests the page tried,
 // the milliseconds until its first animated frame, and screenshots of the views:
 //   <out>/playing_a.png, playing_b.png  two moments of real playback, <wait> ms apart
-//   <out>/paused.png, errors.png        the same paused frame with textures, then with error colours
+//   <out>/paused.png, errors.png        the same paused frame with textures, then with error colours,
+//   <out>/clay.png, wireframe.png       then with textures off, then also in wireframe
 //   node tools/report_browser.mjs REPORT.html OUT_DIR [WAIT_MS]
 // Chromium: $SKINLOD_CHROMIUM or /usr/bin/chromium. Exit 0 with the JSON, 2 on bad usage, 3 when the
 // browser cannot start (the message says why).
@@ -90,6 +91,12 @@ try {
     await shot('errors');
     result.errorsOn = await page.evaluate(() => window.skinlodView.state.errors);
     result.legendVisible = await page.locator('#legend').isVisible();
+    await page.evaluate(() => { window.skinlodView.setErrors(false); window.skinlodView.setTextures(false); });
+    await page.waitForTimeout(200);
+    await shot('clay');
+    await page.evaluate(() => window.skinlodView.setWireframe(true));
+    await page.waitForTimeout(200);
+    await shot('wireframe');
     result.worstMarkers = await page.locator('#plot-time circle.worst').count();
     if (result.worstMarkers > 0) {  // the worst frame marker jumps the viewer to its time
       const marker = page.locator('#plot-time circle.worst').first();

@@ -8,8 +8,8 @@ skinlod does not ship three.js. ``find_three()`` looks, in order, at:
 3. ``node_modules/three`` above the working directory (a project's own ``npm install three``);
 4. the global npm folder (``npm install -g three``): ``npm root -g``, /usr/local/lib and /usr/lib.
 
-``three_modules(folder)`` returns the ES modules the page imports (three, GLTFLoader, OrbitControls,
-RoomEnvironment and what they import), each with its relative imports rewritten to bare specifiers that the page's import
+``three_modules(folder)`` returns the ES modules the page imports (three, GLTFLoader, OrbitControls and
+what they import), each with its relative imports rewritten to bare specifiers that the page's import
 map resolves to in-page blob URLs: a page opened from disk cannot fetch sibling files.
 """
 from __future__ import annotations
@@ -27,8 +27,7 @@ from skinlod.errors import InputError
 __all__ = ["ThreeModules", "find_three", "three_modules", "MISSING_HINT"]
 
 ENTRY = "build/three.module.js"
-ADDONS = ("examples/jsm/loaders/GLTFLoader.js", "examples/jsm/controls/OrbitControls.js",
-          "examples/jsm/environments/RoomEnvironment.js")
+ADDONS = ("examples/jsm/loaders/GLTFLoader.js", "examples/jsm/controls/OrbitControls.js")
 MISSING_HINT = ("three.js not found: run 'npm install -g three' (or 'npm ci' in a skinlod checkout's tools/), "
                 "or set SKINLOD_THREE to the folder of three's npm package")
 

@@ -4,7 +4,6 @@
 import * as THREE from 'three';
 import { GLTFLoader } from 'three/examples/jsm/loaders/GLTFLoader.js';
 import { OrbitControls } from 'three/examples/jsm/controls/OrbitControls.js';
-import { RoomEnvironment } from 'three/examples/jsm/environments/RoomEnvironment.js';
 
 const data = JSON.parse(document.getElementById('skinlod-data').textContent);
 const $ = (id) => document.getElementById(id);
@@ -65,12 +64,10 @@ const controls = new OrbitControls(camera, canvas);
 controls.enableDamping = false;
 
 const models = [];  // per data.models entry: {info, scene, mixer, actions, meshes, label}
-// Image-based light: metallic glTF materials (metallicFactor defaults to 1) are black without it.
-const environment = new THREE.PMREMGenerator(renderer).fromScene(new RoomEnvironment(), 0.04).texture;
 
 function lights(scene) {
-  scene.add(new THREE.HemisphereLight(0xffffff, 0x555560, 1.2));
-  const sun = new THREE.DirectionalLight(0xffffff, 1.4);
+  scene.add(new THREE.HemisphereLight(0xffffff, 0x555560, 2.2));
+  const sun = new THREE.DirectionalLight(0xffffff, 1.6);
   sun.position.set(1, 2, 1.5);
   scene.add(sun);
   scene.add(sun.target);
@@ -97,7 +94,6 @@ async function loadModel(info, index) {
   const gltf = await new GLTFLoader().parseAsync(bytes.buffer, '');
   const scene = new THREE.Scene();
   scene.background = new THREE.Color(0xeef0f3);
-  scene.environment = environment;
   lights(scene);
   scene.add(gltf.scene);
   const mixer = new THREE.AnimationMixer(gltf.scene);
@@ -120,7 +116,11 @@ async function loadModel(info, index) {
     const where = gltf.parser.associations.get(object) || {};
     const entry = where.meshes === undefined ? null : errorEntry(index, where.meshes);
     const original = object.material;
-    const item = { object, original, map: original.map || null, errorAttr: null, colorAttr: object.geometry.getAttribute('color') };
+    // Metals reflect only an environment, and the page has none: an image-based light costs ~30 s of
+    // shader work in a software-rendered browser. So metallic glTF materials (metallicFactor defaults
+    // to 1) are drawn as dielectrics instead of black.
+    if (original.metalness !== undefined && original.metalness > 0) original.metalness = 0;
+    const item = { object, original, errorAttr: null, colorAttr: object.geometry.getAttribute('color') };
     item.errorMaterial = new THREE.MeshLambertMaterial({ vertexColors: true });
     if (entry && entry.primitives[String(where.primitives)]) {
       const prim = entry.primitives[String(where.primitives)];
@@ -199,21 +199,18 @@ function applyPose() {
 
 // ------------------------------------------------------------------------------------------ materials
 
+// Textures off: a neutral clay for every mesh, so the shape reads whatever the file's materials are
+// (Male_Adult_08's are black).
+const CLAY = new THREE.MeshStandardMaterial({ color: 0xbdbdbd, roughness: 0.85, metalness: 0 });
+
 function applyMaterials() {
   for (const model of models) {
     for (const item of model.meshes) {
       const geometry = item.object.geometry;
-      if (state.errors) {
-        if (item.errorAttr) geometry.setAttribute('color', item.errorAttr);
-        item.object.material = item.errorMaterial;
-      } else {
-        if (item.colorAttr) geometry.setAttribute('color', item.colorAttr); else geometry.deleteAttribute('color');
-        item.object.material = item.original;
-        if (item.original.map !== (state.textures ? item.map : null)) {
-          item.original.map = state.textures ? item.map : null;
-          item.original.needsUpdate = true;
-        }
-      }
+      if (state.errors && item.errorAttr) geometry.setAttribute('color', item.errorAttr);
+      else if (item.colorAttr) geometry.setAttribute('color', item.colorAttr);
+      else geometry.deleteAttribute('color');
+      item.object.material = state.errors ? item.errorMaterial : state.textures ? item.original : CLAY;
       item.object.material.wireframe = state.wireframe;
     }
   }
