@@ -169,16 +169,15 @@ def _clip_series(level: list[MeshErrors], clips: list[Clip]) -> list[dict]:
     return out
 
 
-def _table_html(rows: list[LevelRow], models: dict[int, int]) -> str:
+def _table_html(rows: list[LevelRow]) -> str:
     def num(x, digits=4):
         return "—" if x is None else f"{x:.{digits}f}"
 
     head = ("<table><thead><tr><th>level</th><th>file</th><th>triangles</th><th>vertices</th><th>joints</th>"
             "<th>influences</th><th>held-out RMS %</th><th>held-out max %</th><th>seconds</th></tr></thead><tbody>")
     body = []
-    for i, row in enumerate(rows):
-        shown = "" if i in models else " (table only)"
-        body.append(f"<tr><td>{html.escape(row.label)}{shown}</td><td>{html.escape(Path(row.file).name)}</td>"
+    for row in rows:
+        body.append(f"<tr><td>{html.escape(row.label)}</td><td>{html.escape(Path(row.file).name)}</td>"
                     f"<td>{row.triangles:,}</td><td>{row.vertices:,}</td><td>{row.joints}</td><td>{row.influences}</td>"
                     f"<td>{num(row.heldout_rms)}</td><td>{num(row.heldout_max)}</td>"
                     f"<td>{'—' if row.seconds is None else f'{row.seconds:.2f}'}</td></tr>")
@@ -303,7 +302,7 @@ def write_report(original_path, level_paths, out_path, *, labels: Sequence[str] 
         text = render_page(title=original_path.name,
                            subtitle=f"{len(level_paths)} level{'s' if len(level_paths) != 1 else ''} against the "
                                     f"original; {len(clips)} clip{'s' if len(clips) != 1 else ''}",
-                           notes=notes, table_html=_table_html(rows, set(range(len(rows)))), heldout=heldout,
+                           notes=notes, table_html=_table_html(rows), heldout=heldout,
                            footer=footer, data=data, payloads=payloads, three=three)
         size = len(text.encode("utf-8"))
         text = text.replace(placeholder, f"{size / 1e6:7.2f} MB".strip().rjust(len(placeholder)), 1)

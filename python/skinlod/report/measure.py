@@ -142,7 +142,7 @@ def clip_frames(asset: Asset) -> list[Clip]:
 TEST_CLIP_POSES = 6        # random poses in the clip made for a file without animation (rest at both ends)
 TEST_CLIP_SECONDS = 1.0    # between two of them
 TEST_CLIP_DEGREES = 45.0   # largest random joint rotation, as skinlod's default random poses
-TEST_CLIP_SEED = 1000      # evaluate's held-out random poses use this seed too
+TEST_CLIP_SEED = 7         # (the table's held-out random poses are evaluate's own, seed 1000)
 
 
 def random_pose_clip(asset: Asset, poses: int = TEST_CLIP_POSES, seconds: float = TEST_CLIP_SECONDS,
