@@ -90,7 +90,7 @@ def test_measured_frames_and_rows(chain):
 def test_page_embeds_exactly_the_levels_asked_for(chain, tmp_path):
     source, levels = chain
     out = tmp_path / "page.html"
-    info = write_report(source, levels[1:], out, three_folder=THREE)
+    info = write_report(source, levels[1:], out, three_folder=THREE, heldout_poses="anim:4")
     text = out.read_text()
     data = page_data(text)
     assert info.bytes == out.stat().st_size and f"{info.bytes / 1e6:.2f} MB" in text
@@ -110,7 +110,8 @@ def test_page_embeds_exactly_the_levels_asked_for(chain, tmp_path):
 def test_large_original_is_drawn_decimated_and_says_so(chain, tmp_path):
     source, levels = chain
     out = tmp_path / "big.html"
-    info = write_report(source, levels[2:], out, three_folder=THREE, display_max_triangles=2000)
+    info = write_report(source, levels[2:], out, three_folder=THREE, display_max_triangles=2000,
+                        heldout_poses="anim:4")
     text = out.read_text()
     data = page_data(text)
     shown = read_gltf_bytes(blob(text, data["models"][0]["blob"]), tmp_path)

@@ -228,7 +228,6 @@ def frame_errors(original_asset: Asset, levels: list[Asset], clips: list[Clip], 
         matrices = frame_matrices(original_asset, original.skin_index, clips)
         rest = bone_matrices(original_asset, original.skin_index)
         scale = 100.0 / _diagonal(original, rest)
-        posed_original = skin(original.vertices, original.joints, original.weights, matrices)
         parts = []  # (level, mesh, joints, posed vertices (F, n, 3))
         for level_index, level in enumerate(levels):
             for mesh in matched_meshes(original, level):
@@ -239,7 +238,9 @@ def frame_errors(original_asset: Asset, levels: list[Asset], clips: list[Clip], 
         sizes = np.cumsum([0] + [len(p[1].vertices) for p in parts])
         distances = np.empty((len(matrices), sizes[-1]), dtype=np.float32)
         for f in range(len(matrices)):  # one tree of the deformed original per frame, for every level
-            sq, _, _ = _core.closest_points(posed_original[f], original.faces,
+            # posed one frame at a time: all frames of a 214k-vertex original would take 240 MB
+            posed_original = skin(original.vertices, original.joints, original.weights, matrices[f:f + 1])[0]
+            sq, _, _ = _core.closest_points(posed_original, original.faces,
                                             np.concatenate([p[3][f] for p in parts]))
             distances[f] = np.sqrt(np.maximum(sq, 0.0)) * scale
         with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:  # the C++ queries release the GIL
