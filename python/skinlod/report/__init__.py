@@ -28,7 +28,7 @@ import numpy as np
 
 from skinlod import __version__
 from skinlod.errors import InputError
-from skinlod.evaluate import evaluate_files
+from skinlod.file_errors import evaluate_files
 from skinlod.io import read_gltf, write_gltf
 from skinlod.pipeline import simplify_asset
 
@@ -100,19 +100,20 @@ def _display_copy(asset, limit: int, scratch: Path) -> tuple[bytes, int]:
     return out.read_bytes(), int(run.file_triangle_counts()[0])
 
 
-def _heldout(original: Path, levels: Sequence[Path], rows: list[LevelRow], poses: str, animated: bool) -> str:
-    """Fills the rows' held-out error (skinlod evaluate's default poses); returns what they were."""
+def _heldout(original: Path, levels: Sequence[Path], rows: list[LevelRow], poses: str) -> str:
+    """Fills the rows' held-out error as ``skinlod evaluate`` measures it (the whole file, every mesh
+    posed, in % of the file's rest diagonal); returns which poses those were."""
     with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:  # one file each; C++ releases the GIL
         tables = list(pool.map(lambda level: evaluate_files(original, [level], poses=poses), levels))
-    table = {**tables[0], "files": [t["files"][0] for t in tables]} if tables else {"files": [], "pose_labels": {}}
-    for row, entry in zip(rows[1:], table["files"]):
-        row.heldout_rms = max(m["mean_rms_percent"] for m in entry["meshes"])
-        row.heldout_max = max(max(m["max_percent"]) for m in entry["meshes"])
-    n = len(next(iter(table["pose_labels"].values()), []))
-    what = poses
-    if poses == "auto":
-        what = "animation frames between the 16 default example frames" if animated else "random poses, seed 1000"
-    return f"{n} held-out poses: {what}; RMS is the mean over them, max the largest"
+    for row, table in zip(rows[1:], tables):
+        whole = next((r for r in table["files"][0]["levels"] if "mean_rms_percent" in r), None)
+        meshes = table["files"][0]["meshes"]
+        row.heldout_rms = whole["mean_rms_percent"] if whole else max(m["mean_rms_percent"] for m in meshes)
+        row.heldout_max = whole["worst_max_percent"] if whole else max(max(m["max_percent"]) for m in meshes)
+    if not tables:
+        return "no level to measure"
+    what = "; ".join(sorted(set(tables[0]["pose_sets"].values())))
+    return f"{what}; RMS is the mean over them, max the largest, of the whole file in % of its rest diagonal"
 
 
 def legend_top(measured: list[list[MeshErrors]]) -> float:
@@ -249,7 +250,7 @@ def write_report(original_path, level_paths, out_path, *, labels: Sequence[str] 
             data_bytes, asset = _glb_bytes(asset, path, scratch)
             level_assets.append((label, path, asset, data_bytes))
             rows.append(level_row(label, str(path), asset))
-        heldout = _heldout(original_path, level_paths, rows, heldout_poses, bool(clips))
+        heldout = _heldout(original_path, level_paths, rows, heldout_poses)
         if seconds is not None:
             for row, s in zip(rows[1:], seconds):
                 row.seconds = None if s is None else float(s)

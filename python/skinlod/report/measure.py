@@ -67,8 +67,8 @@ class LevelRow:
     vertices: int
     joints: int        # joints with a non-zero weight somewhere (over all skins)
     influences: int    # most non-zero weights on one vertex
-    heldout_rms: float | None = None   # mean over held-out poses of the RMS, % of the diagonal (worst mesh)
-    heldout_max: float | None = None   # largest max over held-out poses, % of the diagonal (worst mesh)
+    heldout_rms: float | None = None   # mean over held-out poses of the whole file's RMS, % of its diagonal
+    heldout_max: float | None = None   # largest max over held-out poses, % of the file's diagonal
     seconds: float | None = None
 
 

@@ -89,7 +89,7 @@ async function madeClip(gltf, clip, jointNodes) {
   return new THREE.AnimationClip(clip.name, clip.end, tracks);
 }
 
-async function loadModel(info, index) {
+async function loadModel(info, index, fallbackClips) {
   const bytes = await payload(info.blob);
   const gltf = await new GLTFLoader().parseAsync(bytes.buffer, '');
   const scene = new THREE.Scene();
@@ -99,7 +99,9 @@ async function loadModel(info, index) {
   const mixer = new THREE.AnimationMixer(gltf.scene);
   const actions = [];  // one per data.clips entry
   for (const clip of data.clips) {
-    let three = clip.keys ? await madeClip(gltf, clip, info.joint_nodes || {}) : gltf.animations[clip.index];
+    // A level written without clips (lod --no-lod-animations) plays the original's: they bind by node name.
+    const three = clip.keys ? await madeClip(gltf, clip, info.joint_nodes || {})
+      : gltf.animations[clip.index] || fallbackClips[clip.index];
     const action = three ? mixer.clipAction(three) : null;
     if (action) action.play();
     actions.push(action);
@@ -467,7 +469,7 @@ async function main() {
   const labels = $('viewports');
   for (let i = 0; i < data.models.length; i++) {
     $('status').textContent = `loading ${data.models[i].label} (${i + 1} of ${data.models.length})\u2026`;
-    const model = await loadModel(data.models[i], i);
+    const model = await loadModel(data.models[i], i, models.length ? models[0].gltf.animations : []);
     const label = document.createElement('div');
     label.className = 'viewport-label';
     const shown = data.models[i].triangles.toLocaleString('en');
