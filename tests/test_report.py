@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import data_file
 from skinlod import characters
 from skinlod.cli import main
 from skinlod.errors import InputError
@@ -18,7 +19,8 @@ from skinlod.io import read_gltf
 from skinlod.io.character_export import write_character_glb
 from skinlod.report import three_source, write_report
 from skinlod.io.posing import bone_matrices, skin_matrices_with_joint_rotations
-from skinlod.report.measure import MAX_FRAMES, clip_frames, frame_errors, frame_matrices, level_row, random_pose_clip
+from skinlod.report.measure import (MAX_FRAMES, clip_frames, file_diagonal, frame_errors, frame_matrices, level_row,
+                                    random_pose_clip)
 
 REPO = Path(__file__).resolve().parents[1]
 THREE = REPO / "tools" / "node_modules" / "three"
@@ -178,3 +180,18 @@ def test_file_without_animation_plays_seeded_test_poses(tmp_path):
     assert data["clips"][0]["keys"]["times"] == clip.key_times.tolist()
     assert data["models"][1]["joint_nodes"] == data["models"][0]["joint_nodes"] != {}
     assert "has no animation" in text and "One decimation run made every level" in text
+
+
+def test_rigid_parts_are_measured_once_in_the_files_units():
+    source = data_file("threejs/RobotExpressive.glb")  # 1 skinned mesh of 544 triangles, rigid parts on joints
+    original = read_gltf(source)
+    clips = clip_frames(original)
+    assert len(clips) == 14 and sum(len(c.times) for c in clips) <= MAX_FRAMES
+    [measured] = frame_errors(original, [original], clips)
+    rigid = {m.mesh_index for m in original.rigid_meshes if len(m.faces)}
+    assert {m.mesh_index for m in measured} == rigid | {m.mesh_index for m in original.meshes}
+    for m in measured:
+        frames = 1 if m.mesh_index in rigid else sum(len(c.times) for c in clips)
+        assert m.vertex_percent.shape[0] == frames and float(m.vertex_percent.max()) < 1e-3  # itself
+        assert (m.rms is None) == (m.mesh_index in rigid)
+    assert file_diagonal(original) > 0

@@ -20,7 +20,7 @@ The page is one file that opens from disk with no server and no network: three.j
 inside it. It plays the file's clips on the original and every level in sync (clip chooser, scrubber,
 orbit, wireframe and texture toggles; a file without animation plays seeded random poses), colours
 each level by its distance to the deformed original in the current pose (one legend per page, in % of
-the bounding-box diagonal; rigid parts grey), and shows the levels' table (held-out RMS and max as
+the bounding-box diagonal), and shows the levels' table (held-out RMS and max as
 'skinlod evaluate' measures them) and plots of error against triangles and over the clip's time
 (click a level's worst frame to go there). An original over 100,000 triangles is drawn decimated, and
 the page says so; only the levels named are embedded.

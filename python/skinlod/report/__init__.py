@@ -157,6 +157,7 @@ def _keys(clip: Clip) -> dict | None:
 
 def _clip_series(level: list[MeshErrors], clips: list[Clip]) -> list[dict]:
     """Per clip, the level's two-sided RMS and max in each frame (its worst mesh in that clip)."""
+    level = [m for m in level if m.rms is not None]
     out, offset = [], 0
     for clip in clips:
         k = len(clip.plot)
@@ -282,8 +283,8 @@ def write_report(original_path, level_paths, out_path, *, labels: Sequence[str] 
             for c, values in enumerate(_clip_series(level, clips)):
                 series[c].append({"model": index, **values})
         if any(a.rigid_meshes for _, _, a, _ in level_assets):
-            notes.append("Rigid (unskinned) parts are not measured: grey in the error colours, left out of the "
-                         "table's error, as in skinlod evaluate.")
+            notes.append("Rigid (unskinned) parts are coloured by their distance to the original part (the same "
+                         "in every pose: they move rigidly); the error-over-time plot shows the skinned meshes.")
         if not clips:
             notes.append(f"{original_path.name} has no skin: every view shows the rest pose.")
         offset = 0

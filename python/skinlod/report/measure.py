@@ -1,9 +1,10 @@
 """What the report shows, measured in Python: the levels' table, the clips' frames, per-vertex error of
 each level in every measured frame (for the page's colouring) and the two-sided error over time.
 
-Distances are in percent of each original mesh's rest bounding-box diagonal, as in
-:mod:`skinlod.evaluate`. Levels are matched to the original's skinned meshes by name (``<name>`` or
-``<name>_LOD<i>``, or the only mesh) and rigged to its skeleton by joint names.
+Distances are in percent of the original file's rest bounding-box diagonal (all its meshes), as the
+whole-file rows of :func:`skinlod.file_errors.evaluate_files`. Levels are matched to the original's
+meshes by name (``<name>`` or ``<name>_LOD<i>``, or the only skinned mesh) and rigged to its skeleton
+by joint names.
 """
 from __future__ import annotations
 
@@ -18,11 +19,12 @@ from skinlod import _core
 from skinlod.errors import InputError
 from skinlod.evaluate import pose_errors, skin
 from skinlod.io import Asset, SkinnedMesh
+from skinlod.io import posing
 from skinlod.io.posing import bone_matrices, skin_matrices, skin_matrices_with_joint_rotations
 from skinlod.io.transforms import quaternion_multiply, slerp
 
 __all__ = ["Clip", "LevelRow", "MeshErrors", "level_row", "clip_frames", "random_pose_clip", "matched_meshes",
-           "frame_plan", "frame_matrices", "frame_errors", "FRAMES_PER_SECOND", "MAX_FRAMES", "TIME_PLOT_SAMPLES"]
+           "frame_plan", "frame_matrices", "frame_errors", "file_diagonal", "FRAMES_PER_SECOND", "MAX_FRAMES", "TIME_PLOT_SAMPLES"]
 
 # Error frames per second of clip, and at most this many over all clips (long or many clips get fewer
 # per second): the page interpolates between them, colours do not need the file's key rate.
@@ -78,10 +80,12 @@ class MeshErrors:
 
     mesh_index: int                   # glTF mesh index in the LEVEL's file
     vertex_percent: np.ndarray        # (F, n) float32: each welded vertex's distance to the deformed original
+    #                                   (F = 1 for a rigid part: its distances are the same in every pose)
     wedge_vertex: np.ndarray          # (w,) int64: stored vertex (primitives in order) -> welded vertex
     primitives: dict[int, tuple[int, int]]  # glTF primitive index -> (offset, count) in wedge_vertex
-    rms: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (sum of k,) two-sided RMS per plot frame
-    max: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (sum of k,) two-sided max per plot frame
+    # (sum of k,) two-sided RMS and max per plot frame; None for a rigid part (the plot shows skinned meshes)
+    rms: np.ndarray | None = None
+    max: np.ndarray | None = None
 
 
 def level_row(label: str, file: str, asset: Asset) -> LevelRow:
@@ -180,11 +184,13 @@ def _test_clip_matrices(asset: Asset, skin_index: int, clip: Clip) -> np.ndarray
     return skin_matrices_with_joint_rotations(asset, skin_index, rotations)
 
 
-def matched_meshes(original: SkinnedMesh, level: Asset) -> list[SkinnedMesh]:
-    """The level's skinned meshes standing for ``original`` (same name, ``<name>_LOD<i>``, or the only one)."""
-    same = [m for m in level.meshes if m.name == original.name]
-    lods = [m for m in level.meshes if re.fullmatch(re.escape(original.name) + r"_LOD\d+", m.name or "")]
-    return (same + lods) or ([level.meshes[0]] if len(level.meshes) == 1 else [])
+def matched_meshes(original: SkinnedMesh, level: Asset | list[SkinnedMesh]) -> list[SkinnedMesh]:
+    """The level's meshes standing for ``original`` (same name, ``<name>_LOD<i>``, or the only one): its
+    skinned meshes for an Asset, else the meshes listed."""
+    pool = level.meshes if isinstance(level, Asset) else list(level)
+    same = [m for m in pool if m.name == original.name]
+    lods = [m for m in pool if re.fullmatch(re.escape(original.name) + r"_LOD\d+", m.name or "")]
+    return (same + lods) or ([pool[0]] if len(pool) == 1 and isinstance(level, Asset) else [])
 
 
 def _remapped_joints(original_asset: Asset, original: SkinnedMesh, level_asset: Asset, mesh: SkinnedMesh) -> np.ndarray:
@@ -197,12 +203,23 @@ def _remapped_joints(original_asset: Asset, original: SkinnedMesh, level_asset: 
     return np.array([index[n] for n in theirs], dtype=np.int64)[mesh.joints]
 
 
-def _diagonal(mesh: SkinnedMesh, rest: np.ndarray) -> float:
-    used = np.unique(mesh.faces)
-    posed = skin(mesh.vertices, mesh.joints, mesh.weights, rest[None])[0][used]
-    diagonal = float(np.linalg.norm(posed.max(axis=0) - posed.min(axis=0)))
+def file_diagonal(asset: Asset) -> float:
+    """The rest bounding-box diagonal of every mesh of ``asset`` together (skinned meshes in the skin's
+    rest pose, rigid parts where their nodes put them), as skinlod evaluate's whole-file rows use it."""
+    points = []
+    for mesh in asset.meshes:
+        rest = bone_matrices(asset, mesh.skin_index)
+        points.append(skin(mesh.vertices, mesh.joints, mesh.weights, rest[None])[0][np.unique(mesh.faces)])
+    for mesh in asset.rigid_meshes:
+        if len(mesh.faces):
+            rest = posing.rest_world_matrices(asset, [int(mesh.node_indices[0])])[0]
+            points.append(_moved(rest, mesh.vertices[np.unique(mesh.faces)]))
+    if not points:
+        raise InputError(f"{asset.path.name}: no triangle mesh to measure")
+    points = np.concatenate(points)
+    diagonal = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
     if not diagonal > 0:
-        raise InputError(f"mesh '{mesh.name}': zero bounding-box diagonal in the rest pose")
+        raise InputError(f"{asset.path.name}: zero bounding-box diagonal in the rest pose")
     return diagonal
 
 
@@ -218,16 +235,17 @@ def frame_matrices(asset: Asset, skin_index: int, clips: list[Clip]) -> np.ndarr
 
 def frame_errors(original_asset: Asset, levels: list[Asset], clips: list[Clip], *,
                  time_plot_samples: int = TIME_PLOT_SAMPLES) -> list[list[MeshErrors]]:
-    """Per level, for each of its skinned meshes: every welded vertex's distance to the deformed original
-    in every measured frame, and the two-sided RMS and max in the plot frames
+    """Per level, for each of its meshes: every welded vertex's distance to the deformed original in every
+    measured frame (one frame for rigid parts), and for skinned meshes the two-sided RMS and max in the plot frames
     (:func:`skinlod.evaluate.pose_errors` with ``time_plot_samples`` samples)."""
     out: list[list[MeshErrors]] = [[] for _ in levels]
+    diagonal = file_diagonal(original_asset)
+    scale = 100.0 / diagonal
     plot = np.concatenate([c.plot + offset for c, offset in zip(clips, np.cumsum([0] + [len(c.times) for c in clips]))]) \
         if clips else np.zeros(1, dtype=np.int64)
     for original in original_asset.meshes:
         matrices = frame_matrices(original_asset, original.skin_index, clips)
         rest = bone_matrices(original_asset, original.skin_index)
-        scale = 100.0 / _diagonal(original, rest)
         parts = []  # (level, mesh, joints, posed vertices (F, n, 3))
         for level_index, level in enumerate(levels):
             for mesh in matched_meshes(original, level):
@@ -248,12 +266,34 @@ def frame_errors(original_asset: Asset, levels: list[Asset], clips: list[Clip], 
                 original, (part[1].vertices, part[1].faces, part[2], part[1].weights), matrices[plot],
                 samples_per_pose=time_plot_samples, rest_pose=rest), parts))
         for i, ((level_index, mesh, joints, _), errors) in enumerate(zip(parts, plotted)):
-            primitives = {}
-            for prim in np.unique(mesh.wedge_primitive):
-                where = np.flatnonzero(mesh.wedge_primitive == prim)
-                primitives[int(prim)] = (int(where[0]), len(where))
             out[level_index].append(MeshErrors(mesh_index=mesh.mesh_index,
                                                vertex_percent=distances[:, sizes[i]:sizes[i + 1]],
-                                               wedge_vertex=mesh.wedge_vertex, primitives=primitives,
-                                               rms=errors.rms, max=errors.max))
+                                               wedge_vertex=mesh.wedge_vertex, primitives=_primitives(mesh),
+                                               # pose_errors' percent of this mesh's diagonal -> the file's
+                                               rms=errors.rms * (errors.diagonal / diagonal),
+                                               max=errors.max * (errors.diagonal / diagonal)))
+    for original in original_asset.rigid_meshes:  # a rigid motion keeps distances: one frame, at rest
+        if not len(original.faces):
+            continue
+        rest = posing.rest_world_matrices(original_asset, [int(original.node_indices[0])])[0]
+        posed_original = _moved(rest, original.vertices)
+        for level_index, level in enumerate(levels):
+            for mesh in matched_meshes(original, level.rigid_meshes):
+                sq, _, _ = _core.closest_points(posed_original, original.faces, _moved(rest, mesh.vertices))
+                percent = (np.sqrt(np.maximum(sq, 0.0)) * scale).astype(np.float32)[None]
+                out[level_index].append(MeshErrors(mesh_index=mesh.mesh_index, vertex_percent=percent,
+                                                   wedge_vertex=mesh.wedge_vertex, primitives=_primitives(mesh)))
     return out
+
+
+def _primitives(mesh: SkinnedMesh) -> dict[int, tuple[int, int]]:
+    """glTF primitive index -> (first stored vertex, count): a primitive's vertices are contiguous."""
+    out = {}
+    for prim in np.unique(mesh.wedge_primitive):
+        where = np.flatnonzero(mesh.wedge_primitive == prim)
+        out[int(prim)] = (int(where[0]), len(where))
+    return out
+
+
+def _moved(matrix: np.ndarray, points: np.ndarray) -> np.ndarray:
+    return points @ matrix[:3, :3].T + matrix[:3, 3]

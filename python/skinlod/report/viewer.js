@@ -137,7 +137,7 @@ async function loadModel(info, index, fallbackClips) {
         console.warn(`skinlod: ${info.label} mesh ${where.meshes} primitive ${where.primitives}: ${count} vertices in three.js, ${prim.count} measured; no error colours`);
       }
     }
-    if (!item.errorAttr) {  // rigid parts and the original: a neutral grey in error mode
+    if (!item.errorAttr) {  // the original and anything not measured: a neutral grey in error mode
       item.errorMaterial = new THREE.MeshLambertMaterial({ color: new THREE.Color(RIGID_GREY, RIGID_GREY, RIGID_GREY) });
     }
     meshes.push(item);
