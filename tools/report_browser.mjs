@@ -42,6 +42,7 @@ try {
 
 const consoleErrors = [], requests = [];
 const page = context.pages()[0] || await context.newPage();
+page.setDefaultTimeout(180000);  // a software-rendered frame of a big page can take seconds
 page.on('console', (message) => { if (message.type() === 'error') consoleErrors.push(message.text()); });
 let failed;
 const pageFailed = new Promise((_, reject) => { failed = reject; });
