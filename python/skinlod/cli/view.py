@@ -72,7 +72,7 @@ def lod_report(args, asset, run, paths: list[Path], layout: str) -> None:
             levels = [Path(scratch) / f"{args.input.stem}_LOD{i}.glb" for i in range(1, len(run.ratios))]
             for i, path in enumerate(levels, start=1):
                 write_gltf(asset, path, {k: [v[i]] for k, v in replacements.items()}, layout="replace",
-                           weights_type=args.weights_type, normals=args.normals, normal_weighting="angle")
+                           weights_type=args.weights_type, normals=run.writer_normals(), normal_weighting="angle")
         report(args.input, levels, args.report, args.quiet, seconds=[made] * len(levels),
                notes=[f"One decimation run made every level: its {made:.2f} s are each level's seconds."])
 

@@ -96,7 +96,8 @@ def _display_copy(asset, limit: int, scratch: Path) -> tuple[bytes, int]:
     """The original decimated to about ``limit`` triangles (rest-pose QEM, seams kept), as GLB bytes."""
     run = simplify_asset(asset, [int(limit)], method="static", poses="rest", attributes="copy")
     out = scratch / "display.glb"
-    write_gltf(asset, out, {k: [v[0]] for k, v in run.replacements().items()}, layout="replace")
+    write_gltf(asset, out, {k: [v[0]] for k, v in run.replacements().items()}, layout="replace",
+               normals=run.writer_normals())
     return out.read_bytes(), int(run.file_triangle_counts()[0])
 
 
