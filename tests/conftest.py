@@ -45,6 +45,17 @@ def shared_data() -> Path:
     return folder
 
 
+# Screenshots the browser tests keep for a person to look at (one per test file), listed at the end of the run.
+KEPT_SCREENSHOTS: list[Path] = []
+
+
+@pytest.fixture(scope="session")
+def screenshot_dir(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.getbasetemp() / "screenshots"
+    folder.mkdir(exist_ok=True)
+    return folder
+
+
 def _data_line() -> str | None:
     folder = shared_data_dir()
     if folder.is_dir():
@@ -73,3 +84,5 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config):
     if line or skipped:
         terminalreporter.write_sep("=", "missing data", yellow=True, bold=True)
         terminalreporter.write_line(f"{line or DATA_MISSING + ' partly missing'}; {len(skipped)} tests skipped for it")
+    for path in KEPT_SCREENSHOTS:  # the browser tests' screenshots, for a person to look at
+        terminalreporter.write_line(f"screenshot kept: {path}")

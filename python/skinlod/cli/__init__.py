@@ -1,4 +1,4 @@
-"""The ``skinlod`` command line: simplify, lod, batch, inspect, evaluate, demo.
+"""The ``skinlod`` command line: simplify, lod, batch, inspect, evaluate, view, demo.
 
 One module per command (or pair of commands sharing their options): each has ``add_parser(sub)`` (or
 ``add_parsers``), which registers its subcommand and sets ``run``, the function that does the work and
@@ -17,7 +17,7 @@ from typing import Sequence
 from skinlod import __version__
 from skinlod.errors import InputError, SkinlodError
 
-from . import batch, demo, evaluate, inspect, simplify
+from . import batch, demo, evaluate, inspect, simplify, view
 from .options import Parser
 from .output import PROG, error
 
@@ -36,6 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_parser(sub)
     inspect.add_parser(sub)
     evaluate.add_parser(sub)
+    view.add_parser(sub)
     demo.add_parser(sub)
     return parser
 

@@ -20,6 +20,7 @@ from .options import add_level_options, add_simplify_options, positive_int, rati
 from .output import PROG, say, warning
 from .paths import check_io_paths, guard_for, lod_paths
 from .progress import ProgressBar
+from .view import add_report_option, check_report_path, lod_report
 
 EPILOG_SIMPLIFY = """\
 examples:
@@ -91,6 +92,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--no-lod-animations", action="store_true",
                    help="with --layout files: leave the animations out of LOD1..n (LOD0 keeps them), for engines "
                         "that drive every level with one skeleton's clips")
+    add_report_option(p)
     add_simplify_options(p)
     p.set_defaults(run=run_lod)
 
@@ -118,6 +120,7 @@ def run_lod(args) -> int:
     if args.targets or levels[0] != 1.0:
         levels = [1.0] + levels
     paths = [args.output] if args.layout == "single" else lod_paths(args.output, len(levels))
+    check_report_path(args.report)
     return write_levels(args, levels, paths, args.layout)
 
 
@@ -223,6 +226,8 @@ def write_levels(args, ratios: list[float | int], paths: list[Path], layout: str
     _print_report(run, labels, args.quiet, args.verbose)
     for line in problems if not args.quiet else []:
         warning(f"{line} (passed through; --strict refuses such files)")
+    if getattr(args, "report", None) is not None:
+        lod_report(args, asset, run, paths, layout)
     if args.timings_json is not None:
         guard.write_text(args.timings_json, json.dumps(_timings(args, run, paths, layout), indent=2) + "\n")
     return 0
