@@ -6,8 +6,11 @@
 //   - keeps one heap entry per edge (the optimal-placement cost is symmetric),
 //   - checks legality when an edge is popped (lazily), and parks an illegal edge until a
 //     collapse touches its neighbourhood,
-//   - after each collapse re-ranks every edge of the merged vertex and un-parks the edges of its
-//     new one-ring.
+//   - after each collapse marks every edge of the merged vertex stale and un-parks the edges of
+//     its new one-ring. A stale edge keeps its last cost as its key and is re-solved only when it
+//     reaches the top of the heap (its cost rarely falls: the merged quadrics only grow, so the old
+//     cost is close to a lower bound). Edges re-dirtied by several collapses before they come up
+//     are solved once instead of once per collapse.
 #pragma once
 
 #include <OpenMesh/Tools/Decimater/BaseDecimaterT.hh>
@@ -55,12 +58,17 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
       // A change next to the edge that did not re-push it (a wedge leaving the fan of a vertex
       // opposite a collapsed edge) leaves its entry stale: re-ranked here (a cache hit otherwise).
       const float now = priority_->collapse_priority(CollapseInfo(mesh, mesh.halfedge_handle(e, 0)));
+      last_priority_[top.edge] = now;
       if (now != top.priority) {
-        if (now >= 0.0f)
-          heap_.push({now, top.edge, top.version});
-        else
-          parked_[top.edge] = 1;
-        continue;
+        // Still the cheapest (the same order as if it had been re-pushed): no heap round trip.
+        const bool still_first = now >= 0.0f && (heap_.empty() || !(Entry{now, top.edge, 0} > heap_.top()));
+        if (!still_first) {
+          if (now >= 0.0f)
+            heap_.push({now, top.edge, top.version});
+          else
+            parked_[top.edge] = 1;
+          continue;
+        }
       }
       const auto heh = legal_direction(e);
       if (!heh.is_valid()) {
@@ -74,7 +82,7 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
       Base::postprocess_collapse(ci);
       n_faces_ -= removed;
       ++n_collapses_;
-      requeue_around(ci.v1);
+      requeue_around(ci.v1, top.priority);
       if (!Base::notify_observer(n_collapses_)) break;
     }
     return n_collapses_ - before;
@@ -106,6 +114,7 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
     for (const auto fh : mesh.faces()) n_faces_ += !mesh.status(fh).deleted();
     version_.assign(mesh.n_edges(), 0);
     parked_.assign(mesh.n_edges(), 0);
+    last_priority_.assign(mesh.n_edges(), -1.0f);
     return true;
   }
 
@@ -124,10 +133,20 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
     const unsigned v = ++version_[e.idx()];
     CollapseInfo ci(mesh, mesh.halfedge_handle(e, 0));
     const float p = priority_->collapse_priority(ci);
+    last_priority_[e.idx()] = p;
     if (p >= 0.0f)
       heap_.push({p, e.idx(), v});
     else
       parked_[e.idx()] = 1;
+  }
+
+  // Re-queues an edge whose endpoints changed without solving it: its key is its last cost (or
+  // `floor`, the cost just paid, when it had none or was illegal); the pop re-ranks it.
+  void push_stale(EdgeHandle e, float floor) {
+    const unsigned v = ++version_[e.idx()];
+    parked_[e.idx()] = 0;
+    const float last = last_priority_[e.idx()];
+    heap_.push({last >= floor ? last : floor, e.idx(), v});
   }
 
   // Picks a direction OpenMesh accepts topologically (the merged vertex is the same either way),
@@ -146,9 +165,9 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
     return typename MeshT::HalfedgeHandle();
   }
 
-  void requeue_around(typename MeshT::VertexHandle v1) {
+  void requeue_around(typename MeshT::VertexHandle v1, float cost_paid) {
     MeshT& mesh = Base::mesh();
-    for (const auto heh : mesh.voh_range(v1)) push(mesh.edge_handle(heh));
+    for (const auto heh : mesh.voh_range(v1)) push_stale(mesh.edge_handle(heh), cost_paid);
     for (const auto r : mesh.vv_range(v1)) {
       for (const auto heh : mesh.voh_range(r)) {
         const auto e = mesh.edge_handle(heh);
@@ -166,6 +185,7 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
   std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> heap_;
   std::vector<unsigned> version_;
   std::vector<char> parked_;
+  std::vector<float> last_priority_;  // the cost of each edge when last ranked (negative: illegal)
   std::size_t n_faces_ = 0;
   std::size_t n_collapses_ = 0;
   bool started_ = false;
