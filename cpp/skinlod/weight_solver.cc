@@ -1,13 +1,44 @@
 #include "skinlod/weight_solver.hh"
 
-#include <Eigen/Cholesky>
-
 #include <cmath>
 #include <limits>
 
 namespace skinlod {
 
 namespace {
+
+// Cholesky factor (lower, row-major n x n in `l`) of the symmetric matrix in `a`; false unless
+// positive definite. Written out for the solver's small sizes: Eigen's dynamic-size LLT costs more
+// in setup than in arithmetic here.
+bool cholesky(const double* a, int n, double* l) {
+  for (int i = 0; i < n; ++i) {
+    for (int j = 0; j <= i; ++j) {
+      double sum = a[i * n + j];
+      for (int k = 0; k < j; ++k) sum -= l[i * n + k] * l[j * n + k];
+      if (i == j) {
+        if (!(sum > 0.0)) return false;
+        l[i * n + i] = std::sqrt(sum);
+      } else {
+        l[i * n + j] = sum / l[j * n + j];
+      }
+    }
+  }
+  return true;
+}
+
+// Solves L L^T x = b in place.
+void cholesky_solve(const double* l, int n, double* x) {
+  for (int i = 0; i < n; ++i) {
+    double sum = x[i];
+    for (int k = 0; k < i; ++k) sum -= l[i * n + k] * x[k];
+    x[i] = sum / l[i * n + i];
+  }
+  for (int i = n - 1; i >= 0; --i) {
+    double sum = x[i];
+    for (int k = i + 1; k < n; ++k) sum -= l[k * n + i] * x[k];
+    x[i] = sum / l[i * n + i];
+  }
+}
 
 // Minimiser of 1/2 x^T G x + g^T x subject to sum(x) = 1 over the free indices, others zero.
 // Returns false if the reduced KKT system cannot be solved (it always can when G is SPD).
@@ -18,20 +49,25 @@ bool solve_equality_qp(const BoneMatrix& G, const BoneVector& g, const bool* fix
   for (int i = 0; i < n; ++i)
     if (!fixed[i]) free_idx[nf++] = i;
   if (nf == 0) return false;
-  BoneMatrix Gf(nf, nf);
-  BoneVector gf(nf);
-  for (int r = 0; r < nf; ++r) {
-    gf[r] = g[free_idx[r]];
-    for (int c = 0; c < nf; ++c) Gf(r, c) = G(free_idx[r], free_idx[c]);
-  }
-  Eigen::LLT<BoneMatrix> llt(Gf);
-  if (llt.info() != Eigen::Success) return false;
+  double gf[kMaxBones * kMaxBones], lf[kMaxBones * kMaxBones];
+  for (int r = 0; r < nf; ++r)
+    for (int c = 0; c < nf; ++c) gf[r * nf + c] = G(free_idx[r], free_idx[c]);
+  if (!cholesky(gf, nf, lf)) return false;
   // x_f = G^-1(-g) - mu G^-1 1, with mu fixed by sum(x_f) = 1.
-  BoneVector y1 = llt.solve(-gf);
-  BoneVector y2 = llt.solve(BoneVector::Ones(nf));
-  const double s2 = y2.sum();
+  double y1[kMaxBones], y2[kMaxBones];
+  for (int r = 0; r < nf; ++r) {
+    y1[r] = -g[free_idx[r]];
+    y2[r] = 1.0;
+  }
+  cholesky_solve(lf, nf, y1);
+  cholesky_solve(lf, nf, y2);
+  double s1 = 0.0, s2 = 0.0;
+  for (int r = 0; r < nf; ++r) {
+    s1 += y1[r];
+    s2 += y2[r];
+  }
   if (!(s2 > 0)) return false;
-  mu = (y1.sum() - 1.0) / s2;
+  mu = (s1 - 1.0) / s2;
   x.setZero(n);
   for (int r = 0; r < nf; ++r) x[free_idx[r]] = y1[r] - mu * y2[r];
   return true;
