@@ -13,16 +13,6 @@ namespace {
 
 using Mat3 = Eigen::Matrix3d;
 using V3 = Eigen::Vector3d;
-using Mat4 = Eigen::Matrix4d;
-
-Mat4 quadric_matrix(const double* q) {
-  Mat4 m;
-  m << q[0], q[1], q[2], q[3],
-       q[1], q[4], q[5], q[6],
-       q[2], q[5], q[7], q[8],
-       q[3], q[6], q[8], q[9];
-  return m;
-}
 
 // [x;1]^T Q [x;1]
 double quadric_value(const double* q, const Vec3& x) {
@@ -45,24 +35,103 @@ double weight_of(const Influences& w, int bone) {
   return 0.0;
 }
 
+// Per pose j, the 9 numbers the position step sums: the upper triangle of R_j^T Aq_j R_j and
+// R_j^T (Aq_j t_j + bq_j), with Mbar_j = [R_j t_j] in `mb` (12 runs of P) and the quadric in `qs`
+// (10 runs). Restrict-qualified so that the loop over poses vectorises.
+void position_terms(const double* __restrict mb, const double* __restrict qs, double* __restrict acc, int P) {
+  for (int j = 0; j < P; ++j) {
+    const double r00 = mb[0 * P + j], r01 = mb[1 * P + j], r02 = mb[2 * P + j], t0 = mb[3 * P + j];
+    const double r10 = mb[4 * P + j], r11 = mb[5 * P + j], r12 = mb[6 * P + j], t1 = mb[7 * P + j];
+    const double r20 = mb[8 * P + j], r21 = mb[9 * P + j], r22 = mb[10 * P + j], t2 = mb[11 * P + j];
+    const double a00 = qs[0 * P + j], a01 = qs[1 * P + j], a02 = qs[2 * P + j], a11 = qs[4 * P + j],
+                 a12 = qs[5 * P + j], a22 = qs[7 * P + j];
+    const double s00 = a00 * r00 + a01 * r10 + a02 * r20, s01 = a00 * r01 + a01 * r11 + a02 * r21,
+                 s02 = a00 * r02 + a01 * r12 + a02 * r22;
+    const double s10 = a01 * r00 + a11 * r10 + a12 * r20, s11 = a01 * r01 + a11 * r11 + a12 * r21,
+                 s12 = a01 * r02 + a11 * r12 + a12 * r22;
+    const double s20 = a02 * r00 + a12 * r10 + a22 * r20, s21 = a02 * r01 + a12 * r11 + a22 * r21,
+                 s22 = a02 * r02 + a12 * r12 + a22 * r22;
+    acc[0 * P + j] = r00 * s00 + r10 * s10 + r20 * s20;
+    acc[1 * P + j] = r00 * s01 + r10 * s11 + r20 * s21;
+    acc[2 * P + j] = r00 * s02 + r10 * s12 + r20 * s22;
+    acc[3 * P + j] = r01 * s01 + r11 * s11 + r21 * s21;
+    acc[4 * P + j] = r01 * s02 + r11 * s12 + r21 * s22;
+    acc[5 * P + j] = r02 * s02 + r12 * s12 + r22 * s22;
+    const double u0 = a00 * t0 + a01 * t1 + a02 * t2 + qs[3 * P + j];
+    const double u1 = a01 * t0 + a11 * t1 + a12 * t2 + qs[6 * P + j];
+    const double u2 = a02 * t0 + a12 * t1 + a22 * t2 + qs[8 * P + j];
+    acc[6 * P + j] = r00 * u0 + r10 * u1 + r20 * u2;
+    acc[7 * P + j] = r01 * u0 + r11 * u1 + r21 * u2;
+    acc[8 * P + j] = r02 * u0 + r12 * u1 + r22 * u2;
+  }
+}
+
+// For one bone: its posed point c_j = M^j [v;1] (3 runs into `c`) and Q_j [c_j; 1] (4 runs into `d`),
+// from its matrices `m` (12 runs) and the quadric `qs` (10 runs).
+void bone_terms(const double* __restrict m, const double* __restrict qs, const double v0, const double v1,
+                const double v2, double* __restrict c, double* __restrict d, int P) {
+  for (int j = 0; j < P; ++j) {
+    const double cx = m[0 * P + j] * v0 + m[1 * P + j] * v1 + m[2 * P + j] * v2 + m[3 * P + j];
+    const double cy = m[4 * P + j] * v0 + m[5 * P + j] * v1 + m[6 * P + j] * v2 + m[7 * P + j];
+    const double cz = m[8 * P + j] * v0 + m[9 * P + j] * v1 + m[10 * P + j] * v2 + m[11 * P + j];
+    c[j] = cx;
+    c[P + j] = cy;
+    c[2 * P + j] = cz;
+    d[j] = qs[0 * P + j] * cx + qs[1 * P + j] * cy + qs[2 * P + j] * cz + qs[3 * P + j];
+    d[P + j] = qs[1 * P + j] * cx + qs[4 * P + j] * cy + qs[5 * P + j] * cz + qs[6 * P + j];
+    d[2 * P + j] = qs[2 * P + j] * cx + qs[5 * P + j] * cy + qs[7 * P + j] * cz + qs[8 * P + j];
+    d[3 * P + j] = qs[3 * P + j] * cx + qs[6 * P + j] * cy + qs[8 * P + j] * cz + qs[9 * P + j];
+  }
+}
+
+// sum_j c_j . d_j (3 runs) + d_j (the 4th run): one entry of the weight Hessian.
+double pair_term(const double* __restrict c, const double* __restrict d, int P) {
+  double lanes[4] = {0.0, 0.0, 0.0, 0.0};  // P is a multiple of 4: fixed-order partial sums
+  for (int j = 0; j < P; j += 4)
+    for (int i = 0; i < 4; ++i)
+      lanes[i] += c[j + i] * d[j + i] + c[P + j + i] * d[P + j + i] + c[2 * P + j + i] * d[2 * P + j + i] + d[3 * P + j + i];
+  return (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
+}
+
 }  // namespace
 
 VertexFitter::VertexFitter(const BonePoses& poses, const FitParams& params)
-    : poses_(poses), params_(params), n_poses_(poses.n_poses) {
+    : poses_(poses), params_(params), n_poses_(poses.n_poses), padded_((poses.n_poses + 3) / 4 * 4) {
   if (params_.max_influences < 1 || params_.max_influences > kMaxBones / 2)
     throw InputError("max_influences must be between 1 and " + std::to_string(kMaxBones / 2));
-  support_m_.resize(static_cast<std::size_t>(kMaxBones) * n_poses_ * 12);
-  stacked_c_.resize(4 * n_poses_, kMaxBones);
-  stacked_qc_.resize(4 * n_poses_, kMaxBones);
+  support_m_.assign(static_cast<std::size_t>(kMaxBones) * 12 * padded_, 0.0);
+  quadric_soa_.assign(static_cast<std::size_t>(10) * padded_, 0.0);
+  posed_scratch_.assign(static_cast<std::size_t>(kMaxBones) * 3 * padded_, 0.0);
+  product_scratch_.assign(static_cast<std::size_t>(kMaxBones) * 4 * padded_, 0.0);
+  sums_scratch_.assign(static_cast<std::size_t>(9) * padded_, 0.0);
 }
 
 void VertexFitter::set_support(const int* bones, int count) {
   support_size_ = count;
   for (int k = 0; k < count; ++k) {
     support_bones_[k] = bones[k];
-    for (int j = 0; j < n_poses_; ++j)
-      std::copy_n(poses_.matrix(j, bones[k]), 12, &support_m_[(k * n_poses_ + j) * 12]);
+    double* out = &support_m_[static_cast<std::size_t>(k) * 12 * padded_];
+    for (int j = 0; j < n_poses_; ++j) {
+      const double* m = poses_.matrix(j, bones[k]);
+      for (int r = 0; r < 12; ++r) out[r * padded_ + j] = m[r];
+    }
   }
+}
+
+void VertexFitter::load_quadric(const double* Q) {
+  for (int j = 0; j < n_poses_; ++j)
+    for (int r = 0; r < 10; ++r) quadric_soa_[r * padded_ + j] = Q[10 * j + r];
+}
+
+bool VertexFitter::on_support(const Influences& w, BoneVector& alpha) const {
+  alpha.setZero(support_size_);
+  int k = 0;
+  for (const Influence& inf : w) {  // both sorted by bone
+    while (k < support_size_ && support_bones_[k] < inf.bone) ++k;
+    if (k == support_size_ || support_bones_[k] != inf.bone) return false;
+    alpha[k] = inf.weight;
+  }
+  return true;
 }
 
 double VertexFitter::with_attribute(double e, const Vec3& v) const {
@@ -75,48 +144,65 @@ double VertexFitter::error(const double* Q, const Vec3& v, const Influences& w) 
   return clean_error(with_attribute(e, v));
 }
 
-double VertexFitter::support_error(const double* Q, const Vec3& v, const BoneVector& alpha) const {
-  double e = 0.0;
-  for (int j = 0; j < n_poses_; ++j) {
-    Vec3 x(0, 0, 0);
-    for (int k = 0; k < support_size_; ++k) {
-      if (alpha[k] == 0.0) continue;
-      const double* m = support_matrix(k, j);
-      x[0] += alpha[k] * (m[0] * v[0] + m[1] * v[1] + m[2] * v[2] + m[3]);
-      x[1] += alpha[k] * (m[4] * v[0] + m[5] * v[1] + m[6] * v[2] + m[7]);
-      x[2] += alpha[k] * (m[8] * v[0] + m[9] * v[1] + m[10] * v[2] + m[11]);
+double VertexFitter::support_error(const Vec3& v, const BoneVector& alpha) const {
+  const int P = padded_;
+  double* x = posed_scratch_.data();
+  double* y = x + P;
+  double* z = y + P;
+  std::fill(x, x + 3 * P, 0.0);
+  for (int k = 0; k < support_size_; ++k) {
+    const double a = alpha[k];
+    if (a == 0.0) continue;
+    const double* m[12];
+    for (int r = 0; r < 12; ++r) m[r] = support_entry(k, r);
+    for (int j = 0; j < P; ++j) {
+      x[j] += a * (m[0][j] * v[0] + m[1][j] * v[1] + m[2][j] * v[2] + m[3][j]);
+      y[j] += a * (m[4][j] * v[0] + m[5][j] * v[1] + m[6][j] * v[2] + m[7][j]);
+      z[j] += a * (m[8][j] * v[0] + m[9][j] * v[1] + m[10][j] * v[2] + m[11][j]);
     }
-    e += quadric_value(Q + 10 * j, x);
   }
+  const double* q[10];
+  for (int r = 0; r < 10; ++r) q[r] = quadric_entry(r);
+  double* per_pose = product_scratch_.data();
+  for (int j = 0; j < P; ++j)
+    per_pose[j] = q[0][j] * x[j] * x[j] + q[4][j] * y[j] * y[j] + q[7][j] * z[j] * z[j] +
+                  2.0 * (q[1][j] * x[j] * y[j] + q[2][j] * x[j] * z[j] + q[5][j] * y[j] * z[j]) +
+                  2.0 * (q[3][j] * x[j] + q[6][j] * y[j] + q[8][j] * z[j]) + q[9][j];
+  double e = 0.0;
+  for (int j = 0; j < P; ++j) e += per_pose[j];
   return clean_error(with_attribute(e, v));
 }
 
 // Weights fixed: E is an ordinary quadric of the rest position, sum_j Mbar_j^T Q_j Mbar_j.
-Vec3 VertexFitter::position_step(const double* Q, const BoneVector& alpha, const Vec3& ref) const {
-  Mat3 A = Mat3::Zero();
-  V3 b = V3::Zero();
-  for (int j = 0; j < n_poses_; ++j) {
-    Eigen::Matrix<double, 3, 4, Eigen::RowMajor> M = Eigen::Matrix<double, 3, 4, Eigen::RowMajor>::Zero();
-    for (int k = 0; k < support_size_; ++k)
-      if (alpha[k] != 0.0)
-        M += alpha[k] * Eigen::Map<const Eigen::Matrix<double, 3, 4, Eigen::RowMajor>>(support_matrix(k, j));
-    const double* q = Q + 10 * j;
-    Mat3 Aq;
-    Aq << q[0], q[1], q[2], q[1], q[4], q[5], q[2], q[5], q[7];
-    const V3 bq(q[3], q[6], q[8]);
-    const Mat3 R = M.leftCols<3>();
-    const V3 t = M.col(3);
-    const Mat3 AqR = Aq * R;
-    A.noalias() += R.transpose() * AqR;
-    b.noalias() += R.transpose() * (Aq * t + bq);
+Vec3 VertexFitter::position_step(const BoneVector& alpha, const Vec3& ref) const {
+  const int P = padded_;
+  // Mbar_j = sum_k alpha_k M_k^j, entry by entry over the poses.
+  double* mb = product_scratch_.data();  // 12 runs
+  std::fill(mb, mb + 12 * P, 0.0);
+  for (int k = 0; k < support_size_; ++k) {
+    const double a = alpha[k];
+    if (a == 0.0) continue;
+    const double* m = support_entry(k, 0);
+    for (int i = 0; i < 12 * P; ++i) mb[i] += a * m[i];
   }
+  position_terms(mb, quadric_soa_.data(), sums_scratch_.data(), P);
+  const double* acc = sums_scratch_.data();
+  double sum[9];
+  for (int i = 0; i < 9; ++i) {
+    double s = 0.0;
+    for (int j = 0; j < P; ++j) s += acc[i * P + j];
+    sum[i] = s;
+  }
+  Mat3 A;
+  A << sum[0], sum[1], sum[2], sum[1], sum[3], sum[4], sum[2], sum[4], sum[5];
+  V3 b(sum[6], sum[7], sum[8]);
   if (attribute_ != nullptr && params_.attributes_move_position) {
     // The reduced attribute quadric is a quadric of the rest position itself.
-    const double* q = attribute_;
+    const double* qa = attribute_;
     Mat3 Aq;
-    Aq << q[0], q[1], q[2], q[1], q[4], q[5], q[2], q[5], q[7];
+    Aq << qa[0], qa[1], qa[2], qa[1], qa[4], qa[5], qa[2], qa[5], qa[7];
     A += Aq;
-    b += V3(q[3], q[6], q[8]);
+    b += V3(qa[3], qa[6], qa[8]);
   }
   // Rank-revealing solve about the reference point: flat or cylindrical regions leave directions
   // unconstrained, and there the vertex stays where the reference puts it.
@@ -139,25 +225,22 @@ Vec3 VertexFitter::position_step(const double* Q, const BoneVector& alpha, const
   return Vec3(v[0], v[1], v[2]);
 }
 
-// Position fixed: E = alpha^T H alpha, H = sum_j A_j^T Q_j A_j, A_j = [M_k^j [v;1] ; 1]_k.
-// The poses are stacked so that H is one matrix product (4P x s)^T (4P x s).
-void VertexFitter::weight_hessian(const double* Q, const Vec3& v, BoneMatrix& H) const {
+// Position fixed: E = alpha^T H alpha, H_kl = sum_j c_kj^T Q_j c_lj with c_kj = [M_k^j [v;1]; 1].
+void VertexFitter::weight_hessian(const Vec3& v, BoneMatrix& H) const {
   const int s = support_size_;
-  const int rows = 4 * n_poses_;
-  auto C = stacked_c_.topLeftCorner(rows, s);
-  auto D = stacked_qc_.topLeftCorner(rows, s);
-  for (int j = 0; j < n_poses_; ++j) {
-    for (int k = 0; k < s; ++k) {
-      const double* m = support_matrix(k, j);
-      C(4 * j, k) = m[0] * v[0] + m[1] * v[1] + m[2] * v[2] + m[3];
-      C(4 * j + 1, k) = m[4] * v[0] + m[5] * v[1] + m[6] * v[2] + m[7];
-      C(4 * j + 2, k) = m[8] * v[0] + m[9] * v[1] + m[10] * v[2] + m[11];
-      C(4 * j + 3, k) = 1.0;
-    }
-    D.middleRows<4>(4 * j).noalias() = quadric_matrix(Q + 10 * j) * C.middleRows<4>(4 * j);
-  }
+  const int P = padded_;
+  for (int k = 0; k < s; ++k)
+    bone_terms(support_entry(k, 0), quadric_soa_.data(), v[0], v[1], v[2],
+               &posed_scratch_[static_cast<std::size_t>(k) * 3 * P], &product_scratch_[static_cast<std::size_t>(k) * 4 * P], P);
   H.resize(s, s);
-  H.noalias() = C.transpose() * D;
+  for (int k = 0; k < s; ++k) {
+    const double* c = &posed_scratch_[static_cast<std::size_t>(k) * 3 * P];
+    for (int l = k; l < s; ++l) {
+      const double h = pair_term(c, &product_scratch_[static_cast<std::size_t>(l) * 4 * P], P);
+      H(k, l) = h;
+      H(l, k) = h;
+    }
+  }
 }
 
 // Regularisation target: the endpoints' weights interpolated at v's place along the edge.
@@ -178,7 +261,7 @@ BoneVector VertexFitter::edge_interpolation(const Vec3& v, const Vec3& pa, const
   return target;
 }
 
-double VertexFitter::alternate(const double* Q, const Vec3& pa, const Influences& wa, const Vec3& pb,
+double VertexFitter::alternate(const Vec3& pa, const Influences& wa, const Vec3& pb,
                                const Influences& wb, Vec3& v, BoneVector& alpha, int& rounds,
                                bool hold_position) const {
   const Vec3 mid = 0.5 * (pa + pb);
@@ -192,14 +275,14 @@ double VertexFitter::alternate(const double* Q, const Vec3& pa, const Influences
     ++rounds;
     Vec3 nv = v;
     if (!hold_position) {
-      nv = position_step(Q, alpha, v);
+      nv = position_step(alpha, v);
       // A position far beyond the edge means a nearly singular system; the midpoint is safer.
       if (!std::isfinite(nv[0] + nv[1] + nv[2]) || (nv - mid).norm() > reach) nv = mid;
     }
     BoneVector na = alpha;
     double e;
     if (solve_weights) {
-      weight_hessian(Q, nv, H);
+      weight_hessian(nv, H);
       const double mean_diag = H.trace() / support_size_;
       const double lambda = mean_diag > 0.0 ? params_.weight_regularization * mean_diag : 1.0;
       solve_simplex_qp(H, edge_interpolation(nv, pa, wa, pb, wb), lambda, na);
@@ -207,9 +290,9 @@ double VertexFitter::alternate(const double* Q, const Vec3& pa, const Influences
     } else if (params_.weights == WeightMode::Interpolate) {
       na = edge_interpolation(nv, pa, wa, pb, wb);
       zero_all_but_largest(na, params_.max_influences);
-      e = support_error(Q, nv, na);
+      e = support_error(nv, na);
     } else {
-      e = support_error(Q, nv, na);
+      e = support_error(nv, na);
     }
     v = nv;
     alpha = na;
@@ -220,6 +303,7 @@ double VertexFitter::alternate(const double* Q, const Vec3& pa, const Influences
       best_alpha = na;
     }
     if (params_.weights == WeightMode::Endpoint) break;  // weights fixed: one position step is exact
+    if (params_.weights == WeightMode::Solve && !solve_weights) break;  // one bone: likewise
     if (hold_position) break;                           // position fixed: one weight step is exact
     if (r > 0 && !(previous - e > params_.tolerance * previous)) break;
   }
@@ -317,6 +401,7 @@ VertexFit VertexFitter::fit_geometry_and_attributes(const double* Q, const Vec3&
     std::sort(bones, bones + count);
   }
   set_support(bones, count);
+  load_quadric(Q);
 
   BoneVector alpha(count);
   for (int k = 0; k < count; ++k) alpha[k] = 0.5 * (weight_of(wa, bones[k]) + weight_of(wb, bones[k]));
@@ -331,25 +416,31 @@ VertexFit VertexFitter::fit_geometry_and_attributes(const double* Q, const Vec3&
     out.error = error(Q, v, w);
     return out;
   }
+  // The endpoints with their own weights, the fallback candidates (see the end), while the support
+  // still holds all their bones.
+  const double infinity = std::numeric_limits<double>::infinity();
+  auto endpoint_error = [&](const Vec3& p, const Influences& w) {
+    BoneVector own;
+    return on_support(w, own) ? support_error(p, own) : error(Q, p, w);
+  };
+  const double ea = fixed == 1 ? infinity : endpoint_error(pa, wa), eb = fixed == 0 ? infinity : endpoint_error(pb, wb);
 
   const int cap = params_.max_influences;
   if (params_.weights != WeightMode::Solve && count > cap) keep_largest(alpha, cap);
-  out.error = alternate(Q, pa, wa, pb, wb, v, alpha, out.rounds, hold);
+  out.error = alternate(pa, wa, pb, wb, v, alpha, out.rounds, hold);
 
   // Influence cap: minimise, keep the n largest, minimise again on those.
   int nonzero = 0;
   for (int k = 0; k < support_size_; ++k) nonzero += alpha[k] > 1e-12;
   if (nonzero > cap) {
     keep_largest(alpha, cap);
-    out.error = alternate(Q, pa, wa, pb, wb, v, alpha, out.rounds, hold);
+    out.error = alternate(pa, wa, pb, wb, v, alpha, out.rounds, hold);
   }
   out.position = v;
   out.weights = support_influences(alpha);
   // E is quartic in (v, alpha) jointly, so alternation can stop in a poor local minimum; keeping an
   // endpoint with its own weights is always a candidate, and the merged vertex is never worse.
   // A held position leaves only that endpoint as the candidate.
-  const double inf = std::numeric_limits<double>::infinity();
-  const double ea = fixed == 1 ? inf : error(Q, pa, wa), eb = fixed == 0 ? inf : error(Q, pb, wb);
   if (std::min(ea, eb) < out.error) {
     out.position = ea <= eb ? pa : pb;
     out.weights = ea <= eb ? wa : wb;
@@ -382,8 +473,9 @@ Influences VertexFitter::cap_weights(const double* Q, const Vec3& p, const Influ
   set_support(bones, count);
   keep_largest(alpha, cap);
   if (params_.weights == WeightMode::Solve) {
+    load_quadric(Q);
     BoneMatrix H;
-    weight_hessian(Q, p, H);
+    weight_hessian(p, H);
     const double mean_diag = H.trace() / support_size_;
     const double lambda = mean_diag > 0.0 ? params_.weight_regularization * mean_diag : 1.0;
     // Pruned weights are the regularisation target: the solve only moves them where it pays.

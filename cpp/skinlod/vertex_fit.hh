@@ -65,17 +65,26 @@ class VertexFitter {
   double error(const double* Q, const Vec3& v, const Influences& w) const;
 
  private:
-  // The candidate's bones and their matrices in every pose, gathered contiguously.
+  // The pose kernels work on structure-of-arrays over the poses (each of the support's 12 matrix
+  // entries and each of the merged quadric's 10 entries is a contiguous run of P numbers, padded to
+  // a multiple of 4 with zeros), so that their inner loops run over poses and vectorise.
+  // The candidate's bones and their matrices in every pose, gathered.
   void set_support(const int* bones, int count);
-  const double* support_matrix(int k, int pose) const { return &support_m_[(k * n_poses_ + pose) * 12]; }
-  Vec3 position_step(const double* Q, const BoneVector& alpha, const Vec3& ref) const;
-  void weight_hessian(const double* Q, const Vec3& v, BoneMatrix& H) const;
+  // The merged per-pose quadrics Q (P x 10) into pose-major runs.
+  void load_quadric(const double* Q);
+  const double* support_entry(int k, int r) const { return &support_m_[(static_cast<std::size_t>(k) * 12 + r) * padded_]; }
+  const double* quadric_entry(int r) const { return &quadric_soa_[static_cast<std::size_t>(r) * padded_]; }
+  Vec3 position_step(const BoneVector& alpha, const Vec3& ref) const;
+  void weight_hessian(const Vec3& v, BoneMatrix& H) const;
   BoneVector edge_interpolation(const Vec3& v, const Vec3& pa, const Influences& wa, const Vec3& pb,
                                 const Influences& wb) const;
-  double support_error(const double* Q, const Vec3& v, const BoneVector& alpha) const;
+  // E(v, alpha) on the loaded quadric and support.
+  double support_error(const Vec3& v, const BoneVector& alpha) const;
+  // Influences w as a vector over the current support; false if a bone of w is not in it.
+  bool on_support(const Influences& w, BoneVector& alpha) const;
   // Alternating minimisation on the current support; returns E and updates v, alpha.
   // With hold_position, v stays where it is and only the weights are solved.
-  double alternate(const double* Q, const Vec3& pa, const Influences& wa, const Vec3& pb,
+  double alternate(const Vec3& pa, const Influences& wa, const Vec3& pb,
                    const Influences& wb, Vec3& v, BoneVector& alpha, int& rounds,
                    bool hold_position = false) const;
   Influences support_influences(const BoneVector& alpha) const;
@@ -93,11 +102,14 @@ class VertexFitter {
   FitParams params_;
   const double* attribute_ = nullptr;
   int n_poses_;
+  int padded_;  // n_poses_ rounded up to a multiple of 4
   int support_size_ = 0;
   int support_bones_[kMaxBones];
-  std::vector<double> support_m_;
-  // Scratch for weight_hessian: poses stacked, allocated once.
-  mutable Eigen::MatrixXd stacked_c_, stacked_qc_;
+  std::vector<double> support_m_;    // (kMaxBones, 12, padded_)
+  std::vector<double> quadric_soa_;  // (10, padded_)
+  // Scratch of the kernels, allocated once: per bone of the support its posed point (3 runs) and
+  // the quadric times it (4 runs); per pose the 9 accumulators of the position step.
+  mutable std::vector<double> posed_scratch_, product_scratch_, sums_scratch_;
 };
 
 }  // namespace skinlod
