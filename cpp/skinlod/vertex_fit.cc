@@ -35,10 +35,24 @@ double weight_of(const Influences& w, int bone) {
   return 0.0;
 }
 
+// The pose kernels below are also compiled for AVX2 (picked at load time where the CPU has it;
+// without FMA contraction, so both versions round identically and the results do not depend on
+// the machine).
+#if defined(__GNUC__) && defined(__x86_64__) && defined(__linux__)
+#define SKINLOD_POSE_KERNEL __attribute__((target_clones("avx2", "default")))
+#else
+#define SKINLOD_POSE_KERNEL
+#endif
+
+// y += a x over n numbers.
+SKINLOD_POSE_KERNEL void add_scaled(double a, const double* __restrict x, double* __restrict y, int n) {
+  for (int i = 0; i < n; ++i) y[i] += a * x[i];
+}
+
 // Per pose j, the 9 numbers the position step sums: the upper triangle of R_j^T Aq_j R_j and
 // R_j^T (Aq_j t_j + bq_j), with Mbar_j = [R_j t_j] in `mb` (12 runs of P) and the quadric in `qs`
 // (10 runs). Restrict-qualified so that the loop over poses vectorises.
-void position_terms(const double* __restrict mb, const double* __restrict qs, double* __restrict acc, int P) {
+SKINLOD_POSE_KERNEL void position_terms(const double* __restrict mb, const double* __restrict qs, double* __restrict acc, int P) {
   for (int j = 0; j < P; ++j) {
     const double r00 = mb[0 * P + j], r01 = mb[1 * P + j], r02 = mb[2 * P + j], t0 = mb[3 * P + j];
     const double r10 = mb[4 * P + j], r11 = mb[5 * P + j], r12 = mb[6 * P + j], t1 = mb[7 * P + j];
@@ -68,7 +82,7 @@ void position_terms(const double* __restrict mb, const double* __restrict qs, do
 
 // For one bone: its posed point c_j = M^j [v;1] (3 runs into `c`) and Q_j [c_j; 1] (4 runs into `d`),
 // from its matrices `m` (12 runs) and the quadric `qs` (10 runs).
-void bone_terms(const double* __restrict m, const double* __restrict qs, const double v0, const double v1,
+SKINLOD_POSE_KERNEL void bone_terms(const double* __restrict m, const double* __restrict qs, const double v0, const double v1,
                 const double v2, double* __restrict c, double* __restrict d, int P) {
   for (int j = 0; j < P; ++j) {
     const double cx = m[0 * P + j] * v0 + m[1 * P + j] * v1 + m[2 * P + j] * v2 + m[3 * P + j];
@@ -85,7 +99,7 @@ void bone_terms(const double* __restrict m, const double* __restrict qs, const d
 }
 
 // sum_j c_j . d_j (3 runs) + d_j (the 4th run): one entry of the weight Hessian.
-double pair_term(const double* __restrict c, const double* __restrict d, int P) {
+SKINLOD_POSE_KERNEL double pair_term(const double* __restrict c, const double* __restrict d, int P) {
   double lanes[4] = {0.0, 0.0, 0.0, 0.0};  // P is a multiple of 4: fixed-order partial sums
   for (int j = 0; j < P; j += 4)
     for (int i = 0; i < 4; ++i)
@@ -182,8 +196,7 @@ Vec3 VertexFitter::position_step(const BoneVector& alpha, const Vec3& ref) const
   for (int k = 0; k < support_size_; ++k) {
     const double a = alpha[k];
     if (a == 0.0) continue;
-    const double* m = support_entry(k, 0);
-    for (int i = 0; i < 12 * P; ++i) mb[i] += a * m[i];
+    add_scaled(a, support_entry(k, 0), mb, 12 * P);
   }
   position_terms(mb, quadric_soa_.data(), sums_scratch_.data(), P);
   const double* acc = sums_scratch_.data();
