@@ -15,6 +15,7 @@ from synthetic_gltf import Builder, add_two_bone_rig, run_gltfpack, skinned_stri
 from skinlod.errors import InputError
 from skinlod.io import inspect, read_gltf
 from skinlod.io.posing import bone_matrices, skin_matrices
+from skinlod.io.reader import compact_influences
 
 # The data README's table, per file: skinned triangles, stored vertices, joints, max influences,
 # influence histogram, stored weight-sum range, clip count, closed 2-manifold after welding.
@@ -566,3 +567,24 @@ def test_absurd_count_without_buffer_view(tmp_path):
     position.pop("bufferView")
     position["count"] = 10**9
     _expect_error(_rewrite_json(path, tmp_path / "huge.glb", gltf_json), "POSITION", "implausibly large")
+
+
+def test_compact_influences_matches_a_per_vertex_reference():
+    """The row-wise vectorised packing: duplicates summed in slot order, decreasing weight, ties by joint."""
+    rng = np.random.default_rng(7)
+    joints = rng.integers(0, 5, (300, 6))
+    weights = np.round(rng.random((300, 6)) * (rng.random((300, 6)) > 0.3), 1)
+    out_joints, out_weights, counts, duplicates = compact_influences(joints, weights)
+    expected_duplicates = 0
+    for row in range(len(joints)):
+        merged: dict[int, float] = {}
+        for j, w in zip(joints[row], weights[row]):
+            if w > 0:
+                expected_duplicates += int(j) in merged
+                merged[int(j)] = merged.get(int(j), 0.0) + float(w)
+        ranked = sorted(merged.items(), key=lambda item: (-item[1], item[0]))
+        assert counts[row] == len(ranked)
+        assert [int(j) for j in out_joints[row, :len(ranked)]] == [j for j, _ in ranked]
+        assert out_weights[row, :len(ranked)].tolist() == [w for _, w in ranked]
+        assert not out_weights[row, len(ranked):].any() and not out_joints[row, len(ranked):].any()
+    assert duplicates == expected_duplicates and out_joints.dtype == np.int32
