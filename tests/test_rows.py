@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from skinlod.rows import unique_rows
+from skinlod.rows import row_groups, row_keys, unique_rows
 
 
 def test_unique_rows_matches_numpy_including_the_inverse():
@@ -36,3 +36,16 @@ def test_extreme_values_do_not_wrap():
     got, inverse = unique_rows(unsigned, return_inverse=True)
     np.testing.assert_array_equal(got, np.unique(unsigned, axis=0))
     np.testing.assert_array_equal(got[inverse], unsigned)
+
+
+def test_row_groups_is_the_partition_of_row_keys():
+    """Hashed grouping: the same classes as sorting the void keys (-0.0 == 0.0, NaN rows equal)."""
+    rng = np.random.default_rng(5)
+    values = rng.integers(-2, 3, (500, 4)).astype(float) * 0.5
+    values[rng.random(values.shape) < 0.1] = np.nan
+    values[rng.random(values.shape) < 0.1] *= -0.0
+    labels = row_groups(values)
+    _, expected = np.unique(row_keys(values), return_inverse=True)
+    pairs = np.unique(np.column_stack([labels, expected.ravel()]), axis=0)
+    assert len(pairs) == len(np.unique(labels)) == len(np.unique(expected))
+    assert len(row_groups(np.zeros((0, 3)))) == 0

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from skinlod.rows import row_keys
+from skinlod.rows import row_groups, row_keys
 
 def recomputed_normals(vertices: np.ndarray, faces: np.ndarray, corner_source_normals: np.ndarray,
                        weighting: str = "area") -> np.ndarray:
@@ -31,10 +31,9 @@ def recomputed_normals(vertices: np.ndarray, faces: np.ndarray, corner_source_no
     else:
         corner_face_normals = np.repeat(face_normals, 3, axis=0)
     corner_vertex = faces.ravel().astype(np.float64)
-    keys = np.ascontiguousarray(np.column_stack([corner_vertex, np.nan_to_num(corner_source_normals + 0.0,
-                                                                               nan=9.0)]))
-    _, group = np.unique(keys.view(np.dtype((np.void, 32))).ravel(), return_inverse=True)
-    group = group.ravel()
+    # Corners grouped by (vertex, source normal); only the partition matters (sums per group run in
+    # corner order whatever the labels).
+    group = row_groups(np.column_stack([corner_vertex, np.nan_to_num(corner_source_normals + 0.0, nan=9.0)]))
     # A face wound against its corner's source normal (back-to-back double-sided cards, flipped authoring)
     # counts with that normal's orientation, so such contributions do not cancel or flip the result.
     against = np.sum(corner_face_normals * np.nan_to_num(corner_source_normals), axis=1) < 0
