@@ -19,6 +19,8 @@ Cases
            (time and held-out error)
   attributes  MakeHuman subdiv1 -> 10,000 with 16 poses: attribute-blind, wedge tracking (corner groups),
            and 2 UV channels in the cost (planar-projected UVs; the file has none)
+  command  the whole `skinlod lod subdiv2 --ratios 0.5,0.25,0.1` as a user runs it (a fresh process):
+           wall time, and its read / decimate / write stages from --timings-json
 
 The cases run replace their entries in --out; the others are kept.
 """
@@ -120,6 +122,23 @@ def run_gltfpack(file: Path, ratio: float) -> dict:
         return {"seconds": seconds, "bytes": out.stat().st_size}
 
 
+def run_command(file: Path, ratios: str) -> dict:
+    """`skinlod lod FILE --ratios R` in a fresh interpreter (the one running this script, so that
+    PYTHONPATH picks the build measured), timed as a whole, with its stages."""
+    with tempfile.TemporaryDirectory() as tmp:
+        timings = Path(tmp) / "timings.json"
+        cli = "import sys; from skinlod.cli import main; sys.exit(main())"
+        t0 = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-c", cli, "lod", str(file), "-o", str(Path(tmp) / "out.glb"),
+                               "--ratios", ratios, "-q", "--timings-json", str(timings)],
+                              capture_output=True, text=True)
+        seconds = time.perf_counter() - t0
+        if proc.returncode != 0:
+            raise RuntimeError(f"skinlod lod failed: {proc.stderr.strip()[-400:]}")
+        stages = json.loads(timings.read_text())["seconds"]
+    return {"seconds": seconds, "stages": {k: float(v) for k, v in stages.items()}}
+
+
 def median_of(job: dict, repeat: int) -> dict:
     runs = [run_worker(job) for _ in range(repeat)]
     med = dict(runs[0])
@@ -141,7 +160,7 @@ def main() -> int:
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     ap.add_argument("--quick", action="store_true", help="main case only, one repeat")
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--cases", default="main,poses,size,cap,host,attributes")
+    ap.add_argument("--cases", default="main,poses,size,cap,host,attributes,command")
     ap.add_argument("--out", type=Path, default=REPO / "bench" / "results" / "speed.json")
     args = ap.parse_args()
     if args.worker:
@@ -218,6 +237,19 @@ def main() -> int:
         for h, r in hosts.items():
             print(f"host {h:9s} {fmt(r)}  held-out RMS {r['held_out_rms_percent']:.4f} %", flush=True)
         results["host"] = hosts
+
+    if "command" in cases:
+        runs = [run_command(MAKEHUMAN["subdiv2"], "0.5,0.25,0.1") for _ in range(repeat)]
+        stage_names = sorted({k for r in runs for k in r["stages"]})
+        command = {"ratios": "0.5,0.25,0.1", "seconds": statistics.median(r["seconds"] for r in runs),
+                   "runs_seconds": [round(r["seconds"], 3) for r in runs],
+                   "stages": {k: statistics.median(r["stages"].get(k, 0.0) for r in runs) for k in stage_names}}
+        command["read_plus_write"] = statistics.median(r["stages"].get("read", 0.0) + r["stages"].get("write", 0.0)
+                                                       for r in runs)
+        print(f"command skinlod lod subdiv2 --ratios 0.5,0.25,0.1: {command['seconds']:.2f} s "
+              f"(stages {', '.join(f'{k} {v:.2f}' for k, v in command['stages'].items())}; "
+              f"read + write {command['read_plus_write']:.2f} s)", flush=True)
+        results["command"] = command
 
     write_results(args.out, results, keep_others=True, indent=2)  # the cases run replace theirs only
     return 0
