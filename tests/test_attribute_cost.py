@@ -137,7 +137,7 @@ def test_wedges_merge_per_group_across_a_uv_seam():
     np.testing.assert_allclose(level.corner_attributes, field(level.vertices[level.faces], side), atol=1e-9)
     mixed = skinlod.simplify(v, f, j, w, poses, levels=[0.1, 0.05], corner_groups=np.zeros_like(f),
                              corner_attributes=uv, attribute_weights=1.0, relax_seams=False)
-    assert mixed.levels[0].max_collapse_error == 0.0  # the seam line's 17 vertices untouched so far
+    assert mixed.levels[0].max_collapse_error < 1e-12  # free collapses only (round-off), the seam line's 17 vertices untouched so far
     assert (np.abs(mixed.levels[0].vertices[:, 0] - 0.5) < 1e-12).sum() == 17
     assert mixed.final.max_collapse_error > 1e-3
 
