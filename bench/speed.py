@@ -23,6 +23,8 @@ Cases
            subdiv2: wall seconds and peak memory of the process; with --baseline-src DIR also the same
            command from another version's python/ folder (e.g. `git archive main python`, the built
            _core copied in), runs alternating, medians compared (not in the default --cases)
+  lod      the whole `skinlod lod subdiv2 --ratios 0.5,0.25,0.1` as a user runs it (a fresh process):
+           wall time, and its read / decimate / write stages from --timings-json
 
 The cases run replace their entries in --out; the others are kept.
 """
@@ -165,6 +167,23 @@ def command_case(repeat: int, baseline: str | None, names: list[str]) -> dict:
     return out
 
 
+def run_lod_command(file: Path, ratios: str) -> dict:
+    """`skinlod lod FILE --ratios R` in a fresh interpreter (the one running this script, so that
+    PYTHONPATH picks the build measured), timed as a whole, with its stages."""
+    with tempfile.TemporaryDirectory() as tmp:
+        timings = Path(tmp) / "timings.json"
+        cli = "import sys; from skinlod.cli import main; sys.exit(main())"
+        t0 = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-c", cli, "lod", str(file), "-o", str(Path(tmp) / "out.glb"),
+                               "--ratios", ratios, "-q", "--timings-json", str(timings)],
+                              capture_output=True, text=True)
+        seconds = time.perf_counter() - t0
+        if proc.returncode != 0:
+            raise RuntimeError(f"skinlod lod failed: {proc.stderr.strip()[-400:]}")
+        stages = json.loads(timings.read_text())["seconds"]
+    return {"seconds": seconds, "stages": {k: float(v) for k, v in stages.items()}}
+
+
 def median_of(job: dict, repeat: int) -> dict:
     runs = [run_worker(job) for _ in range(repeat)]
     med = dict(runs[0])
@@ -186,7 +205,7 @@ def main() -> int:
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     ap.add_argument("--quick", action="store_true", help="main case only, one repeat")
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--cases", default="main,poses,size,cap,host,attributes")
+    ap.add_argument("--cases", default="main,poses,size,cap,host,attributes,lod")
     ap.add_argument("--out", type=Path, default=REPO / "bench" / "results" / "speed.json")
     ap.add_argument("--baseline-src", help="command case: also run the CLI from this folder's skinlod package")
     ap.add_argument("--command-files", default="CesiumMan,subdiv2", help="command case: which files")
@@ -268,6 +287,18 @@ def main() -> int:
 
     if "command" in cases:
         results["command"] = command_case(repeat, args.baseline_src, args.command_files.split(","))
+    if "lod" in cases:
+        runs = [run_lod_command(MAKEHUMAN["subdiv2"], "0.5,0.25,0.1") for _ in range(repeat)]
+        stage_names = sorted({k for r in runs for k in r["stages"]})
+        command = {"ratios": "0.5,0.25,0.1", "seconds": statistics.median(r["seconds"] for r in runs),
+                   "runs_seconds": [round(r["seconds"], 3) for r in runs],
+                   "stages": {k: statistics.median(r["stages"].get(k, 0.0) for r in runs) for k in stage_names}}
+        command["read_plus_write"] = statistics.median(r["stages"].get("read", 0.0) + r["stages"].get("write", 0.0)
+                                                       for r in runs)
+        print(f"command skinlod lod subdiv2 --ratios 0.5,0.25,0.1: {command['seconds']:.2f} s "
+              f"(stages {', '.join(f'{k} {v:.2f}' for k, v in command['stages'].items())}; "
+              f"read + write {command['read_plus_write']:.2f} s)", flush=True)
+        results["lod"] = command
 
     write_results(args.out, results, keep_others=True, indent=2)  # the cases run replace theirs only
     return 0
