@@ -29,6 +29,7 @@ add_library(skinlod_core STATIC
   cpp/skinlod/pose_quadrics.cc
   cpp/skinlod/weight_solver.cc
   cpp/skinlod/vertex_fit.cc
+  cpp/skinlod/joint_reduction.cc
   cpp/skinlod/simplify.cc
   cpp/skinlod/stock_decimate.cc
   cpp/skinlod/closest_point.cc

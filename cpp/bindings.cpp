@@ -2,6 +2,7 @@
 // The Python wrapper (skinlod.api) validates and documents; these functions check shapes, release
 // the GIL while C++ works, and turn C++ exceptions into Python ones (InputError -> ValueError).
 #include "skinlod/closest_point.hh"
+#include "skinlod/joint_reduction.hh"
 #include "skinlod/simplify.hh"
 #include "skinlod/stock_decimate.hh"
 #include "skinlod/weight_solver.hh"
@@ -66,7 +67,45 @@ py::dict level_to_dict(const Level& l) {
                                       {m, 3, static_cast<py::ssize_t>(l.corner_attributes.size()) / (3 * m)});
   d["max_collapse_error"] = l.max_collapse_error;
   d["collapses"] = l.collapses;
+  if (l.kept_joints.empty())
+    d["kept_joints"] = py::none();
+  else
+    d["kept_joints"] = to_numpy(l.kept_joints, {static_cast<py::ssize_t>(l.kept_joints.size())});
   return d;
+}
+
+std::vector<char> bone_flags(const CArray<std::uint8_t>& a, py::ssize_t n_bones, const char* name) {
+  require_shape(a, name, {n_bones});
+  return std::vector<char>(a.data(), a.data() + n_bones);
+}
+
+// The joint reduction's parameters: parents (B,), removable (B,) flags, per level a budget and
+// (L, B) flags of the bones to be gone by then.
+JointReductionParams joint_params(const std::optional<CArray<std::int64_t>>& parents,
+                                  const std::optional<CArray<std::uint8_t>>& removable,
+                                  const std::vector<int>& max_joints,
+                                  const std::optional<CArray<std::uint8_t>>& removed, const std::string& removal,
+                                  double point_weight, int n_bones) {
+  JointReductionParams p;
+  if (removal == "solve")
+    p.removal = JointRemoval::Solve;
+  else if (removal == "reparent")
+    p.removal = JointRemoval::Reparent;
+  else
+    throw InputError("joint_removal must be 'solve' or 'reparent', not '" + removal + "'");
+  p.point_weight = point_weight;
+  if (!parents) return p;
+  require_shape(*parents, "joint_parents", {n_bones});
+  p.parent.assign(parents->data(), parents->data() + n_bones);
+  if (removable) p.removable = bone_flags(*removable, n_bones, "joint_removable");
+  const std::size_t levels = std::max<std::size_t>(max_joints.size(), removed ? removed->shape(0) : 0);
+  if (removed) require_shape(*removed, "level_removed_joints", {static_cast<py::ssize_t>(levels), n_bones});
+  p.levels.resize(levels);
+  for (std::size_t l = 0; l < levels; ++l) {
+    if (l < max_joints.size()) p.levels[l].max_joints = max_joints[l];
+    if (removed) p.levels[l].forced.assign(removed->data() + l * n_bones, removed->data() + (l + 1) * n_bones);
+  }
+  return p;
 }
 
 BonePoses read_poses(const CArray<double>& poses) {
@@ -104,7 +143,11 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
                       bool relax_seams, std::optional<CArray<double>> vertex_importance,
                       std::optional<CArray<std::uint8_t>> locked,
                       std::optional<CArray<double>> corner_attributes, bool attributes_move_position,
-                      std::optional<CArray<std::int64_t>> wall_groups) {
+                      std::optional<CArray<std::int64_t>> wall_groups,
+                      std::optional<CArray<std::int64_t>> joint_parents,
+                      std::optional<CArray<std::uint8_t>> joint_removable, std::vector<int> level_max_joints,
+                      std::optional<CArray<std::uint8_t>> level_removed_joints, const std::string& joint_removal,
+                      double joint_point_weight) {
   require_shape(vertices, "vertices", {-1, 3});
   require_shape(faces, "faces", {-1, 3});
   require_shape(joints, "joints", {vertices.shape(0), -1});
@@ -165,6 +208,8 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
   params.min_quality = min_quality;
   params.max_valence = max_valence;
   params.progress_interval = progress_interval;
+  params.joints = joint_params(joint_parents, joint_removable, level_max_joints, level_removed_joints, joint_removal,
+                               joint_point_weight, in.poses.n_bones);
   if (host == "edge")
     params.host = DecimaterHost::Edge;
   else if (host == "openmesh")
@@ -216,7 +261,66 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
   r["rounds"] = report.rounds;
   r["seconds_setup"] = report.seconds_setup;
   r["seconds_decimate"] = report.seconds_decimate;
+  r["seconds_joints"] = report.seconds_joints;
+  py::list joint_levels;
+  for (const JointLevelReport& j : report.joint_levels) {
+    py::dict d;
+    d["kept"] = j.kept;
+    d["changed_vertices"] = j.changed_vertices;
+    d["error_increase"] = j.error_increase;
+    d["budget_reached"] = j.budget_reached;
+    d["seconds"] = j.seconds;
+    joint_levels.append(d);
+  }
+  r["joint_levels"] = joint_levels;
   return py::make_tuple(out_levels, r);
+}
+
+// Re-solved weights of every vertex that uses a bone outside `allowed`; returns (joints (n, w),
+// weights (n, w), cost (n,)), w the widest row.
+py::tuple resolve_weights_py(const CArray<double>& vertices, const CArray<std::int64_t>& faces,
+                             const CArray<std::int64_t>& joints, const CArray<double>& weights,
+                             const CArray<double>& poses, const CArray<std::int64_t>& joint_parents,
+                             const CArray<std::uint8_t>& allowed, int max_influences, const std::string& removal,
+                             double point_weight, double weight_regularization) {
+  require_shape(vertices, "vertices", {-1, 3});
+  require_shape(faces, "faces", {-1, 3});
+  require_shape(joints, "joints", {vertices.shape(0), -1});
+  require_shape(weights, "weights", {vertices.shape(0), joints.shape(1)});
+  SkinnedMeshInput in;
+  in.vertices = vertices.data();
+  in.n_vertices = static_cast<std::size_t>(vertices.shape(0));
+  in.faces = faces.data();
+  in.n_faces = static_cast<std::size_t>(faces.shape(0));
+  in.joints = joints.data();
+  in.weights = weights.data();
+  in.influences = static_cast<int>(joints.shape(1));
+  in.poses = read_poses(poses);
+  const int B = in.poses.n_bones;
+  const JointReductionParams params =
+      joint_params(joint_parents, std::nullopt, {}, std::nullopt, removal, point_weight, B);
+  const std::vector<char> mask = bone_flags(allowed, B, "allowed");
+  FitParams fit;
+  fit.max_influences = max_influences;
+  fit.weight_regularization = weight_regularization;
+  ResolvedWeights r;
+  {
+    py::gil_scoped_release release;
+    r = resolve_weights(in, mask, params, fit, PoseQuadricParams());
+  }
+  std::size_t width = 1;
+  for (const Influences& w : r.weights) width = std::max(width, w.size());
+  const py::ssize_t n = static_cast<py::ssize_t>(r.weights.size());
+  py::array_t<std::int64_t> out_j({n, static_cast<py::ssize_t>(width)});
+  py::array_t<double> out_w({n, static_cast<py::ssize_t>(width)});
+  std::fill(out_j.mutable_data(), out_j.mutable_data() + out_j.size(), 0);
+  std::fill(out_w.mutable_data(), out_w.mutable_data() + out_w.size(), 0.0);
+  for (py::ssize_t i = 0; i < n; ++i)
+    for (std::size_t k = 0; k < r.weights[i].size(); ++k) {
+      out_j.mutable_data()[i * width + k] = r.weights[i][k].bone;
+      out_w.mutable_data()[i * width + k] = r.weights[i][k].weight;
+    }
+  return py::make_tuple(out_j, out_w, to_numpy(r.cost, {n}));
 }
 
 py::tuple solve_simplex_qp_py(const CArray<double>& H, const CArray<double>& a0, double lambda,
@@ -301,7 +405,16 @@ PYBIND11_MODULE(_core, m) {
         py::arg("keep_borders") = true, py::arg("seam_weight") = 1.0, py::arg("relax_seams") = true,
         py::arg("vertex_importance") = py::none(), py::arg("locked") = py::none(),
         py::arg("corner_attributes") = py::none(), py::arg("attributes_move_position") = true, py::arg("wall_groups") = py::none(),
+        py::arg("joint_parents") = py::none(), py::arg("joint_removable") = py::none(),
+        py::arg("level_max_joints") = std::vector<int>(), py::arg("level_removed_joints") = py::none(),
+        py::arg("joint_removal") = "solve", py::arg("joint_point_weight") = 1.0,
         "Greedy skinned-quadric decimation to each face target; returns (levels, report).");
+  m.def("resolve_weights", &resolve_weights_py, py::arg("vertices"), py::arg("faces"), py::arg("joints"),
+        py::arg("weights"), py::arg("poses"), py::arg("joint_parents"), py::arg("allowed"), py::kw_only(),
+        py::arg("max_influences") = 4, py::arg("removal") = "solve", py::arg("point_weight") = 1.0,
+        py::arg("weight_regularization") = 1e-4,
+        "Weights of the vertices that use a bone outside `allowed` (B,) re-solved over the allowed bones (or "
+        "reparented to the nearest allowed ancestor); returns (joints, weights, cost).");
   m.def("solve_simplex_qp", &solve_simplex_qp_py, py::arg("H"), py::arg("a0"), py::arg("lam"),
         py::arg("start") = py::none(),
         "argmin a^T H a + lam |a - a0|^2 s.t. sum(a) = 1, a >= 0 (active set); returns (a, iterations, converged).");

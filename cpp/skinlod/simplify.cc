@@ -15,6 +15,7 @@
 #include <chrono>
 #include <cmath>
 #include <exception>
+#include <optional>
 #include <system_error>
 #include <thread>
 
@@ -27,6 +28,8 @@ using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
+
+}  // namespace
 
 // Row `row` of the (n, k) joint/weight arrays as sorted sparse influences summing to one.
 Influences read_influences(const SkinnedMeshInput& in, std::size_t row, int n_bones) {
@@ -53,6 +56,8 @@ Influences read_influences(const SkinnedMeshInput& in, std::size_t row, int n_bo
   std::sort(w.begin(), w.end(), [](const Influence& a, const Influence& b) { return a.bone < b.bone; });
   return w;
 }
+
+namespace {
 
 class ProgressObserver : public OpenMesh::Decimater::Observer {
  public:
@@ -135,6 +140,18 @@ void SimplifyContext::prefill_candidates(int threads) {
 
 namespace {
 
+// Level `level`'s joint plan on the live mesh: vertices that lose a bone get new weights, their
+// posed positions follow, and the collapses around them are solved again.
+void reduce_joints(JointReducer& joints, std::size_t level, SimplifyContext& context, SimplifyReport& report) {
+  const std::uint32_t step = ++context.step;
+  report.joint_levels.push_back(joints.reduce(static_cast<int>(level), context.mesh, context.weights, context.state,
+                                              [&](Mesh::VertexHandle v) {
+                                                context.update_posed(v);
+                                                context.changed_at[v.idx()] = step;
+                                              }));
+  report.seconds_joints += report.joint_levels.back().seconds;
+}
+
 // The two hosts differ only in how a run to a face count is asked for.
 struct EdgeHost {
   explicit EdgeHost(Mesh& mesh) : decimater(mesh) {}
@@ -167,7 +184,7 @@ template <class Host>
 std::vector<Level> decimate_levels(Host& host, Mesh& mesh, const BuiltMesh& built, SimplifyContext& context,
                                    std::size_t n_input_vertices, std::vector<std::size_t> face_targets,
                                    const SimplifyParams& params, const ProgressCallback& progress,
-                                   SimplifyReport& report) {
+                                   SimplifyReport& report, JointReducer* joints) {
   auto& decimater = host.decimater;
   ModSkinnedQuadricT<Mesh>::Handle quadric;
   ModCollapseRecordT<Mesh>::Handle record;
@@ -264,6 +281,9 @@ std::vector<Level> decimate_levels(Host& host, Mesh& mesh, const BuiltMesh& buil
   std::vector<Level> levels;
   decimater.initialize();
   for (const std::size_t target : face_targets) {
+    // The first level's joints went before any collapse (simplify, below); each coarser level's
+    // go before its collapses.
+    if (joints != nullptr && !levels.empty() && !observer.aborted()) reduce_joints(*joints, levels.size(), context, report);
     if (!observer.aborted()) collapses += host.run_to(target);
     // Stalled above the target under the seam rules: relax them one step at a time.
     SeamState& strict = context.strict_seams();
@@ -275,6 +295,8 @@ std::vector<Level> decimate_levels(Host& host, Mesh& mesh, const BuiltMesh& buil
     }
     if (observer.aborted()) break;
     levels.push_back(snapshot(target));
+    if (joints != nullptr) levels.back().kept_joints.assign(report.joint_levels.back().kept.begin(),
+                                                            report.joint_levels.back().kept.end());
   }
   report.collapses = collapses;
   return levels;
@@ -372,6 +394,11 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
   }
   context.candidates.resize(mesh.n_edges());
   context.changed_at.assign(mesh.n_vertices(), 0);
+  std::optional<JointReducer> joints;
+  if (params.joints.active()) {
+    joints.emplace(params.joints, poses, params.fit);
+    if (!face_targets.empty()) reduce_joints(*joints, 0, context, report);
+  }
   const int threads = params.threads > 0 ? params.threads
                                          : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
   context.prefill_candidates(threads);
@@ -384,10 +411,12 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
   std::vector<Level> levels;
   if (params.host == DecimaterHost::OpenMesh) {
     OpenMeshHost host(mesh);
-    levels = decimate_levels(host, mesh, built, context, input.n_vertices, face_targets, params, progress, report);
+    levels = decimate_levels(host, mesh, built, context, input.n_vertices, face_targets, params, progress, report,
+                             joints ? &*joints : nullptr);
   } else {
     EdgeHost host(mesh);
-    levels = decimate_levels(host, mesh, built, context, input.n_vertices, face_targets, params, progress, report);
+    levels = decimate_levels(host, mesh, built, context, input.n_vertices, face_targets, params, progress, report,
+                             joints ? &*joints : nullptr);
   }
   report.seconds_decimate = seconds_since(t1);
   report.solves = context.solves;

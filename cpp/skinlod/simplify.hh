@@ -1,6 +1,7 @@
 // The whole simplification: arrays in, one decimation run, several levels out.
 #pragma once
 
+#include "skinlod/joint_reduction.hh"
 #include "skinlod/mesh_build.hh"
 #include "skinlod/pose_quadrics.hh"
 #include "skinlod/types.hh"
@@ -36,6 +37,9 @@ struct SimplifyParams {
   int progress_interval = 2000;  // collapses between progress callbacks
   int threads = 0;               // for the first solve of every edge; 0 = all hardware threads
   DecimaterHost host = DecimaterHost::Edge;
+  // Bone LOD (inactive by default): each level's joints, applied before the level's collapses so
+  // that they see the reduced skeleton; levels aligned with the face targets in decreasing order.
+  JointReductionParams joints;
 };
 
 struct SkinnedMeshInput {
@@ -89,6 +93,7 @@ struct Level {
   std::vector<double> corner_attributes;
   double max_collapse_error = 0.0;     // the largest collapse cost paid to reach this level
   std::size_t collapses = 0;
+  std::vector<std::int64_t> kept_joints;  // with a joint reduction: the bones this level keeps; else empty
 };
 
 struct SimplifyReport {
@@ -107,7 +112,13 @@ struct SimplifyReport {
   std::size_t rounds = 0;         // alternation rounds over all fits
   double seconds_setup = 0.0;     // mesh build + pose quadrics
   double seconds_decimate = 0.0;
+  std::vector<JointLevelReport> joint_levels;  // per level reached, with a joint reduction
+  double seconds_joints = 0.0;    // choosing joints and re-solving weights (inside setup + decimate)
 };
+
+// Row `row` of the input's (n, k) joint/weight arrays as sorted sparse influences summing to one
+// (InputError for a negative weight, a bone past n_bones or an all-zero row).
+Influences read_influences(const SkinnedMeshInput& in, std::size_t row, int n_bones);
 
 // Called every params.progress_interval collapses with (collapses done, collapses expected);
 // returning false cancels the run (the levels reached so far are returned).

@@ -393,4 +393,40 @@ Influences VertexFitter::cap_weights(const double* Q, const Vec3& p, const Influ
   return support_influences(alpha);
 }
 
+Influences VertexFitter::solve_weights(const double* Q, const Vec3& p, const int* bones, const double* target,
+                                       int count) {
+  set_support(bones, count);
+  BoneVector alpha(count), goal(count);
+  for (int k = 0; k < count; ++k) alpha[k] = goal[k] = target[k];
+  auto solve = [&] {
+    if (support_size_ < 2) return;
+    BoneMatrix H;
+    weight_hessian(Q, p, H);
+    const double mean_diag = H.trace() / support_size_;
+    const double lambda = mean_diag > 0.0 ? params_.weight_regularization * mean_diag : 1.0;
+    solve_simplex_qp(H, goal, lambda, alpha);
+  };
+  solve();
+  int nonzero = 0;
+  for (int k = 0; k < support_size_; ++k) nonzero += alpha[k] > 1e-12;
+  if (nonzero > params_.max_influences) {
+    // The cap as in fit(): keep the n largest, minimise again on those (target restricted alike).
+    keep_largest(alpha, params_.max_influences);
+    goal.resize(support_size_);
+    double sum = 0.0;
+    for (int k = 0; k < support_size_; ++k) {
+      int i = 0;
+      while (bones[i] != support_bones_[k]) ++i;
+      goal[k] = target[i];
+      sum += goal[k];
+    }
+    if (sum > 0.0)
+      goal /= sum;
+    else
+      goal = alpha;
+    solve();
+  }
+  return support_influences(alpha);
+}
+
 }  // namespace skinlod

@@ -61,6 +61,11 @@ class VertexFitter {
   // vertices that carry more influences than the cap.
   Influences cap_weights(const double* Q, const Vec3& p, const Influences& w);
 
+  // Weights of a vertex held at `p`, solved over `bones` (ascending, 1..kMaxBones) by the same QP
+  // and influence cap as fit(), regularised towards `target` (per bone, non-negative, summing to
+  // one; also the start). Used when bones are taken away from a vertex (joint_reduction.hh).
+  Influences solve_weights(const double* Q, const Vec3& p, const int* bones, const double* target, int count);
+
   // E(v, w) summed over the poses (+ the attribute error of the current fit, inside fit()).
   double error(const double* Q, const Vec3& v, const Influences& w) const;
 

@@ -15,6 +15,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from skinlod import _core  # the compiled core (skinlod.io and skinlod.poses import without it)
+from skinlod.bone_lod import joint_plan
 from skinlod.checks import as_array
 from skinlod.errors import InputError
 
@@ -65,6 +66,7 @@ class Level:
     # rule let move or merge, which may straddle a discontinuity or lie off their chart; and for
     # vertices of vertex_importance 0, whose quadrics weigh nothing); else None.
     corner_attributes: np.ndarray | None = None
+    kept_joints: np.ndarray | None = None  # (B',) int64 bones this level keeps (joint budgets); None: all
 
     @property
     def n_faces(self) -> int:
@@ -293,6 +295,11 @@ def simplify(
     attribute_weights=None,
     attributes_move_position: bool = True,
     wall_groups=None,
+    joint_parents=None,
+    joint_budgets: Sequence[int | float | None] | None = None,
+    removable_joints=None,
+    remove_joints=None,
+    joint_removal: str = "solve",
 ) -> SimplifyResult:
     """Simplify a skinned mesh so that it stays close to the original in the example poses.
 
@@ -356,6 +363,9 @@ def simplify(
     attributes_move_position : the attribute error also takes part in the position step (Hoppe's joint
         minimisation: the merged vertex goes where geometry and attributes are best kept); False
         keeps v* from the geometry alone and only adds the attribute error to the cost.
+    joint_parents, joint_budgets, removable_joints, remove_joints, joint_removal : bone LOD, see
+        :func:`skinlod.bone_lod.joint_plan` (parents (B,) int; per level a joint count, fraction or None;
+        (B,) bool; (L, B) bool; "solve" or "reparent"). ``level.kept_joints`` lists each level's joints.
 
     Returns
     -------
@@ -381,6 +391,9 @@ def simplify(
     used_bones = int(j[w > 0].max()) + 1
     example_poses = prepare_poses(poses, used_bones)
     targets = _face_targets(len(f), target_faces, ratio, levels)
+    order = sorted(range(len(targets)), key=lambda i: -targets[i])  # the core's level order, stable
+    plan = joint_plan(len(targets), example_poses.shape[1], order, joint_parents, joint_budgets, removable_joints,
+                      remove_joints, joint_removal)
     preset = METHODS[method]
     if preset["poses"] == "rest":
         example_poses = np.ascontiguousarray(
@@ -455,6 +468,7 @@ def simplify(
             corner_attributes=attributes,
             attributes_move_position=bool(attributes_move_position),
             wall_groups=walls,
+            **({} if plan is None else plan.core_arguments()),
         )
     except ValueError as exc:  # the core's own input checks (e.g. no usable face left)
         raise InputError(str(exc)) from None
@@ -492,8 +506,11 @@ def simplify(
                 max_collapse_error=float(lv["max_collapse_error"]),
                 corner_source=lv["corner_source"],
                 corner_attributes=solved,
+                kept_joints=lv["kept_joints"],
             )
         )
+    if plan is not None:
+        report.extend(plan.report(stats["joint_levels"]))
     stats["n_poses"] = int(example_poses.shape[0])
     stats["attribute_channels"] = 0 if attributes is None else int(attributes.shape[2])
     stats["input_faces"] = int(len(f))

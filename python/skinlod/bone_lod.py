@@ -1,0 +1,147 @@
+"""Bone LOD plans in array terms: which joints each level may keep, as the core takes them.
+
+A level keeps at most its budget of joints. Joints go leaves first (a joint goes only once every
+joint below it is gone), cheapest first by the measured cost: the increase of the pose-summed
+error when the joint's vertices are re-solved without it (in the C++ core, ``joint_reduction``).
+Named removals (``remove_joints``) go before the budget; ``removable_joints`` False protects a
+joint from both. :func:`skinning_cost` is what a level costs a GPU skinning pass.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from skinlod.checks import as_array
+from skinlod.errors import InputError
+
+__all__ = ["JOINT_REMOVALS", "JointPlan", "joint_plan", "descendants", "skinning_cost"]
+
+JOINT_REMOVALS = ("solve", "reparent")
+
+
+@dataclass
+class JointPlan:
+    """What ``skinlod._core.simplify`` takes, levels in DECREASING face count (the core's order)."""
+
+    parents: np.ndarray          # (B,) int64, -1 for a root
+    removable: np.ndarray        # (B,) uint8
+    max_joints: list[int]        # per level, -1: no budget
+    removed: np.ndarray          # (L, B) uint8: must be gone by that level (closed below and onwards)
+    removal: str
+    notes: list[str]             # conflicts resolved (a protected joint kept its ancestors)
+
+    def core_arguments(self) -> dict:
+        return {"joint_parents": self.parents, "joint_removable": self.removable, "level_max_joints": self.max_joints,
+                "level_removed_joints": self.removed, "joint_removal": self.removal}
+
+    def report(self, joint_levels: list[dict]) -> list[str]:
+        """The notes and, per level of the core's report, a budget it could not reach."""
+        return self.notes + [
+            f"level {i}: joint budget {self.max_joints[i]} not reached ({len(j['kept'])} kept: the others are "
+            "protected or carry weight without a kept ancestor)" for i, j in enumerate(joint_levels)
+            if not j["budget_reached"]]
+
+
+def descendants(parents: np.ndarray, roots: np.ndarray) -> np.ndarray:
+    """(B,) bool: ``roots`` (B,) bool and every bone below one of them."""
+    out = np.asarray(roots, dtype=bool).copy()
+    for _ in range(len(parents)):  # one level of the tree per pass; stops when nothing changes
+        grown = out | ((parents >= 0) & out[np.maximum(parents, 0)])
+        if (grown == out).all():
+            break
+        out = grown
+    return out
+
+
+def _ancestors(parents: np.ndarray, of: np.ndarray) -> np.ndarray:
+    """(B,) bool: the strict ancestors of the bones in ``of``."""
+    out = np.zeros(len(parents), dtype=bool)
+    for b in np.flatnonzero(of):
+        p = parents[b]
+        while p >= 0 and not out[p]:
+            out[p] = True
+            p = parents[p]
+    return out
+
+
+def joint_plan(n_levels: int, n_bones: int, order: Sequence[int], joint_parents, joint_budgets=None,
+               removable_joints=None, remove_joints=None, joint_removal: str = "solve") -> JointPlan | None:
+    """Checks the joint options of :func:`skinlod.simplify`; None when no joint is to be removed.
+
+    ``order``: the caller's level indices in decreasing face count. ``joint_parents``: (B,) int, each
+    bone's parent bone, -1 for a root. ``joint_budgets``: one entry per level (None: no budget; an int:
+    joints kept; a float in (0, 1]: that fraction of the B joints, rounded). ``removable_joints``: (B,)
+    bool, False protects a joint from every removal (default: all removable). ``remove_joints``: (L, B)
+    bool, the joints to be gone from each level on (with every joint below them). ``joint_removal``:
+    "solve" re-solves the weights of every vertex that loses a bone over the remaining ones (the
+    collapses' QP and pose quadrics); "reparent" gives the weight to the nearest kept ancestor (the
+    engines' rule, a baseline). Either happens before the level's collapses, which then see the
+    reduced skeleton.
+    """
+    if joint_removal not in JOINT_REMOVALS:
+        raise InputError(f"joint_removal must be one of {', '.join(JOINT_REMOVALS)}, got {joint_removal!r}")
+    if joint_budgets is None and remove_joints is None:
+        return None
+    if joint_parents is None:
+        raise InputError("joint_budgets / remove_joints need joint_parents (the parent bone of every bone, -1 for a root)")
+    parents = as_array("joint_parents", joint_parents, np.int64, (n_bones,))
+    if ((parents < -1) | (parents >= n_bones) | (parents == np.arange(n_bones))).any():
+        bad = int(np.argmax((parents < -1) | (parents >= n_bones) | (parents == np.arange(n_bones))))
+        raise InputError(f"joint_parents[{bad}] = {int(parents[bad])} is not another bone or -1")
+    budgets = [-1] * n_levels
+    if joint_budgets is not None:
+        if isinstance(joint_budgets, (str, bytes)) or not hasattr(joint_budgets, "__len__") \
+                or len(joint_budgets) != n_levels:
+            raise InputError(f"joint_budgets must have one entry per level ({n_levels}), got {joint_budgets!r}")
+        for i, value in enumerate(joint_budgets):
+            budgets[i] = _budget(value, n_bones)
+    removable = np.ones(n_bones, dtype=bool)
+    if removable_joints is not None:
+        removable = as_array("removable_joints", removable_joints, np.int64, (n_bones,)).astype(bool)
+    removed = np.zeros((n_levels, n_bones), dtype=bool)
+    if remove_joints is not None:
+        removed = as_array("remove_joints", remove_joints, np.int64, (n_levels, n_bones)).astype(bool)
+    notes = []
+    # Reorder to decreasing face count; a joint removed at a level stays removed at every coarser one.
+    budgets = [budgets[i] for i in order]
+    removed = np.logical_or.accumulate(removed[list(order)], axis=0)
+    for level in range(n_levels):
+        wanted = descendants(parents, removed[level]) & removable
+        # A protected joint keeps its ancestors (the skeleton stays connected above it).
+        kept_above = _ancestors(parents, ~wanted)
+        if (wanted & kept_above).any():
+            notes.append(f"{int((wanted & kept_above).sum())} joint(s) to remove kept at level {level} "
+                         "(a protected joint is below them)")
+        removed[level] = wanted & ~kept_above
+    return JointPlan(parents=parents, removable=removable.astype(np.uint8), max_joints=budgets,
+                     removed=removed.astype(np.uint8), removal=joint_removal, notes=notes)
+
+
+def _budget(value, n_bones: int) -> int:
+    if value is None:
+        return -1
+    if isinstance(value, (bool, np.bool_)):
+        raise InputError(f"a joint budget must be a count, a fraction or None, got {value!r}")
+    if isinstance(value, (int, np.integer)):
+        if value < 1:
+            raise InputError(f"a joint budget must keep at least 1 joint, got {value}")
+        return int(value)
+    try:
+        fraction = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"a joint budget must be a count, a fraction or None, got {value!r}") from None
+    if not (0.0 < fraction <= 1.0):
+        raise InputError(f"a joint budget fraction must be in (0, 1], got {value!r}")
+    return max(1, int(round(fraction * n_bones)))
+
+
+def skinning_cost(joints: np.ndarray, weights: np.ndarray, kept_joints: np.ndarray | None, n_bones: int) -> dict:
+    """What a level costs a skinning pass: vertices x influences (non-zero weights summed over the
+    vertices) and the bone matrices uploaded (the skin's joints: kept ones, or all ``n_bones``)."""
+    w = np.asarray(weights)
+    j = np.asarray(joints)
+    used = np.unique(j[w > 0])
+    return {"vertices": int(len(w)), "influences": int((w > 0).sum()),
+            "matrices": int(n_bones if kept_joints is None else len(kept_joints)), "joints_weighted": int(len(used))}
