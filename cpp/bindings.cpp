@@ -407,11 +407,11 @@ PYBIND11_MODULE(_core, m) {
         py::arg("corner_attributes") = py::none(), py::arg("attributes_move_position") = true, py::arg("wall_groups") = py::none(),
         py::arg("joint_parents") = py::none(), py::arg("joint_removable") = py::none(),
         py::arg("level_max_joints") = std::vector<int>(), py::arg("level_removed_joints") = py::none(),
-        py::arg("joint_removal") = "solve", py::arg("joint_point_weight") = 1.0,
+        py::arg("joint_removal") = "solve", py::arg("joint_point_weight") = 0.1,
         "Greedy skinned-quadric decimation to each face target; returns (levels, report).");
   m.def("resolve_weights", &resolve_weights_py, py::arg("vertices"), py::arg("faces"), py::arg("joints"),
         py::arg("weights"), py::arg("poses"), py::arg("joint_parents"), py::arg("allowed"), py::kw_only(),
-        py::arg("max_influences") = 4, py::arg("removal") = "solve", py::arg("point_weight") = 1.0,
+        py::arg("max_influences") = 4, py::arg("removal") = "solve", py::arg("point_weight") = 0.1,
         py::arg("weight_regularization") = 1e-4,
         "Weights of the vertices that use a bone outside `allowed` (B,) re-solved over the allowed bones (or "
         "reparented to the nearest allowed ancestor); returns (joints, weights, cost).");

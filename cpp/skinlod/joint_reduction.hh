@@ -32,7 +32,7 @@ struct JointReductionParams {
   // Weight of a point term per pose, |x_j - x_j(weights before)|^2 x the vertex's plane area, added
   // to the plane quadrics in the solve: the planes alone let a vertex slide along the surface in the
   // example poses, which unseen poses then show (bench/bone_lod.py).
-  double point_weight = 1.0;
+  double point_weight = 0.1;
   bool active() const { return !parent.empty(); }
 };
 

@@ -99,10 +99,10 @@ def joint_plan(n_levels: int, n_bones: int, order: Sequence[int], joint_parents,
             budgets[i] = _budget(value, n_bones)
     removable = np.ones(n_bones, dtype=bool)
     if removable_joints is not None:
-        removable = as_array("removable_joints", removable_joints, np.int64, (n_bones,)).astype(bool)
+        removable = _flags("removable_joints", removable_joints, (n_bones,))
     removed = np.zeros((n_levels, n_bones), dtype=bool)
     if remove_joints is not None:
-        removed = as_array("remove_joints", remove_joints, np.int64, (n_levels, n_bones)).astype(bool)
+        removed = _flags("remove_joints", remove_joints, (n_levels, n_bones))
     notes = []
     # Reorder to decreasing face count; a joint removed at a level stays removed at every coarser one.
     budgets = [budgets[i] for i in order]
@@ -117,6 +117,16 @@ def joint_plan(n_levels: int, n_bones: int, order: Sequence[int], joint_parents,
         removed[level] = wanted & ~kept_above
     return JointPlan(parents=parents, removable=removable.astype(np.uint8), max_joints=budgets,
                      removed=removed.astype(np.uint8), removal=joint_removal, notes=notes)
+
+
+def _flags(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
+    try:
+        array = np.asarray(value)
+    except Exception:
+        array = value
+    if isinstance(array, np.ndarray) and array.dtype == bool:
+        array = array.astype(np.int64)
+    return as_array(name, array, np.int64, shape).astype(bool)
 
 
 def _budget(value, n_bones: int) -> int:

@@ -20,6 +20,7 @@ from ._container import COMPRESSION_EXTENSIONS
 from .accessors import COMPONENT_DTYPES, FLOAT, UNSIGNED_BYTE, UNSIGNED_INT, UNSIGNED_SHORT
 from .buffers import (ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, BufferBuilder, atomic_write, compact, embed_images,
                       glb_bytes, rebuild_buffer)
+from .level_skins import reduced_skin
 from .model import Asset, MeshGeometry, SkinnedMesh
 from .reader import compact_influences
 from .shading import face_corner_normals, rebuilt_tangents, recomputed_normals  # noqa: F401 (recomputed_normals: part of the writer's API)
@@ -34,7 +35,8 @@ def write_gltf(asset: Asset, out_path: str | Path,
                replacements: Mapping[int, MeshGeometry | Sequence[MeshGeometry]], *,
                layout: str = "replace", weights_type: str = "float",
                normals: str | Mapping[int, str] = "recompute",
-               normal_weighting: str = "area", animations: bool = True) -> list[str]:
+               normal_weighting: str = "area", animations: bool = True,
+               level_joints: Mapping[int, Sequence] | None = None) -> list[str]:
     """Write ``asset`` to ``out_path`` (``.glb`` embeds everything; ``.gltf`` writes a sibling ``.bin``).
 
     ``replacements`` maps a skinned or rigid mesh's ``mesh_index`` (see :attr:`Asset.rigid_meshes`) to one
@@ -53,7 +55,11 @@ def write_gltf(asset: Asset, out_path: str | Path,
     in it: "recompute"); ``normal_weighting`` "area" or "angle" for recomputed normals (angle
     reproduces COLLADA2GLTF / Blender normals, see :func:`recomputed_normals`). ``animations=False``
     leaves the clips out (and the data only they used): for the coarser levels of an engine that drives
-    every LOD with one skeleton's clips. Returns the report lines. The input file is never written.
+    every LOD with one skeleton's clips.
+    ``level_joints`` (bone LOD) maps a skinned mesh's ``mesh_index`` to, per level, None (the mesh's own
+    skin) or the bone indices the level keeps: that level is then bound to a new skin listing only those
+    joints (same nodes and inverse bind matrices; :mod:`skinlod.io.level_skins`). Returns the report
+    lines. The input file is never written.
     """
     if layout not in LAYOUTS:
         raise InputError(f"layout must be one of {LAYOUTS}, not {layout!r}")
@@ -82,6 +88,11 @@ def write_gltf(asset: Asset, out_path: str | Path,
 
     for mesh_index, levels in levels_by_mesh.items():
         mesh = asset.mesh(mesh_index)
+        subsets = list((level_joints or {}).get(mesh_index) or [])
+        skins = [mesh.skin_index] * len(levels)
+        for level, kept in enumerate(subsets[:len(levels)]):
+            if kept is not None and mesh.is_skinned:
+                levels[level], skins[level] = reduced_skin(doc, builder.add, asset, mesh, levels[level], kept, level)
         if layout == "replace" and len(levels) > 1:
             report.append(f"mesh {mesh.name!r}: layout 'replace' writes level 0 only; {len(levels) - 1} "
                           "other level(s) ignored")
@@ -94,8 +105,11 @@ def write_gltf(asset: Asset, out_path: str | Path,
             merged = _merge_primitives(original_primitives, primitives, mesh)
             if level == 0:
                 doc["meshes"][mesh_index]["primitives"] = merged
+                if skins[0] != mesh.skin_index:
+                    for node_index in mesh.node_indices:
+                        doc["nodes"][node_index]["skin"] = skins[0]
             else:
-                _add_lod_sibling(doc, mesh, level, merged)
+                _add_lod_sibling(doc, mesh, level, merged, skins[level])
         report.append(f"mesh {mesh.name!r}: wrote " + ", ".join(
             f"level {i} {len(g.faces)} triangles" for i, g in enumerate(levels[:len(built)])))
 
@@ -441,8 +455,9 @@ def _merge_primitives(original: list[dict], rebuilt: dict[int, dict], mesh: Skin
     return merged
 
 
-def _add_lod_sibling(doc: dict, mesh: SkinnedMesh, level: int, primitives: list[dict]) -> None:
-    """A new mesh ``<name>_LOD<level>`` and, per instancing node, an MSFT_lod node using it."""
+def _add_lod_sibling(doc: dict, mesh: SkinnedMesh, level: int, primitives: list[dict], skin: int | None = None) -> None:
+    """A new mesh ``<name>_LOD<level>`` and, per instancing node, an MSFT_lod node using it (bound to
+    ``skin`` when given, else to its node's skin)."""
     source_mesh = doc["meshes"][mesh.mesh_index]
     new_mesh: dict = {"name": f"{mesh.name}_LOD{level}", "primitives": primitives}
     for key in ("weights", "extras"):
@@ -461,6 +476,8 @@ def _add_lod_sibling(doc: dict, mesh: SkinnedMesh, level: int, primitives: list[
         for key in keys:
             if key in node:
                 sibling[key] = copy.deepcopy(node[key])
+        if skin is not None and "skin" in node:
+            sibling["skin"] = skin
         # The node's other extensions (e.g. EXT_mesh_gpu_instancing) hold for its levels too.
         others = {k: copy.deepcopy(v) for k, v in (node.get("extensions") or {}).items() if k != "MSFT_lod"}
         if others:

@@ -1,0 +1,136 @@
+"""Bone LOD (skinlod.bone_lod, the core's joint_reduction, skinlod.simplify's joint options): fewer
+joints at coarser levels, leaves first, with every vertex that loses a bone re-solved or reparented."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from skinlod import InputError, simplify
+from skinlod.bone_lod import descendants, joint_plan, skinning_cost
+from skinlod.characters import creature
+
+
+@pytest.fixture(scope="module")
+def rig():
+    c = creature()
+    return c, c.random_poses(12, seed=0)
+
+
+def used_bones(level) -> set[int]:
+    return set(np.unique(level.joints[level.weights > 0]).tolist())
+
+
+def ancestor_closed(parents: np.ndarray, kept: np.ndarray) -> bool:
+    keep = set(kept.tolist())
+    return all(parents[b] < 0 or int(parents[b]) in keep for b in keep)
+
+
+def test_budgets_keep_a_connected_skeleton_and_every_weight_on_it(rig):
+    c, poses = rig
+    B = len(c.parents)
+    result = simplify(c.vertices, c.faces, c.joints, c.weights, poses, levels=[0.5, 0.2], joint_parents=c.parents,
+                      joint_budgets=[12, 0.25])
+    kept = [lv.kept_joints for lv in result.levels]
+    assert [len(k) for k in kept] == [12, round(0.25 * B)]
+    assert set(kept[1]) <= set(kept[0])  # coarser levels only lose joints
+    for level, k in zip(result.levels, kept):
+        assert ancestor_closed(c.parents, k)  # leaves first: a joint goes only after the joints below it
+        assert used_bones(level) <= set(k.tolist())
+        w = level.weights
+        assert (w >= 0).all() and np.allclose(w.sum(axis=1), 1.0) and ((w > 0).sum(axis=1) <= 4).all()
+    cost = skinning_cost(result.levels[1].joints, result.levels[1].weights, kept[1], B)
+    assert cost["matrices"] == len(kept[1]) and cost["joints_weighted"] <= len(kept[1])
+    assert result.stats["seconds_joints"] > 0
+
+
+def test_no_joint_options_keep_every_joint(rig):
+    c, poses = rig
+    result = simplify(c.vertices, c.faces, c.joints, c.weights, poses, ratio=0.3)
+    assert result.final.kept_joints is None and "joint_levels" not in result.stats or not result.stats["joint_levels"]
+
+
+def test_protected_and_named_joints(rig):
+    c, poses = rig
+    B = len(c.parents)
+    leaves = np.flatnonzero(~np.isin(np.arange(B), c.parents))
+    protect = np.zeros(B, dtype=bool)
+    protect[leaves[0]] = True
+    named = np.zeros((2, B), dtype=bool)
+    named[0, leaves[1]] = True  # gone from level 0 on
+    result = simplify(c.vertices, c.faces, c.joints, c.weights, poses, levels=[0.5, 0.2], joint_parents=c.parents,
+                      joint_budgets=[None, 3], removable_joints=~protect, remove_joints=named)
+    first, last = (set(lv.kept_joints.tolist()) for lv in result.levels)
+    assert leaves[1] not in first and len(first) == B - 1  # only the named joint went at level 0
+    assert leaves[0] in last  # protected, with its ancestors: the budget stops above it
+    assert ancestor_closed(c.parents, result.levels[1].kept_joints)
+    chain, b = set(), int(leaves[0])
+    while b >= 0:
+        chain.add(b)
+        b = int(c.parents[b])
+    assert chain <= last
+    if len(last) > 3:
+        assert any("not reached" in line for line in result.report)
+
+
+def test_resolved_weights_never_cost_more_than_reparenting(rig):
+    """The core's entry point on a whole mesh: the solve starts from the reparented weights and keeps
+    them where it cannot do better, so its pose-summed error increase is never above the baseline's."""
+    from skinlod import _core
+
+    c, poses = rig
+    B = len(c.parents)
+    allowed = np.ones(B, dtype=np.uint8)
+    # Inner joints (their children kept): their vertices keep bones on both sides to blend.
+    removed = np.array([b for b in range(1, B) if b in c.parents and c.parents[b] > 0])[:3]
+    allowed[removed] = 0
+    p = np.ascontiguousarray(poses[:, :, :3, :])
+    args = (c.vertices, c.faces, c.joints.astype(np.int64), c.weights, p, c.parents, allowed)
+    js, ws, cost_solve = _core.resolve_weights(*args, removal="solve")
+    jr, wr, cost_reparent = _core.resolve_weights(*args, removal="reparent")
+    touched = np.isin(c.joints, removed).any(axis=1) & (c.weights > 0).any(axis=1)
+    assert touched.any()
+    for j, w in ((js, ws), (jr, wr)):
+        assert not np.isin(j[w > 0], removed).any()
+        assert np.allclose(w.sum(axis=1), 1.0) and (w >= 0).all()
+    assert (cost_solve <= cost_reparent + 1e-12 * np.abs(cost_reparent).max()).all()
+    assert cost_solve[touched].sum() < cost_reparent[touched].sum()  # and it does better somewhere
+    assert (cost_solve[~touched] == 0).all()
+
+
+def test_joint_plan_checks_its_input():
+    parents = np.array([-1, 0, 1, 1])
+    with pytest.raises(InputError, match="joint_parents"):
+        joint_plan(1, 4, [0], None, [2])
+    with pytest.raises(InputError, match="one entry per level"):
+        joint_plan(2, 4, [0, 1], parents, [2])
+    with pytest.raises(InputError, match="at least 1"):
+        joint_plan(1, 4, [0], parents, [0])
+    with pytest.raises(InputError, match=r"\(0, 1\]"):
+        joint_plan(1, 4, [0], parents, [1.5])
+    with pytest.raises(InputError, match="joint_removal"):
+        joint_plan(1, 4, [0], parents, [2], joint_removal="drop")
+    with pytest.raises(InputError, match="not another bone"):
+        joint_plan(1, 4, [0], np.array([-1, 1, 1, 1]), [2])
+    assert joint_plan(1, 4, [0], parents) is None
+
+
+def test_named_removals_take_the_joints_below_and_spare_protected_ones():
+    parents = np.array([-1, 0, 1, 1, 0])
+    assert descendants(parents, np.array([0, 1, 0, 0, 0], bool)).tolist() == [False, True, True, True, False]
+    removed = np.zeros((2, 5), bool)
+    removed[0, 1] = True
+    # Levels given coarse-first: order [1, 0] puts level 1 (finer) first.
+    plan = joint_plan(2, 5, [1, 0], parents, remove_joints=removed,
+                      removable_joints=np.array([1, 1, 0, 1, 1], bool))
+    # Joint 1 was named for the coarser level only; joint 2 is protected, so 1 stays for it, 3 goes.
+    assert plan.removed.tolist() == [[0, 0, 0, 0, 0], [0, 0, 0, 1, 0]]
+    assert plan.notes and "protected" in plan.notes[0]
+
+
+def test_a_weighted_root_with_no_kept_ancestor_is_refused(rig):
+    c, poses = rig
+    named = np.zeros((1, len(c.parents)), bool)
+    named[0, :] = True  # everything, the root included
+    with pytest.raises(InputError, match="no kept ancestor"):
+        simplify(c.vertices, c.faces, c.joints, c.weights, poses, ratio=0.5, joint_parents=c.parents,
+                 remove_joints=named)
