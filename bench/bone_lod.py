@@ -32,7 +32,7 @@ def measure_file(name: str, args) -> dict:
     from skinlod import simplify
     from skinlod.bone_lod import skinning_cost
     from skinlod.evaluate import pose_errors
-    from skinlod.io import read_gltf
+    from skinlod.io import posing, read_gltf
     from skinlod.poses import held_out_split, random_poses
     from skinlod.skeleton import joint_parents
 
@@ -46,7 +46,7 @@ def measure_file(name: str, args) -> dict:
     parents = joint_parents(asset, mesh.skin_index)
     n_bones = len(parents)
     original = (mesh.vertices, mesh.faces, mesh.joints, mesh.weights)
-    rest = asset.bone_matrices(mesh.skin_index)
+    rest = posing.bone_matrices(asset, mesh.skin_index)
 
     def run(fraction, removal):
         options = {} if fraction is None else {"joint_parents": parents, "joint_budgets": [fraction] * len(RATIOS),

@@ -50,16 +50,16 @@ def test_a_level_poses_with_its_reduced_skin_as_with_the_whole_skeleton(lods):
     """Read back, each level posed through its own skin lands where the level's weights (bone indices
     of the full skin) put it with the full skeleton's matrices."""
     from skinlod import _core
-    from skinlod.io import read_gltf
+    from skinlod.io import posing, read_gltf
 
     source = read_gltf(lods.source)
     clip = source.animations[0]
     time = clip.start + 0.4 * clip.duration
-    full = source.bone_matrices(source.meshes[0].skin_index, 0, time)
+    full = posing.bone_matrices(source, source.meshes[0].skin_index, 0, time)
     for path, geometry in zip(lods.per_level, lods.geometries):
         lod = read_gltf(path)
         mesh = lod.meshes[0]
-        ours = skinned(mesh.geometry(), lod.bone_matrices(mesh.skin_index, 0, time))
+        ours = skinned(mesh.geometry(), posing.bone_matrices(lod, mesh.skin_index, 0, time))
         expected = skinned(geometry, full)
         d2, face, bary = _core.closest_points(geometry.vertices, geometry.faces, mesh.vertices)
         assert d2.max() < 1e-12  # every written vertex is a level vertex

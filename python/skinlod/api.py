@@ -16,7 +16,7 @@ import numpy as np
 
 from skinlod import _core  # the compiled core (skinlod.io and skinlod.poses import without it)
 from skinlod.bone_lod import joint_plan
-from skinlod.checks import as_array
+from skinlod.checks import as_array, as_number as _number
 from skinlod.errors import InputError
 
 __all__ = ["simplify", "SimplifyResult", "Level", "METHODS", "prepare_skin", "prepare_poses", "attribute_scales",
@@ -196,18 +196,6 @@ def _as_count(x) -> int:
     return int(x)
 
 
-def _number(name: str, value, *, minimum: float, strict: bool = False, allow_inf: bool = False) -> float:
-    """A numeric option as a float; InputError for NaN, infinity (unless allowed) or below ``minimum``."""
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a number, got {value!r}") from None
-    if math.isnan(x) or (math.isinf(x) and not allow_inf) or x < minimum or (strict and x == minimum):
-        bound = f"{'above' if strict else 'at least'} {minimum:g}"
-        raise InputError(f"{name} must be a {'' if allow_inf else 'finite '}number {bound}, got {value!r}")
-    return x
-
-
 def attribute_scales(vertices, faces, corner_attributes, attribute_weights) -> np.ndarray:
     """(c,) the factor each attribute channel is multiplied by before it enters the cost (0: left out).
 
@@ -295,11 +283,8 @@ def simplify(
     attribute_weights=None,
     attributes_move_position: bool = True,
     wall_groups=None,
-    joint_parents=None,
-    joint_budgets: Sequence[int | float | None] | None = None,
-    removable_joints=None,
-    remove_joints=None,
-    joint_removal: str = "solve",
+    joint_parents=None, joint_budgets: Sequence[int | float | None] | None = None, removable_joints=None,
+    remove_joints=None, joint_removal: str = "solve",
 ) -> SimplifyResult:
     """Simplify a skinned mesh so that it stays close to the original in the example poses.
 
@@ -364,8 +349,7 @@ def simplify(
         minimisation: the merged vertex goes where geometry and attributes are best kept); False
         keeps v* from the geometry alone and only adds the attribute error to the cost.
     joint_parents, joint_budgets, removable_joints, remove_joints, joint_removal : bone LOD, see
-        :func:`skinlod.bone_lod.joint_plan` (parents (B,) int; per level a joint count, fraction or None;
-        (B,) bool; (L, B) bool; "solve" or "reparent"). ``level.kept_joints`` lists each level's joints.
+        :func:`skinlod.bone_lod.joint_plan`; each level's joints are then in ``level.kept_joints``.
 
     Returns
     -------
@@ -509,8 +493,7 @@ def simplify(
                 kept_joints=lv["kept_joints"],
             )
         )
-    if plan is not None:
-        report.extend(plan.report(stats["joint_levels"]))
+    report.extend(plan.report(stats["joint_levels"]) if plan is not None else [])
     stats["n_poses"] = int(example_poses.shape[0])
     stats["attribute_channels"] = 0 if attributes is None else int(attributes.shape[2])
     stats["input_faces"] = int(len(f))

@@ -1,6 +1,8 @@
 """Input checking shared by the array-taking functions: one message style for every argument."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from skinlod.errors import InputError
@@ -30,3 +32,15 @@ def as_array(name: str, value, dtype, shape: tuple[int | None, ...]) -> np.ndarr
         bad = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
         raise InputError(f"{name} has a NaN or infinite value at index {bad}")
     return arr
+
+
+def as_number(name: str, value, *, minimum: float, strict: bool = False, allow_inf: bool = False) -> float:
+    """A numeric option as a float; InputError for NaN, infinity (unless allowed) or below ``minimum``."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a number, got {value!r}") from None
+    if math.isnan(x) or (math.isinf(x) and not allow_inf) or x < minimum or (strict and x == minimum):
+        bound = f"{'above' if strict else 'at least'} {minimum:g}"
+        raise InputError(f"{name} must be a {'' if allow_inf else 'finite '}number {bound}, got {value!r}")
+    return x

@@ -131,6 +131,50 @@ def error_floor(text: str) -> float | None:
     return value
 
 
+def joint_budget_list(text: str) -> list[int | float]:
+    """'60,30,15' (joints kept per level) or fractions of the skin's joints such as '0.5,0.25'."""
+    out: list[int | float] = []
+    for item in text.split(","):
+        try:
+            value: int | float = int(item)
+        except ValueError:
+            try:
+                value = float(item)
+            except ValueError:
+                raise argparse.ArgumentTypeError(f"joint budgets must be counts or fractions, got {item!r}") from None
+        if (isinstance(value, int) and value < 1) or (isinstance(value, float) and not 0.0 < value <= 1.0):
+            raise argparse.ArgumentTypeError(f"a joint budget is a count >= 1 or a fraction in (0, 1], got {item!r}")
+        out.append(value)
+    return out
+
+
+def joint_pattern(text: str) -> tuple[int, str]:
+    """'[LOD:]PATTERN': joints matching PATTERN (name or glob) are gone from LOD (default 1) on."""
+    head, sep, rest = text.partition(":")
+    if sep and head.isdigit():
+        if int(head) < 1 or not rest:
+            raise argparse.ArgumentTypeError(f"expected [LOD:]PATTERN with LOD >= 1, got {text!r}")
+        return int(head), rest
+    return 1, text
+
+
+def add_joint_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("bone LOD (fewer joints at coarser levels; each level gets its own skin)")
+    g.add_argument("--max-joints", type=joint_budget_list, metavar="N1,N2,...",
+                   help="joints kept in LOD1, LOD2, ... (counts, or fractions of the skin's joints such as 0.5; "
+                        "one value applies to every level). Leaves go first, cheapest first: the increase of "
+                        "the pose-summed error when the joint's vertices are re-solved without it")
+    g.add_argument("--remove-joints", type=joint_pattern, nargs="+", metavar="[LOD:]PATTERN",
+                   help="joints matching a name or glob (quote it: '*Finger*', '2:*Twist*') are removed from LOD "
+                        "(default 1) on, with every joint below them")
+    g.add_argument("--keep-joints", nargs="+", metavar="PATTERN",
+                   help="joints never removed (attachments, IK targets), with their ancestors")
+    g.add_argument("--joint-removal", choices=["solve", "reparent"], default="solve",
+                   help="weights of a vertex that loses a joint: re-solved over the remaining joints against "
+                        "the example poses (default), or the joint's weight given to its nearest kept ancestor "
+                        "(reparent: what engines do)")
+
+
 def add_simplify_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-influences", type=influences, default=4, metavar="N",
                    help="at most N bones per vertex on every level, 1..16 or 'none' (default 4)")
@@ -184,6 +228,7 @@ def add_simplify_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("-v", "--verbose", action="store_true",
                    help="every note of the run (routine ones too) and what each mesh reached; by default one "
                         "line per mesh at most, one per level and a summary")
+    add_joint_options(p)
 
 
 class Parser(argparse.ArgumentParser):

@@ -56,6 +56,7 @@ examples:
   skinlod lod CesiumMan.glb -o out/CesiumMan.glb --ratios 0.5,0.25,0.1  # out/CesiumMan_LOD0.glb ... _LOD3.glb
   skinlod lod Fox.glb -o Fox_lods.glb --ratios 0.5,0.2 --layout single  # one file: MSFT_lod levels <name>_LOD1..2
   skinlod lod RobotExpressive.glb -o out/robot.glb --ratios 0.5,0.25,0.1 --timings-json out/t.json
+  skinlod lod Male.glb -o out/male.glb --ratios 0.25,0.1 --max-joints 40,20 --remove-joints '2:*Finger*'
 
 LOD0 is the input at full detail (with the influence cap applied); LOD1.. are the ratios, all from
 one decimation run per mesh. With --layout files every level is a complete file: it repeats the
@@ -103,10 +104,33 @@ def _check_attribute_options(args) -> None:
                             f"--ignore-seams drops them (choose one)\n(see '{PROG} {args.command} --help')\n")
 
 
+def _joint_arguments(args, levels: list, first_lod: int) -> dict:
+    """simplify_asset's joint options; ``first_lod``: the LOD number of ``levels[0]``."""
+    simplified = [i for i in range(len(levels)) if not (i == 0 and first_lod == 0)]
+    budgets = None
+    if args.max_joints is not None:
+        if len(args.max_joints) not in (1, len(simplified)):
+            args.parser.error(f"--max-joints needs one value or one per level ({len(simplified)}), "
+                              f"got {len(args.max_joints)}")
+        values = args.max_joints * len(simplified) if len(args.max_joints) == 1 else args.max_joints
+        budgets = [None] * len(levels)
+        for i, value in zip(simplified, values):
+            budgets[i] = value
+    removals = []
+    for lod, pattern in args.remove_joints or []:
+        if lod - first_lod >= len(levels):
+            args.parser.error(f"--remove-joints {lod}:{pattern}: there is no LOD{lod}")
+        removals.append((lod - first_lod, pattern))
+    if args.keep_joints and budgets is None and not removals:
+        args.parser.error("--keep-joints protects joints from --max-joints / --remove-joints; give one of those")
+    return {"joint_budgets": budgets, "remove_joints": removals or None, "keep_joints": args.keep_joints,
+            "joint_removal": args.joint_removal}
+
+
 def run_simplify(args) -> int:
     _check_attribute_options(args)
     level = args.ratio if args.ratio is not None else args.target_faces
-    return write_levels(args, [level], [args.output], "files")
+    return write_levels(args, [level], [args.output], "files", _joint_arguments(args, [level], 1))
 
 
 def run_lod(args) -> int:
@@ -117,7 +141,7 @@ def run_lod(args) -> int:
     if levels[0] != 1.0:
         levels = [1.0] + levels
     paths = [args.output] if args.layout == "single" else lod_paths(args.output, len(levels))
-    return write_levels(args, levels, paths, args.layout)
+    return write_levels(args, levels, paths, args.layout, _joint_arguments(args, levels, 0))
 
 
 def _levels_text(values: Sequence[int]) -> str:
@@ -168,7 +192,7 @@ def _timings(args, run, paths: Sequence[Path], layout: str) -> dict:
     }
 
 
-def write_levels(args, ratios: list[float | int], paths: list[Path], layout: str) -> int:
+def write_levels(args, ratios: list[float | int], paths: list[Path], layout: str, joints: dict | None = None) -> int:
     check_io_paths(args.input, paths)
     if args.timings_json is not None:
         if same_file(args.timings_json, args.input) or args.timings_json.resolve() in {p.resolve() for p in paths}:
@@ -186,20 +210,22 @@ def write_levels(args, ratios: list[float | int], paths: list[Path], layout: str
                              attributes=args.attributes, attribute_weights=args.attribute_weight,
                              importance_color=args.importance_color, hard_seams=args.hard_seams,
                              keep_seams=args.keep_seams, normals=args.normals,
-                             error_floor=None if args.error_floor is None else args.error_floor / 100.0)
+                             error_floor=None if args.error_floor is None else args.error_floor / 100.0,
+                             **(joints or {}))
     finally:
         bar.done()
     run.seconds = {"read": t_read, **run.seconds}
     t0 = time.perf_counter()
-    replacements = run.replacements()
+    replacements, skins = run.replacements(), run.level_joints()
     if layout == "single":
         write_gltf(asset, paths[0], replacements, layout="lod_siblings", weights_type=args.weights_type,
-                   normals=run.writer_normals(), normal_weighting="angle")
+                   normals=run.writer_normals(), normal_weighting="angle", level_joints=skins)
     else:
         for i, path in enumerate(paths):
             write_gltf(asset, path, {k: [v[i]] for k, v in replacements.items()}, layout="replace",
                        weights_type=args.weights_type, normals=run.writer_normals(), normal_weighting="angle",
-                       animations=i == 0 or not getattr(args, "no_lod_animations", False))
+                       animations=i == 0 or not getattr(args, "no_lod_animations", False),
+                       level_joints={k: [v[i]] for k, v in skins.items()})
     run.seconds["write"] = time.perf_counter() - t0
     labels = paths if layout != "single" else [f"{paths[0]} LOD{i}" for i in range(len(run.ratios))]
     _print_report(run, labels, args.quiet, args.verbose)

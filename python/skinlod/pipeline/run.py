@@ -26,6 +26,7 @@ from .attribute_cost import (ATTRIBUTE_MODES, DEFAULT_COST_BY_MODE, any_weight, 
 from .budget import MAX_PASSES, initial_targets, level_budgets, rebalance
 from .floors import ERROR_FLOOR, apply_floors, floor_note
 from .importance import color_importance, joint_importance, joint_weight, parse_color_mask
+from .joints import joint_notes, joint_options, kept_joint_names
 from .levels import is_full_detail, level_geometry
 from .seam_sets import seam_set_notes, unread_texcoords
 from .seams import corner_groups, uv_charts
@@ -48,6 +49,8 @@ class MeshLods:
     geometries: list[MeshGeometry]  # one per level, largest first
     targets: list[int] = field(default_factory=list)  # face budget of each level given to this mesh (final)
     runs: int = 1  # decimation runs this mesh took (> 1: it absorbed another mesh's shortfall)
+    kept_joints: list[list[str]] | None = None  # bone LOD: names of the joints each level keeps
+    skin_joints: int = 0  # joints of the mesh's skin (0: rigid)
 
     @property
     def reached(self) -> list[int]:
@@ -62,7 +65,8 @@ class MeshLods:
         return {"mesh_index": self.mesh.mesh_index, "name": self.mesh.name,
                 "kind": "skinned" if self.mesh.is_skinned else "rigid", "method": self.result.method,
                 "input_triangles": int(len(self.mesh.faces)), "targets": list(self.targets),
-                "reached": self.reached, "stalled": self.stalled, "runs": self.runs}
+                "reached": self.reached, "stalled": self.stalled, "runs": self.runs,
+                **({} if self.kept_joints is None else {"kept_joints": self.kept_joints})}
 
 
 @dataclass
@@ -87,6 +91,17 @@ class LodRun:
     def replacements(self) -> dict[int, list[MeshGeometry]]:
         """What :func:`skinlod.io.write_gltf` takes: mesh index -> levels."""
         return {m.mesh.mesh_index: m.geometries for m in self.meshes}
+
+    def level_joints(self) -> dict[int, list]:
+        """What :func:`skinlod.io.write_gltf` takes as ``level_joints``: per mesh with a joint reduction,
+        each level's kept bones (None where it keeps every joint, e.g. full detail)."""
+        out = {}
+        for m in self.meshes:
+            if m.kept_joints is None:
+                continue
+            out[m.mesh.mesh_index] = [None if lv.kept_joints is None or len(lv.kept_joints) == m.skin_joints
+                                      else lv.kept_joints for lv in m.result.levels]
+        return out
 
     def triangle_counts(self) -> list[int]:
         """Triangles of each level summed over the simplified meshes."""
@@ -130,6 +145,10 @@ def simplify_asset(
     normals: str = "auto",
     error_floor: float | None = ERROR_FLOOR,
     progress: Callable[[str, int, int], None] | None = None,
+    joint_budgets: Sequence[int | float | None] | None = None,
+    remove_joints: Sequence[tuple[int, str]] | None = None,
+    keep_joints: Sequence[str] | None = None,
+    joint_removal: str = "solve",
     **options,
 ) -> LodRun:
     """Simplify every mesh of ``asset`` (skinned, and rigid unless ``skinned_only``) to each level.
@@ -193,6 +212,12 @@ def simplify_asset(
     with faces turned over; a mesh at its floor keeps its triangles, the others pay, and a level the
     floors keep above its budget stops short (one report line with the triangles of every mesh;
     ``run.stopped_short``, ``run.floors``). A file of one mesh gets the ratio asked for.
+
+    Bone LOD (skinned meshes; see :func:`skinlod.pipeline.joints.joint_options`): ``joint_budgets`` per
+    level (a joint count, a fraction of the skin's joints, or None), ``remove_joints`` (level index,
+    name or glob) pairs gone from that level on, ``keep_joints`` names or globs never removed,
+    ``joint_removal`` "solve" (default) or "reparent". Each mesh's levels then list their joints
+    (``MeshLods.kept_joints``; :meth:`LodRun.level_joints` for the writer).
     """
     if attributes == "auto":
         attributes = "solved" if seams else "interpolate"
@@ -232,6 +257,7 @@ def simplify_asset(
             pose_labels[mesh.skin_index] = list(pose_sets[mesh.skin_index].labels)
     pose_seconds = time.perf_counter() - t0
 
+    joints = joint_options(asset, asset.meshes, len(ratios), joint_budgets, remove_joints, keep_joints, joint_removal)
     t0 = time.perf_counter()
     notes: list[str] = []
     rigid = [] if skinned_only else [m for m in asset.rigid_meshes if len(m.faces)]
@@ -248,7 +274,7 @@ def simplify_asset(
             run = _allocate_and_decimate(asset, jobs, ratios, pose_sets, method, max_influences, progress, options,
                                          seams, normal_crease_deg, importance, lock_joints, attributes,
                                          attribute_weights, color_mask, hard_seams, keep_seams, normals,
-                                         error_floor)
+                                         error_floor, joints)
             break
         except _RigidFailure as failure:
             rigid.remove(failure.mesh)
@@ -278,7 +304,8 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
                            attribute_weights: float | dict[str, float] | None = None,
                            color_mask: tuple[str, int, float] | None = None, hard_seams: bool = False,
                            keep_seams: Sequence[str] | None = None, normals: str = "auto",
-                           error_floor: float | None = None) -> LodRun:
+                           error_floor: float | None = None,
+                           joints: dict[int, dict] | None = None) -> LodRun:
     face_counts = np.array([len(m.faces) for m in jobs], dtype=np.int64)
     if len(jobs) == 0 or face_counts.sum() == 0:
         raise InputError(f"{asset.path.name}: no triangles to simplify")
@@ -317,6 +344,7 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
             extra["vertex_importance"] = extra.get("vertex_importance", 1.0) * painted
         if mesh.is_skinned and lock_joints:
             extra["locked"] = joint_weight(asset, mesh, list(lock_joints)) >= 0.5
+        extra.update((joints or {}).get(mesh.mesh_index, {}))
         per_mesh.append(extra)
 
     def decimate(k: int, targets: np.ndarray) -> SimplifyResult:
@@ -369,9 +397,10 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
         geometries = [level_geometry(mesh, lv, charts[mesh.mesh_index], groups[k], attributes, layouts[k])
                       for lv in result.levels]
         lods = MeshLods(mesh=mesh, result=result, geometries=geometries, targets=[int(t) for t in targets[k]],
-                        runs=int(runs[k]))
+                        runs=int(runs[k]), kept_joints=kept_joint_names(asset, mesh, result),
+                        skin_joints=asset.skeletons[mesh.skin_index].bone_count if mesh.is_skinned else 0)
         run.meshes.append(lods)
-        run.report += [f"{mesh.name}: {line}" for line in mesh.report + result.report]
+        run.report += [f"{mesh.name}: {line}" for line in mesh.report + result.report + joint_notes(asset, mesh, result)]
         stalls = [i for i, s in enumerate(lods.stalled) if s]
         if stalls:
             i = stalls[0]
