@@ -116,3 +116,46 @@ def test_three_js_draws_level_0_of_an_msft_lod_file(tmp_path):
     assert len(lod.meshes) == 3  # the file holds all three levels
     assert list(drawn) == [lod.meshes[0].mesh_index]
     assert len(drawn[lod.meshes[0].mesh_index]) == len(read_gltf(source).meshes[0].wedge_vertex)
+
+
+@pytest.fixture(scope="module")
+def bone_lod_files(tmp_path_factory):
+    """Bone LOD: Male_Adult_08 at 25 % / 10 % with 40 / 20 of its 80 joints, one file per level."""
+    from skinlod.cli import main
+
+    source = data_file("rocketbox/Male_Adult_08.glb")
+    out = tmp_path_factory.mktemp("three_bones") / "male.glb"
+    assert main(["lod", str(source), "-o", str(out), "--ratios", "0.25,0.1", "--max-joints", "40,20",
+                 "--poses", "anim:8", "-q"]) == 0
+    return source, [out.with_name(f"male_LOD{i}.glb") for i in (1, 2)]
+
+
+# Measured (max over vertices, per frame): 0.2-0.8e-5 % at both levels.
+def test_three_js_animates_every_level_with_its_reduced_skin(bone_lod_files):
+    """Each level's skin lists only its joints; three.js skins it with those (fewer matrices) and lands
+    where skinlod puts the level with the WHOLE skeleton (the level's joints mapped back by node)."""
+    from skinlod.io import read_gltf
+    from skinlod.render import posed_positions
+
+    source, paths = bone_lod_files
+    original = read_gltf(source)
+    full = original.skeletons[original.meshes[0].skin_index]
+    bone_of_node = {int(node): b for b, node in enumerate(full.joint_nodes)}
+    clip = original.animations[0]
+    for path, budget in zip(paths, (40, 20)):
+        lod = read_gltf(path)
+        mesh = lod.meshes[0]
+        reduced = lod.skeletons[mesh.skin_index]
+        assert reduced.bone_count == budget
+        to_full = np.array([bone_of_node[int(n)] for n in reduced.joint_nodes])
+        geometry = mesh.geometry()
+        geometry.joints = to_full[mesh.joints]
+        for index, t in FRAMES:
+            time = 0.0 if index < 0 else clip.start + t * clip.duration
+            theirs = three_pose(path, index, time)[mesh.mesh_index]
+            matrices = posing.bone_matrices(original, full.skin_index) if index < 0 else \
+                posing.bone_matrices(original, full.skin_index, index, time)
+            ours = posed_positions(mesh, geometry, matrices)[mesh.wedge_vertex]
+            gap = 100 * np.abs(theirs - ours).max() / diagonal(mesh)
+            print(f"{path.name} ({budget} joints) frame {index}:{t}: three.js - skinlod {gap:.2e} %")
+            assert gap < 1e-4, (path.name, index, time, gap)

@@ -1,0 +1,65 @@
+"""``skinlod lod / simplify`` with bone LOD options (cli.options, cli.simplify): --max-joints,
+--remove-joints [LOD:]PATTERN, --keep-joints, --joint-removal; usage errors exit 2, a joint pattern
+that names nothing exits 1, both with one line."""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from conftest import data_file
+from skinlod.cli import main
+
+MALE = "rocketbox/Male_Adult_08.glb"
+
+
+def run_cli(capsys, *argv) -> tuple[int, str, str]:
+    try:
+        code = main([str(a) for a in argv])
+    except SystemExit as exc:
+        code = exc.code if isinstance(exc.code, int) else 1
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--max-joints", "40,20,10"], "one value or one per level (2)"),
+    (["--max-joints", "0"], "joint budget is a count >= 1"),
+    (["--max-joints", "x"], "counts or fractions"),
+    (["--keep-joints", "Bip01 Head"], "--keep-joints protects"),
+    (["--remove-joints", "5:*Finger*"], "no LOD5"),
+    (["--remove-joints", "0:*Finger*"], "LOD >= 1"),
+    (["--max-joints", "20", "--joint-removal", "drop"], "invalid choice"),
+])
+def test_joint_usage_errors_exit_2_with_one_line(tmp_path, capsys, args, message):
+    code, _, err = run_cli(capsys, "lod", data_file(MALE), "-o", tmp_path / "m.glb", "--ratios", "0.25,0.1", *args)
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 2  # the line + the --help pointer
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_joint_pattern_that_names_nothing_exits_1(tmp_path, capsys):
+    code, _, err = run_cli(capsys, "lod", data_file(MALE), "-o", tmp_path / "m.glb", "--ratios", "0.25",
+                           "--remove-joints", "*Fingr*")
+    assert code == 1 and "no joint matches '*Fingr*'" in err and len(err.strip().splitlines()) == 1
+
+
+def test_lod_removes_named_joints_from_their_level_on_and_keeps_protected_ones(tmp_path, capsys):
+    from skinlod.io import read_gltf
+
+    timings = tmp_path / "t.json"
+    code, out, _ = run_cli(capsys, "lod", data_file(MALE), "-o", tmp_path / "m.glb", "--ratios", "0.25,0.1",
+                           "--poses", "anim:8", "--max-joints", "0.5,12", "--remove-joints", "2:*Finger*",
+                           "--keep-joints", "Bip01 R Finger1", "--joint-removal", "reparent",
+                           "--timings-json", timings)
+    assert code == 0 and "joints kept per level: 80/40/" in out
+    skins = []
+    for i in range(3):
+        lod = read_gltf(tmp_path / f"m_LOD{i}.glb")
+        skins.append(lod.skeletons[lod.meshes[0].skin_index].joint_names)
+    assert len(skins[0]) == 80 and len(skins[1]) == 40
+    # LOD1 kept fingers under its budget of 40; LOD2 names them all but the protected one.
+    assert any("Finger" in n for n in skins[1] if n != "Bip01 R Finger1")
+    assert [n for n in skins[2] if "Finger" in n] == ["Bip01 R Finger1"]
+    assert set(skins[2]) <= set(skins[1])
+    table = json.loads(timings.read_text())["meshes"][0]["kept_joints"]
+    assert [len(k) for k in table] == [len(s) for s in skins]
