@@ -8,7 +8,10 @@ strictly between the examples, or seeded random poses for files without animatio
 takes random poses for animated files too). One decimation run per (file, joint fraction, method)
 makes the 25 % and 10 % levels, each keeping that fraction of the skin's joints (``joint_budgets``).
 "solve" re-solves the weights of every vertex that loses a bone (the default), "reparent" gives the
-weight to the nearest kept ancestor (the engines' rule), "all" keeps every joint. Error: mean over
+weight to the nearest kept ancestor (``--joint-removal reparent``: before each level's collapses, which
+then adapt to it), "reparent after" is what engines do: the level made with every joint, then the
+removed joints' weights moved to the nearest kept ancestor (the same joints as "solve" keeps); "all"
+keeps every joint. Error: mean over
 the held-out poses of the two-sided RMS surface distance, % of the rest bounding-box diagonal
 (skinlod.evaluate.pose_errors). Also per level: joints kept, skinning cost (vertices x influences,
 matrices uploaded) and the seconds the joint reduction took inside the run.
@@ -20,6 +23,8 @@ from __future__ import annotations
 import argparse
 import time
 from pathlib import Path
+
+import numpy as np
 
 from common import DATA, REPO, write_results
 
@@ -48,6 +53,10 @@ def measure_file(name: str, args) -> dict:
     original = (mesh.vertices, mesh.faces, mesh.joints, mesh.weights)
     rest = posing.bone_matrices(asset, mesh.skin_index)
 
+    def evaluate(level) -> float:
+        return float(pose_errors(original, level, held.matrices, samples_per_pose=args.samples, seed=1,
+                                 rest_pose=rest).mean_rms)
+
     def run(fraction, removal):
         options = {} if fraction is None else {"joint_parents": parents, "joint_budgets": [fraction] * len(RATIOS),
                                                 "joint_removal": removal}
@@ -56,18 +65,38 @@ def measure_file(name: str, args) -> dict:
         seconds = time.perf_counter() - t0
         levels = []
         for ratio, level in zip(RATIOS, result.levels):
-            e = pose_errors(original, level, held.matrices, samples_per_pose=args.samples, seed=1, rest_pose=rest)
-            levels.append({"ratio": ratio, "triangles": len(level.faces), "mean_rms": float(e.mean_rms),
+            levels.append({"ratio": ratio, "triangles": len(level.faces), "mean_rms": evaluate(level),
                            **skinning_cost(level.joints, level.weights, level.kept_joints, n_bones)})
         joint_seconds = float(result.stats.get("seconds_joints", 0.0))
-        return {"seconds": round(seconds, 3), "seconds_joints": round(joint_seconds, 3), "levels": levels}
+        return result, {"seconds": round(seconds, 3), "seconds_joints": round(joint_seconds, 3), "levels": levels}
 
+    def reparented_after(full_levels, kept_levels) -> list[float]:
+        """The engines' order: the level made with every joint, then each removed joint's weight given to
+        its nearest kept ancestor (LBS sums repeated joints, so the rows need no merging)."""
+        out = []
+        for level, kept in zip(full_levels, kept_levels):
+            keep = np.zeros(n_bones, dtype=bool)
+            keep[kept] = True
+            target = np.arange(n_bones)
+            for b in range(n_bones):
+                while not keep[target[b]]:
+                    target[b] = parents[target[b]]
+            out.append(evaluate((level.vertices, level.faces, target[level.joints], level.weights)))
+        return out
+
+    full, everything = run(None, None)
     out = {"file": FILES[name], "joints": n_bones, "input_triangles": int(len(mesh.faces)),
-           "examples": examples.labels[:3] + ["..."], "held_out": len(held.labels), "all": run(None, None), "cases": {}}
+           "examples": examples.labels[:3] + ["..."], "held_out": len(held.labels), "all": everything, "cases": {}}
     print(f"{name}: all joints {[round(x['mean_rms'], 4) for x in out['all']['levels']]}", flush=True)
     for fraction in JOINT_FRACTIONS:
-        case = {m: run(fraction, m) for m in ("solve", "reparent")}
+        runs = {m: run(fraction, m) for m in ("solve", "reparent")}
+        case = {m: r[1] for m, r in runs.items()}
+        after = reparented_after(full.levels, [lv.kept_joints for lv in runs["solve"][0].levels])
         for i, _ in enumerate(RATIOS):
+            case["solve"]["levels"][i]["reparent_after"] = after[i]
+            case["solve"]["levels"][i]["increase_over_reparent_after"] = \
+                (case["solve"]["levels"][i]["mean_rms"] - out["all"]["levels"][i]["mean_rms"]) / \
+                (after[i] - out["all"]["levels"][i]["mean_rms"]) if after[i] > out["all"]["levels"][i]["mean_rms"] else None
             base = out["all"]["levels"][i]["mean_rms"]
             solve = case["solve"]["levels"][i]["mean_rms"] - base
             reparent = case["reparent"]["levels"][i]["mean_rms"] - base
@@ -76,7 +105,8 @@ def measure_file(name: str, args) -> dict:
             case["solve"]["levels"][i]["increase_over_reparent"] = solve / reparent if reparent > 0 else None
         out["cases"][str(fraction)] = case
         print(f"{name}: {fraction:.0%} joints solve {[round(x['mean_rms'], 4) for x in case['solve']['levels']]} "
-              f"reparent {[round(x['mean_rms'], 4) for x in case['reparent']['levels']]}", flush=True)
+              f"reparent {[round(x['mean_rms'], 4) for x in case['reparent']['levels']]} "
+              f"reparent after {[round(x, 4) for x in after]}", flush=True)
     return out
 
 
@@ -84,20 +114,22 @@ def markdown(results: dict) -> str:
     lines = ["# Bone LOD (bench/bone_lod.py)", "",
              f"{results['examples']} example poses, {results['held_out']} held-out, {results['samples']} samples per "
              f"pose; poses: {results['poses']}. Error: mean held-out RMS, % of the rest bounding-box diagonal.", "",
-             "| file | triangles | joints kept | all joints | solve | reparent | solve increase / reparent increase "
+             "| file | triangles | joints kept | all joints | solve | reparent | reparent after (engines) "
+             "| solve increase / reparent increase | solve increase / reparent-after increase "
              "| vertices x influences (solve / all) | matrices | joint seconds (solve / reparent) |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for name, f in results["files"].items():
         for fraction, case in f["cases"].items():
             for i, level in enumerate(case["solve"]["levels"]):
                 base = f["all"]["levels"][i]
                 rep = case["reparent"]["levels"][i]
-                ratio = level["increase_over_reparent"]
+                ratio, after = level["increase_over_reparent"], level["increase_over_reparent_after"]
                 lines.append(
                     f"| {name} | {level['ratio']:.0%} ({level['triangles']}) | {float(fraction):.0%} "
                     f"({level['matrices']} of {f['joints']}) | {base['mean_rms']:.4f} | {level['mean_rms']:.4f} | "
-                    f"{rep['mean_rms']:.4f} | {'n/a' if ratio is None else f'{ratio:.2f}'} "
-                    f"({level['increase']:+.4f} / {rep['increase']:+.4f}) | {level['influences']} / {base['influences']} "
+                    f"{rep['mean_rms']:.4f} | {level['reparent_after']:.4f} | {'n/a' if ratio is None else f'{ratio:.2f}'} "
+                    f"({level['increase']:+.4f} / {rep['increase']:+.4f}) | {'n/a' if after is None else f'{after:.2f}'} "
+                    f"| {level['influences']} / {base['influences']} "
                     f"| {level['matrices']} / {base['matrices']} | {case['solve']['seconds_joints']:.3f} / "
                     f"{case['reparent']['seconds_joints']:.3f} |")
     lines += ["", "Run seconds (whole simplify of both levels; shared machine, one run each): " + "; ".join(
