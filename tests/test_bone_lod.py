@@ -134,3 +134,12 @@ def test_a_weighted_root_with_no_kept_ancestor_is_refused(rig):
     with pytest.raises(InputError, match="no kept ancestor"):
         simplify(c.vertices, c.faces, c.joints, c.weights, poses, ratio=0.5, joint_parents=c.parents,
                  remove_joints=named)
+
+
+def test_cyclic_parents_are_refused(rig):
+    c, poses = rig
+    parents = c.parents.copy()
+    parents[0] = int(np.flatnonzero(parents == 0)[0])  # the root under its own child
+    with pytest.raises(InputError, match="cycle"):
+        simplify(c.vertices, c.faces, c.joints, c.weights, poses, ratio=0.5, joint_parents=parents,
+                 joint_budgets=[5])

@@ -99,8 +99,12 @@ class LodRun:
         for m in self.meshes:
             if m.kept_joints is None:
                 continue
-            out[m.mesh.mesh_index] = [None if lv.kept_joints is None or len(lv.kept_joints) == m.skin_joints
-                                      else lv.kept_joints for lv in m.result.levels]
+            # A full-detail level also writes vertices that only degenerate faces use, with the input's
+            # weights: their joints stay in its skin.
+            out[m.mesh.mesh_index] = [
+                None if lv.kept_joints is None or len(lv.kept_joints) == m.skin_joints
+                else np.union1d(lv.kept_joints, np.asarray(g.joints)[np.asarray(g.weights) > 0])
+                for lv, g in zip(m.result.levels, m.geometries)]
         return out
 
     def triangle_counts(self) -> list[int]:
