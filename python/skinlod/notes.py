@@ -12,7 +12,8 @@ from typing import Sequence
 
 # Notes that describe normal work on ordinary input: shown with --verbose only.
 ROUTINE = (re.compile(r"^welded \d+ stored vertices into \d+$"),
-           re.compile(r"^removed \d+ degenerate faces"))
+           re.compile(r"^removed \d+ degenerate faces"),
+           re.compile(r"^level \d+ removes \d+ joint"))  # bone LOD: the names (the counts stay shown)
 # A note made redundant by a stronger one about the same faces of the same mesh.
 _RELEASED = re.compile(r"^seam corners released at (\d+) faces")
 _DROPPED = re.compile(r"^seam rules dropped at (\d+) faces")
