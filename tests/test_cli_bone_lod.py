@@ -63,3 +63,10 @@ def test_lod_removes_named_joints_from_their_level_on_and_keeps_protected_ones(t
     assert set(skins[2]) <= set(skins[1])
     table = json.loads(timings.read_text())["meshes"][0]["kept_joints"]
     assert [len(k) for k in table] == [len(s) for s in skins]
+
+
+def test_removing_a_whole_tree_names_the_joint_and_exits_1(tmp_path, capsys):
+    code, _, err = run_cli(capsys, "lod", data_file("khronos/Fox.glb"), "-o", tmp_path / "f.glb", "--ratios", "0.5",
+                           "--remove-joints", "*")
+    assert code == 1 and "would remove joint" in err and len(err.strip().splitlines()) == 1
+    assert not list(tmp_path.iterdir())

@@ -7,6 +7,7 @@ from typing import Sequence
 import numpy as np
 
 from skinlod.api import SimplifyResult
+from skinlod.bone_lod import joint_plan
 from skinlod.errors import InputError
 from skinlod.io import Asset, SkinnedMesh
 from skinlod.skeleton import joint_parents, joints_matching
@@ -49,10 +50,33 @@ def joint_options(asset: Asset, meshes: Sequence[SkinnedMesh], n_levels: int, jo
         for level, pattern in remove_joints or []:
             removed[level] |= joints_matching(asset, skin, [pattern], strict=False)
         protected = joints_matching(asset, skin, list(keep_joints or []), strict=False)
-        out[mesh.mesh_index] = {"joint_parents": joint_parents(asset, skin), "joint_budgets": joint_budgets,
+        parents = joint_parents(asset, skin)
+        if remove_joints:
+            _check_removals(asset, mesh, parents, removed, protected)
+        out[mesh.mesh_index] = {"joint_parents": parents, "joint_budgets": joint_budgets,
                                 "removable_joints": ~protected, "remove_joints": removed if remove_joints else None,
                                 "joint_removal": joint_removal}
     return out
+
+
+def _check_removals(asset: Asset, mesh: SkinnedMesh, parents: np.ndarray, removed: np.ndarray,
+                    protected: np.ndarray) -> None:
+    """A named removal must leave every weighted joint a kept ancestor to take its weight (named here,
+    where the names are known; the core would only give a bone index)."""
+    plan = joint_plan(len(removed), len(parents), range(len(removed)), parents, removable_joints=~protected,
+                      remove_joints=removed)
+    weighted = np.zeros(len(parents), dtype=bool)
+    weighted[np.unique(mesh.joints[mesh.weights > 0])] = True
+    names = asset.skeletons[mesh.skin_index].joint_names
+    for level, gone in enumerate(plan.removed.astype(bool)):
+        for b in np.flatnonzero(gone & weighted):
+            p = parents[b]
+            while p >= 0 and gone[p]:
+                p = parents[p]
+            if p < 0:
+                raise InputError(f"{asset.path.name}: level {level} would remove joint {names[b]!r} and every joint "
+                                 "above it, so its vertices have no joint left to follow (keep the root, e.g. "
+                                 "--keep-joints)")
 
 
 def kept_joint_names(asset: Asset, mesh: SkinnedMesh, result: SimplifyResult) -> list[list[str]] | None:
