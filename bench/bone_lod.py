@@ -6,7 +6,8 @@
 For every file: 16 example poses and 32 held-out ones (skinlod.poses.held_out_split: clip frames
 strictly between the examples, or seeded random poses for files without animation; ``--random``
 takes random poses for animated files too). One decimation run per (file, joint fraction, method)
-makes the 25 % and 10 % levels, each keeping that fraction of the skin's joints (``joint_budgets``).
+makes the 25 % and 10 % levels, each keeping that fraction of the skin's joints (``joint_budgets``), with
+the command line's ``joint_target`` (reduced for random example poses, original for clip frames).
 "solve" re-solves the weights of every vertex that loses a bone (the default), "reparent" gives the
 weight to the nearest kept ancestor (``--joint-removal reparent``: before each level's collapses, which
 then adapt to it), "reparent after" is what engines do: the level made with every joint, then the
@@ -49,6 +50,9 @@ def measure_file(name: str, args) -> dict:
     else:
         examples, held = held_out_split(asset, mesh.skin_index, args.examples, args.held_out, seed=0)
     parents = joint_parents(asset, mesh.skin_index)
+    # What the command line does (simplify_asset's joint_target "auto"): with random example poses the
+    # collapses keep the reduced skeleton's deformation, with clip frames the original's.
+    target = "reduced" if all(label.startswith("random") for label in examples.labels) else "original"
     n_bones = len(parents)
     original = (mesh.vertices, mesh.faces, mesh.joints, mesh.weights)
     rest = posing.bone_matrices(asset, mesh.skin_index)
@@ -59,7 +63,7 @@ def measure_file(name: str, args) -> dict:
 
     def run(fraction, removal):
         options = {} if fraction is None else {"joint_parents": parents, "joint_budgets": [fraction] * len(RATIOS),
-                                                "joint_removal": removal}
+                                                "joint_removal": removal, "joint_target": target}
         t0 = time.perf_counter()
         result = simplify(*original, examples.matrices, levels=RATIOS, **options)
         seconds = time.perf_counter() - t0
@@ -77,15 +81,15 @@ def measure_file(name: str, args) -> dict:
         for level, kept in zip(full_levels, kept_levels):
             keep = np.zeros(n_bones, dtype=bool)
             keep[kept] = True
-            target = np.arange(n_bones)
+            heir = np.arange(n_bones)
             for b in range(n_bones):
-                while not keep[target[b]]:
-                    target[b] = parents[target[b]]
-            out.append(evaluate((level.vertices, level.faces, target[level.joints], level.weights)))
+                while not keep[heir[b]]:
+                    heir[b] = parents[heir[b]]
+            out.append(evaluate((level.vertices, level.faces, heir[level.joints], level.weights)))
         return out
 
     full, everything = run(None, None)
-    out = {"file": FILES[name], "joints": n_bones, "input_triangles": int(len(mesh.faces)),
+    out = {"file": FILES[name], "joints": n_bones, "input_triangles": int(len(mesh.faces)), "joint_target": target,
            "examples": examples.labels[:3] + ["..."], "held_out": len(held.labels), "all": everything, "cases": {}}
     print(f"{name}: all joints {[round(x['mean_rms'], 4) for x in out['all']['levels']]}", flush=True)
     for fraction in JOINT_FRACTIONS:
@@ -113,7 +117,9 @@ def measure_file(name: str, args) -> dict:
 def markdown(results: dict) -> str:
     lines = ["# Bone LOD (bench/bone_lod.py)", "",
              f"{results['examples']} example poses, {results['held_out']} held-out, {results['samples']} samples per "
-             f"pose; poses: {results['poses']}. Error: mean held-out RMS, % of the rest bounding-box diagonal.", "",
+             f"pose; poses: {results['poses']}; joint target: " + ", ".join(
+                 f"{n} {f['joint_target']}" for n, f in results["files"].items()) +
+             ". Error: mean held-out RMS, % of the rest bounding-box diagonal.", "",
              "| file | triangles | joints kept | all joints | solve | reparent | reparent after (engines) "
              "| solve increase / reparent increase | solve increase / reparent-after increase "
              "| vertices x influences (solve / all) | matrices | joint seconds (solve / reparent) |",

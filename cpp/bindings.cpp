@@ -85,8 +85,11 @@ JointReductionParams joint_params(const std::optional<CArray<std::int64_t>>& par
                                   const std::optional<CArray<std::uint8_t>>& removable,
                                   const std::vector<int>& max_joints,
                                   const std::optional<CArray<std::uint8_t>>& removed, const std::string& removal,
-                                  double point_weight, int n_bones) {
+                                  double point_weight, int n_bones, const std::string& target = "original") {
   JointReductionParams p;
+  if (target != "original" && target != "reduced")
+    throw InputError("joint_target must be 'original' or 'reduced', not '" + target + "'");
+  p.retarget = target == "reduced";
   if (removal == "solve")
     p.removal = JointRemoval::Solve;
   else if (removal == "reparent")
@@ -147,7 +150,7 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
                       std::optional<CArray<std::int64_t>> joint_parents,
                       std::optional<CArray<std::uint8_t>> joint_removable, std::vector<int> level_max_joints,
                       std::optional<CArray<std::uint8_t>> level_removed_joints, const std::string& joint_removal,
-                      double joint_point_weight) {
+                      double joint_point_weight, const std::string& joint_target) {
   require_shape(vertices, "vertices", {-1, 3});
   require_shape(faces, "faces", {-1, 3});
   require_shape(joints, "joints", {vertices.shape(0), -1});
@@ -209,7 +212,7 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
   params.max_valence = max_valence;
   params.progress_interval = progress_interval;
   params.joints = joint_params(joint_parents, joint_removable, level_max_joints, level_removed_joints, joint_removal,
-                               joint_point_weight, in.poses.n_bones);
+                               joint_point_weight, in.poses.n_bones, joint_target);
   if (host == "edge")
     params.host = DecimaterHost::Edge;
   else if (host == "openmesh")
@@ -407,7 +410,7 @@ PYBIND11_MODULE(_core, m) {
         py::arg("corner_attributes") = py::none(), py::arg("attributes_move_position") = true, py::arg("wall_groups") = py::none(),
         py::arg("joint_parents") = py::none(), py::arg("joint_removable") = py::none(),
         py::arg("level_max_joints") = std::vector<int>(), py::arg("level_removed_joints") = py::none(),
-        py::arg("joint_removal") = "solve", py::arg("joint_point_weight") = 0.1,
+        py::arg("joint_removal") = "solve", py::arg("joint_point_weight") = 0.1, py::arg("joint_target") = "original",
         "Greedy skinned-quadric decimation to each face target; returns (levels, report).");
   m.def("resolve_weights", &resolve_weights_py, py::arg("vertices"), py::arg("faces"), py::arg("joints"),
         py::arg("weights"), py::arg("poses"), py::arg("joint_parents"), py::arg("allowed"), py::kw_only(),

@@ -25,11 +25,12 @@ def ancestor_closed(parents: np.ndarray, kept: np.ndarray) -> bool:
     return all(parents[b] < 0 or int(parents[b]) in keep for b in keep)
 
 
-def test_budgets_keep_a_connected_skeleton_and_every_weight_on_it(rig):
+@pytest.mark.parametrize("target", ["original", "reduced"])
+def test_budgets_keep_a_connected_skeleton_and_every_weight_on_it(rig, target):
     c, poses = rig
     B = len(c.parents)
     result = simplify(c.vertices, c.faces, c.joints, c.weights, poses, levels=[0.5, 0.2], joint_parents=c.parents,
-                      joint_budgets=[12, 0.25])
+                      joint_budgets=[12, 0.25], joint_target=target)
     kept = [lv.kept_joints for lv in result.levels]
     assert [len(k) for k in kept] == [12, round(0.25 * B)]
     assert set(kept[1]) <= set(kept[0])  # coarser levels only lose joints
@@ -109,6 +110,8 @@ def test_joint_plan_checks_its_input():
         joint_plan(1, 4, [0], parents, [1.5])
     with pytest.raises(InputError, match="joint_removal"):
         joint_plan(1, 4, [0], parents, [2], joint_removal="drop")
+    with pytest.raises(InputError, match="joint_target"):
+        joint_plan(1, 4, [0], parents, [2], joint_target="both")
     with pytest.raises(InputError, match="not another bone"):
         joint_plan(1, 4, [0], np.array([-1, 1, 1, 1]), [2])
     assert joint_plan(1, 4, [0], parents) is None

@@ -33,6 +33,9 @@ struct JointReductionParams {
   // to the plane quadrics in the solve: the planes alone let a vertex slide along the surface in the
   // example poses, which unseen poses then show (bench/bone_lod.py).
   double point_weight = 0.1;
+  // After the FIRST level's reduction (before any collapse) the collapses keep the reduced
+  // skeleton's deformation of the input instead of the original's (simplify.cc).
+  bool retarget = false;
   bool active() const { return !parent.empty(); }
 };
 

@@ -349,7 +349,7 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
     build_attribute_quadrics(input, built, context);
     report.attribute_wedges = context.seams.n_labels();
   }
-  if (input.vertex_importance != nullptr) {
+  auto scale_quadrics_by_importance = [&] {
     const std::size_t per_vertex = static_cast<std::size_t>(poses.n_poses) * 10;
     for (const auto vh : mesh.vertices()) {
       const double w = input.vertex_importance[built.source_vertex[vh.idx()]];
@@ -359,6 +359,9 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
       double* q = context.state.quadric(vh.idx());
       for (std::size_t i = 0; i < per_vertex; ++i) q[i] *= w;
     }
+  };
+  if (input.vertex_importance != nullptr) {
+    scale_quadrics_by_importance();
     if (context.attributes.active()) {
       // Every wedge belongs to one mesh vertex: its attribute quadric takes that vertex's factor.
       std::vector<int> vertex_of(context.seams.n_labels(), -1);
@@ -398,6 +401,17 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
   if (params.joints.active()) {
     joints.emplace(params.joints, poses, params.fit);
     if (!face_targets.empty()) reduce_joints(*joints, 0, context, report);
+    if (!face_targets.empty() && params.joints.retarget) {
+      // The collapses then keep the surface as the reduced skeleton deforms it (the new weights'),
+      // not the original's: with random example poses the removed joints' motion is noise that the
+      // remaining bones can only overfit (bench/bone_lod.py). Coarser levels keep the original.
+      std::vector<Influences> reduced(mesh.n_vertices());
+      for (const auto vh : mesh.vertices()) reduced[vh.idx()] = mesh.property(context.weights, vh);
+      context.state = compute_posed_state(mesh, reduced, poses, params.quadrics,
+                                          context.seams.tracks_corners() && context.seams.active() ? &seam_edges
+                                                                                                    : nullptr);
+      if (input.vertex_importance != nullptr) scale_quadrics_by_importance();
+    }
   }
   const int threads = params.threads > 0 ? params.threads
                                          : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));

@@ -284,7 +284,7 @@ def simplify(
     attributes_move_position: bool = True,
     wall_groups=None,
     joint_parents=None, joint_budgets: Sequence[int | float | None] | None = None, removable_joints=None,
-    remove_joints=None, joint_removal: str = "solve",
+    remove_joints=None, joint_removal: str = "solve", joint_target: str = "original",
 ) -> SimplifyResult:
     """Simplify a skinned mesh so that it stays close to the original in the example poses.
 
@@ -348,7 +348,7 @@ def simplify(
     attributes_move_position : the attribute error also takes part in the position step (Hoppe's joint
         minimisation: the merged vertex goes where geometry and attributes are best kept); False
         keeps v* from the geometry alone and only adds the attribute error to the cost.
-    joint_parents, joint_budgets, removable_joints, remove_joints, joint_removal : bone LOD, see
+    joint_parents, joint_budgets, removable_joints, remove_joints, joint_removal, joint_target : bone LOD, see
         :func:`skinlod.bone_lod.joint_plan`; each level's joints are then in ``level.kept_joints``.
 
     Returns
@@ -377,7 +377,7 @@ def simplify(
     targets = _face_targets(len(f), target_faces, ratio, levels)
     order = sorted(range(len(targets)), key=lambda i: -targets[i])  # the core's level order, stable
     plan = joint_plan(len(targets), example_poses.shape[1], order, joint_parents, joint_budgets, removable_joints,
-                      remove_joints, joint_removal)
+                      remove_joints, joint_removal, joint_target)
     preset = METHODS[method]
     if preset["poses"] == "rest":
         example_poses = np.ascontiguousarray(

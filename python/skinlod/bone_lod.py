@@ -16,9 +16,10 @@ import numpy as np
 from skinlod.checks import as_array
 from skinlod.errors import InputError
 
-__all__ = ["JOINT_REMOVALS", "JointPlan", "joint_plan", "descendants", "skinning_cost"]
+__all__ = ["JOINT_REMOVALS", "JOINT_TARGETS", "JointPlan", "joint_plan", "descendants", "skinning_cost"]
 
 JOINT_REMOVALS = ("solve", "reparent")
+JOINT_TARGETS = ("original", "reduced")
 
 
 @dataclass
@@ -31,10 +32,11 @@ class JointPlan:
     removed: np.ndarray          # (L, B) uint8: must be gone by that level (closed below and onwards)
     removal: str
     notes: list[str]             # conflicts resolved (a protected joint kept its ancestors)
+    target: str = "original"
 
     def core_arguments(self) -> dict:
         return {"joint_parents": self.parents, "joint_removable": self.removable, "level_max_joints": self.max_joints,
-                "level_removed_joints": self.removed, "joint_removal": self.removal}
+                "level_removed_joints": self.removed, "joint_removal": self.removal, "joint_target": self.target}
 
     def report(self, joint_levels: list[dict]) -> list[str]:
         """The notes and, per level of the core's report, a budget it could not reach."""
@@ -67,7 +69,8 @@ def _ancestors(parents: np.ndarray, of: np.ndarray) -> np.ndarray:
 
 
 def joint_plan(n_levels: int, n_bones: int, order: Sequence[int], joint_parents, joint_budgets=None,
-               removable_joints=None, remove_joints=None, joint_removal: str = "solve") -> JointPlan | None:
+               removable_joints=None, remove_joints=None, joint_removal: str = "solve",
+               joint_target: str = "original") -> JointPlan | None:
     """Checks the joint options of :func:`skinlod.simplify`; None when no joint is to be removed.
 
     ``order``: the caller's level indices in decreasing face count. ``joint_parents``: (B,) int, each
@@ -78,10 +81,16 @@ def joint_plan(n_levels: int, n_bones: int, order: Sequence[int], joint_parents,
     "solve" re-solves the weights of every vertex that loses a bone over the remaining ones (the
     collapses' QP and pose quadrics); "reparent" gives the weight to the nearest kept ancestor (the
     engines' rule, a baseline). Either happens before the level's collapses, which then see the
-    reduced skeleton.
+    reduced skeleton. ``joint_target``: what the collapses after the first level's removal keep,
+    "original" (the input as its own weights deform it over the example poses: right when the poses
+    are the motion the file plays, whose correlated joints the remaining bones can follow) or
+    "reduced" (as the first level's new weights deform it: right for random poses, whose removed
+    joints move independently, so chasing them overfits the examples; bench/bone_lod.py).
     """
     if joint_removal not in JOINT_REMOVALS:
         raise InputError(f"joint_removal must be one of {', '.join(JOINT_REMOVALS)}, got {joint_removal!r}")
+    if joint_target not in JOINT_TARGETS:
+        raise InputError(f"joint_target must be one of {', '.join(JOINT_TARGETS)}, got {joint_target!r}")
     if joint_budgets is None and remove_joints is None:
         return None
     if joint_parents is None:
@@ -116,7 +125,7 @@ def joint_plan(n_levels: int, n_bones: int, order: Sequence[int], joint_parents,
                          "(a protected joint is below them)")
         removed[level] = wanted & ~kept_above
     return JointPlan(parents=parents, removable=removable.astype(np.uint8), max_joints=budgets,
-                     removed=removed.astype(np.uint8), removal=joint_removal, notes=notes)
+                     removed=removed.astype(np.uint8), removal=joint_removal, notes=notes, target=joint_target)
 
 
 def _flags(name: str, value, shape: tuple[int, ...]) -> np.ndarray:

@@ -17,7 +17,7 @@ __all__ = ["joint_options", "kept_joint_names", "joint_notes"]
 
 def joint_options(asset: Asset, meshes: Sequence[SkinnedMesh], n_levels: int, joint_budgets=None,
                   remove_joints: Sequence[tuple[int, str]] | None = None, keep_joints: Sequence[str] | None = None,
-                  joint_removal: str = "solve") -> dict[int, dict]:
+                  joint_removal: str = "solve", joint_target: str = "original") -> dict[int, dict]:
     """mesh_index -> the joint keyword arguments of :func:`skinlod.simplify` for each skinned mesh.
 
     ``joint_budgets``: per level (of ``simplify_asset``'s ratios) a joint count, a fraction of the skin's
@@ -55,7 +55,7 @@ def joint_options(asset: Asset, meshes: Sequence[SkinnedMesh], n_levels: int, jo
             _check_removals(asset, mesh, parents, removed, protected)
         out[mesh.mesh_index] = {"joint_parents": parents, "joint_budgets": joint_budgets,
                                 "removable_joints": ~protected, "remove_joints": removed if remove_joints else None,
-                                "joint_removal": joint_removal}
+                                "joint_removal": joint_removal, "joint_target": joint_target}
     return out
 
 

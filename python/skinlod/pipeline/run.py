@@ -153,6 +153,7 @@ def simplify_asset(
     remove_joints: Sequence[tuple[int, str]] | None = None,
     keep_joints: Sequence[str] | None = None,
     joint_removal: str = "solve",
+    joint_target: str = "auto",
     **options,
 ) -> LodRun:
     """Simplify every mesh of ``asset`` (skinned, and rigid unless ``skinned_only``) to each level.
@@ -220,7 +221,9 @@ def simplify_asset(
     Bone LOD (skinned meshes; see :func:`skinlod.pipeline.joints.joint_options`): ``joint_budgets`` per
     level (a joint count, a fraction of the skin's joints, or None), ``remove_joints`` (level index,
     name or glob) pairs gone from that level on, ``keep_joints`` names or globs never removed,
-    ``joint_removal`` "solve" (default) or "reparent". Each mesh's levels then list their joints
+    ``joint_removal`` "solve" (default) or "reparent"; ``joint_target`` "auto" (default: "reduced" when
+    every example pose is random, else "original"; see :func:`skinlod.bone_lod.joint_plan`), "original"
+    or "reduced". Each mesh's levels then list their joints
     (``MeshLods.kept_joints``; :meth:`LodRun.level_joints` for the writer).
     """
     if attributes == "auto":
@@ -261,7 +264,10 @@ def simplify_asset(
             pose_labels[mesh.skin_index] = list(pose_sets[mesh.skin_index].labels)
     pose_seconds = time.perf_counter() - t0
 
-    joints = joint_options(asset, asset.meshes, len(ratios), joint_budgets, remove_joints, keep_joints, joint_removal)
+    if joint_target == "auto":  # random poses stand in for unknown motion: do not chase removed joints in them
+        joint_target = "reduced" if all(t.strip().startswith("random") for t in spec.split("+")) else "original"
+    joints = joint_options(asset, asset.meshes, len(ratios), joint_budgets, remove_joints, keep_joints, joint_removal,
+                           joint_target)
     t0 = time.perf_counter()
     notes: list[str] = []
     rigid = [] if skinned_only else [m for m in asset.rigid_meshes if len(m.faces)]
