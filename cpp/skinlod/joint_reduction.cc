@@ -215,13 +215,13 @@ JointLevelReport JointReducer::reduce(int level, Mesh& mesh, OpenMesh::VPropHand
         report.budget_reached = false;
         break;
       }
-      // Candidates whose cost read a changed vertex (or its neighbour's bones) are re-measured.
+      // Candidates that use a changed vertex are re-measured. (Their neighbours' costs also read its
+      // bones as extra support, which changed by one bone at most: left stale, as re-measuring them
+      // made the removal on MakeHuman several times slower.)
       for (auto& [vi, w] : solution[best]) {
         const Mesh::VertexHandle v(vi);
         for (const Influence& inf : mesh.property(weights, v)) fresh[inf.bone] = 0;
         for (const Influence& inf : w) fresh[inf.bone] = 0;
-        for (const auto u : mesh.vv_range(v))
-          for (const Influence& inf : mesh.property(weights, u)) fresh[inf.bone] = 0;
         apply(v, std::move(w));
       }
       report.error_increase += cost[best];
