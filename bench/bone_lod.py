@@ -123,7 +123,7 @@ def markdown(results: dict) -> str:
              "| file | triangles | joints kept | all joints | solve | reparent | reparent after (engines) "
              "| solve increase / reparent increase | solve increase / reparent-after increase "
              "| vertices x influences (solve / all) | matrices | joint seconds (solve / reparent) |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for name, f in results["files"].items():
         for fraction, case in f["cases"].items():
             for i, level in enumerate(case["solve"]["levels"]):
