@@ -105,9 +105,8 @@ def write_gltf(asset: Asset, out_path: str | Path,
             merged = _merge_primitives(original_primitives, primitives, mesh)
             if level == 0:
                 doc["meshes"][mesh_index]["primitives"] = merged
-                if skins[0] != mesh.skin_index:
-                    for node_index in mesh.node_indices:
-                        doc["nodes"][node_index]["skin"] = skins[0]
+                for node_index in mesh.node_indices if skins[0] != mesh.skin_index else []:
+                    doc["nodes"][node_index]["skin"] = skins[0]
             else:
                 _add_lod_sibling(doc, mesh, level, merged, skins[level])
         report.append(f"mesh {mesh.name!r}: wrote " + ", ".join(
