@@ -15,7 +15,8 @@ from typing import Callable, Sequence
 import numpy as np
 
 from skinlod import _core  # the compiled core (skinlod.io and skinlod.poses import without it)
-from skinlod.checks import as_array
+from skinlod.bone_lod import joint_plan
+from skinlod.checks import as_array, as_number as _number
 from skinlod.errors import InputError
 from skinlod.limits import DEFAULT_MAX_MEMORY, MAX_LEVELS, check_core_memory, out_of_memory
 
@@ -66,6 +67,7 @@ class Level:
     # rule let move or merge, which may straddle a discontinuity or lie off their chart; and for
     # vertices of vertex_importance 0, whose quadrics weigh nothing); else None.
     corner_attributes: np.ndarray | None = None
+    kept_joints: np.ndarray | None = None  # (B',) int64 bones this level keeps (joint budgets); None: all
 
     @property
     def n_faces(self) -> int:
@@ -191,18 +193,6 @@ def _as_count(x) -> int:
     return int(x)
 
 
-def _number(name: str, value, *, minimum: float, strict: bool = False, allow_inf: bool = False) -> float:
-    """A numeric option as a float; InputError for NaN, infinity (unless allowed) or below ``minimum``."""
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a number, got {value!r}") from None
-    if math.isnan(x) or (math.isinf(x) and not allow_inf) or x < minimum or (strict and x == minimum):
-        bound = f"{'above' if strict else 'at least'} {minimum:g}"
-        raise InputError(f"{name} must be a {'' if allow_inf else 'finite '}number {bound}, got {value!r}")
-    return x
-
-
 def attribute_scales(vertices, faces, corner_attributes, attribute_weights) -> np.ndarray:
     """(c,) the factor each attribute channel is multiplied by before it enters the cost (0: left out).
 
@@ -291,6 +281,8 @@ def simplify(
     attributes_move_position: bool = True,
     wall_groups=None,
     max_memory: int | None = DEFAULT_MAX_MEMORY,
+    joint_parents=None, joint_budgets: Sequence[int | float | None] | None = None, removable_joints=None,
+    remove_joints=None, joint_removal: str = "solve", joint_target: str = "original",
 ) -> SimplifyResult:
     """Simplify a skinned mesh so that it stays close to the original in the example poses.
 
@@ -355,6 +347,8 @@ def simplify(
         minimisation: the merged vertex goes where geometry and attributes are best kept); False
         keeps v* from the geometry alone and only adds the attribute error to the cost.
     max_memory : bytes the core may need (None: no limit); see :func:`skinlod.limits.check_core_memory`.
+    joint_parents, joint_budgets, removable_joints, remove_joints, joint_removal, joint_target : bone LOD, see
+        :func:`skinlod.bone_lod.joint_plan`; each level's joints are then in ``level.kept_joints``.
 
     Returns
     -------
@@ -380,6 +374,9 @@ def simplify(
     used_bones = int(j[w > 0].max()) + 1
     example_poses = prepare_poses(poses, used_bones)
     targets = _face_targets(len(f), target_faces, ratio, levels)
+    order = sorted(range(len(targets)), key=lambda i: -targets[i])  # the core's level order, stable
+    plan = joint_plan(len(targets), example_poses.shape[1], order, joint_parents, joint_budgets, removable_joints,
+                      remove_joints, joint_removal, joint_target)
     preset = METHODS[method]
     if preset["poses"] == "rest":
         example_poses = np.ascontiguousarray(np.broadcast_to(np.eye(4)[:3], (1, example_poses.shape[1], 3, 4)))
@@ -453,6 +450,7 @@ def simplify(
             corner_attributes=attributes,
             attributes_move_position=bool(attributes_move_position),
             wall_groups=walls,
+            **({} if plan is None else plan.core_arguments()),
         )
     except ValueError as exc:  # the core's own input checks (e.g. no usable face left)
         raise InputError(str(exc)) from None
@@ -492,8 +490,10 @@ def simplify(
                 max_collapse_error=float(lv["max_collapse_error"]),
                 corner_source=lv["corner_source"],
                 corner_attributes=solved,
+                kept_joints=lv["kept_joints"],
             )
         )
+    report.extend(plan.report(stats["joint_levels"]) if plan is not None else [])
     stats["n_poses"] = int(example_poses.shape[0])
     stats["attribute_channels"] = 0 if attributes is None else int(attributes.shape[2])
     stats["input_faces"] = int(len(f))

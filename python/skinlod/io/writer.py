@@ -23,6 +23,7 @@ from .buffers import (ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, BufferBuilder, compact
                       target_accessors)
 from .conformance import REPAIRED, repair_bounds, repair_document
 from .encoding import encode_components, encode_skin_sets, quantize_weights  # noqa: F401 (quantize_weights: API)
+from .level_skins import reduced_skin
 from .model import Asset, MeshGeometry, SkinnedMesh
 from .lod_scene import bind_rigid_levels, move_lods_to_their_scene
 from .naming import IN_SCENE, NAMINGS, arrange_single, rename_level
@@ -42,7 +43,8 @@ def write_gltf(asset: Asset, out_path: str | Path,
                normals: str | Mapping[int, str] = "recompute",
                normal_weighting: str = "area", animations: bool = True,
                guard: FileGuard | None = None, naming: str = "plain", level: int = 0,
-               screen_coverage: Sequence[float] | None = None) -> list[str]:
+               screen_coverage: Sequence[float] | None = None,
+               level_joints: Mapping[int, Sequence] | None = None) -> list[str]:
     """Write ``asset`` to ``out_path`` (``.glb`` embeds everything; ``.gltf`` writes a sibling ``.bin``).
 
     ``replacements`` maps a skinned or rigid mesh's ``mesh_index`` (see :attr:`Asset.rigid_meshes`) to one
@@ -65,6 +67,9 @@ def write_gltf(asset: Asset, out_path: str | Path,
     every LOD with one skeleton's clips. Returns the report lines (repairs of the input start with
     ``REPAIRED``, :mod:`skinlod.io.conformance`). The files (:func:`skinlod.io.buffers.written_files`) go
     through ``guard`` (:class:`skinlod.files.FileGuard`, new if None): never the input.
+    ``level_joints`` (bone LOD) maps a skinned mesh's ``mesh_index`` to, per level, None (the mesh's own
+    skin) or the bone indices the level keeps: that level is then bound to a new skin listing only those
+    joints (same nodes and inverse bind matrices; :mod:`skinlod.io.level_skins`).
     """
     if layout not in LAYOUTS:
         raise InputError(f"layout must be one of {LAYOUTS}, not {layout!r}")
@@ -99,6 +104,11 @@ def write_gltf(asset: Asset, out_path: str | Path,
 
     for mesh_index, levels in levels_by_mesh.items():
         mesh = asset.mesh(mesh_index)
+        subsets = list((level_joints or {}).get(mesh_index) or [])
+        skins = [mesh.skin_index] * len(levels)
+        for k, kept in enumerate(subsets[:len(levels)]):
+            if kept is not None and mesh.is_skinned:
+                levels[k], skins[k] = reduced_skin(doc, builder.add, asset, mesh, levels[k], kept, k)
         if layout == "replace" and len(levels) > 1:
             report.append(f"mesh {mesh.name!r}: layout 'replace' writes level 0 only; {len(levels) - 1} "
                           "other level(s) ignored")
@@ -113,8 +123,10 @@ def write_gltf(asset: Asset, out_path: str | Path,
             merged = _merge_primitives(original_primitives, primitives, mesh)
             if i == 0:
                 doc["meshes"][mesh_index]["primitives"] = merged
+                for node_index in mesh.node_indices if skins[0] != mesh.skin_index else []:
+                    doc["nodes"][node_index]["skin"] = skins[0]
             else:
-                for node_index, lod_index in _add_lod_sibling(doc, mesh, i, merged):
+                for node_index, lod_index in _add_lod_sibling(doc, mesh, i, merged, skins[i]):
                     chains.setdefault(node_index, []).append(lod_index)
                     face_counts[node_index] = [len(g.faces) for g in levels]
         if layout == "replace" and naming != "plain":
@@ -422,9 +434,10 @@ def _merge_primitives(original: list[dict], rebuilt: dict[int, dict], mesh: Skin
     return merged
 
 
-def _add_lod_sibling(doc: dict, mesh: SkinnedMesh, level: int, primitives: list[dict]) -> list[tuple[int, int]]:
-    """A new mesh ``<name>_LOD<level>`` and, per instancing node, an MSFT_lod node using it; returns
-    (node, its new LOD node) pairs."""
+def _add_lod_sibling(doc: dict, mesh: SkinnedMesh, level: int, primitives: list[dict],
+                     skin: int | None = None) -> list[tuple[int, int]]:
+    """A new mesh ``<name>_LOD<level>`` and, per instancing node, an MSFT_lod node using it (bound to
+    ``skin`` when given, else to its node's skin); returns (node, its new LOD node) pairs."""
     source_mesh = doc["meshes"][mesh.mesh_index]
     new_mesh: dict = {"name": f"{mesh.name}_LOD{level}", "primitives": primitives}
     for key in ("weights", "extras"):
@@ -444,6 +457,8 @@ def _add_lod_sibling(doc: dict, mesh: SkinnedMesh, level: int, primitives: list[
         for key in keys:
             if key in node:
                 sibling[key] = copy.deepcopy(node[key])
+        if skin is not None and "skin" in node:
+            sibling["skin"] = skin
         # The node's other extensions (e.g. EXT_mesh_gpu_instancing) hold for its levels too.
         others = {k: copy.deepcopy(v) for k, v in (node.get("extensions") or {}).items() if k != "MSFT_lod"}
         if others:

@@ -27,6 +27,7 @@ from .budget import MAX_PASSES, initial_targets, level_budgets, rebalance
 from .floors import ERROR_FLOOR, apply_floors, floor_note
 from .importance import (checked_importance, checked_joint_names, color_importance, joint_importance, joint_weight,
                          parse_color_mask)
+from .joints import joint_notes, joint_options, kept_joint_names
 from .levels import is_full_detail, level_geometry
 from .seam_sets import seam_set_notes, unread_texcoords
 from .seams import corner_groups, uv_charts
@@ -49,6 +50,8 @@ class MeshLods:
     geometries: list[MeshGeometry]  # one per level, largest first
     targets: list[int] = field(default_factory=list)  # face budget of each level given to this mesh (final)
     runs: int = 1  # decimation runs this mesh took (> 1: it absorbed another mesh's shortfall)
+    kept_joints: list[list[str]] | None = None  # bone LOD: names of the joints each level keeps
+    skin_joints: int = 0  # joints of the mesh's skin (0: rigid)
 
     @property
     def reached(self) -> list[int]:
@@ -63,7 +66,8 @@ class MeshLods:
         return {"mesh_index": self.mesh.mesh_index, "name": self.mesh.name,
                 "kind": "skinned" if self.mesh.is_skinned else "rigid", "method": self.result.method,
                 "input_triangles": int(len(self.mesh.faces)), "targets": list(self.targets),
-                "reached": self.reached, "stalled": self.stalled, "runs": self.runs}
+                "reached": self.reached, "stalled": self.stalled, "runs": self.runs,
+                **({} if self.kept_joints is None else {"kept_joints": self.kept_joints})}
 
 
 @dataclass
@@ -88,6 +92,21 @@ class LodRun:
     def replacements(self) -> dict[int, list[MeshGeometry]]:
         """What :func:`skinlod.io.write_gltf` takes: mesh index -> levels."""
         return {m.mesh.mesh_index: m.geometries for m in self.meshes}
+
+    def level_joints(self) -> dict[int, list]:
+        """What :func:`skinlod.io.write_gltf` takes as ``level_joints``: per mesh with a joint reduction,
+        each level's kept bones (None where it keeps every joint, e.g. full detail)."""
+        out = {}
+        for m in self.meshes:
+            if m.kept_joints is None:
+                continue
+            # A full-detail level also writes vertices that only degenerate faces use, with the input's
+            # weights: their joints stay in its skin.
+            out[m.mesh.mesh_index] = [
+                None if lv.kept_joints is None or len(lv.kept_joints) == m.skin_joints
+                else np.union1d(lv.kept_joints, np.asarray(g.joints)[np.asarray(g.weights) > 0])
+                for lv, g in zip(m.result.levels, m.geometries)]
+        return out
 
     def triangle_counts(self) -> list[int]:
         """Triangles of each level summed over the simplified meshes."""
@@ -131,6 +150,11 @@ def simplify_asset(
     normals: str = "auto",
     error_floor: float | None = ERROR_FLOOR,
     progress: Callable[[str, int, int], None] | None = None,
+    joint_budgets: Sequence[int | float | None] | None = None,
+    remove_joints: Sequence[tuple[int, str]] | None = None,
+    keep_joints: Sequence[str] | None = None,
+    joint_removal: str = "solve",
+    joint_target: str = "auto",
     **options,
 ) -> LodRun:
     """Simplify every mesh of ``asset`` (skinned, and rigid unless ``skinned_only``) to each level.
@@ -194,6 +218,14 @@ def simplify_asset(
     with faces turned over; a mesh at its floor keeps its triangles, the others pay, and a level the
     floors keep above its budget stops short (one report line with the triangles of every mesh;
     ``run.stopped_short``, ``run.floors``). A file of one mesh gets the ratio asked for.
+
+    Bone LOD (skinned meshes; see :func:`skinlod.pipeline.joints.joint_options`): ``joint_budgets`` per
+    level (a joint count, a fraction of the skin's joints, or None), ``remove_joints`` (level index,
+    name or glob) pairs gone from that level on, ``keep_joints`` names or globs never removed,
+    ``joint_removal`` "solve" (default) or "reparent"; ``joint_target`` "auto" (default: "reduced" when
+    every example pose is random, else "original"; see :func:`skinlod.bone_lod.joint_plan`), "original"
+    or "reduced". Each mesh's levels then list their joints
+    (``MeshLods.kept_joints``; :meth:`LodRun.level_joints` for the writer).
     """
     importance = checked_importance(importance)
     lock_joints = checked_joint_names(lock_joints, "lock_joints")
@@ -235,6 +267,10 @@ def simplify_asset(
             pose_labels[mesh.skin_index] = list(pose_sets[mesh.skin_index].labels)
     pose_seconds = time.perf_counter() - t0
 
+    if joint_target == "auto":  # random poses stand in for unknown motion: do not chase removed joints in them
+        joint_target = "reduced" if all(t.strip().startswith("random") for t in spec.split("+")) else "original"
+    joints = joint_options(asset, asset.meshes, len(ratios), joint_budgets, remove_joints, keep_joints, joint_removal,
+                           joint_target)
     t0 = time.perf_counter()
     notes: list[str] = []
     rigid = [] if skinned_only else [m for m in asset.rigid_meshes if len(m.faces)]
@@ -251,7 +287,7 @@ def simplify_asset(
             run = _allocate_and_decimate(asset, jobs, ratios, pose_sets, method, max_influences, progress, options,
                                          seams, normal_crease_deg, importance, lock_joints, attributes,
                                          attribute_weights, color_mask, hard_seams, keep_seams, normals,
-                                         error_floor)
+                                         error_floor, joints)
             break
         except _RigidFailure as failure:
             rigid.remove(failure.mesh)
@@ -281,7 +317,8 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
                            attribute_weights: float | dict[str, float] | None = None,
                            color_mask: tuple[str, int, float] | None = None, hard_seams: bool = False,
                            keep_seams: Sequence[str] | None = None, normals: str = "auto",
-                           error_floor: float | None = None) -> LodRun:
+                           error_floor: float | None = None,
+                           joints: dict[int, dict] | None = None) -> LodRun:
     face_counts = np.array([len(m.faces) for m in jobs], dtype=np.int64)
     if len(jobs) == 0 or face_counts.sum() == 0:
         raise InputError(f"{asset.path.name}: no triangles to simplify")
@@ -320,6 +357,7 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
             extra["vertex_importance"] = extra.get("vertex_importance", 1.0) * painted
         if mesh.is_skinned and lock_joints:
             extra["locked"] = joint_weight(asset, mesh, list(lock_joints)) >= 0.5
+        extra.update((joints or {}).get(mesh.mesh_index, {}))
         per_mesh.append(extra)
 
     def decimate(k: int, targets: np.ndarray) -> SimplifyResult:
@@ -372,9 +410,10 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
         geometries = [level_geometry(mesh, lv, charts[mesh.mesh_index], groups[k], attributes, layouts[k])
                       for lv in result.levels]
         lods = MeshLods(mesh=mesh, result=result, geometries=geometries, targets=[int(t) for t in targets[k]],
-                        runs=int(runs[k]))
+                        runs=int(runs[k]), kept_joints=kept_joint_names(asset, mesh, result),
+                        skin_joints=asset.skeletons[mesh.skin_index].bone_count if mesh.is_skinned else 0)
         run.meshes.append(lods)
-        run.report += [f"{mesh.name}: {line}" for line in mesh.report + result.report]
+        run.report += [f"{mesh.name}: {line}" for line in mesh.report + result.report + joint_notes(asset, mesh, result)]
         stalls = [i for i, s in enumerate(lods.stalled) if s]
         if stalls:
             i = stalls[0]
