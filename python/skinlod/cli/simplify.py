@@ -13,6 +13,7 @@ from skinlod.io.conformance import REPAIRED, unrepaired_problems
 from skinlod.notes import note_lines
 from skinlod.pipeline import simplify_asset
 
+from . import fbx
 from .options import PROG, add_simplify_options, positive_int, ratio_list, ratio_value
 from .output import say, warning
 from .paths import check_io_paths, guard_for, lod_paths
@@ -24,6 +25,10 @@ examples:
   skinlod simplify Fox.glb -o fox_lo.glb --target-faces 200 --poses distinct:24
   skinlod simplify body.glb -o body_lo.glb --ratio 0.05 --poses random:32:40 --weights-type u8
   skinlod simplify robot.glb -o robot_lo.glb --ratio 0.25 --skinned-only --timings-json t.json
+
+FBX files (in.fbx -o out.fbx) go through Blender's Python module (pip install 'skinlod[blender]'):
+every armature-deformed mesh is simplified, the armature and its actions are kept, the levels of
+'lod --layout single' are named <mesh>_LOD0.._LODn (Unity's LOD groups).
 
 Every triangle mesh is simplified: skinned meshes over the example poses, rigid (unskinned) parts in
 their rest pose; the file's triangle budget is shared by its meshes (a mesh that cannot go lower passes
@@ -58,6 +63,7 @@ examples:
   skinlod lod CesiumMan.glb -o out/CesiumMan.glb --ratios 0.5,0.25,0.1  # out/CesiumMan_LOD0.glb ... _LOD3.glb
   skinlod lod Fox.glb -o Fox_lods.glb --ratios 0.5,0.2 --layout single  # one file: MSFT_lod levels <name>_LOD1..2
   skinlod lod RobotExpressive.glb -o out/robot.glb --ratios 0.5,0.25,0.1 --timings-json out/t.json
+  skinlod lod hero.fbx -o hero_lods.fbx --ratios 0.5,0.25 --layout single  # Body_LOD0.._LOD2, through Blender
 
 LOD0 is the input at full detail (with the influence cap applied); LOD1.. are the ratios, all from
 one decimation run per mesh. With --layout files every level is a complete file: it repeats the
@@ -68,8 +74,9 @@ skeleton, the textures and the animations (--no-lod-animations leaves the clips 
 def add_parsers(sub) -> None:
     p = sub.add_parser("simplify", help="simplify every mesh of a file to one level",
                        formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG_SIMPLIFY)
-    p.add_argument("input", type=Path, help="input .glb or .gltf")
-    p.add_argument("-o", "--output", type=Path, required=True, help="output .glb or .gltf (never the input)")
+    p.add_argument("input", type=Path, help="input .glb, .gltf or .fbx")
+    p.add_argument("-o", "--output", type=Path, required=True,
+                   help="output .glb or .gltf (.fbx for an FBX input; never the input)")
     target = p.add_mutually_exclusive_group(required=True)
     target.add_argument("--ratio", type=ratio_value, help="keep this fraction of the triangles, in (0, 1]")
     target.add_argument("--target-faces", type=positive_int,
@@ -81,7 +88,7 @@ def add_parsers(sub) -> None:
     p = sub.add_parser("lod", help="write an LOD chain from one decimation run",
                        formatter_class=argparse.RawDescriptionHelpFormatter,
                        epilog=EPILOG_LOD + "\n" + EPILOG_SIMPLIFY.split("\n\n", 1)[1])
-    p.add_argument("input", type=Path, help="input .glb or .gltf")
+    p.add_argument("input", type=Path, help="input .glb, .gltf or .fbx")
     p.add_argument("-o", "--output", type=Path, required=True,
                    help="output path; with --layout files, LOD i is written to <stem>_LOD<i><suffix>")
     p.add_argument("--ratios", type=ratio_list, default=[0.5, 0.25, 0.1, 0.05], metavar="R1,R2,...",
@@ -108,6 +115,8 @@ def _check_attribute_options(args) -> None:
 def run_simplify(args) -> int:
     _check_attribute_options(args)
     level = args.ratio if args.ratio is not None else args.target_faces
+    if fbx.wants_fbx(args):
+        return fbx.run_command(args, [level])
     return write_levels(args, [level], [args.output], "files")
 
 
@@ -118,6 +127,8 @@ def run_lod(args) -> int:
         args.parser.error("--ratios needs at least one ratio")
     if levels[0] != 1.0:
         levels = [1.0] + levels
+    if fbx.wants_fbx(args):
+        return fbx.run_command(args, levels)
     paths = [args.output] if args.layout == "single" else lod_paths(args.output, len(levels))
     return write_levels(args, levels, paths, args.layout)
 
