@@ -192,7 +192,7 @@ def armature_asset(mesh: SkinnedMesh, armature: BlenderArmature, label: str) -> 
         nodes.append(_node(name, rest_local[b], [1 + c for c in np.nonzero(parents == b)[0]]))
     nodes.append(_node(UNWEIGHTED_JOINT, np.eye(4), []))
     armature_from_mesh = np.linalg.inv(mesh_from_armature)
-    inverse_bind = np.concatenate([np.linalg.inv(rest) @ armature_from_mesh, np.eye(4)[None]])
+    inverse_bind = np.concatenate([np.linalg.inv(rest) @ armature_from_mesh, armature_from_mesh[None]])
     skeleton = Skeleton(skin_index=0, joint_nodes=np.arange(1, bones + 2, dtype=np.int64),
                         joint_names=[*armature.bone_names, UNWEIGHTED_JOINT], inverse_bind=inverse_bind,
                         name="armature")
@@ -237,10 +237,11 @@ class LodSettings:
     method: str = "skinlod"
 
     def pose_spec(self, has_actions: bool) -> str:
-        spec = POSE_CHOICES.get(self.poses, self.poses)
-        if spec == "auto" or (not has_actions and self.poses == "BOTH"):
+        """The pose spec for an armature with or without actions (without, the action choices take the
+        random poses, as the command line's ``auto`` does)."""
+        if self.poses in ("auto", "ACTIONS") or (self.poses == "BOTH" and not has_actions):
             return "anim:16" if has_actions else "random:16:45"
-        return spec
+        return POSE_CHOICES.get(self.poses, self.poses)
 
 
 def vertex_group_importance(data: BlenderMesh, mesh: SkinnedMesh, group: str, factor: float) -> np.ndarray:
