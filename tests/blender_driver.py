@@ -17,6 +17,7 @@ from pathlib import Path
 import bpy
 import numpy as np
 
+from skinlod.blender.fbx import helper_objects
 from skinlod.blender.lods import LodJob, held_out_poses
 from skinlod.blender.asset import LodSettings
 from skinlod.blender.scene import armature_modifier, deformed_meshes
@@ -133,9 +134,13 @@ def addon(args) -> dict:
 
 
 def make_fbx(args) -> dict:
+    """An FBX with actions, as a user would export one from Blender (the glTF importer's bone-shape
+    helper removed first, as the FBX path does)."""
     clear_scene()
     bpy.ops.import_scene.gltf(filepath=args.input)
-    bpy.ops.export_scene.fbx(filepath=args.output)
+    for helper in helper_objects(bpy.context.scene):
+        bpy.data.objects.remove(helper)
+    bpy.ops.export_scene.fbx(filepath=args.output, add_leaf_bones=False)
     return {}
 
 

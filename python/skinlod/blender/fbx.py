@@ -77,6 +77,18 @@ def helper_objects(scene) -> set:
     return shapes
 
 
+def undo_take_prefixes(scene) -> None:
+    """Action names as they were before the FBX round trip: Blender's exporter names each take
+    ``<object>|<action>`` and its importer each action ``<object>|<take>``, so without this every pass
+    through skinlod would add two ``Armature|`` prefixes (the re-imported names would not match)."""
+    prefixes = [f"{o.name}|" for o in scene.objects if o.type == "ARMATURE"]
+    for action in bpy.data.actions:
+        for _ in range(2):
+            prefix = next((p for p in prefixes if action.name.startswith(p) and len(action.name) > len(p)), None)
+            if prefix is not None:
+                action.name = action.name[len(prefix):]
+
+
 def export_fbx(path: Path, objects: Sequence) -> None:
     for obj in bpy.context.scene.objects:
         obj.select_set(False)
@@ -123,6 +135,7 @@ def lod_fbx(input_path: Path, outputs: Sequence[Path], levels: Sequence[float | 
                  targets=[sum(t) for t in zip(*[j.targets for j in jobs])], jobs=jobs)
     run.report = [line for j in jobs for line in j.report]
     level_objects = [[bpy.data.objects[j.lod_names[i]] for j in jobs] for i in range(len(levels))]
+    undo_take_prefixes(scene)
     if layout == "single":
         export_fbx(outputs[0], others + [o for row in level_objects for o in row])
         return run
