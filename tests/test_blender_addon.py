@@ -93,5 +93,5 @@ def test_error_per_level_is_shown(addon):
     for entry in addon["files"].values():
         shown = [lv["error_shown"] for lv in entry["levels"]]
         assert all(e > 0 for e in shown) and shown == sorted(shown)
-        for level in entry["levels"]:  # 16 poses x 5,000 samples shown, 32 x 10,000 measured here
-            assert level["error_shown"] == pytest.approx(level["held_out_rms_percent"], rel=0.1)
+        for level in entry["levels"]:  # 8 poses x 4,000 samples shown, 32 x 10,000 measured here
+            assert level["error_shown"] == pytest.approx(level["held_out_rms_percent"], rel=0.05)

@@ -6,8 +6,9 @@
   arguments.
 - :mod:`skinlod.blender.scene` (imports ``bpy``): reads objects into those arrays through
   ``foreach_get`` and writes ``<object>_LODi`` objects bound to the same armature.
+- :mod:`skinlod.blender.lods` (imports ``bpy``): read, simplify, write, the steps of the add-on's operator.
 - :mod:`skinlod.blender.fbx` (imports ``bpy``): FBX files in the command line, through Blender.
 
-Only the last two need Blender's Python module (``pip install 'skinlod[blender]'``, Python 3.11); this
+Only the last three need Blender's Python module (``pip install 'skinlod[blender]'``, Python 3.11); this
 package's ``__init__`` imports neither, so ``skinlod.blender.asset`` works without Blender.
 """

@@ -27,10 +27,11 @@ from .asset import BlenderMesh, LodSettings, armature_asset, skinned_mesh, verte
 from .scene import check_armature_modifier, lod_collection, armature_modifier, read_armature, read_mesh, write_lod
 
 Progress = Callable[[str, int, int], None]
-# Held-out poses and surface samples per pose of the error shown after a run (enough for 1 %; see
-# skinlod.evaluate.pose_errors).
-HELD_OUT_POSES = 16
-HELD_OUT_SAMPLES = 5000
+# Held-out poses and surface samples per pose of the error shown after a run: an estimate within a few
+# % of 32 poses x 10,000 samples (tests/test_blender_addon.py) at a fifth of the time (16 x 5,000 took
+# longer than the simplification itself on Male_Adult_08: 4.6 s against 1.7 s, bench/blender.py).
+HELD_OUT_POSES = 8
+HELD_OUT_SAMPLES = 4000
 
 
 def unity_name(base: str, level: int) -> str:
