@@ -22,6 +22,7 @@ from skinlod.blender.lods import LodJob, held_out_poses
 from skinlod.blender.asset import LodSettings
 from skinlod.blender.scene import armature_modifier, deformed_meshes
 from skinlod.evaluate import pose_errors, skin
+from skinlod.io.posing import skin_matrices
 
 # Shape key added to every source mesh before the operator runs: a lift of the top tenth of the
 # mesh, the same for vertices at the same place (so it makes no new seam).
@@ -96,7 +97,7 @@ def addon(args) -> dict:
         scene.frame_set(mid)
         depsgraph = bpy.context.evaluated_depsgraph_get()
         fps = scene.render.fps / scene.render.fps_base
-        pose = job.asset.bone_matrices_at(0, [(0, mid / fps)])
+        pose = skin_matrices(job.asset, 0, [(0, mid / fps)])
         original = job.asset.meshes[0]
         diagonal = float(np.linalg.norm(original.vertices.max(0) - original.vertices.min(0)))
         held_out = held_out_poses(job.asset, 32)

@@ -5,13 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skinlod import cli, fbx_command
+from skinlod import cli
+from skinlod.blender import available
 from skinlod.blender.asset import (UNWEIGHTED_JOINT, BlenderArmature, BlenderClip, BlenderMesh, LodSettings,
                                    armature_asset, influence_arrays, parse_importance, parse_levels, skinned_mesh,
                                    vertex_group_importance)
 from skinlod.errors import InputError
 from skinlod.evaluate import skin
-from skinlod.io.posing import compose_trs
+from skinlod.io.posing import bone_matrices, skin_matrices
+from skinlod.io.transforms import compose_trs
 from skinlod.pipeline import simplify_asset
 
 
@@ -84,12 +86,12 @@ def test_skinning_matrices_are_the_armature_modifiers():
     asset = armature_asset(skinned_mesh(data, 2), armature, "Strip")
     assert asset.skeletons[0].joint_names == ["root", "upper", UNWEIGHTED_JOINT]
     clip = armature.clips[0]
-    matrices = asset.bone_matrices_at(0, [(0, t) for t in clip.times])
+    matrices = skin_matrices(asset, 0, [(0, t) for t in clip.times])
     a = armature.mesh_from_armature
     expected = a @ clip.poses @ np.linalg.inv(armature.rest) @ np.linalg.inv(a)
     assert np.abs(matrices[:, :2] - expected).max() < 1e-12
     assert np.abs(matrices[:, 2] - np.eye(4)).max() < 1e-12          # unweighted vertices stay
-    assert np.abs(asset.bone_matrices(0) - np.eye(4)).max() < 1e-12  # rest pose: identity
+    assert np.abs(bone_matrices(asset, 0) - np.eye(4)).max() < 1e-12  # rest pose: identity
 
 
 def test_pipeline_runs_on_the_asset():
@@ -98,7 +100,7 @@ def test_pipeline_runs_on_the_asset():
     run = simplify_asset(asset, [0.5], poses="anim:4")
     level = run.meshes[0].geometries[0]
     assert abs(len(level.faces) - len(asset.meshes[0].faces) // 2) <= 2
-    posed = skin(level.vertices, level.joints, level.weights, asset.bone_matrices_at(0, [(0, 1.0)]))
+    posed = skin(level.vertices, level.joints, level.weights, skin_matrices(asset, 0, [(0, 1.0)]))
     assert np.all(np.isfinite(posed))
     assert len(level.corner_morph_deltas) == 1
 
@@ -145,7 +147,7 @@ def test_panel_parsing():
 def test_fbx_without_blender_says_what_to_install(tmp_path, monkeypatch, capsys):
     source = tmp_path / "hero.fbx"
     source.write_bytes(b"Kaydara FBX Binary  \x00")
-    monkeypatch.setattr(fbx_command, "blender_available", lambda: False)
+    monkeypatch.setattr(available, "blender_available", lambda: False)
     assert cli.main(["simplify", str(source), "-o", str(tmp_path / "out.fbx"), "--ratio", "0.5"]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "pip install 'skinlod[blender]'" in err[0]

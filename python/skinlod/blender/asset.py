@@ -23,7 +23,7 @@ import numpy as np
 from skinlod.errors import InputError
 from skinlod.io import AnimationChannel, AnimationClip, Asset, Skeleton, SkinnedMesh
 from skinlod.io._container import GltfSource
-from skinlod.io.posing import matrix_to_quaternion
+from skinlod.io.transforms import matrix_to_quaternion
 from skinlod.io.reader import compact_influences, weld_positions
 
 # Name of the extra joint that stands for "no bone": Blender leaves unweighted vertices in place.
