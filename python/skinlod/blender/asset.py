@@ -104,7 +104,7 @@ def skinned_mesh(data: BlenderMesh, bone_count: int) -> SkinnedMesh:
 
     first_vertex, vertex_of_blender = weld_positions(data.positions)
     if len(first_vertex) < len(data.positions):
-        report.append(f"welded {len(data.positions)} vertices into {len(first_vertex)} by position")
+        report.append(f"welded {len(data.positions)} stored vertices into {len(first_vertex)}")
     wedge_vertex = vertex_of_blender[wedge_blender_vertex]
 
     weights = np.where(data.group_weights > 0, data.group_weights, 0.0)

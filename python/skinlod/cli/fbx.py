@@ -6,6 +6,7 @@ from pathlib import Path
 
 from skinlod.blender.available import fbx_lods, is_fbx
 from skinlod.errors import InputError
+from skinlod.notes import note_lines
 
 from .options import PROG
 from .paths import check_folder, lod_paths, same_file
@@ -64,8 +65,8 @@ def run_command(args, levels: list[float | int]) -> int:
                                                  "seconds": {j.object_name: j.seconds for j in run.jobs}}, indent=2))
     if args.quiet:
         return 0
-    for line in run.report:
-        print(f"note: {line}")
+    for line in note_lines(run.report, [j.object_name for j in run.jobs], getattr(args, "verbose", False)):
+        print(line)
     labels = outputs if layout != "single" else [f"{outputs[0]} LOD{i}" for i in range(len(levels))]
     for label, count, target in zip(labels, run.triangles, run.targets):
         print(f"{label}: {count} triangles (target {target})")
