@@ -181,7 +181,9 @@ def read_armature(armature, mesh_obj, scene, actions: Sequence | None = None,
     if not actions:
         return result
     fps = scene.render.fps / scene.render.fps_base
+    created = armature.animation_data is None  # actions found by their bone paths, not assigned
     data = armature.animation_data or armature.animation_data_create()
+    rest_basis = [b.matrix_basis.copy() for b in armature.pose.bones] if created else []
     saved = (data.action, getattr(data, "action_slot", None), data.use_nla, scene.frame_current,
              scene.frame_subframe)
     pose_bones = armature.pose.bones
@@ -210,6 +212,10 @@ def read_armature(armature, mesh_obj, scene, actions: Sequence | None = None,
             data.action_slot = saved[1]
         data.use_nla = saved[2]
         scene.frame_set(saved[3], subframe=saved[4])
+        if created:  # as it was: no animation data, the pose it had
+            armature.animation_data_clear()
+            for bone, basis in zip(armature.pose.bones, rest_basis):
+                bone.matrix_basis = basis
     return result
 
 
