@@ -47,6 +47,8 @@ class BlenderMesh:
     group_weights: np.ndarray      # (v,s) float64 their weights (0 padded)
     shape_keys: list[tuple[str, np.ndarray]] = field(default_factory=list)  # (name, (v,3) deltas to the basis)
     vertex_groups: dict[str, np.ndarray] = field(default_factory=dict)  # group name -> (v,) weight, all groups
+    # per material slot, the TEXCOORD_n its textures read (none: UV seams there are no seams, as in glTF)
+    material_texcoords: list[set[str]] = field(default_factory=list)
 
 
 @dataclass
@@ -171,12 +173,27 @@ def _node(name: str, matrix: np.ndarray, children: Sequence[int]) -> dict:
     return node
 
 
-def armature_asset(mesh: SkinnedMesh, armature: BlenderArmature, label: str) -> Asset:
+def _materials_and_primitives(mesh: SkinnedMesh, texcoords: list[set[str]]) -> tuple[list, list, list]:
+    """glTF-shaped materials (a texture reference per UV set a slot reads), one primitive per material
+    slot and its index accessor (the triangle count the budget reads)."""
+    slots = max(len(texcoords), int(mesh.face_primitive.max(initial=0)) + 1)
+    materials = [{"textures": [{"baseColorTexture": {"index": 0, "texCoord": int(name.split("_")[1])}}
+                               for name in sorted(texcoords[k] if k < len(texcoords) else ())]}
+                 for k in range(slots)]
+    counts = np.bincount(mesh.face_primitive, minlength=slots)
+    accessors = [{"count": 3 * int(c)} for c in counts]
+    primitives = [{"mode": 4, "indices": k, "material": k} for k in range(slots)]
+    return materials, primitives, accessors
+
+
+def armature_asset(mesh: SkinnedMesh, armature: BlenderArmature, label: str,
+                   material_texcoords: list[set[str]] | None = None) -> Asset:
     """An :class:`Asset` of one skinned mesh and its armature: node 0 is the armature object (in the
     mesh's space), node 1 + b is bone b, node 1 + B the :data:`UNWEIGHTED_JOINT` (always at rest).
 
-    ``source.gltf`` is the glTF-shaped description of that scene graph which skinlod's posing and
-    budget read (nodes, the skin, the triangle count); no file is written or read.
+    ``source.gltf`` is the glTF-shaped description of that scene graph which skinlod's posing, seams
+    and budget read (nodes, the skin, which UV sets the materials read, the triangle count); no file is
+    written or read.
     """
     bones = len(armature.bone_names)
     parents = np.asarray(armature.parents, dtype=np.int64)
@@ -212,10 +229,10 @@ def armature_asset(mesh: SkinnedMesh, armature: BlenderArmature, label: str) -> 
                                                  values=values))
         clips.append(AnimationClip(index=index, name=clip.name, start=float(times[0]), end=float(times[-1]),
                                    key_count=len(times), channels=channels))
+    materials, primitives, accessors = _materials_and_primitives(mesh, material_texcoords or [])
     gltf = {"asset": {"version": "2.0"}, "nodes": nodes, "scenes": [{"nodes": [0]}],
-            "skins": [{"joints": list(range(1, bones + 2))}],
-            "accessors": [{"count": 3 * len(mesh.faces)}],
-            "meshes": [{"name": mesh.name, "primitives": [{"mode": 4, "indices": 0}]}]}
+            "skins": [{"joints": list(range(1, bones + 2))}], "materials": materials, "accessors": accessors,
+            "meshes": [{"name": mesh.name, "primitives": primitives}]}
     path = Path(label)
     source = GltfSource(path=path, gltf=gltf, buffers=[], base_dir=Path("."), is_glb=False)
     return Asset(path=path, source=source, meshes=[mesh], skeletons={0: skeleton}, animations=clips)

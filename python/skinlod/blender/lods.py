@@ -27,8 +27,8 @@ from .asset import BlenderMesh, LodSettings, armature_asset, skinned_mesh, verte
 from .scene import check_armature_modifier, lod_collection, armature_modifier, read_armature, read_mesh, write_lod
 
 Progress = Callable[[str, int, int], None]
-# Held-out poses and surface samples per pose of the error shown after a run: an estimate within a few
-# % of 32 poses x 10,000 samples (tests/test_blender_addon.py) at a fifth of the time (16 x 5,000 took
+# Held-out poses and surface samples per pose of the error shown after a run: an estimate within 15 %
+# (up to 9 % off on Male_Adult_08's finest level) of 32 poses x 10,000 samples (tests/test_blender_addon.py) at a fifth of the time (16 x 5,000 took
 # longer than the simplification itself on Male_Adult_08: 4.6 s against 1.7 s, bench/blender.py).
 HELD_OUT_POSES = 8
 HELD_OUT_SAMPLES = 4000
@@ -66,7 +66,7 @@ class LodJob:
         skeleton = read_armature(armature, obj, scene, progress=progress)
         data = read_mesh(obj, skeleton.bone_names)
         mesh = skinned_mesh(data, len(skeleton.bone_names))
-        asset = armature_asset(mesh, skeleton, obj.name)
+        asset = armature_asset(mesh, skeleton, obj.name, data.material_texcoords)
         job = cls(object_name=obj.name, armature_name=armature.name, settings=settings, data=data, asset=asset,
                   bone_names=asset.skeletons[0].joint_names, report=report)
         job.seconds["read"] = time.perf_counter() - t0

@@ -100,7 +100,11 @@ def read_mesh(obj, bone_names: Sequence[str]) -> BlenderMesh:
         for block in mesh.shape_keys.key_blocks:
             if block != basis:
                 shape_keys.append((block.name, _floats(block.data, "co", n, 3) - basis_co))
-    return BlenderMesh(name=obj.name, positions=positions, corner_vertex=corner_vertex, triangles=triangles,
+    uv_names = [f"TEXCOORD_{i}" for i in range(len(mesh.uv_layers))]
+    textured = [m is not None and m.node_tree is not None and any(n.type == "TEX_IMAGE" for n in m.node_tree.nodes)
+                for m in mesh.materials]
+    return BlenderMesh(name=obj.name, material_texcoords=[set(uv_names) if t else set() for t in textured],
+                       positions=positions, corner_vertex=corner_vertex, triangles=triangles,
                        triangle_material=material, corner_attributes=attributes, group_joints=joints,
                        group_weights=weight_table, shape_keys=shape_keys, vertex_groups=groups)
 
