@@ -503,10 +503,11 @@ Influences VertexFitter::solve_weights(const double* Q, const Vec3& p, const int
   set_support(bones, count);
   BoneVector alpha(count), goal(count);
   for (int k = 0; k < count; ++k) alpha[k] = goal[k] = target[k];
+  load_quadric(Q);  // the kernels read the quadric from the fitter's pose-major copy
   auto solve = [&] {
     if (support_size_ < 2) return;
     BoneMatrix H;
-    weight_hessian(Q, p, H);
+    weight_hessian(p, H);
     const double mean_diag = H.trace() / support_size_;
     const double lambda = mean_diag > 0.0 ? params_.weight_regularization * mean_diag : 1.0;
     solve_simplex_qp(H, goal, lambda, alpha);
