@@ -8,7 +8,7 @@ from skinlod.blender.available import fbx_lods, is_fbx
 from skinlod.errors import InputError
 from skinlod.notes import note_lines
 
-from .options import PROG
+from .output import PROG
 from .paths import check_folder, lod_paths, same_file
 from .progress import ProgressBar
 

@@ -73,7 +73,22 @@ examples:
 LOD0 is the input at full detail (with the influence cap applied); LOD1.. are the ratios, all from
 one decimation run per mesh. With --layout files every level is a complete file: it repeats the
 skeleton, the textures and the animations (--no-lod-animations leaves the clips out of LOD1..n).
+
+common recipes:
+  skinlod lod Male_Adult_08.glb -o unity/Male_Adult_08.glb --ratios 0.5,0.25,0.1 --naming unity --layout single
+      Unity: one file whose _LOD0.._LOD3 siblings make an LOD Group (transition heights in the extras)
+  skinlod lod Male_Adult_08.glb -o unreal/Male_Adult_08.glb --targets 3000,1200,500 --naming unreal
+      Unreal: import _LOD0 as the skeletal mesh, then _LOD1.._LOD3 into its LOD slots (same skeleton)
+  skinlod lod RobotExpressive.glb -o robot/robot.glb --ratios 0.5,0.25,0.1
+      a flat-shaded, mostly rigid asset: facets, hard edges and every part are kept by default
+  skinlod lod Fox.glb -o fox/fox.glb --ratios 0.5,0.25 --layout single --report fox/fox.html
+      a textured low-poly asset: seams that a texture reads are priced, not walls; see it animate
+  skinlod batch characters -o lods --ratios 0.5,0.25,0.1 --jobs 2
+      a whole library: mirrors characters/ into lods/, skips what has not changed, lods/manifest.json
 """
+
+# The same block on the top-level --help page (tests/test_recipes.py runs every recipe shown).
+RECIPES = EPILOG_LOD[EPILOG_LOD.index("common recipes:"):]
 
 
 def add_parsers(sub) -> None:
