@@ -85,6 +85,9 @@ def test_second_run_skips_everything_and_a_change_reruns_only_its_asset(lib, ref
     assert "1 processed, 6 skipped" in captured.out
     record = {r["asset"]: r for r in json.loads((out / "manifest.json").read_text())["assets"]}["chars/c.glb"]
     assert record["settings"]["ratios"] == [0.4] and len(record["levels"]) == 2
+    # The level the new settings no longer make is gone (an engine's import folder would pick it up).
+    assert not (out / "chars" / "c_LOD2.glb").exists() and (out / "chars" / "c_LOD1.glb").exists()
+    assert "removed chars/c_LOD2.glb: a level the current settings no longer make" in record["notes"]
 
 
 def test_killed_batch_resumes_to_the_same_bytes(lib, reference, tmp_path):

@@ -32,8 +32,8 @@ def require_matplotlib():
 
 def chain_rows(table: dict) -> list[dict]:
     """The whole-file rows of every file and level in ``table``, most triangles first (the LOD chain)."""
-    rows = [{"file": entry["file"], **row} for entry in table["files"] for row in entry.get("levels", [])
-            if "mean_rms_percent" in row]
+    rows = [{"file": entry["file"], "in_chain": len(entry.get("levels", [])) > 1, **row}
+            for entry in table["files"] for row in entry.get("levels", []) if "mean_rms_percent" in row]
     return sorted(rows, key=lambda r: -r["triangles"])
 
 
@@ -47,8 +47,8 @@ def plot_evaluation(table: dict, out_path, guard: FileGuard | None = None) -> No
     ax = axes[0][0]
     labels = next(iter(table["pose_labels"].values()), [])
     for row in chain:
-        ax.plot(row["rms_percent"], marker=".", label=f"{_name(row['file'])} level {row['level']} "
-                                                      f"({row['triangles']} tris)")
+        level = f" level {row['level']}" if row["in_chain"] else ""
+        ax.plot(row["rms_percent"], marker=".", label=f"{_name(row['file'])}{level} ({row['triangles']} tris)")
     if not chain:  # no whole-file rows (meshes without a counterpart): each mesh on its own
         for entry in table["files"]:
             for mesh in entry["meshes"]:
@@ -64,11 +64,12 @@ def plot_evaluation(table: dict, out_path, guard: FileGuard | None = None) -> No
     ax.legend(fontsize=7)
     if several:
         ax = axes[0][1]
+        chain = [r for r in chain if r["mean_rms_percent"] > 1e-9]  # a full-detail level has no place on a log axis
         tris = [r["triangles"] for r in chain]
         ax.plot(tris, [r["mean_rms_percent"] for r in chain], marker="o", label="RMS, mean over poses")
         ax.plot(tris, [r["worst_rms_percent"] for r in chain], marker="v", ls="--", label="RMS, worst pose")
         ax.set_xscale("log")
-        ax.set_yscale("symlog", linthresh=0.01)
+        ax.set_yscale("log")
         ax.set_xlabel("triangles (whole file)")
         ax.set_ylabel("error (% of the file's rest diagonal)")
         ax.set_title("the chain: error against triangle count")

@@ -81,6 +81,21 @@ def _lock(outdir: Path):
     return handle
 
 
+def _remove_stale(outdir: Path, previous: dict[str, Any] | None, record: dict[str, Any]) -> list[str]:
+    """Delete the files the manifest's previous record of this asset lists and the new one does not
+    (only those: never a file the batch did not write); the notes say which."""
+    if not previous:
+        return []
+    notes = []
+    root = outdir.resolve()
+    for name in sorted(set(previous.get("outputs", [])) - set(record.get("outputs", []))):
+        stale = outdir / name
+        if stale.is_file() and not stale.is_symlink() and root in stale.resolve().parents:
+            stale.unlink()
+            notes.append(f"removed {name}: a level the current settings no longer make")
+    return notes
+
+
 def run_batch(sources: list[str | Path], outdir: Path, *, config: BatchConfig | None = None,
               command_line: dict[str, Any] | None = None, jobs: int = 1, ray_address: str | None = None,
               use_ray: bool = False, retries: int = 2, timeout: float | None = None, force: bool = False,
@@ -119,6 +134,9 @@ def run_batch(sources: list[str | Path], outdir: Path, *, config: BatchConfig | 
         last_save = [0.0]
 
         def on_record(record: dict[str, Any]) -> None:
+            if record["status"] == "ok":  # levels the new settings no longer make: not left for an importer
+                record.setdefault("notes", [])
+                record["notes"] += _remove_stale(outdir, manifest.records.get(record["asset"]), record)
             manifest.put(record)
             # Rewriting the whole manifest per asset is quadratic in a big library: at most once a
             # second (a killed run reruns the few assets finished since, to the same bytes).

@@ -74,19 +74,25 @@ def format_table(table: dict) -> list[str]:
             tris = f"{mesh['original_faces']}->{mesh['simplified_faces']}"
             lines.append(f"{label[-28:]:28s} {mesh['name'][:22]:22s} {mesh['kind']:7s} {tris:>12s} "
                          f"{mesh['mean_rms_percent']:9.4f} {mesh['worst_rms_percent']:9.4f} "
-                         f"{max(mesh['max_percent']):9.4f}  {mesh['worst_pose']}")
+                         f"{max(mesh['max_percent']):9.4f}  {_worst(mesh)}")
     chain = chain_rows(table)
     if chain:
         lines.append("whole file, per level (all meshes together, % of the file's diagonal):")
         lines.append(f"{'file':28s} {'level':>5s} {'triangles':>9s} {'RMS mean':>9s} {'RMS worst':>9s} "
                      f"{'max worst':>9s}  worst pose")
         for row in chain:
-            lines.append(f"{Path(row['file']).name[-28:]:28s} {row['level']:5d} {row['triangles']:9d} "
+            level = str(row["level"]) if row["in_chain"] else "-"  # a file of one level has no level number
+            lines.append(f"{Path(row['file']).name[-28:]:28s} {level:>5s} {row['triangles']:9d} "
                          f"{row['mean_rms_percent']:9.4f} {row['worst_rms_percent']:9.4f} "
-                         f"{row['worst_max_percent']:9.4f}  {row['worst_pose']}")
+                         f"{row['worst_max_percent']:9.4f}  {_worst(row)}")
     for entry in table["files"]:
         for row in entry.get("levels", []):
             if "note" in row:
                 lines.append(f"note: {Path(entry['file']).name} level {row['level']}: no whole-file row "
                              f"({row['note']})")
     return lines
+
+
+def _worst(row: dict) -> str:
+    """The worst pose's label, or '-' where every pose is exact (a full-detail level)."""
+    return row["worst_pose"] if row["worst_rms_percent"] > 1e-9 else "-"

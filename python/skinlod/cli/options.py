@@ -249,7 +249,7 @@ def add_simplify_options(p: argparse.ArgumentParser) -> None:
                    help="refuse an input with spec violations skinlod cannot repair (default: write it and warn; "
                         "what it can repair, such as stale min/max or non-unit quaternions, is always repaired "
                         "and reported)")
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no report")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no printed summary (files such as --report are still written)")
     p.add_argument("-v", "--verbose", action="store_true",
                    help="every note of the run (routine ones too) and what each mesh reached; by default one "
                         "line per mesh at most, one per level and a summary")

@@ -6,7 +6,7 @@ import tempfile
 from pathlib import Path
 
 from skinlod.errors import InputError
-from skinlod.io import write_gltf
+from skinlod.io import read_gltf, write_gltf
 from skinlod.report import write_report
 
 from .progress import ProgressBar
@@ -73,10 +73,15 @@ def lod_report(args, asset, run, paths: list[Path], layout: str) -> None:
             for i, path in enumerate(levels, start=1):
                 write_gltf(asset, path, {k: [v[i]] for k, v in replacements.items()}, layout="replace",
                            weights_type=args.weights_type, normals=run.writer_normals(), normal_weighting="angle")
-        report(args.input, levels, args.report, args.quiet, seconds=[made] * len(levels),
+        labels = [f"{paths[0].name} LOD{i}" for i in range(1, len(run.ratios))] if layout == "single" else None
+        report(args.input, levels, args.report, args.quiet, seconds=[made] * len(levels), labels=labels,
                notes=[f"One decimation run made every level: its {made:.2f} s are each level's seconds."])
 
 
 def run_view(args) -> int:
+    for path in args.levels:  # the page embeds one file per level: an MSFT_lod file would pass as one level
+        if path.is_file() and "MSFT_lod" in (read_gltf(path, rigid=False, require_skin=False).gltf.get("extensionsUsed") or []):
+            raise InputError(f"{path}: holds an MSFT_lod chain (lod --layout single); view takes one file per level: "
+                             "write them with lod --layout files, or run lod --report")
     report(args.original, list(args.levels), args.output, args.quiet)
     return 0

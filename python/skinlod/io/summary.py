@@ -197,7 +197,9 @@ def format_inspect(info: dict) -> str:
     """The :func:`inspect` summary as text, in the order of the data README's table."""
     lines = []
     size = f" ({info['bytes']:,} bytes)" if info.get("bytes") is not None else ""
-    lines.append(f"{info['file']}{size}: {info['meshes']} meshes / {info['primitives']} primitives")
+    meshes, primitives = info["meshes"], info["primitives"]
+    lines.append(f"{info['file']}{size}: {meshes} mesh{'es' if meshes != 1 else ''} / {primitives} "
+                 f"primitive{'s' if primitives != 1 else ''} in the file")
     rigid_meshes = info.get("rigid_meshes", [])
     rigid = (f", {info['rigid_triangles']} rigid in {len(rigid_meshes)} unskinned meshes" if rigid_meshes else "")
     lines.append(f"triangles:        {info['all_triangles']} ({info['triangles']} skinned{rigid})")
