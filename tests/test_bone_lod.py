@@ -146,3 +146,23 @@ def test_cyclic_parents_are_refused(rig):
     with pytest.raises(InputError, match="cycle"):
         simplify(c.vertices, c.faces, c.joints, c.weights, poses, ratio=0.5, joint_parents=parents,
                  joint_budgets=[5])
+
+
+def test_weight_left_on_a_removed_joint_moves_to_its_nearest_kept_ancestor():
+    """The safety net under the core: a level whose weights still name a removed joint (one seam vertex
+    of Male_Adult_08 at 10 % did) gets that weight on the nearest kept ancestor, one slot per joint."""
+    from skinlod.bone_lod import JointPlan
+
+    parents = np.array([-1, 0, 1, 2])  # a chain 0 <- 1 <- 2 <- 3
+    plan = JointPlan(parents=parents, removable=np.ones(4, np.uint8), max_joints=[2], removed=np.zeros((1, 4), np.uint8),
+                     removal="solve", notes=[])
+    level = {"joints": np.array([[3, 1, 0], [0, 1, 0]]), "weights": np.array([[0.5, 0.3, 0.2], [0.6, 0.4, 0.0]]),
+             "kept_joints": np.array([0, 1]), "faces": np.zeros((7, 3))}
+    report: list[str] = []
+    joints, weights = plan.on_kept_joints(level, report)
+    assert joints[0].tolist()[:2] == [1, 0] and weights[0].tolist() == [0.8, 0.2, 0.0]  # 3 -> 1, merged with 1
+    assert joints[1].tolist() == [0, 1, 0] and weights[1].tolist() == [0.6, 0.4, 0.0]  # untouched
+    assert report == ["level of 7 faces: 1 vertices kept weight on a removed joint; moved to its nearest kept ancestor"]
+    level["joints"] = np.array([[0, 1, 0]])
+    level["weights"] = np.array([[0.5, 0.5, 0.0]])
+    assert plan.on_kept_joints(level, []) == (level["joints"], level["weights"])

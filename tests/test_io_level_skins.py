@@ -36,7 +36,13 @@ def test_files_validate_and_each_level_has_its_own_skin(lods):
             twin.joint_nodes.tolist()
         assert np.array_equal(skin.inverse_bind, original_skin.inverse_bind[level.kept_joints])
     for w in written:  # one animation drives every level: nodes and animations as in the source
+        # (--layout single also writes the chain's MSFT_screencoverage in the level-0 node's extras)
         nodes = [{k: v for k, v in n.items() if k not in ("skin", "mesh", "extensions")} for n in w.gltf["nodes"]]
+        for node in nodes:
+            if "MSFT_screencoverage" in node.get("extras", {}):
+                node["extras"] = {k: v for k, v in node["extras"].items() if k != "MSFT_screencoverage"} or None
+                if node["extras"] is None:
+                    del node["extras"]
         original = [{k: v for k, v in n.items() if k not in ("skin", "mesh", "extensions")}
                     for n in source.gltf["nodes"]]
         assert nodes[:len(original)] == original

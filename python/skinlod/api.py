@@ -471,6 +471,7 @@ def simplify(
     width = cap if max_influences is not None else max(lv["joints"].shape[1] for lv in raw_levels)
     out_levels = []
     for lv in raw_levels:
+        lv["joints"], lv["weights"] = plan.on_kept_joints(lv, report) if plan is not None else (lv["joints"], lv["weights"])
         pad = width - lv["joints"].shape[1]
         solved = None
         if attributes is not None:  # back to the input's units, NaN for the channels left out
@@ -479,8 +480,7 @@ def simplify(
                 solved[:, :, kept] = lv["corner_attributes"] / scales[kept] + offsets[kept]
         out_levels.append(
             Level(
-                vertices=lv["vertices"],
-                faces=lv["faces"],
+                vertices=lv["vertices"], faces=lv["faces"],
                 joints=np.pad(lv["joints"], ((0, 0), (0, pad))),
                 weights=np.pad(lv["weights"], ((0, 0), (0, pad))),
                 source_vertex=lv["source_vertex"],

@@ -38,6 +38,36 @@ class JointPlan:
         return {"joint_parents": self.parents, "joint_removable": self.removable, "level_max_joints": self.max_joints,
                 "level_removed_joints": self.removed, "joint_removal": self.removal, "joint_target": self.target}
 
+    def on_kept_joints(self, level: dict, report: list[str]) -> tuple[np.ndarray, np.ndarray]:
+        """(joints, weights) of a core level with any weight left on a joint it removed moved to the
+        nearest kept ancestor (the reparent rule), and a report line saying how many vertices: the
+        written skin lists only the kept joints, so such a weight would make the file unwritable."""
+        joints, weights, kept = level["joints"], level["weights"], level["kept_joints"]
+        if kept is None:
+            return joints, weights
+        keep = np.zeros(len(self.parents), dtype=bool)
+        keep[np.asarray(kept, dtype=np.int64)] = True
+        stray = (weights > 0) & ~keep[joints]
+        if not stray.any():
+            return joints, weights
+        joints, weights = joints.copy(), weights.copy()
+        for row in np.flatnonzero(stray.any(axis=1)):
+            total: dict[int, float] = {}
+            for bone, w in zip(joints[row].tolist(), weights[row].tolist()):
+                if w <= 0:
+                    continue
+                while bone >= 0 and not keep[bone]:
+                    bone = int(self.parents[bone])
+                bone = bone if bone >= 0 else int(np.flatnonzero(keep)[0])
+                total[bone] = total.get(bone, 0.0) + w  # one slot per joint, however many moved onto it
+            ranked = sorted(total.items(), key=lambda item: -item[1])
+            joints[row], weights[row] = 0, 0.0
+            joints[row, :len(ranked)] = [b for b, _ in ranked]
+            weights[row, :len(ranked)] = [w for _, w in ranked]
+        report.append(f"level of {len(level['faces'])} faces: {int(stray.any(axis=1).sum())} vertices kept weight "
+                      "on a removed joint; moved to its nearest kept ancestor")
+        return joints, weights
+
     def report(self, joint_levels: list[dict]) -> list[str]:
         """The notes and, per level of the core's report, a budget it could not reach."""
         return self.notes + [
