@@ -69,12 +69,12 @@ def lod_report(args, asset, run, paths: list[Path], layout: str) -> None:
         levels = paths[1:]
         if layout == "single":  # the page embeds one file per level
             replacements = run.replacements()
-            levels = [Path(scratch) / f"{args.input.stem}_LOD{i}.glb" for i in range(1, len(run.ratios))]
+            # named after the file written (its levels are <node>_LOD<i> inside it), not an input-named file
+            levels = [Path(scratch) / f"{paths[0].stem}_LOD{i}.glb" for i in range(1, len(run.ratios))]
             for i, path in enumerate(levels, start=1):
                 write_gltf(asset, path, {k: [v[i]] for k, v in replacements.items()}, layout="replace",
                            weights_type=args.weights_type, normals=run.writer_normals(), normal_weighting="angle")
-        labels = [f"{paths[0].name} LOD{i}" for i in range(1, len(run.ratios))] if layout == "single" else None
-        report(args.input, levels, args.report, args.quiet, seconds=[made] * len(levels), labels=labels,
+        report(args.input, levels, args.report, args.quiet, seconds=[made] * len(levels),
                notes=[f"One decimation run made every level: its {made:.2f} s are each level's seconds."])
 
 
