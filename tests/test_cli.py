@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_helpers import run_cli
 from conftest import data_file
 from mesh_checks import assert_valid_gltf
 from synthetic_gltf import Builder, skinned_strip, strip_geometry
@@ -53,15 +54,6 @@ CASE_IDS = [Path(getattr(c, "values", c)[0]).stem for c in LOD_CASES]
 def sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
-
-def run_cli(capsys, *argv) -> tuple[int, str, str]:
-    """``skinlod argv`` in-process: (exit code, stdout, stderr); argparse's SystemExit becomes its code."""
-    try:
-        code = main([str(a) for a in argv])
-    except SystemExit as exc:
-        code = exc.code if isinstance(exc.code, int) else 1
-    captured = capsys.readouterr()
-    return code, captured.out, captured.err
 
 
 

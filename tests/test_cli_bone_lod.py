@@ -7,19 +7,11 @@ import json
 
 import pytest
 
+from cli_helpers import run_cli
 from conftest import data_file
-from skinlod.cli import main
 
 MALE = "rocketbox/Male_Adult_08.glb"
 
-
-def run_cli(capsys, *argv) -> tuple[int, str, str]:
-    try:
-        code = main([str(a) for a in argv])
-    except SystemExit as exc:
-        code = exc.code if isinstance(exc.code, int) else 1
-    captured = capsys.readouterr()
-    return code, captured.out, captured.err
 
 
 @pytest.mark.parametrize("args, message", [

@@ -7,6 +7,7 @@ import sys
 import time
 
 import pytest
+from cli_helpers import run_cli
 from conftest import data_file
 from mesh_checks import assert_valid_gltf
 
@@ -14,11 +15,6 @@ from skinlod.cli import main
 from skinlod.io import read_gltf
 from skinlod.io.summary import inspect
 
-
-def run_cli(capsys, *args) -> tuple[int, str, str]:
-    code = main([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 @pytest.fixture(scope="module")
