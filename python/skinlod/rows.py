@@ -53,12 +53,16 @@ def row_groups(values: np.ndarray) -> np.ndarray:
     its group's first row; a hash collision (never seen in practice) falls back to sorting the void
     keys. 3-5x faster than ``np.unique(row_keys(values), return_inverse=True)`` on a million rows.
     """
-    rows = np.ascontiguousarray(np.nan_to_num(np.asarray(values, dtype=np.float64), nan=np.inf) + 0.0)
+    rows = np.asarray(values, dtype=np.float64)
     if rows.ndim != 2 or len(rows) == 0:
         return np.zeros(len(rows), dtype=np.int64)
-    bits = rows.view(np.uint64)
-    hashed = np.zeros(len(bits), dtype=np.uint64)
-    for column in bits.T:  # uint64 arithmetic wraps: a multiply-xorshift mix per column
+    # Column-major bits: every pass below reads one contiguous column (a strided column of a wide
+    # table, or a 2-D gather, costs several times more).
+    columns = np.ascontiguousarray(rows.T)
+    columns = np.nan_to_num(columns, nan=np.inf, copy=False) + 0.0
+    bits = columns.view(np.uint64)
+    hashed = np.zeros(len(rows), dtype=np.uint64)
+    for column in bits:  # uint64 arithmetic wraps: a multiply-xorshift mix per column
         hashed ^= column
         hashed *= _MIX
         hashed ^= hashed >> np.uint64(29)
@@ -69,7 +73,7 @@ def row_groups(values: np.ndarray) -> np.ndarray:
     labels = np.empty(len(order), dtype=np.int64)
     labels[order] = np.cumsum(starts) - 1
     representative = order[starts]  # one row of each group
-    if np.array_equal(bits[representative][labels], bits):
+    if all(np.array_equal(column[representative][labels], column) for column in bits):
         return labels
     _, labels = np.unique(row_keys(rows), return_inverse=True)
     return labels.ravel().astype(np.int64)

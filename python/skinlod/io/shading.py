@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from skinlod.rows import row_groups, row_keys
+from skinlod.rows import row_groups
 
 def recomputed_normals(vertices: np.ndarray, faces: np.ndarray, corner_source_normals: np.ndarray,
                        weighting: str = "area") -> np.ndarray:
@@ -125,8 +125,7 @@ def rebuilt_tangents(positions: np.ndarray, faces: np.ndarray, normals: np.ndarr
     corner_orient = np.where(corner_usable, corner_orient, votes[corner_vertex] >= 0)
 
     # Accumulate per (equal position, normal, UV) and handedness; emit per (vertex, handedness).
-    _, identity = np.unique(row_keys(np.column_stack([positions, unit_normals, uvs[:, :2]])), return_inverse=True)
-    identity = identity.ravel()
+    identity = row_groups(np.column_stack([positions, unit_normals, uvs[:, :2]]))
     accumulate = identity[corner_vertex] * 2 + corner_orient
     sums = np.zeros((2 * (int(identity.max(initial=0)) + 1), 3))
     np.add.at(sums, accumulate, corner_tangent * (angle * corner_usable)[:, None])

@@ -15,7 +15,7 @@ import numpy as np
 
 from skinlod.errors import InputError
 from skinlod.files import FileGuard
-from skinlod.rows import row_keys
+from skinlod.rows import row_groups
 
 from ._container import COMPRESSION_EXTENSIONS
 from .accessors import FLOAT, UNSIGNED_INT, UNSIGNED_SHORT
@@ -353,7 +353,7 @@ def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
         if overrides or morph_overrides is not None or (recompute and normals == "faceted"):
             key_columns = [corner_vertex[:, None].astype(np.float64), *values.values(),
                            *(d for target in target_values for d in target.values())]
-            keys = row_keys(np.concatenate(key_columns, axis=1))
+            keys = row_groups(np.concatenate(key_columns, axis=1))
         else:  # the input's sharing: (vertex, wedge)
             keys = corner_vertex * wedge_count + corner_wedge
         _, first_corner, local = np.unique(keys, return_index=True, return_inverse=True)

@@ -12,6 +12,7 @@ import numpy as np
 
 from skinlod.api import Level
 from skinlod.io import SkinnedMesh
+from skinlod.components import connected_components
 from skinlod.rows import unique_rows
 
 # Wedge attributes that do not make seams by default: the writer recomputes normals (and rebuilds
@@ -103,21 +104,7 @@ def uv_charts(mesh: SkinnedMesh, groups: np.ndarray | None = None) -> np.ndarray
     g_sorted, f_sorted = group.ravel()[order], face_of[order]
     same = g_sorted[1:] == g_sorted[:-1]
     pairs = np.stack([f_sorted[:-1][same], f_sorted[1:][same]], axis=1)
-    parent = np.arange(m)
-
-    def find(x: int) -> int:
-        root = x
-        while parent[root] != root:
-            root = parent[root]
-        while parent[x] != root:
-            parent[x], x = root, parent[x]
-        return root
-
-    for f, g in pairs.tolist():
-        rf, rg = find(f), find(g)
-        if rf != rg:
-            parent[max(rf, rg)] = min(rf, rg)
-    roots = np.array([find(f) for f in range(m)], dtype=np.int64)
+    roots = connected_components(m, pairs)
     return np.unique(roots, return_inverse=True)[1].ravel()
 
 
