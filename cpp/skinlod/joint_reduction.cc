@@ -124,6 +124,11 @@ JointLevelReport JointReducer::reduce(int level, Mesh& mesh, OpenMesh::VPropHand
   const int B = static_cast<int>(kept_.size());
   const JointLevelPlan plan = level < static_cast<int>(params_.levels.size()) ? params_.levels[level] : JointLevelPlan();
   std::vector<char> changed(mesh.n_vertices(), 0);
+  std::vector<double> quadric(10 * static_cast<std::size_t>(state.n_poses));
+  auto quadric_of = [&](int v) {  // the absolute quadrics of v (P x 10)
+    state.absolute_quadric(v, quadric.data());
+    return quadric.data();
+  };
 
   // Bones of a vertex's neighbours: more bones the solve may spread the removed weight over.
   std::vector<int> extra;
@@ -156,7 +161,7 @@ JointLevelReport JointReducer::reduce(int level, Mesh& mesh, OpenMesh::VPropHand
         if (std::all_of(w.begin(), w.end(), [&](const Influence& i) { return allowed[i.bone]; })) continue;
         neighbour_bones(v);
         double cost = 0.0;
-        Influences nw = without(state.quadric(v.idx()), mesh.point(v), w, allowed, ancestor, extra, &cost);
+        Influences nw = without(quadric_of(v.idx()), mesh.point(v), w, allowed, ancestor, extra, &cost);
         report.error_increase += cost;
         apply(v, std::move(nw));
       }
@@ -202,7 +207,7 @@ JointLevelReport JointReducer::reduce(int level, Mesh& mesh, OpenMesh::VPropHand
             const Mesh::VertexHandle v(vi);
             neighbour_bones(v);
             double c = 0.0;
-            solution[b].emplace_back(vi, without(state.quadric(vi), mesh.point(v), mesh.property(weights, v),
+            solution[b].emplace_back(vi, without(quadric_of(vi), mesh.point(v), mesh.property(weights, v),
                                                  allowed, ancestor, extra, &c));
             cost[b] += c;
           }
@@ -258,6 +263,7 @@ ResolvedWeights resolve_weights(const SkinnedMeshInput& input, const std::vector
   std::vector<Influences> weights(mesh.n_vertices());
   for (const auto v : mesh.vertices()) weights[v.idx()] = out.weights[built.source_vertex[v.idx()]];
   const PosedState state = compute_posed_state(mesh, weights, poses, quadrics);
+  std::vector<double> quadric(10 * static_cast<std::size_t>(state.n_poses));
   JointReductionParams only = params;
   only.levels.clear();
   JointReducer reducer(only, poses, fit);
@@ -272,7 +278,8 @@ ResolvedWeights resolve_weights(const SkinnedMeshInput& input, const std::vector
     for (const auto u : mesh.vv_range(v))
       for (const Influence& inf : weights[u.idx()])
         if (std::find(extra.begin(), extra.end(), inf.bone) == extra.end()) extra.push_back(inf.bone);
-    out.weights[src] = reducer.without(state.quadric(v.idx()), mesh.point(v), w, allowed, ancestor, extra, &out.cost[src]);
+    state.absolute_quadric(v.idx(), quadric.data());
+    out.weights[src] = reducer.without(quadric.data(), mesh.point(v), w, allowed, ancestor, extra, &out.cost[src]);
   }
   // Vertices of no face have no quadric: the baseline rule.
   for (std::size_t i = 0; i < input.n_vertices; ++i) {

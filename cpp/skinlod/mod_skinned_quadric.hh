@@ -44,8 +44,7 @@ class ModSkinnedQuadricT : public OpenMesh::Decimater::ModBaseT<MeshT> {
     MeshT& mesh = Base::mesh();
     mesh.set_point(ci.v1, pending_.position);
     mesh.property(c.weights, ci.v1) = pending_.weights;
-    add_quadrics(c.state.quadric(ci.v1.idx()), c.state.quadric(ci.v0.idx()), c.state.n_poses);
-    c.update_posed(ci.v1);
+    c.absorb(ci.v1, ci.v0);
     c.changed_at[ci.v1.idx()] = ++c.step;
     // With the seam rules dropped, a removed face can be the last of its wedge at the vertex opposite
     // the edge: that vertex's wedge sums (its edges' attribute cost) change too.
@@ -57,10 +56,6 @@ class ModSkinnedQuadricT : public OpenMesh::Decimater::ModBaseT<MeshT> {
   }
 
  private:
-  static void add_quadrics(double* into, const double* from, int n_poses) {
-    for (int i = 0; i < 10 * n_poses; ++i) into[i] += from[i];
-  }
-
   SimplifyContext* context_ = nullptr;
   VertexFit pending_;
   double max_error_ = std::numeric_limits<double>::infinity();

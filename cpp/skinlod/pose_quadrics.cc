@@ -1,20 +1,94 @@
 #include "skinlod/pose_quadrics.hh"
 
+#include <algorithm>
 #include <cmath>
 
 namespace skinlod {
 
 namespace {
 
-// w * [n; d][n; d]^T for the plane n.x + d = 0 (n unit).
-void add_plane(double* q, const Vec3& n, double d, double w) {
-  const double p[4] = {n[0], n[1], n[2], d};
-  int idx = 0;
-  for (int r = 0; r < 4; ++r)
-    for (int c = r; c < 4; ++c) q[idx++] += w * p[r] * p[c];
+// Quadric entries q00 q01 q02 q03 q11 q12 q13 q22 q23 q33: A (3x3), b = (q03, q13, q23), c = q33,
+// E(x) = x^T A x + 2 b^T x + c. Around origin o (x = o + y): b' = A o + b, c' = E(o).
+constexpr int kA[3][3] = {{0, 1, 2}, {1, 4, 5}, {2, 5, 7}};
+constexpr int kB[3] = {3, 6, 8};
+
+// Translates q (10, absolute) into the frame at o (sign +1) or back from it (sign -1).
+void translate(double* q, const double* o, double sign) {
+  double ao[3];
+  for (int r = 0; r < 3; ++r) ao[r] = q[kA[r][0]] * o[0] + q[kA[r][1]] * o[1] + q[kA[r][2]] * o[2];
+  const double oao = ao[0] * o[0] + ao[1] * o[1] + ao[2] * o[2];
+  if (sign > 0) {  // c' = o^T A o + 2 b^T o + c, then b' = A o + b
+    q[9] += oao + 2.0 * (q[3] * o[0] + q[6] * o[1] + q[8] * o[2]);
+    for (int r = 0; r < 3; ++r) q[kB[r]] += ao[r];
+  } else {  // b = b' - A o, then c = c' - 2 b'^T o + o^T A o
+    q[9] += oao - 2.0 * (q[3] * o[0] + q[6] * o[1] + q[8] * o[2]);
+    for (int r = 0; r < 3; ++r) q[kB[r]] -= ao[r];
+  }
 }
 
 }  // namespace
+
+void PosedState::absolute_quadric(int v, double* out) const {
+  std::fill(out, out + 10 * n_poses, 0.0);
+  add_absolute_quadric(v, out);
+}
+
+void PosedState::add_absolute_quadric(int v, double* acc) const {
+  // translate(q, o, -1) written out per pose (the hot path: two endpoints per solve).
+  const std::size_t base = static_cast<std::size_t>(v) * n_poses;
+  const float* r = &quadrics[base * 10];
+  const double* o = &posed[base * 3];
+  for (int j = 0; j < n_poses; ++j, r += 10, o += 3, acc += 10) {
+    const double a00 = r[0], a01 = r[1], a02 = r[2], b0 = r[3], a11 = r[4], a12 = r[5], b1 = r[6], a22 = r[7],
+                 b2 = r[8], c = r[9];
+    const double ao0 = a00 * o[0] + a01 * o[1] + a02 * o[2];
+    const double ao1 = a01 * o[0] + a11 * o[1] + a12 * o[2];
+    const double ao2 = a02 * o[0] + a12 * o[1] + a22 * o[2];
+    acc[0] += a00;
+    acc[1] += a01;
+    acc[2] += a02;
+    acc[3] += b0 - ao0;
+    acc[4] += a11;
+    acc[5] += a12;
+    acc[6] += b1 - ao1;
+    acc[7] += a22;
+    acc[8] += b2 - ao2;
+    acc[9] += c + (ao0 * o[0] + ao1 * o[1] + ao2 * o[2]) - 2.0 * (b0 * o[0] + b1 * o[1] + b2 * o[2]);
+  }
+}
+
+void PosedState::store_quadric(int v, const double* q) {
+  const std::size_t base = static_cast<std::size_t>(v) * n_poses;
+  double t[10];
+  for (int j = 0; j < n_poses; ++j) {
+    std::copy(q + 10 * j, q + 10 * j + 10, t);
+    translate(t, &posed[(base + j) * 3], 1.0);
+    float* r = &quadrics[(base + j) * 10];
+    for (int i = 0; i < 10; ++i) r[i] = static_cast<float>(t[i]);
+  }
+}
+
+void PosedState::add_plane(int v, int pose, const Vec3& n, double d, double w) {
+  const std::size_t at = static_cast<std::size_t>(v) * n_poses + pose;
+  const double* o = &posed[at * 3];
+  // The same plane through the frame at o: offset d + n.o (a distance from the vertex).
+  const double p[4] = {n[0], n[1], n[2], d + n[0] * o[0] + n[1] * o[1] + n[2] * o[2]};
+  float* q = &quadrics[at * 10];
+  int idx = 0;
+  for (int r = 0; r < 4; ++r)
+    for (int c = r; c < 4; ++c) q[idx++] += static_cast<float>(w * p[r] * p[c]);
+}
+
+void PosedState::scale_quadric(int v, double w) {
+  float* q = &quadrics[static_cast<std::size_t>(v) * n_poses * 10];
+  for (int i = 0; i < 10 * n_poses; ++i) q[i] = static_cast<float>(q[i] * w);
+}
+
+void PosedState::set_posed_points(int v, const Vec3* points, double* scratch) {
+  absolute_quadric(v, scratch);
+  for (int j = 0; j < n_poses; ++j) set_posed_point(v, j, points[j]);
+  store_quadric(v, scratch);
+}
 
 PosedState compute_posed_state(const Mesh& mesh, const std::vector<Influences>& weights,
                                const BonePoses& poses, const PoseQuadricParams& params,
@@ -23,7 +97,7 @@ PosedState compute_posed_state(const Mesh& mesh, const std::vector<Influences>& 
   const int P = poses.n_poses;
   const std::size_t nv = mesh.n_vertices();
   state.n_poses = P;
-  state.quadrics.assign(nv * P * 10, 0.0);
+  state.quadrics.assign(nv * P * 10, 0.0f);
   state.posed.assign(nv * P * 3, 0.0);
 
   for (const auto vh : mesh.vertices()) {
@@ -42,7 +116,7 @@ PosedState compute_posed_state(const Mesh& mesh, const std::vector<Influences>& 
       if (!(len > 0.0)) continue;
       const Vec3 unit = n / len;
       const double area = 0.5 * len;
-      for (int k = 0; k < 3; ++k) add_plane(state.quadric(idx[k]) + 10 * j, unit, -(unit | x0), area);
+      for (int k = 0; k < 3; ++k) state.add_plane(idx[k], j, unit, -(unit | x0), area);
     }
     // A plane through the edge from `along`'s start to its end, perpendicular to `inner`'s face.
     auto add_edge_plane = [&](Mesh::HalfedgeHandle along, Mesh::HalfedgeHandle inner, double weight) {
@@ -62,8 +136,8 @@ PosedState compute_posed_state(const Mesh& mesh, const std::vector<Influences>& 
       if (!(len > 0.0)) return;
       n /= len;
       const double w = weight * e.sqrnorm();
-      add_plane(state.quadric(a) + 10 * j, n, -(n | pa), w);
-      add_plane(state.quadric(b) + 10 * j, n, -(n | pa), w);
+      state.add_plane(a, j, n, -(n | pa), w);
+      state.add_plane(b, j, n, -(n | pa), w);
     };
     // Open borders: a plane through the border edge, perpendicular to its face.
     if (params.boundary_weight > 0.0)

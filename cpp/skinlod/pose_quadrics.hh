@@ -19,18 +19,35 @@ struct PoseQuadricParams {
 
 // Flat per-vertex storage indexed by vertex handle index: P quadrics (10 numbers) per vertex,
 // and P posed positions (3 numbers) per vertex.
+//
+// A quadric is stored in float, relative to the vertex's own posed position in that pose (its
+// origin): a plane's offset is then the distance from the vertex (about an edge length), not from
+// the world origin, so float keeps what double keeps in absolute form (absolute float quadrics lose
+// the small costs of fine meshes to cancellation). It halves the largest array of the core: 16
+// poses of a 214k-vertex mesh are 137 MB instead of 274 MB. Callers see absolute double quadrics;
+// a vertex whose posed positions change is rebased (set_posed_points).
 struct PosedState {
   int n_poses = 0;
-  std::vector<double> quadrics;  // (n_vertices, P, 10)
-  std::vector<double> posed;     // (n_vertices, P, 3)
+  std::vector<float> quadrics;  // (n_vertices, P, 10), relative to posed(v, pose)
+  std::vector<double> posed;    // (n_vertices, P, 3)
 
-  double* quadric(int v) { return &quadrics[static_cast<std::size_t>(v) * n_poses * 10]; }
-  const double* quadric(int v) const { return &quadrics[static_cast<std::size_t>(v) * n_poses * 10]; }
+  // out (P x 10) = the absolute quadrics of v; add_ adds them to acc.
+  void absolute_quadric(int v, double* out) const;
+  void add_absolute_quadric(int v, double* acc) const;
+  // Stores the absolute quadrics q (P x 10) of v relative to its current posed positions.
+  void store_quadric(int v, const double* q);
+  // Adds the plane n.x + d = 0 (absolute, in pose j) with weight w to v's quadric.
+  void add_plane(int v, int pose, const Vec3& n, double d, double w);
+  // Multiplies v's quadrics by w (exact in relative form).
+  void scale_quadric(int v, double w);
+  // New posed positions (P x 3) for v, its quadrics rebased onto them; scratch: P x 10.
+  void set_posed_points(int v, const Vec3* points, double* scratch);
+
   Vec3 posed_point(int v, int pose) const {
     const double* p = &posed[(static_cast<std::size_t>(v) * n_poses + pose) * 3];
     return Vec3(p[0], p[1], p[2]);
   }
-  void set_posed_point(int v, int pose, const Vec3& x) {
+  void set_posed_point(int v, int pose, const Vec3& x) {  // only before v has a quadric (see above)
     double* p = &posed[(static_cast<std::size_t>(v) * n_poses + pose) * 3];
     p[0] = x[0];
     p[1] = x[1];

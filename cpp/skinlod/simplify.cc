@@ -350,14 +350,12 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
     report.attribute_wedges = context.seams.n_labels();
   }
   auto scale_quadrics_by_importance = [&] {
-    const std::size_t per_vertex = static_cast<std::size_t>(poses.n_poses) * 10;
     for (const auto vh : mesh.vertices()) {
       const double w = input.vertex_importance[built.source_vertex[vh.idx()]];
       if (!(w >= 0.0) || !std::isfinite(w))
         throw InputError("vertex_importance[" + std::to_string(built.source_vertex[vh.idx()]) +
                          "] must be a finite number >= 0");
-      double* q = context.state.quadric(vh.idx());
-      for (std::size_t i = 0; i < per_vertex; ++i) q[i] *= w;
+      context.state.scale_quadric(vh.idx(), w);
     }
   };
   if (input.vertex_importance != nullptr) {
