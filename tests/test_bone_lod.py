@@ -166,3 +166,41 @@ def test_weight_left_on_a_removed_joint_moves_to_its_nearest_kept_ancestor():
     level["joints"] = np.array([[0, 1, 0]])
     level["weights"] = np.array([[0.5, 0.5, 0.0]])
     assert plan.on_kept_joints(level, []) == (level["joints"], level["weights"])
+
+
+def _strip(lag: float):
+    """A flat strip, 8 columns x 6 rows, rotating about the x axis: column 0 on bone 1 (b), column 1 on
+    bone 3 (c), columns 2-7 on bone 2 (d), all children of the still root 0. c and d rotate alike, b by
+    ``lag`` of their angle. Budget 2 removes c first (its column re-solves exactly onto d), then b, whose
+    cached solution (made while c was kept) put column 0 on c, its neighbour's bone."""
+    nx, ny = 8, 6
+    xs, ys = np.meshgrid(np.arange(nx, dtype=float), np.linspace(1.0, 2.0, ny), indexing="ij")
+    vertices = np.stack([xs.ravel(), ys.ravel(), np.zeros(nx * ny)], axis=1)
+    idx = np.arange(nx * ny).reshape(nx, ny)
+    faces = [[idx[i, j], idx[i + 1, j], idx[i + 1, j + 1]] for i in range(nx - 1) for j in range(ny - 1)]
+    faces += [[idx[i, j], idx[i + 1, j + 1], idx[i, j + 1]] for i in range(nx - 1) for j in range(ny - 1)]
+    joints = np.zeros((nx * ny, 4), np.int64)
+    joints[:, 0] = np.repeat([1, 3] + [2] * (nx - 2), ny)
+    weights = np.zeros((nx * ny, 4))
+    weights[:, 0] = 1.0
+    t = np.linspace(-0.6, 0.6, 9)
+    angle = np.stack([0 * t, lag * t, t, t], axis=1)  # (P, B)
+    poses = np.tile(np.eye(4), (len(t), 4, 1, 1))
+    poses[:, :, 1, 1] = poses[:, :, 2, 2] = np.cos(angle)
+    poses[:, :, 2, 1], poses[:, :, 1, 2] = np.sin(angle), -np.sin(angle)
+    return vertices, np.array(faces), joints, weights, poses, np.array([-1, 0, 0, 0])
+
+
+@pytest.mark.parametrize("lag", [0.2, 0.3, 0.4])
+def test_a_cached_removal_never_hands_weight_to_a_joint_removed_since(lag):
+    """The core's budget loop caches each candidate's solution; one that spread weight onto a neighbour's
+    bone must be re-measured once that bone is gone (at lag 0.3 the safety net used to move column 0)."""
+    vertices, faces, joints, weights, poses, parents = _strip(lag)
+    result = simplify(vertices, faces, joints, weights, poses, levels=[1.0], joint_parents=parents,
+                      joint_budgets=[2])
+    level = result.levels[0]
+    assert level.kept_joints.tolist() == [0, 2]
+    assert not [line for line in result.report if "removed joint" in line]  # the safety net moved nothing
+    column0 = np.isin(level.source_vertex, np.arange(6))
+    on_d = np.where(level.joints[column0] == 2, level.weights[column0], 0.0).sum(axis=1)
+    assert (abs(on_d - lag) < 0.15).all()  # re-solved over the bones left: d's motion, as c's was

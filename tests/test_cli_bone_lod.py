@@ -62,3 +62,13 @@ def test_removing_a_whole_tree_names_the_joint_and_exits_1(tmp_path, capsys):
                            "--remove-joints", "*")
     assert code == 1 and "would remove joint" in err and len(err.strip().splitlines()) == 1
     assert not list(tmp_path.iterdir())
+
+
+def test_no_weight_comes_back_on_a_removed_joint_with_priced_uv_seams(tmp_path, capsys):
+    """The case that found the core's stale cache (joint_reduction.cc): Male_Adult_08 with its UV seams
+    priced, LOD2's budget after LOD1's; one seam vertex got weight on a joint removed earlier in the same
+    budget loop and the safety net (JointPlan.on_kept_joints) had to move it. Now it moves nothing."""
+    code, out, err = run_cli(capsys, "lod", data_file(MALE), "-o", tmp_path / "m.glb", "--ratios", "0.25,0.1",
+                             "--max-joints", "0.5,0.25", "--keep-seams", "TEXCOORD_0", "--verbose")
+    assert code == 0 and "TEXCOORD_0 (priced)" in out + err and "joints kept per level: 80/40/20" in out + err
+    assert "removed joint" not in out + err

@@ -227,6 +227,17 @@ JointLevelReport JointReducer::reduce(int level, Mesh& mesh, OpenMesh::VPropHand
       report.error_increase += cost[best];
       solution[best].clear();
       kept_[best] = 0;
+      // A cached solution may have spread its bone's weight onto `best` (a neighbour's bone, offered
+      // as extra support while `best` was kept): applied later it would bring the removed bone back.
+      // Those candidates are re-measured; the rest of the cache never names `best`, so stays valid.
+      for (int b = 0; b < B; ++b) {
+        if (!fresh[b]) continue;
+        for (const auto& [vi, w] : solution[b])
+          if (std::any_of(w.begin(), w.end(), [&](const Influence& i) { return i.bone == best; })) {
+            fresh[b] = 0;
+            break;
+          }
+      }
       --n_kept;
       const int parent = ancestor_of_kept[best];
       if (params_.parent[best] >= 0 && kept_[params_.parent[best]]) --kept_children[params_.parent[best]];
