@@ -7,6 +7,7 @@
 #include <chrono>
 #include <limits>
 #include <string>
+#include <unordered_map>
 #include <utility>
 
 namespace skinlod {
@@ -66,12 +67,39 @@ std::vector<int> JointReducer::allowed_ancestors(const std::vector<char>& allowe
   return out;
 }
 
+bool JointReducer::Support::operator==(const Support& o) const {
+  if (bones != o.bones || baseline.size() != o.baseline.size()) return false;
+  for (std::size_t i = 0; i < baseline.size(); ++i)
+    if (baseline[i].bone != o.baseline[i].bone || baseline[i].weight != o.baseline[i].weight) return false;
+  return true;
+}
+
+void JointReducer::support(const Influences& w, const std::vector<char>& allowed, const std::vector<int>& ancestor,
+                           const std::vector<int>& extra, Support& out) const {
+  // The baseline, also the solve's start and regularisation target.
+  out.baseline = reparented(w, allowed, ancestor);
+  out.bones.clear();
+  if (params_.removal != JointRemoval::Solve) return;
+  // Support: the reparented bones, then the neighbours' allowed bones (up to the solver's size).
+  for (const Influence& inf : out.baseline) out.bones.push_back(inf.bone);
+  for (const int b : extra) {
+    if (static_cast<int>(out.bones.size()) == kMaxBones) break;
+    if (allowed[b] && std::find(out.bones.begin(), out.bones.end(), b) == out.bones.end()) out.bones.push_back(b);
+  }
+  std::sort(out.bones.begin(), out.bones.end());
+}
+
 Influences JointReducer::without(const double* Q, const Vec3& p, const Influences& w,
                                  const std::vector<char>& allowed, const std::vector<int>& ancestor,
                                  const std::vector<int>& extra, double* cost) {
-  // The baseline, also the solve's start and regularisation target.
-  const Influences baseline = reparented(w, allowed, ancestor);
+  Support s;
+  support(w, allowed, ancestor, extra, s);
+  return solve_on(Q, p, w, s, cost);
+}
 
+Influences JointReducer::solve_on(const double* Q, const Vec3& p, const Influences& w, const Support& s,
+                                  double* cost) {
+  const Influences& baseline = s.baseline;
   // Plane quadrics plus the point term at the vertex's current posed positions.
   const int P = poses_.n_poses;
   q_total_.assign(Q, Q + 10 * P);
@@ -89,22 +117,14 @@ Influences JointReducer::without(const double* Q, const Vec3& p, const Influence
   Influences out = baseline;
   double after = fitter_.error(q_total_.data(), p, baseline);
   if (params_.removal == JointRemoval::Solve) {
-    // Support: the reparented bones, then the neighbours' allowed bones (up to the solver's size).
-    int bones[kMaxBones];
-    int count = 0;
-    for (const Influence& inf : baseline) bones[count++] = inf.bone;
-    for (const int b : extra) {
-      if (count == kMaxBones) break;
-      if (allowed[b] && std::find(bones, bones + count, b) == bones + count) bones[count++] = b;
-    }
-    std::sort(bones, bones + count);
+    const int count = static_cast<int>(s.bones.size());
     double target[kMaxBones];
     for (int k = 0; k < count; ++k) {
       target[k] = 0.0;
       for (const Influence& inf : baseline)
-        if (inf.bone == bones[k]) target[k] = inf.weight;
+        if (inf.bone == s.bones[k]) target[k] = inf.weight;
     }
-    Influences solved = fitter_.solve_weights(q_total_.data(), p, bones, target, count);
+    Influences solved = fitter_.solve_weights(q_total_.data(), p, s.bones.data(), target, count);
     const double e = fitter_.error(q_total_.data(), p, solved);
     // Never worse than the baseline it starts from (the cap can cost more than it).
     if (e < after) {
@@ -133,9 +153,11 @@ JointLevelReport JointReducer::reduce(int level, Mesh& mesh, OpenMesh::VPropHand
       for (const Influence& inf : mesh.property(weights, u))
         if (std::find(extra.begin(), extra.end(), inf.bone) == extra.end()) extra.push_back(inf.bone);
   };
+  std::vector<std::uint32_t> version(mesh.n_vertices(), 0);  // of each vertex's weights
   auto apply = [&](Mesh::VertexHandle v, Influences w) {
     mesh.property(weights, v) = std::move(w);
     changed[v.idx()] = 1;
+    ++version[v.idx()];
     if (on_change) on_change(v);
   };
 
@@ -182,6 +204,18 @@ JointLevelReport JointReducer::reduce(int level, Mesh& mesh, OpenMesh::VPropHand
     std::vector<double> cost(B, 0.0);
     std::vector<std::vector<std::pair<int, Influences>>> solution(B);
     std::vector<int> ancestor_of_kept = allowed_ancestors(kept_);
+    // Each (candidate, vertex) measure with the support it was solved on: a re-measured candidate
+    // solves again only the vertices whose weights or support changed since (the same inputs give
+    // the same weights and cost, so the levels are those of solving them all again).
+    struct Measured {
+      std::uint32_t version = 0;
+      Support support;
+      Influences weights;
+      double cost = 0.0;
+      bool valid = false;
+    };
+    std::unordered_map<std::int64_t, Measured> measured;
+    Support scratch;
     while (n_kept > plan.max_joints) {
       int best = -1;
       for (int b = 0; b < B; ++b) {
@@ -200,11 +234,18 @@ JointLevelReport JointReducer::reduce(int level, Mesh& mesh, OpenMesh::VPropHand
           solution[b].clear();
           for (const int vi : users[b]) {
             const Mesh::VertexHandle v(vi);
+            const Influences& w = mesh.property(weights, v);
             neighbour_bones(v);
-            double c = 0.0;
-            solution[b].emplace_back(vi, without(state.quadric(vi), mesh.point(v), mesh.property(weights, v),
-                                                 allowed, ancestor, extra, &c));
-            cost[b] += c;
+            support(w, allowed, ancestor, extra, scratch);
+            Measured& m = measured[static_cast<std::int64_t>(b) * mesh.n_vertices() + vi];
+            if (!m.valid || m.version != version[vi] || !(m.support == scratch)) {
+              m.weights = solve_on(state.quadric(vi), mesh.point(v), w, scratch, &m.cost);
+              m.support = scratch;
+              m.version = version[vi];
+              m.valid = true;
+            }
+            solution[b].emplace_back(vi, m.weights);
+            cost[b] += m.cost;
           }
           fresh[b] = 1;
         }

@@ -70,6 +70,19 @@ class JointReducer {
 
   const std::vector<char>& kept() const { return kept_; }
 
+  // What without() solves over: the baseline (the removed bones' weight on their allowed
+  // ancestors) and, when solving, the support (its bones, then the allowed extra ones, ascending).
+  // Two equal supports of an unchanged vertex give the same weights and cost (budget loop cache).
+  struct Support {
+    Influences baseline;
+    std::vector<int> bones;
+    bool operator==(const Support& o) const;
+  };
+  void support(const Influences& w, const std::vector<char>& allowed, const std::vector<int>& ancestor,
+               const std::vector<int>& extra, Support& out) const;
+  // without() on a support made by support().
+  Influences solve_on(const double* Q, const Vec3& p, const Influences& w, const Support& s, double* cost);
+
  private:
   JointReductionParams params_;
   const BonePoses& poses_;
