@@ -24,7 +24,10 @@ Cases
            command from another version's python/ folder (e.g. `git archive main python`, the built
            _core copied in), runs alternating, medians compared (not in the default --cases)
   lod      the whole `skinlod lod subdiv2 --ratios 0.5,0.25,0.1` as a user runs it (a fresh process):
-           wall time, and its read / decimate / write stages from --timings-json
+           wall time, peak memory, and its read / decimate / write stages from --timings-json
+
+With --baseline-src DIR the main case also runs skinlod (16 poses) from DIR's package and the lod and
+command cases run DIR's CLI too, alternating with the current one: the same run as the baseline.
 
 The cases run replace their entries in --out; the others are kept.
 """
@@ -39,6 +42,7 @@ import shutil
 import statistics
 import subprocess
 import sys
+import sysconfig
 import tempfile
 import time
 from pathlib import Path
@@ -103,8 +107,27 @@ def worker(job: dict) -> dict:
     return out
 
 
-def run_worker(job: dict) -> dict:
-    proc = subprocess.run([sys.executable, __file__, "--worker", json.dumps(job)], capture_output=True, text=True)
+def python_code(source: str | None, code: str) -> list[str]:
+    """argv of a fresh interpreter running ``code``: this one's skinlod, or the package in ``source``
+    (a folder holding ``skinlod/`` with its built ``_core``). With a source, ``-S`` keeps site's
+    path hooks (the editable install's finder, which would win over sys.path) out, and the
+    environment's packages are put back behind the source; the code checks which skinlod it got."""
+    if source is None:
+        return [sys.executable, "-c", code]
+    purelib = sysconfig.get_paths()["purelib"]
+    prelude = (f"import sys; sys.path[:0] = [{source!r}, {purelib!r}]; import skinlod; "
+               f"assert skinlod.__file__.startswith({source!r}), skinlod.__file__; ")
+    return [sys.executable, "-S", "-c", prelude + code]
+
+
+CLI = "import sys; from skinlod.cli import main; sys.argv[0] = 'skinlod'; sys.exit(main())"
+
+
+def run_worker(job: dict, source: str | None = None) -> dict:
+    here = str(Path(__file__).resolve().parent)
+    code = f"import runpy, sys; sys.path.insert(0, {here!r}); sys.argv = [{__file__!r}, '--worker', {json.dumps(job)!r}]; " \
+           f"runpy.run_path({__file__!r}, run_name='__main__')"
+    proc = subprocess.run(python_code(source, code), capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f"worker failed for {job}:\n{proc.stderr}")
     return json.loads(proc.stdout.strip().splitlines()[-1])
@@ -129,12 +152,9 @@ def run_gltfpack(file: Path, ratio: float) -> dict:
 def run_command(file: Path, source: str | None) -> dict:
     """``skinlod simplify`` with its defaults in a fresh process (from ``source``'s package if given)."""
     with tempfile.TemporaryDirectory() as tmp:
-        prelude = f"import sys; sys.path.insert(0, {source!r}); " if source else ""
-        code = prelude + "from skinlod.cli import main; sys.exit(main())" if source else \
-            "import sys; from skinlod.cli import main; sys.exit(main())"
         t0 = time.perf_counter()
-        proc = subprocess.Popen([sys.executable, "-c", code, "simplify", str(file), "-o", str(Path(tmp) / "out.glb"),
-                                 "--ratio", "0.1", "-q"], stderr=subprocess.PIPE)
+        proc = subprocess.Popen(python_code(source, CLI) + ["simplify", str(file), "-o", str(Path(tmp) / "out.glb"),
+                                                           "--ratio", "0.1", "-q"], stderr=subprocess.PIPE)
         _, status, usage = os.wait4(proc.pid, 0)
         seconds = time.perf_counter() - t0
         if status != 0:
@@ -167,25 +187,36 @@ def command_case(repeat: int, baseline: str | None, names: list[str]) -> dict:
     return out
 
 
-def run_lod_command(file: Path, ratios: str) -> dict:
-    """`skinlod lod FILE --ratios R` in a fresh interpreter (the one running this script, so that
-    PYTHONPATH picks the build measured), timed as a whole, with its stages."""
+def run_lod_command(file: Path, ratios: str, source: str | None = None) -> dict:
+    """`skinlod lod FILE --ratios R` in a fresh interpreter (this one's skinlod, or ``source``'s),
+    timed as a whole, with its stages and the process's peak memory."""
     with tempfile.TemporaryDirectory() as tmp:
         timings = Path(tmp) / "timings.json"
-        cli = "import sys; from skinlod.cli import main; sys.exit(main())"
         t0 = time.perf_counter()
-        proc = subprocess.run([sys.executable, "-c", cli, "lod", str(file), "-o", str(Path(tmp) / "out.glb"),
-                               "--ratios", ratios, "-q", "--timings-json", str(timings)],
-                              capture_output=True, text=True)
+        proc = subprocess.Popen(python_code(source, CLI) + ["lod", str(file), "-o", str(Path(tmp) / "out.glb"),
+                                                           "--ratios", ratios, "-q", "--timings-json", str(timings)],
+                                stderr=subprocess.PIPE)
+        _, status, usage = os.wait4(proc.pid, 0)
         seconds = time.perf_counter() - t0
-        if proc.returncode != 0:
-            raise RuntimeError(f"skinlod lod failed: {proc.stderr.strip()[-400:]}")
+        if status != 0:
+            raise RuntimeError(f"skinlod lod failed: {proc.stderr.read().decode()[-400:]}")
         stages = json.loads(timings.read_text())["seconds"]
-    return {"seconds": seconds, "stages": {k: float(v) for k, v in stages.items()}}
+    return {"seconds": seconds, "peak_rss_mb": usage.ru_maxrss / 1024.0,
+            "stages": {k: float(v) for k, v in stages.items()}}
 
 
-def median_of(job: dict, repeat: int) -> dict:
-    runs = [run_worker(job) for _ in range(repeat)]
+def lod_summary(runs: list[dict]) -> dict:
+    stage_names = sorted({k for r in runs for k in r["stages"]})
+    return {"ratios": "0.5,0.25,0.1", "seconds": statistics.median(r["seconds"] for r in runs),
+            "peak_rss_mb": statistics.median(r["peak_rss_mb"] for r in runs),
+            "runs_seconds": [round(r["seconds"], 3) for r in runs],
+            "stages": {k: statistics.median(r["stages"].get(k, 0.0) for r in runs) for k in stage_names},
+            "read_plus_write": statistics.median(r["stages"].get("read", 0.0) + r["stages"].get("write", 0.0)
+                                                 for r in runs)}
+
+
+def median_of(job: dict, repeat: int, source: str | None = None) -> dict:
+    runs = [run_worker(job, source) for _ in range(repeat)]
     med = dict(runs[0])
     for key in ("seconds", "collapses_per_second", "peak_rss_mb", "read_s", "seconds_setup"):
         if key in med:
@@ -207,7 +238,9 @@ def main() -> int:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--cases", default="main,poses,size,cap,host,attributes,lod")
     ap.add_argument("--out", type=Path, default=REPO / "bench" / "results" / "speed.json")
-    ap.add_argument("--baseline-src", help="command case: also run the CLI from this folder's skinlod package")
+    ap.add_argument("--baseline-src", help="main, lod and command cases: also run skinlod from this folder's package "
+                                           "(a folder holding skinlod/ with its built _core, e.g. `git archive "
+                                           "OLD python | tar -x` plus the old build's _core*.so), alternating")
     ap.add_argument("--command-files", default="CesiumMan,subdiv2", help="command case: which files")
     args = ap.parse_args()
     if args.worker:
@@ -228,8 +261,14 @@ def main() -> int:
         for kind in ("stock", "skinlod", "static-optimal"):
             main_case[kind] = median_of({"file": f, "kind": kind, "target": 10000, "poses": 16}, repeat)
             print(f"main {kind:15s} {fmt(main_case[kind])}", flush=True)
+        if args.baseline_src:
+            main_case["baseline"] = median_of({"file": f, "kind": "skinlod", "target": 10000, "poses": 16}, repeat,
+                                              args.baseline_src)
+            print(f"main {'baseline':15s} {fmt(main_case['baseline'])}", flush=True)
         stock = main_case["stock"]["seconds"]
         main_case["skinlod_over_stock"] = main_case["skinlod"]["seconds"] / stock
+        if args.baseline_src:
+            main_case["baseline_over_stock"] = main_case["baseline"]["seconds"] / stock
         main_case["static_over_stock"] = main_case["static-optimal"]["seconds"] / stock
         ratio = 10000 / main_case["stock"]["input_triangles"]
         main_case["gltfpack"] = run_gltfpack(MAKEHUMAN["subdiv2"], ratio)
@@ -288,16 +327,19 @@ def main() -> int:
     if "command" in cases:
         results["command"] = command_case(repeat, args.baseline_src, args.command_files.split(","))
     if "lod" in cases:
-        runs = [run_lod_command(MAKEHUMAN["subdiv2"], "0.5,0.25,0.1") for _ in range(repeat)]
-        stage_names = sorted({k for r in runs for k in r["stages"]})
-        command = {"ratios": "0.5,0.25,0.1", "seconds": statistics.median(r["seconds"] for r in runs),
-                   "runs_seconds": [round(r["seconds"], 3) for r in runs],
-                   "stages": {k: statistics.median(r["stages"].get(k, 0.0) for r in runs) for k in stage_names}}
-        command["read_plus_write"] = statistics.median(r["stages"].get("read", 0.0) + r["stages"].get("write", 0.0)
-                                                       for r in runs)
-        print(f"command skinlod lod subdiv2 --ratios 0.5,0.25,0.1: {command['seconds']:.2f} s "
-              f"(stages {', '.join(f'{k} {v:.2f}' for k, v in command['stages'].items())}; "
-              f"read + write {command['read_plus_write']:.2f} s)", flush=True)
+        runs: dict[str, list[dict]] = {"current": [], **({"baseline": []} if args.baseline_src else {})}
+        for _ in range(repeat):  # alternating, so that the machine's load hits both alike
+            runs["current"].append(run_lod_command(MAKEHUMAN["subdiv2"], "0.5,0.25,0.1"))
+            if args.baseline_src:
+                runs["baseline"].append(run_lod_command(MAKEHUMAN["subdiv2"], "0.5,0.25,0.1", args.baseline_src))
+        command = lod_summary(runs["current"])
+        if args.baseline_src:
+            command["baseline"] = lod_summary(runs["baseline"])
+        for label, c in (("", command), (" (baseline)", command.get("baseline"))):
+            if c is not None:
+                print(f"command skinlod lod subdiv2 --ratios 0.5,0.25,0.1{label}: {c['seconds']:.2f} s, "
+                      f"peak {c['peak_rss_mb']:.0f} MB (stages {', '.join(f'{k} {v:.2f}' for k, v in c['stages'].items())}; "
+                      f"read + write {c['read_plus_write']:.2f} s)", flush=True)
         results["lod"] = command
 
     write_results(args.out, results, keep_others=True, indent=2)  # the cases run replace theirs only

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from skinlod.rows import row_groups, row_keys, unique_rows
 
@@ -49,3 +50,18 @@ def test_row_groups_is_the_partition_of_row_keys():
     pairs = np.unique(np.column_stack([labels, expected.ravel()]), axis=0)
     assert len(pairs) == len(np.unique(labels)) == len(np.unique(expected))
     assert len(row_groups(np.zeros((0, 3)))) == 0
+
+
+@pytest.mark.parametrize("span", [7, 5000, 10**12])
+def test_first_use_numbering_is_unique_then_first_use_order(span):
+    from skinlod.rows import first_use_numbering
+
+    labels = np.random.default_rng(span % 97).integers(0, 3000, 20000) * (span // 3000 + 1) - 11
+    _, first, inverse = np.unique(labels, return_index=True, return_inverse=True)
+    order = np.argsort(first, kind="stable")
+    renumber = np.empty(len(order), dtype=np.int64)
+    renumber[order] = np.arange(len(order))
+    got_first, got_local = first_use_numbering(labels)
+    assert np.array_equal(got_first, first[order])
+    assert np.array_equal(got_local, renumber[inverse.ravel()])
+    assert got_local[0] == 0 and np.all(np.diff(got_first) > 0)

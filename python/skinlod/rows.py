@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["unique_rows", "row_keys", "row_groups"]
+__all__ = ["unique_rows", "row_keys", "row_groups", "first_use_numbering"]
 
 
 def unique_rows(rows: np.ndarray, return_inverse: bool = False):
@@ -77,3 +77,28 @@ def row_groups(values: np.ndarray) -> np.ndarray:
         return labels
     _, labels = np.unique(row_keys(rows), return_inverse=True)
     return labels.ravel().astype(np.int64)
+
+
+def first_use_numbering(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Renumber a partition (``labels`` (n,), any integer ids) by first use, without a sort.
+
+    Returns ``first`` (g,) int64, the index of each class's first element in increasing order, and
+    ``local`` (n,) int64, the class of each element numbered 0..g-1 in that order: what
+    ``np.unique(labels, return_index=True, return_inverse=True)`` followed by a stable argsort of
+    the first indices gives, in linear passes when the ids span less than 4n (``row_groups``').
+    """
+    labels = np.asarray(labels, dtype=np.int64).ravel()
+    n = len(labels)
+    if n == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    low, high = int(labels.min()), int(labels.max())
+    if high - low < 4 * n:
+        dense = labels - low
+    else:  # sparse ids (e.g. vertex * wedges + wedge): made dense by one sort
+        dense = np.unique(labels, return_inverse=True)[1].ravel()
+    first_of = np.full(int(dense.max()) + 1, n, dtype=np.int64)
+    np.minimum.at(first_of, dense, np.arange(n, dtype=np.int64))
+    is_first = np.zeros(n, dtype=bool)
+    is_first[first_of[first_of < n]] = True
+    rank = np.cumsum(is_first) - 1
+    return np.flatnonzero(is_first), rank[first_of[dense]]

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import argparse
 import functools
-from concurrent.futures import ThreadPoolExecutor
 import json
 import time
 from pathlib import Path
@@ -264,17 +263,12 @@ def write_levels(args, ratios: list[float | int], paths: list[Path], layout: str
                               normals=run.writer_normals(), normal_weighting="angle", guard=guard, naming=naming,
                               screen_coverage=args.screen_coverage, level_joints=skins)
     else:
-        def write_level(i: int) -> list[str]:
-            return write_gltf(asset, paths[i], {k: [v[i]] for k, v in replacements.items()}, layout="replace",
-                              weights_type=args.weights_type, normals=run.writer_normals(),
-                              normal_weighting="angle", guard=guard,
-                              animations=i == 0 or not getattr(args, "no_lod_animations", False),
-                              naming=naming, level=i, level_joints={k: [v[i]] for k, v in skins.items()})
-
-        # Two levels at a time: numpy's sorts and gathers release the GIL, so both cores write.
-        with ThreadPoolExecutor(max_workers=min(2, len(paths))) as pool:
-            for lines in pool.map(write_level, range(len(paths))):
-                written += lines
+        for i, path in enumerate(paths):
+            written += write_gltf(asset, path, {k: [v[i]] for k, v in replacements.items()}, layout="replace",
+                                  weights_type=args.weights_type, normals=run.writer_normals(),
+                                  normal_weighting="angle", guard=guard,
+                                  animations=i == 0 or not getattr(args, "no_lod_animations", False),
+                                  naming=naming, level=i, level_joints={k: [v[i]] for k, v in skins.items()})
     run.seconds["write"] = time.perf_counter() - t0
     # Repairs of the input are the same in every file written: reported once each.
     run.report += list(dict.fromkeys(line for line in written if line.startswith(REPAIRED)))

@@ -15,7 +15,7 @@ import numpy as np
 
 from skinlod.errors import InputError
 from skinlod.files import FileGuard
-from skinlod.rows import row_groups
+from skinlod.rows import first_use_numbering, row_groups
 
 from ._container import COMPRESSION_EXTENSIONS
 from .accessors import FLOAT, UNSIGNED_INT, UNSIGNED_SHORT
@@ -356,13 +356,8 @@ def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
             keys = row_groups(np.concatenate(key_columns, axis=1))
         else:  # the input's sharing: (vertex, wedge)
             keys = corner_vertex * wedge_count + corner_wedge
-        _, first_corner, local = np.unique(keys, return_index=True, return_inverse=True)
-        # Number glTF vertices in order of first use (keeps the face order's cache locality).
-        order = np.argsort(first_corner, kind="stable")
-        renumber = np.empty(len(order), dtype=np.int64)
-        renumber[order] = np.arange(len(order))
-        local = renumber[local.ravel()]
-        first_corner = first_corner[order]
+        # Numbered in order of first use (keeps the face order's cache locality).
+        first_corner, local = first_use_numbering(keys)
         if rebuild_tangent:
             tangents, local_faces, origin = rebuilt_tangents(
                 vertices[corner_vertex[first_corner]], local.reshape(-1, 3), values["NORMAL"][first_corner]
