@@ -122,7 +122,7 @@ def main() -> int:
         total = len(names["good"]) + len(names["broken"])
         print(f"corpus: {total} assets ({len(names['broken'])} broken) in {corpus}", flush=True)
         results: dict = {"corpus": {"assets": total, "broken": len(names["broken"]), "copies": args.copies},
-                         "machine": f"{os.cpu_count()} CPUs, shared with other engineers' jobs while measured"}
+                         "machine": f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} when the runs started"}
         runs = {}
         for label, extra in (("jobs1", ["--jobs", "1"]), ("jobs2", ["--jobs", "2"]), ("ray2", ["--ray", "--jobs", "2"])):
             seconds, code = _batch(corpus, work / label, *extra)

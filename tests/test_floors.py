@@ -7,6 +7,7 @@ file stops short of the ratio with ONE note giving the triangles of every mesh.
 from __future__ import annotations
 
 import numpy as np
+from cli_helpers import run_cli
 from conftest import data_file
 
 from skinlod.evaluate import surface_distance
@@ -47,3 +48,15 @@ def test_a_file_of_one_mesh_gets_the_ratio_asked_for():
     asset = read_gltf(data_file("khronos/Fox.glb"))
     run = simplify_asset(asset, [0.05])
     assert abs(run.triangle_counts()[0] - run.budgets[0]) <= 2 and not run.floors
+
+
+def test_the_level_line_says_when_the_floors_hold_it_above_its_budget(tmp_path, capsys):
+    out = tmp_path / "robot.glb"
+    code, stdout, stderr = run_cli(capsys, "simplify", str(data_file("threejs/RobotExpressive.glb")), "-o", str(out),
+                                   "--ratio", "0.05")
+    assert code == 0, stderr
+    level_line = next(line for line in (stdout + stderr).splitlines() if line.startswith(str(out)))
+    assert "held above it by the error floors, see --error-floor" in level_line
+    code, stdout, stderr = run_cli(capsys, "simplify", str(data_file("threejs/RobotExpressive.glb")), "-o", str(out),
+                                   "--ratio", "0.5")
+    assert code == 0 and "error floors" not in stdout + stderr

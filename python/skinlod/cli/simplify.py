@@ -192,8 +192,10 @@ def _print_report(run, paths: Sequence[Path | str], quiet: bool, verbose: bool =
             say(f"mesh {m.mesh.name} ({kind}, {len(m.mesh.faces)} triangles): reached "
                 f"{_levels_text(m.reached)} for targets {_levels_text(m.targets)}{stalled}")
     untouched = f", {run.untouched_triangles} of them untouched" if run.untouched_triangles else ""
-    for path, ratio, count, budget in zip(paths, run.ratios, run.file_triangle_counts(), run.budgets):
-        say(f"{path}: {count} triangles (ratio {ratio:g}, budget {budget + run.untouched_triangles}{untouched})")
+    held = set(run.stopped_short)  # levels the error floors kept above their budget: said on their line
+    for i, (path, ratio, count, budget) in enumerate(zip(paths, run.ratios, run.file_triangle_counts(), run.budgets)):
+        floor = "; held above it by the error floors, see --error-floor" if i in held else ""
+        say(f"{path}: {count} triangles (ratio {ratio:g}, budget {budget + run.untouched_triangles}{untouched}{floor})")
     stalled = sum(any(m.stalled) for m in run.meshes)
     shared = f"; {stalled} stopped above their share, the others took it over" if stalled else ""
     detail = "" if verbose else " (--verbose: every note)"
