@@ -210,7 +210,7 @@ def markdown(results: dict) -> str:
             " (16 examples for 163 independent joints: the re-solve also fits their noise, which the held-out "
             "poses do not repeat). Clip frames move joints together, so there the bound does not hold, but "
             "the per-file headline above shows how much of that the remaining bones actually follow.", ""]
-    lines += ["Run seconds (whole simplify of both levels; shared machine, one run each): " + "; ".join(
+    lines += ["Run seconds (whole simplify of both levels; one run each): " + "; ".join(
         f"{n} all {f['all']['seconds']:.2f}, " + ", ".join(
             f"{float(k):.0%} solve {c['solve']['seconds']:.2f} / reparent inside {c['reparent']['seconds']:.2f}"
             for k, c in f["cases"].items()) for n, f in files.items()), ""]
