@@ -45,3 +45,17 @@ def test_max_error_levels_stay_under_the_bound_on_held_out_poses(tmp_path):
     assert counts[-1] > free_counts[-1]  # the last level stopped early ...
     assert counts == sorted(counts, reverse=True)  # ... and the levels still decrease
     assert any("stopped at" in line for line in run.report)
+    assert set(run.error_stops) == {i for i, (a, b) in enumerate(zip(counts, free_counts)) if a > b}
+    assert all(run.error_stops[i] == free_counts[i] for i in run.error_stops)  # the triangles asked for
+
+
+def test_the_level_line_says_when_max_error_stopped_it(tmp_path, capsys):
+    path = write_character_glb(bent_cylinder(bones=4, rings_per_bone=10), tmp_path / "cylinder.glb")
+    assert main(["lod", str(path), "-o", str(tmp_path / "c.glb"), "--ratios", "0.5,0.02,0.01",
+                 "--max-error", "0.05"]) == 0
+    lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith(str(tmp_path / "c_LOD"))]
+    assert len(lines) == 4
+    assert "stopped" not in lines[0] + lines[1]  # LOD1 at 50 % is under the bound
+    # The two coarsest stop at the same level (the bound allows one): each says so on its line.
+    assert "--max-error stopped it above the" in lines[2] and not lines[2].endswith("the same as the level above)")
+    assert "--max-error stopped it above the" in lines[3] and lines[3].endswith("the same as the level above)")

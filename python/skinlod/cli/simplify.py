@@ -192,10 +192,14 @@ def _print_report(run, paths: Sequence[Path | str], quiet: bool, verbose: bool =
             say(f"mesh {m.mesh.name} ({kind}, {len(m.mesh.faces)} triangles): reached "
                 f"{_levels_text(m.reached)} for targets {_levels_text(m.targets)}{stalled}")
     untouched = f", {run.untouched_triangles} of them untouched" if run.untouched_triangles else ""
-    held = set(run.stopped_short)  # levels the error floors kept above their budget: said on their line
-    for i, (path, ratio, count, budget) in enumerate(zip(paths, run.ratios, run.file_triangle_counts(), run.budgets)):
-        floor = "; held above it by the error floors, see --error-floor" if i in held else ""
-        say(f"{path}: {count} triangles (ratio {ratio:g}, budget {budget + run.untouched_triangles}{untouched}{floor})")
+    held = set(run.stopped_short)  # why a level misses its budget is said on its line
+    counts = run.file_triangle_counts()
+    for i, (path, ratio, count, budget) in enumerate(zip(paths, run.ratios, counts, run.budgets)):
+        why = "; held above it by the error floors, see --error-floor" if i in held else ""
+        if i in run.error_stops:
+            same = ", the same as the level above" if i > 0 and counts[i - 1] == count else ""
+            why += f"; --max-error stopped it above the {run.error_stops[i]} asked for{same}"
+        say(f"{path}: {count} triangles (ratio {ratio:g}, budget {budget + run.untouched_triangles}{untouched}{why})")
     stalled = sum(any(m.stalled) for m in run.meshes)
     shared = f"; {stalled} stopped above their share, the others took it over" if stalled else ""
     detail = "" if verbose else " (--verbose: every note)"

@@ -83,6 +83,7 @@ class LodRun:
     normal_modes: dict[int, str] = field(default_factory=dict)  # mesh index -> the writer's normals mode
     floors: dict[int, int] = field(default_factory=dict)  # mesh index -> fewest faces its error floor allows
     stopped_short: list[int] = field(default_factory=list)  # levels the error floors kept above their budget
+    error_stops: dict[int, int] = field(default_factory=dict)  # level -> triangles asked for, where --max-error stopped it
 
     def writer_normals(self) -> dict[int, str]:
         """What :func:`skinlod.io.write_gltf` takes as ``normals``: per mesh, "faceted" for flat-shaded
