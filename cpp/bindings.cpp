@@ -133,6 +133,26 @@ WeightMode weight_mode_from(const std::string& s) {
   throw InputError("weight_mode must be 'solve', 'endpoint' or 'interpolate', not '" + s + "'");
 }
 
+// The mesh, skin and poses every core entry takes, after checking the arrays' shapes against each other.
+SkinnedMeshInput skinned_mesh_input(const CArray<double>& vertices, const CArray<std::int64_t>& faces,
+                                    const CArray<std::int64_t>& joints, const CArray<double>& weights,
+                                    const CArray<double>& poses) {
+  require_shape(vertices, "vertices", {-1, 3});
+  require_shape(faces, "faces", {-1, 3});
+  require_shape(joints, "joints", {vertices.shape(0), -1});
+  require_shape(weights, "weights", {vertices.shape(0), joints.shape(1)});
+  SkinnedMeshInput in;
+  in.vertices = vertices.data();
+  in.n_vertices = static_cast<std::size_t>(vertices.shape(0));
+  in.faces = faces.data();
+  in.n_faces = static_cast<std::size_t>(faces.shape(0));
+  in.joints = joints.data();
+  in.weights = weights.data();
+  in.influences = static_cast<int>(joints.shape(1));
+  in.poses = read_poses(poses);
+  return in;
+}
+
 py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>& faces,
                       const CArray<std::int64_t>& joints, const CArray<double>& weights,
                       const CArray<double>& poses, std::vector<std::size_t> face_targets,
@@ -151,20 +171,7 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
                       std::optional<CArray<std::uint8_t>> joint_removable, std::vector<int> level_max_joints,
                       std::optional<CArray<std::uint8_t>> level_removed_joints, const std::string& joint_removal,
                       double joint_point_weight, const std::string& joint_target) {
-  require_shape(vertices, "vertices", {-1, 3});
-  require_shape(faces, "faces", {-1, 3});
-  require_shape(joints, "joints", {vertices.shape(0), -1});
-  require_shape(weights, "weights", {vertices.shape(0), joints.shape(1)});
-
-  SkinnedMeshInput in;
-  in.vertices = vertices.data();
-  in.n_vertices = static_cast<std::size_t>(vertices.shape(0));
-  in.faces = faces.data();
-  in.n_faces = static_cast<std::size_t>(faces.shape(0));
-  in.joints = joints.data();
-  in.weights = weights.data();
-  in.influences = static_cast<int>(joints.shape(1));
-  in.poses = read_poses(poses);
+  SkinnedMeshInput in = skinned_mesh_input(vertices, faces, joints, weights, poses);
   if (corner_groups) {
     require_shape(*corner_groups, "corner_groups", {faces.shape(0), 3});
     in.corner_groups = corner_groups->data();
@@ -286,19 +293,7 @@ py::tuple resolve_weights_py(const CArray<double>& vertices, const CArray<std::i
                              const CArray<double>& poses, const CArray<std::int64_t>& joint_parents,
                              const CArray<std::uint8_t>& allowed, int max_influences, const std::string& removal,
                              double point_weight, double weight_regularization) {
-  require_shape(vertices, "vertices", {-1, 3});
-  require_shape(faces, "faces", {-1, 3});
-  require_shape(joints, "joints", {vertices.shape(0), -1});
-  require_shape(weights, "weights", {vertices.shape(0), joints.shape(1)});
-  SkinnedMeshInput in;
-  in.vertices = vertices.data();
-  in.n_vertices = static_cast<std::size_t>(vertices.shape(0));
-  in.faces = faces.data();
-  in.n_faces = static_cast<std::size_t>(faces.shape(0));
-  in.joints = joints.data();
-  in.weights = weights.data();
-  in.influences = static_cast<int>(joints.shape(1));
-  in.poses = read_poses(poses);
+  SkinnedMeshInput in = skinned_mesh_input(vertices, faces, joints, weights, poses);
   const int B = in.poses.n_bones;
   const JointReductionParams params =
       joint_params(joint_parents, std::nullopt, {}, std::nullopt, removal, point_weight, B);
