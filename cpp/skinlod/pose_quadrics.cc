@@ -9,21 +9,15 @@ namespace {
 
 // Quadric entries q00 q01 q02 q03 q11 q12 q13 q22 q23 q33: A (3x3), b = (q03, q13, q23), c = q33,
 // E(x) = x^T A x + 2 b^T x + c. Around origin o (x = o + y): b' = A o + b, c' = E(o).
-constexpr int kA[3][3] = {{0, 1, 2}, {1, 4, 5}, {2, 5, 7}};
-constexpr int kB[3] = {3, 6, 8};
-
-// Translates q (10, absolute) into the frame at o (sign +1) or back from it (sign -1).
-void translate(double* q, const double* o, double sign) {
-  double ao[3];
-  for (int r = 0; r < 3; ++r) ao[r] = q[kA[r][0]] * o[0] + q[kA[r][1]] * o[1] + q[kA[r][2]] * o[2];
-  const double oao = ao[0] * o[0] + ao[1] * o[1] + ao[2] * o[2];
-  if (sign > 0) {  // c' = o^T A o + 2 b^T o + c, then b' = A o + b
-    q[9] += oao + 2.0 * (q[3] * o[0] + q[6] * o[1] + q[8] * o[2]);
-    for (int r = 0; r < 3; ++r) q[kB[r]] += ao[r];
-  } else {  // b = b' - A o, then c = c' - 2 b'^T o + o^T A o
-    q[9] += oao - 2.0 * (q[3] * o[0] + q[6] * o[1] + q[8] * o[2]);
-    for (int r = 0; r < 3; ++r) q[kB[r]] -= ao[r];
-  }
+// into_frame rewrites q (10, absolute) about o; add_absolute_quadric does the inverse.
+void into_frame(double* q, const double* o) {
+  const double ao0 = q[0] * o[0] + q[1] * o[1] + q[2] * o[2];
+  const double ao1 = q[1] * o[0] + q[4] * o[1] + q[5] * o[2];
+  const double ao2 = q[2] * o[0] + q[5] * o[1] + q[7] * o[2];
+  q[9] += (ao0 * o[0] + ao1 * o[1] + ao2 * o[2]) + 2.0 * (q[3] * o[0] + q[6] * o[1] + q[8] * o[2]);
+  q[3] += ao0;
+  q[6] += ao1;
+  q[8] += ao2;
 }
 
 }  // namespace
@@ -34,7 +28,7 @@ void PosedState::absolute_quadric(int v, double* out) const {
 }
 
 void PosedState::add_absolute_quadric(int v, double* acc) const {
-  // translate(q, o, -1) written out per pose (the hot path: two endpoints per solve).
+  // b = b' - A o, c = c' - 2 b'^T o + o^T A o, per pose (the hot path: two endpoints per solve).
   const std::size_t base = static_cast<std::size_t>(v) * n_poses;
   const float* r = &quadrics[base * 10];
   const double* o = &posed[base * 3];
@@ -62,7 +56,7 @@ void PosedState::store_quadric(int v, const double* q) {
   double t[10];
   for (int j = 0; j < n_poses; ++j) {
     std::copy(q + 10 * j, q + 10 * j + 10, t);
-    translate(t, &posed[(base + j) * 3], 1.0);
+    into_frame(t, &posed[(base + j) * 3]);
     float* r = &quadrics[(base + j) * 10];
     for (int i = 0; i < 10; ++i) r[i] = static_cast<float>(t[i]);
   }
@@ -82,12 +76,6 @@ void PosedState::add_plane(int v, int pose, const Vec3& n, double d, double w) {
 void PosedState::scale_quadric(int v, double w) {
   float* q = &quadrics[static_cast<std::size_t>(v) * n_poses * 10];
   for (int i = 0; i < 10 * n_poses; ++i) q[i] = static_cast<float>(q[i] * w);
-}
-
-void PosedState::set_posed_points(int v, const Vec3* points, double* scratch) {
-  absolute_quadric(v, scratch);
-  for (int j = 0; j < n_poses; ++j) set_posed_point(v, j, points[j]);
-  store_quadric(v, scratch);
 }
 
 PosedState compute_posed_state(const Mesh& mesh, const std::vector<Influences>& weights,

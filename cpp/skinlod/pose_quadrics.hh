@@ -25,7 +25,7 @@ struct PoseQuadricParams {
 // the world origin, so float keeps what double keeps in absolute form (absolute float quadrics lose
 // the small costs of fine meshes to cancellation). It halves the largest array of the core: 16
 // poses of a 214k-vertex mesh are 137 MB instead of 274 MB. Callers see absolute double quadrics;
-// a vertex whose posed positions change is rebased (set_posed_points).
+// a vertex whose posed positions change is rebased (SimplifyContext::update_posed).
 struct PosedState {
   int n_poses = 0;
   std::vector<float> quadrics;  // (n_vertices, P, 10), relative to posed(v, pose)
@@ -40,14 +40,12 @@ struct PosedState {
   void add_plane(int v, int pose, const Vec3& n, double d, double w);
   // Multiplies v's quadrics by w (exact in relative form).
   void scale_quadric(int v, double w);
-  // New posed positions (P x 3) for v, its quadrics rebased onto them; scratch: P x 10.
-  void set_posed_points(int v, const Vec3* points, double* scratch);
 
   Vec3 posed_point(int v, int pose) const {
     const double* p = &posed[(static_cast<std::size_t>(v) * n_poses + pose) * 3];
     return Vec3(p[0], p[1], p[2]);
   }
-  void set_posed_point(int v, int pose, const Vec3& x) {  // only before v has a quadric (see above)
+  void set_posed_point(int v, int pose, const Vec3& x) {  // then store_quadric again (see above)
     double* p = &posed[(static_cast<std::size_t>(v) * n_poses + pose) * 3];
     p[0] = x[0];
     p[1] = x[1];

@@ -173,26 +173,27 @@ struct SimplifyContext {
 
   // Posed positions of vertex v from its current position and weights (its quadrics rebased).
   void update_posed(Mesh::VertexHandle v) {
-    const Influences& w = mesh.property(weights, v);
-    posed_scratch.resize(state.n_poses);
     rebase_scratch.resize(10 * static_cast<std::size_t>(state.n_poses));
-    for (int j = 0; j < state.n_poses; ++j) posed_scratch[j] = skin_point(poses, j, w, mesh.point(v));
-    state.set_posed_points(v.idx(), posed_scratch.data(), rebase_scratch.data());
+    state.absolute_quadric(v.idx(), rebase_scratch.data());
+    repose(v);
   }
 
   // After a collapse of `removed` into `keep` (whose position and weights are already the merged
   // vertex's): keep's quadrics become the sum of both, at keep's new posed positions.
   void absorb(Mesh::VertexHandle keep, Mesh::VertexHandle removed) {
-    const int P = state.n_poses;
-    rebase_scratch.assign(10 * static_cast<std::size_t>(P), 0.0);
+    rebase_scratch.assign(10 * static_cast<std::size_t>(state.n_poses), 0.0);
     state.add_absolute_quadric(keep.idx(), rebase_scratch.data());
     state.add_absolute_quadric(removed.idx(), rebase_scratch.data());
-    const Influences& w = mesh.property(weights, keep);
-    for (int j = 0; j < P; ++j) state.set_posed_point(keep.idx(), j, skin_point(poses, j, w, mesh.point(keep)));
-    state.store_quadric(keep.idx(), rebase_scratch.data());
+    repose(keep);
   }
-  std::vector<double> rebase_scratch;  // P x 10, for update_posed and absorb
-  std::vector<Vec3> posed_scratch;     // P
+  std::vector<double> rebase_scratch;  // P x 10: the absolute quadrics update_posed and absorb store
+
+  // v's posed positions from its position and weights, then rebase_scratch stored as its quadrics.
+  void repose(Mesh::VertexHandle v) {
+    const Influences& w = mesh.property(weights, v);
+    for (int j = 0; j < state.n_poses; ++j) state.set_posed_point(v.idx(), j, skin_point(poses, j, w, mesh.point(v)));
+    state.store_quadric(v.idx(), rebase_scratch.data());
+  }
 
   static SimplifyContext& of(Mesh& mesh) {
     OpenMesh::MPropHandleT<SimplifyContext*> h;
