@@ -12,7 +12,9 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <initializer_list>
 #include <optional>
+#include <utility>
 
 namespace py = pybind11;
 using namespace skinlod;
@@ -79,6 +81,20 @@ std::vector<char> bone_flags(const CArray<std::uint8_t>& a, py::ssize_t n_bones,
   return std::vector<char>(a.data(), a.data() + n_bones);
 }
 
+// The value of option `what` named `name`, from (name, value) pairs; else InputError listing the names
+// ("host must be 'edge' or 'openmesh', not 'x'").
+template <class T>
+T choice(const char* what, const std::string& name, std::initializer_list<std::pair<const char*, T>> options) {
+  std::string names;
+  std::size_t i = 0;
+  for (const auto& [option, value] : options) {
+    if (name == option) return value;
+    names += std::string(i == 0 ? "" : i + 1 == options.size() ? " or " : ", ") + "'" + option + "'";
+    ++i;
+  }
+  throw InputError(std::string(what) + " must be " + names + ", not '" + name + "'");
+}
+
 // The joint reduction's parameters: parents (B,), removable (B,) flags, per level a budget and
 // (L, B) flags of the bones to be gone by then.
 JointReductionParams joint_params(const std::optional<CArray<std::int64_t>>& parents,
@@ -87,15 +103,9 @@ JointReductionParams joint_params(const std::optional<CArray<std::int64_t>>& par
                                   const std::optional<CArray<std::uint8_t>>& removed, const std::string& removal,
                                   double point_weight, int n_bones, const std::string& target = "original") {
   JointReductionParams p;
-  if (target != "original" && target != "reduced")
-    throw InputError("joint_target must be 'original' or 'reduced', not '" + target + "'");
-  p.retarget = target == "reduced";
-  if (removal == "solve")
-    p.removal = JointRemoval::Solve;
-  else if (removal == "reparent")
-    p.removal = JointRemoval::Reparent;
-  else
-    throw InputError("joint_removal must be 'solve' or 'reparent', not '" + removal + "'");
+  p.retarget = choice<bool>("joint_target", target, {{"original", false}, {"reduced", true}});
+  p.removal = choice<JointRemoval>("joint_removal", removal,
+                                   {{"solve", JointRemoval::Solve}, {"reparent", JointRemoval::Reparent}});
   p.point_weight = point_weight;
   if (!parents) return p;
   require_shape(*parents, "joint_parents", {n_bones});
@@ -121,16 +131,14 @@ BonePoses read_poses(const CArray<double>& poses) {
 }
 
 Placement placement_from(const std::string& s) {
-  if (s == "optimal") return Placement::Optimal;
-  if (s == "endpoint") return Placement::Endpoint;
-  throw InputError("placement must be 'optimal' or 'endpoint', not '" + s + "'");
+  return choice<Placement>("placement", s, {{"optimal", Placement::Optimal}, {"endpoint", Placement::Endpoint}});
 }
 
 WeightMode weight_mode_from(const std::string& s) {
-  if (s == "solve") return WeightMode::Solve;
-  if (s == "endpoint") return WeightMode::Endpoint;
-  if (s == "interpolate") return WeightMode::Interpolate;
-  throw InputError("weight_mode must be 'solve', 'endpoint' or 'interpolate', not '" + s + "'");
+  return choice<WeightMode>("weight_mode", s,
+                            {{"solve", WeightMode::Solve},
+                             {"endpoint", WeightMode::Endpoint},
+                             {"interpolate", WeightMode::Interpolate}});
 }
 
 // The mesh, skin and poses every core entry takes, after checking the arrays' shapes against each other.
@@ -220,12 +228,8 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
   params.progress_interval = progress_interval;
   params.joints = joint_params(joint_parents, joint_removable, level_max_joints, level_removed_joints, joint_removal,
                                joint_point_weight, in.poses.n_bones, joint_target);
-  if (host == "edge")
-    params.host = DecimaterHost::Edge;
-  else if (host == "openmesh")
-    params.host = DecimaterHost::OpenMesh;
-  else
-    throw InputError("host must be 'edge' or 'openmesh', not '" + host + "'");
+  params.host =
+      choice<DecimaterHost>("host", host, {{"edge", DecimaterHost::Edge}, {"openmesh", DecimaterHost::OpenMesh}});
 
   // Progress runs with the GIL re-acquired; a Python exception in it (KeyboardInterrupt from
   // Ctrl-C included) cancels the run and is re-raised once the GIL is back.
