@@ -205,9 +205,9 @@ def run_lod_command(file: Path, ratios: str, source: str | None = None) -> dict:
             "stages": {k: float(v) for k, v in stages.items()}}
 
 
-def lod_summary(runs: list[dict]) -> dict:
+def lod_summary(runs: list[dict], ratios: str) -> dict:
     stage_names = sorted({k for r in runs for k in r["stages"]})
-    return {"ratios": "0.5,0.25,0.1", "seconds": statistics.median(r["seconds"] for r in runs),
+    return {"ratios": ratios, "seconds": statistics.median(r["seconds"] for r in runs),
             "peak_rss_mb": statistics.median(r["peak_rss_mb"] for r in runs),
             "runs_seconds": [round(r["seconds"], 3) for r in runs],
             "stages": {k: statistics.median(r["stages"].get(k, 0.0) for r in runs) for k in stage_names},
@@ -327,17 +327,18 @@ def main() -> int:
     if "command" in cases:
         results["command"] = command_case(repeat, args.baseline_src, args.command_files.split(","))
     if "lod" in cases:
+        ratios = "0.5,0.25,0.1"
         runs: dict[str, list[dict]] = {"current": [], **({"baseline": []} if args.baseline_src else {})}
         for _ in range(repeat):  # alternating, so that the machine's load hits both alike
-            runs["current"].append(run_lod_command(MAKEHUMAN["subdiv2"], "0.5,0.25,0.1"))
+            runs["current"].append(run_lod_command(MAKEHUMAN["subdiv2"], ratios))
             if args.baseline_src:
-                runs["baseline"].append(run_lod_command(MAKEHUMAN["subdiv2"], "0.5,0.25,0.1", args.baseline_src))
-        command = lod_summary(runs["current"])
+                runs["baseline"].append(run_lod_command(MAKEHUMAN["subdiv2"], ratios, args.baseline_src))
+        command = lod_summary(runs["current"], ratios)
         if args.baseline_src:
-            command["baseline"] = lod_summary(runs["baseline"])
+            command["baseline"] = lod_summary(runs["baseline"], ratios)
         for label, c in (("", command), (" (baseline)", command.get("baseline"))):
             if c is not None:
-                print(f"command skinlod lod subdiv2 --ratios 0.5,0.25,0.1{label}: {c['seconds']:.2f} s, "
+                print(f"command skinlod lod subdiv2 --ratios {ratios}{label}: {c['seconds']:.2f} s, "
                       f"peak {c['peak_rss_mb']:.0f} MB (stages {', '.join(f'{k} {v:.2f}' for k, v in c['stages'].items())}; "
                       f"read + write {c['read_plus_write']:.2f} s)", flush=True)
         results["lod"] = command

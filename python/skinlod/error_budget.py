@@ -77,6 +77,7 @@ def simplify_within_error(asset: Asset, levels: Sequence[float | int], max_error
         return cache[j]
 
     chosen, notes, stops = [], [], {}
+    counts = run.file_triangle_counts()
     for i, budget in enumerate(from_ratio):
         want = ladder.index(budget)
         if want == 0 or error(want) <= max_error:
@@ -87,9 +88,9 @@ def simplify_within_error(asset: Asset, levels: Sequence[float | int], max_error
             mid = (lo + hi) // 2
             lo, hi = (mid, hi) if error(mid) <= max_error else (lo, mid)
         chosen.append(lo)
-        stops[i] = run.file_triangle_counts()[want]
-        notes.append(f"level {i}: stopped at {run.file_triangle_counts()[lo]} triangles instead of "
-                     f"{run.file_triangle_counts()[want]} (--max-error {max_error:g} %: {error(want):.3g} % there, "
+        stops[i] = counts[want]
+        notes.append(f"level {i}: stopped at {counts[lo]} triangles instead of "
+                     f"{counts[want]} (--max-error {max_error:g} %: {error(want):.3g} % there, "
                      f"{error(lo):.3g} % here)")
     chosen = [int(j) for j in np.maximum.accumulate(chosen)]  # levels never grow
     picked = _pick(run, chosen)
