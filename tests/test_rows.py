@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skinlod.rows import row_groups, row_keys, unique_rows
+from skinlod.rows import first_use_numbering, row_groups, row_keys, unique_rows
 
 
 def test_unique_rows_matches_numpy_including_the_inverse():
@@ -54,8 +54,6 @@ def test_row_groups_is_the_partition_of_row_keys():
 
 @pytest.mark.parametrize("span", [7, 5000, 10**12])
 def test_first_use_numbering_is_unique_then_first_use_order(span):
-    from skinlod.rows import first_use_numbering
-
     labels = np.random.default_rng(span % 97).integers(0, 3000, 20000) * (span // 3000 + 1) - 11
     _, first, inverse = np.unique(labels, return_index=True, return_inverse=True)
     order = np.argsort(first, kind="stable")
