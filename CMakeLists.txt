@@ -33,6 +33,7 @@ add_library(skinlod_core STATIC
   cpp/skinlod/simplify.cc
   cpp/skinlod/stock_decimate.cc
   cpp/skinlod/closest_point.cc
+  cpp/skinlod/worker_pool.cc
 )
 target_include_directories(skinlod_core PUBLIC cpp)
 find_package(Threads REQUIRED)

@@ -423,6 +423,9 @@ PYBIND11_MODULE(_core, m) {
   m.def("stock_decimate", &stock_decimate_py, py::arg("vertices"), py::arg("faces"), py::arg("target_faces"),
         "OpenMesh DecimaterT + ModQuadricT on the rest mesh (benchmark reference).");
   m.attr("MAX_BONES_PER_SOLVE") = kMaxBones;
+  m.def("set_threads", &set_default_threads, py::arg("n"),
+        "Threads of every later simplify() in this process (0: every hardware thread, the default).");
+  m.def("threads", &default_threads, "Threads a simplify() uses now.");
   m.def("closest_points", &closest_points_py, py::arg("vertices"), py::arg("faces"), py::arg("queries"),
         "Exact closest points on the triangle mesh (AABB tree): returns (sq_dist (q,), face (q,), barycentric (q, 3)).");
 }

@@ -11,12 +11,16 @@
 //     reaches the top of the heap (its cost rarely falls: the merged quadrics only grow, so the old
 //     cost is close to a lower bound). Edges re-dirtied by several collapses before they come up
 //     are solved once instead of once per collapse.
+//   - optionally ranks ahead: the cheapest few entries that must be ranked again (the one the loop
+//     is about to rank left out) are handed to RankAhead, which ranks them in the background
+//     (skinlod solves them on its worker threads) while this loop ranks and checks the top one;
+//     the work is waited for before the next collapse or before the loop reaches one of them.
 #pragma once
 
 #include <OpenMesh/Tools/Decimater/BaseDecimaterT.hh>
 
+#include <algorithm>
 #include <functional>
-#include <queue>
 #include <vector>
 
 namespace skinlod {
@@ -30,6 +34,22 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
   using EdgeHandle = typename MeshT::EdgeHandle;
 
   explicit EdgeDecimaterT(MeshT& mesh) : Base(mesh) {}
+
+  // Ranks edges ahead of their turn. A cost must depend on the edge's own state only (what the
+  // priority module checks again when it ranks the edge), so ranking ahead changes when the work
+  // is done, not the result. Between begin() and end() this loop only reads the mesh, ranks other
+  // edges and asks the legality modules; end() comes before any change and any use of them.
+  struct RankAhead {
+    virtual ~RankAhead() = default;
+    virtual bool needs_rank(EdgeHandle e) = 0;              // ranking e now would (likely) do work
+    virtual void begin(const std::vector<int>& edges) = 0;  // starts that work for these (distinct) edges
+    virtual void end() = 0;                                 // waits for it
+  };
+  // `batch`: the most edges per call (the cheapest first); null turns ranking ahead off.
+  void set_rank_ahead(RankAhead* ahead, std::size_t batch) {
+    ahead_ = ahead;
+    batch_size_ = batch;
+  }
 
   // Registers a module (OpenMesh's add) and remembers it, to split priority from legality.
   template <class M>
@@ -49,22 +69,34 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
     MeshT& mesh = Base::mesh();
     if (!started_ && !(started_ = start())) return 0;
     rebuild_heap();
+    // Work ranked ahead must end before the state it reads goes away, also when a module throws.
+    struct EndAhead {
+      EdgeDecimaterT& d;
+      ~EndAhead() {
+        try {
+          d.end_ahead();
+        } catch (...) {  // the exception already propagating is the one to report
+        }
+      }
+    } end_ahead_on_exit{*this};
     const std::size_t before = n_collapses_;
     while (n_faces_ > target_faces && !heap_.empty()) {
-      const Entry top = heap_.top();
-      heap_.pop();
+      const Entry top = heap_.front();
+      pop();
       const EdgeHandle e(top.edge);
       if (mesh.status(e).deleted() || top.version != version_[top.edge]) continue;
+      if (ranking_ahead_ && std::find(batch_.begin(), batch_.end(), top.edge) != batch_.end()) end_ahead();
+      if (ahead_ != nullptr && !ranking_ahead_) rank_ahead(top.edge);
       // A change next to the edge that did not re-push it (a wedge leaving the fan of a vertex
       // opposite a collapsed edge) leaves its entry stale: re-ranked here (a cache hit otherwise).
       const float now = priority_->collapse_priority(CollapseInfo(mesh, mesh.halfedge_handle(e, 0)));
       last_priority_[top.edge] = now;
       if (now != top.priority) {
         // Still the cheapest (the same order as if it had been re-pushed): no heap round trip.
-        const bool still_first = now >= 0.0f && (heap_.empty() || !(Entry{now, top.edge, 0} > heap_.top()));
+        const bool still_first = now >= 0.0f && (heap_.empty() || !(Entry{now, top.edge, 0} > heap_.front()));
         if (!still_first) {
           if (now >= 0.0f)
-            heap_.push({now, top.edge, top.version});
+            push_entry({now, top.edge, top.version});
           else
             parked_[top.edge] = 1;
           continue;
@@ -75,6 +107,7 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
         parked_[top.edge] = 1;
         continue;
       }
+      end_ahead();
       CollapseInfo ci(mesh, heh);
       const std::size_t removed = (ci.fl.is_valid() ? 1 : 0) + (ci.fr.is_valid() ? 1 : 0);
       Base::preprocess_collapse(ci);
@@ -83,8 +116,11 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
       n_faces_ -= removed;
       ++n_collapses_;
       requeue_around(ci.v1, top.priority);
+      // The next top is left to the loop, the rest is ranked while it pops and checks that one.
+      if (ahead_ != nullptr && !heap_.empty()) rank_ahead(heap_.front().edge);
       if (!Base::notify_observer(n_collapses_)) break;
     }
+    end_ahead();
     return n_collapses_ - before;
   }
 
@@ -118,8 +154,53 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
     return true;
   }
 
+  // The heap: a binary min-heap in a vector (std::push_heap / pop_heap, as std::priority_queue),
+  // so that rank_ahead can read the entries below the top without popping them.
+  void push_entry(const Entry& x) {
+    heap_.push_back(x);
+    std::push_heap(heap_.begin(), heap_.end(), std::greater<Entry>());
+  }
+  void pop() {
+    std::pop_heap(heap_.begin(), heap_.end(), std::greater<Entry>());
+    heap_.pop_back();
+  }
+
+  // Starts ranking the cheapest entries of the heap that need ranking (`first` left to the loop),
+  // up to batch_size_ edges, reading at most 2 x batch_size_ entries (best first,
+  // down the heap's tree; outdated ones are passed over, as the loop would skip them). The heap
+  // is not changed.
+  void rank_ahead(int first) {
+    MeshT& mesh = Base::mesh();
+    batch_.clear();
+    frontier_.clear();
+    if (!heap_.empty()) frontier_.push_back(0);
+    for (std::size_t read = 0; batch_.size() < batch_size_ && read < 2 * batch_size_ && !frontier_.empty(); ++read) {
+      // The cheapest entry on the frontier; its children join it (they cost at least as much).
+      std::size_t best = 0;
+      for (std::size_t k = 1; k < frontier_.size(); ++k)
+        if (heap_[frontier_[best]] > heap_[frontier_[k]]) best = k;
+      const std::size_t at = frontier_[best];
+      frontier_[best] = frontier_.back();
+      frontier_.pop_back();
+      for (const std::size_t child : {2 * at + 1, 2 * at + 2})
+        if (child < heap_.size()) frontier_.push_back(child);
+      const Entry& x = heap_[at];
+      const EdgeHandle e(x.edge);
+      if (mesh.status(e).deleted() || x.version != version_[x.edge]) continue;
+      if (x.edge != first && ahead_->needs_rank(e)) batch_.push_back(x.edge);
+    }
+    if (batch_.empty()) return;
+    ahead_->begin(batch_);
+    ranking_ahead_ = true;
+  }
+  void end_ahead() {
+    if (!ranking_ahead_) return;
+    ranking_ahead_ = false;
+    ahead_->end();
+  }
+
   void rebuild_heap() {
-    heap_ = decltype(heap_)();
+    heap_.clear();
     MeshT& mesh = Base::mesh();
     for (const auto e : mesh.edges()) {
       if (mesh.status(e).deleted()) continue;
@@ -135,7 +216,7 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
     const float p = priority_->collapse_priority(ci);
     last_priority_[e.idx()] = p;
     if (p >= 0.0f)
-      heap_.push({p, e.idx(), v});
+      push_entry({p, e.idx(), v});
     else
       parked_[e.idx()] = 1;
   }
@@ -146,7 +227,7 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
     const unsigned v = ++version_[e.idx()];
     parked_[e.idx()] = 0;
     const float last = last_priority_[e.idx()];
-    heap_.push({last >= floor ? last : floor, e.idx(), v});
+    push_entry({last >= floor ? last : floor, e.idx(), v});
   }
 
   // Picks a direction OpenMesh accepts topologically (the merged vertex is the same either way),
@@ -182,10 +263,15 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
   std::vector<Module*> modules_;
   Module* priority_ = nullptr;
   std::vector<Module*> legality_;
-  std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> heap_;
+  std::vector<Entry> heap_;
   std::vector<unsigned> version_;
   std::vector<char> parked_;
   std::vector<float> last_priority_;  // the cost of each edge when last ranked (negative: illegal)
+  RankAhead* ahead_ = nullptr;
+  std::size_t batch_size_ = 0;
+  std::vector<int> batch_;  // scratch of rank_ahead
+  std::vector<std::size_t> frontier_;
+  bool ranking_ahead_ = false;
   std::size_t n_faces_ = 0;
   std::size_t n_collapses_ = 0;
   bool started_ = false;

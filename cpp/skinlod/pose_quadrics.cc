@@ -80,7 +80,7 @@ void PosedState::scale_quadric(int v, double w) {
 
 PosedState compute_posed_state(const Mesh& mesh, const std::vector<Influences>& weights,
                                const BonePoses& poses, const PoseQuadricParams& params,
-                               const std::vector<char>* seam_edges) {
+                               const std::vector<char>* seam_edges, WorkerPool* pool) {
   PosedState state;
   const int P = poses.n_poses;
   const std::size_t nv = mesh.n_vertices();
@@ -88,12 +88,18 @@ PosedState compute_posed_state(const Mesh& mesh, const std::vector<Influences>& 
   state.quadrics.assign(nv * P * 10, 0.0f);
   state.posed.assign(nv * P * 3, 0.0);
 
-  for (const auto vh : mesh.vertices()) {
-    const Vec3& p = mesh.point(vh);
-    for (int j = 0; j < P; ++j) state.set_posed_point(vh.idx(), j, skin_point(poses, j, weights[vh.idx()], p));
-  }
-
-  for (int j = 0; j < P; ++j) {
+  // Vertices in blocks, then the planes pose by pose: a pose's sums are its own (float sums in the
+  // same face order on any thread count).
+  constexpr int kBlock = 4096;
+  const int blocks = static_cast<int>((nv + kBlock - 1) / kBlock);
+  auto pose_vertices = [&](int, int block) {
+    const std::size_t end = std::min(nv, static_cast<std::size_t>(block + 1) * kBlock);
+    for (std::size_t v = static_cast<std::size_t>(block) * kBlock; v < end; ++v) {
+      const Vec3& p = mesh.point(Mesh::VertexHandle(static_cast<int>(v)));
+      for (int j = 0; j < P; ++j) state.set_posed_point(static_cast<int>(v), j, skin_point(poses, j, weights[v], p));
+    }
+  };
+  auto add_pose_planes = [&](int, int j) {
     for (const auto fh : mesh.faces()) {
       int idx[3];
       int c = 0;
@@ -139,6 +145,18 @@ PosedState compute_posed_state(const Mesh& mesh, const std::vector<Influences>& 
         add_edge_plane(h0, h0, params.seam_weight);
         add_edge_plane(h0, mesh.halfedge_handle(eh, 1), params.seam_weight);
       }
+  };
+  if (pool != nullptr) {
+    pool->run(blocks, pose_vertices);
+    // Each thread a run of consecutive poses: a vertex's P quadrics are adjacent in memory, and
+    // threads on neighbouring poses would write the same cache lines face after face.
+    const int runs = std::min(P, pool->size());
+    pool->run(runs, [&](int, int r) {
+      for (int j = r * P / runs; j < (r + 1) * P / runs; ++j) add_pose_planes(0, j);
+    });
+  } else {
+    for (int b = 0; b < blocks; ++b) pose_vertices(0, b);
+    for (int j = 0; j < P; ++j) add_pose_planes(0, j);
   }
   return state;
 }

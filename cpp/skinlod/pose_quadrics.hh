@@ -3,6 +3,7 @@
 #pragma once
 
 #include "skinlod/types.hh"
+#include "skinlod/worker_pool.hh"
 
 #include <vector>
 
@@ -54,9 +55,10 @@ struct PosedState {
 };
 
 // `weights` is indexed by vertex index of `mesh`. `seam_edges` (per edge index, may be null): the
-// inner edges that get seam planes (open borders always get border planes).
+// inner edges that get seam planes (open borders always get border planes). `pool` (may be null):
+// threads to share the poses among; the result is the same on any number.
 PosedState compute_posed_state(const Mesh& mesh, const std::vector<Influences>& weights,
                                const BonePoses& poses, const PoseQuadricParams& params,
-                               const std::vector<char>* seam_edges = nullptr);
+                               const std::vector<char>* seam_edges = nullptr, WorkerPool* pool = nullptr);
 
 }  // namespace skinlod

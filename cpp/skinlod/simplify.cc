@@ -12,11 +12,10 @@
 #include <OpenMesh/Tools/Decimater/Observer.hh>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
-#include <exception>
 #include <optional>
-#include <system_error>
 #include <thread>
 
 namespace skinlod {
@@ -103,39 +102,34 @@ void build_attribute_quadrics(const SkinnedMeshInput& input, const BuiltMesh& bu
 
 }  // namespace
 
-void SimplifyContext::prefill_candidates(int threads) {
-  const int n_edges = static_cast<int>(mesh.n_edges());
-  threads = std::max(1, std::min(threads, n_edges / 1000 + 1));
-  std::vector<std::exception_ptr> errors(threads);
-  std::vector<std::size_t> thread_rounds(threads, 0);
-  auto work = [&](int t) {
-    try {
-      VertexFitter local(poses, fit_params);
-      std::vector<double> scratch;
-      for (int e = t; e < n_edges; e += threads) {
-        const auto h = mesh.halfedge_handle(Mesh::EdgeHandle(e), 0);
-        const SeamRule rule = rule_of(h);
-        solve(candidates[e], h, rule, local, scratch);
-        thread_rounds[t] += candidates[e].fit.rounds;
-      }
-    } catch (...) {
-      errors[t] = std::current_exception();
-    }
-  };
-  std::vector<std::thread> pool;
-  int started = 1;
-  try {
-    for (; started < threads; ++started) pool.emplace_back(work, started);
-  } catch (const std::system_error&) {
-    // No more threads to be had: this thread does the remaining shares itself.
-  }
-  work(0);
-  for (int t = started; t < threads; ++t) work(t);
-  for (auto& th : pool) th.join();
-  for (auto& e : errors)
-    if (e) std::rethrow_exception(e);
-  solves += n_edges;
-  for (std::size_t r : thread_rounds) rounds += r;
+void SimplifyContext::start_pool(int threads) {
+  pool = std::make_unique<WorkerPool>(threads);
+  worker_fitters.clear();
+  worker_fitters.reserve(pool->size() - 1);
+  for (int t = 1; t < pool->size(); ++t) worker_fitters.emplace_back(poses, fit_params);
+  worker_scratch.assign(pool->size() - 1, {});
+}
+
+void SimplifyContext::begin_solve_ahead(std::vector<int> edges) {
+  solving_ahead = std::move(edges);
+  pool->start(static_cast<int>(solving_ahead.size()), [this](int t, int i) {
+    const int e = solving_ahead[i];
+    const auto h = mesh.halfedge_handle(Mesh::EdgeHandle(e), 0);
+    solve(candidates[e], h, rule_of(h), t == 0 ? fitter : worker_fitters[t - 1], t == 0 ? merged_quadric : worker_scratch[t - 1]);
+  });
+}
+
+void SimplifyContext::end_solve_ahead() {
+  pool->finish();
+  solves += solving_ahead.size();
+  for (const int e : solving_ahead) rounds += candidates[e].fit.rounds;
+  solving_ahead.clear();
+}
+
+void SimplifyContext::prefill_candidates() {
+  std::vector<int> all(mesh.n_edges());
+  for (std::size_t e = 0; e < all.size(); ++e) all[e] = static_cast<int>(e);
+  solve_ahead(all);
 }
 
 namespace {
@@ -152,12 +146,27 @@ void reduce_joints(JointReducer& joints, std::size_t level, SimplifyContext& con
   report.seconds_joints += report.joint_levels.back().seconds;
 }
 
+// EdgeDecimaterT's ranking ahead by the context's solves on its threads.
+struct SolveAhead : EdgeDecimaterT<Mesh>::RankAhead {
+  explicit SolveAhead(SimplifyContext& context) : context(context) {}
+  bool needs_rank(Mesh::EdgeHandle e) override { return !context.is_current(e); }
+  void begin(const std::vector<int>& edges) override { context.begin_solve_ahead(edges); }
+  void end() override { context.end_solve_ahead(); }
+  SimplifyContext& context;
+};
+
 // The two hosts differ only in how a run to a face count is asked for.
 struct EdgeHost {
-  explicit EdgeHost(Mesh& mesh) : decimater(mesh) {}
+  EdgeHost(Mesh& mesh, SimplifyContext& context) : decimater(mesh), ahead(context) {
+    // A few solves per thread and call: enough to share, few enough that a collapse rarely
+    // changes an edge solved ahead before it comes up (bench/speed.py).
+    if (context.pool_size() > 1) decimater.set_rank_ahead(&ahead, kSolvesPerThread * context.pool_size());
+  }
   std::size_t run_to(std::size_t target) { return decimater.decimate_to_faces(target); }
   std::size_t faces() const { return decimater.n_faces(); }
+  static constexpr std::size_t kSolvesPerThread = 4;
   EdgeDecimaterT<Mesh> decimater;
+  SolveAhead ahead;
 };
 
 // OpenMesh's own DecimaterT: the halfedge-collapse host. Kept selectable to show why skinlod does
@@ -304,6 +313,20 @@ std::vector<Level> decimate_levels(Host& host, Mesh& mesh, const BuiltMesh& buil
 
 }  // namespace
 
+namespace {
+std::atomic<int> g_default_threads{0};
+}  // namespace
+
+void set_default_threads(int n) {
+  if (n < 0) throw InputError("threads must be 0 (every hardware thread) or more");
+  g_default_threads.store(n);
+}
+
+int default_threads() {
+  const int n = g_default_threads.load();
+  return n > 0 ? n : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+}
+
 std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size_t> face_targets,
                             const SimplifyParams& params, const ProgressCallback& progress,
                             SimplifyReport* report_out) {
@@ -321,6 +344,9 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
   if (mesh.n_faces() == 0) throw InputError("the mesh has no usable (non-degenerate) face");
 
   SimplifyContext context(mesh, poses, params.fit);
+  const int threads = params.threads > 0 ? params.threads : default_threads();
+  // Small meshes stay on one thread: their solves take less than starting one.
+  context.start_pool(std::max(1, std::min(threads, static_cast<int>(mesh.n_edges() / 1000) + 1)));
   context.seams.init(mesh, built, input.faces, input.corner_groups, params.keep_borders);
   context.seams.set_locked(mesh, built, input.locked);
   if (input.wall_groups != nullptr && input.corner_groups != nullptr) {
@@ -342,7 +368,8 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
   for (const auto vh : mesh.vertices())
     weights[vh.idx()] = read_influences(input, built.source_vertex[vh.idx()], poses.n_bones);
   context.state = compute_posed_state(mesh, weights, poses, params.quadrics,
-                                      context.seams.tracks_corners() && context.seams.active() ? &seam_edges : nullptr);
+                                      context.seams.tracks_corners() && context.seams.active() ? &seam_edges : nullptr,
+                                      context.pool.get());
   if (input.corner_attributes != nullptr && input.n_attributes > 0) {
     if (!context.seams.tracks_corners())
       throw InputError("corner_attributes need corner_groups (the wedges the values belong to)");
@@ -407,13 +434,12 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
       for (const auto vh : mesh.vertices()) reduced[vh.idx()] = mesh.property(context.weights, vh);
       context.state = compute_posed_state(mesh, reduced, poses, params.quadrics,
                                           context.seams.tracks_corners() && context.seams.active() ? &seam_edges
-                                                                                                    : nullptr);
+                                                                                                    : nullptr,
+                                          context.pool.get());
       if (input.vertex_importance != nullptr) scale_quadrics_by_importance();
     }
   }
-  const int threads = params.threads > 0 ? params.threads
-                                         : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
-  context.prefill_candidates(threads);
+  context.prefill_candidates();
   OpenMesh::MPropHandleT<SimplifyContext*> context_handle;
   mesh.add_property(context_handle, SimplifyContext::kPropertyName);
   mesh.property(context_handle) = &context;
@@ -426,7 +452,7 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
     levels = decimate_levels(host, mesh, built, context, input.n_vertices, face_targets, params, progress, report,
                              joints ? &*joints : nullptr);
   } else {
-    EdgeHost host(mesh);
+    EdgeHost host(mesh, context);
     levels = decimate_levels(host, mesh, built, context, input.n_vertices, face_targets, params, progress, report,
                              joints ? &*joints : nullptr);
   }

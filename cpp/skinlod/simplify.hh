@@ -35,7 +35,7 @@ struct SimplifyParams {
   double min_quality = 0.1;
   int max_valence = 12;
   int progress_interval = 2000;  // collapses between progress callbacks
-  int threads = 0;               // for the first solve of every edge; 0 = all hardware threads
+  int threads = 0;               // for the solves and the pose quadrics; 0 = default_threads()
   DecimaterHost host = DecimaterHost::Edge;
   // Bone LOD (inactive by default): each level's joints, applied before the level's collapses so
   // that they see the reduced skeleton; levels aligned with the face targets in decreasing order.
@@ -123,6 +123,12 @@ Influences read_influences(const SkinnedMeshInput& in, std::size_t row, int n_bo
 // Called every params.progress_interval collapses with (collapses done, collapses expected);
 // returning false cancels the run (the levels reached so far are returned).
 using ProgressCallback = std::function<bool(std::size_t, std::size_t)>;
+
+// Threads of a simplify() whose params.threads is 0: n >= 1, or 0 for every hardware thread (the
+// default). Process-wide, for hosts that run several simplifications side by side (batch workers).
+// The levels do not depend on it.
+void set_default_threads(int n);
+int default_threads();  // the number in effect (0 resolved to the hardware's)
 
 // face_targets: the levels wanted, any order; each is reached (or as close as the legality checks
 // allow) by ONE greedy run, and returned in decreasing face count.

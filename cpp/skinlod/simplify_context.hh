@@ -8,9 +8,11 @@
 #include "skinlod/seams.hh"
 #include "skinlod/types.hh"
 #include "skinlod/vertex_fit.hh"
+#include "skinlod/worker_pool.hh"
 
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -57,17 +59,51 @@ struct SimplifyContext {
   const CollapseCandidate& candidate(Mesh::EdgeHandle e) {
     CollapseCandidate& c = candidates[e.idx()];
     const auto h = mesh.halfedge_handle(e, 0);
-    const int a = mesh.from_vertex_handle(h).idx();
-    const int b = mesh.to_vertex_handle(h).idx();
-    const bool same = (c.a == a && c.b == b) || (c.a == b && c.b == a);
     // The seam rule depends on the neighbourhood, so it is checked on every use.
     const SeamRule rule = rule_of(h);
-    if (c.solved_at != 0 && same && changed_at[a] <= c.solved_at && changed_at[b] <= c.solved_at && c.rule == rule)
-      return c;
+    if (holds(c, h, rule)) return c;
     solve(c, h, rule, fitter, merged_quadric);
     ++solves;
     rounds += c.fit.rounds;
     return c;
+  }
+
+  // Whether edge e's cached candidate was solved for its endpoints as they are (candidate() would
+  // not solve it unless its seam rule changed, which is rare and costs more to check).
+  bool is_current(Mesh::EdgeHandle e) const {
+    const CollapseCandidate& c = candidates[e.idx()];
+    const auto h = mesh.halfedge_handle(e, 0);
+    const int a = mesh.from_vertex_handle(h).idx();
+    const int b = mesh.to_vertex_handle(h).idx();
+    const bool same = (c.a == a && c.b == b) || (c.a == b && c.b == a);
+    return c.solved_at != 0 && same && changed_at[a] <= c.solved_at && changed_at[b] <= c.solved_at;
+  }
+
+  // Solves the candidates of `edges` (distinct) on the pool's threads. A candidate is a function
+  // of its edge's state alone, so solving it before candidate() asks gives the same numbers.
+  void solve_ahead(std::vector<int> edges) {
+    begin_solve_ahead(std::move(edges));
+    end_solve_ahead();
+  }
+  // The same in two halves: begin hands the edges to the worker threads and returns; end joins in
+  // and waits. In between the caller may read the mesh and solve other edges (candidate()), but
+  // must not change the mesh or use these edges' candidates.
+  void begin_solve_ahead(std::vector<int> edges);
+  void end_solve_ahead();
+  std::vector<int> solving_ahead;  // the edges between begin and end
+
+  // Threads for the solves (prefill_candidates, solve_ahead) and compute_posed_state: the pool, and per worker thread its
+  // own fitter and scratch (thread 0, the caller, uses `fitter` and `merged_quadric`).
+  void start_pool(int threads);
+  int pool_size() const { return pool ? pool->size() : 1; }
+  std::unique_ptr<WorkerPool> pool;
+  std::vector<VertexFitter> worker_fitters;
+  std::vector<std::vector<double>> worker_scratch;
+
+  // c holds for the edge of h (from a to b) under `rule`: solved for these endpoints, neither
+  // changed since, and the same seam rule.
+  bool holds(const CollapseCandidate& c, Mesh::HalfedgeHandle h, const SeamRule& rule) const {
+    return is_current(mesh.edge_handle(h)) && c.rule == rule;
   }
 
   // The seam rule of the edge of halfedge h: the seams' (locks included), and the walls' when priced.
@@ -79,9 +115,9 @@ struct SimplifyContext {
   // The state the decimater relaxes when the rules stall: the walls when priced, else the seams.
   SeamState& strict_seams() { return priced ? walls : seams; }
 
-  // Solves every edge's candidate before decimation starts, on `threads` threads: the first
+  // Solves every edge's candidate before decimation starts, on the pool's threads: the first
   // ranking of all edges is a third of the work, and its solves are independent.
-  void prefill_candidates(int threads);
+  void prefill_candidates();
 
   // An illegal rule is not solved: the candidate costs infinity (and the seam guard refuses it).
   // h: a halfedge of the edge, from a to b.

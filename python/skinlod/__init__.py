@@ -17,6 +17,8 @@ _LAZY = {
     "SimplifyResult": "skinlod.api",
     "Level": "skinlod.api",
     "SkinlodError": "skinlod.errors",
+    "set_threads": "skinlod.threads",
+    "get_threads": "skinlod.threads",
     "InputError": "skinlod.errors",
 }
 

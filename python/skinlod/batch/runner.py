@@ -10,6 +10,7 @@ and run again ends with exactly the files of an uninterrupted run.
 from __future__ import annotations
 
 import fcntl
+import os
 import shutil
 import time
 from dataclasses import dataclass, field
@@ -154,6 +155,10 @@ def run_batch(sources: list[str | Path], outdir: Path, *, config: BatchConfig | 
         # Largest first (by bytes, a proxy for work): the last asset to start is a small one, so the
         # workers finish together instead of one waiting on a big file at the end.
         todo.sort(key=lambda t: (-_size(t["source"]), t["relative"]))
+        # The core's threads per asset: a Ray task holds one CPU, local workers share the machine's.
+        threads = 1 if use_ray else max(1, (os.cpu_count() or 1) // max(1, jobs))
+        for task in todo:
+            task["threads"] = threads
         if todo:
             if use_ray:
                 run_ray(todo, on_record, ray_address, retries, cpus=jobs if jobs > 1 else None, function=function)

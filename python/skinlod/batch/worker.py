@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from skinlod.errors import InputError, SkinlodError
+from skinlod.threads import set_threads
 
 from .levels import make_lods, output_names  # noqa: F401 (output_names: the runner)
 
@@ -63,6 +64,7 @@ def process_asset(task: dict[str, Any]) -> dict[str, Any]:
                               "input_hash": task["input_hash"], "settings_hash": task["settings_hash"],
                               "settings": task["settings"], "outputs": [], "levels": [], "error": None,
                               "notes": [], "worker": os.getpid()}
+    set_threads(task.get("threads"))
     outdir = Path(task["outdir"])
     staging = outdir / STAGING / uuid.uuid4().hex
     try:
