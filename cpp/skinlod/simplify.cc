@@ -110,13 +110,15 @@ void SimplifyContext::start_pool(int threads) {
   worker_scratch.assign(pool->size() - 1, {});
 }
 
+void SimplifyContext::solve_on(int thread, int e) {
+  const auto h = mesh.halfedge_handle(Mesh::EdgeHandle(e), 0);
+  solve(candidates[e], h, rule_of(h), thread == 0 ? fitter : worker_fitters[thread - 1],
+        thread == 0 ? merged_quadric : worker_scratch[thread - 1]);
+}
+
 void SimplifyContext::begin_solve_ahead(std::vector<int> edges) {
   solving_ahead = std::move(edges);
-  pool->start(static_cast<int>(solving_ahead.size()), [this](int t, int i) {
-    const int e = solving_ahead[i];
-    const auto h = mesh.halfedge_handle(Mesh::EdgeHandle(e), 0);
-    solve(candidates[e], h, rule_of(h), t == 0 ? fitter : worker_fitters[t - 1], t == 0 ? merged_quadric : worker_scratch[t - 1]);
-  });
+  pool->start(static_cast<int>(solving_ahead.size()), [this](int t, int i) { solve_on(t, solving_ahead[i]); });
 }
 
 void SimplifyContext::end_solve_ahead() {
@@ -127,9 +129,10 @@ void SimplifyContext::end_solve_ahead() {
 }
 
 void SimplifyContext::prefill_candidates() {
-  std::vector<int> all(mesh.n_edges());
-  for (std::size_t e = 0; e < all.size(); ++e) all[e] = static_cast<int>(e);
-  solve_ahead(all);
+  const int n = static_cast<int>(mesh.n_edges());
+  pool->run(n, [this](int t, int e) { solve_on(t, e); });
+  solves += n;
+  for (const CollapseCandidate& c : candidates) rounds += c.fit.rounds;
 }
 
 namespace {

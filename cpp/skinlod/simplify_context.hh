@@ -79,15 +79,11 @@ struct SimplifyContext {
     return c.solved_at != 0 && same && changed_at[a] <= c.solved_at && changed_at[b] <= c.solved_at;
   }
 
-  // Solves the candidates of `edges` (distinct) on the pool's threads. A candidate is a function
-  // of its edge's state alone, so solving it before candidate() asks gives the same numbers.
-  void solve_ahead(std::vector<int> edges) {
-    begin_solve_ahead(std::move(edges));
-    end_solve_ahead();
-  }
-  // The same in two halves: begin hands the edges to the worker threads and returns; end joins in
-  // and waits. In between the caller may read the mesh and solve other edges (candidate()), but
-  // must not change the mesh or use these edges' candidates.
+  // Solving the candidates of `edges` (distinct) on the pool's threads: begin hands them to the
+  // worker threads and returns; end joins in and waits. In between the caller may read the mesh and
+  // solve other edges (candidate()), but must not change the mesh or use these edges' candidates.
+  // A candidate is a function of its edge's state alone, so solving it before candidate() asks
+  // gives the same numbers.
   void begin_solve_ahead(std::vector<int> edges);
   void end_solve_ahead();
   std::vector<int> solving_ahead;  // the edges between begin and end
@@ -96,6 +92,7 @@ struct SimplifyContext {
   // own fitter and scratch (thread 0, the caller, uses `fitter` and `merged_quadric`).
   void start_pool(int threads);
   int pool_size() const { return pool ? pool->size() : 1; }
+  void solve_on(int thread, int e);  // edge e's candidate on pool thread `thread`'s fitter
   std::unique_ptr<WorkerPool> pool;
   std::vector<VertexFitter> worker_fitters;
   std::vector<std::vector<double>> worker_scratch;
