@@ -34,6 +34,8 @@ def test_faceting_is_the_angle_of_corner_normals_to_their_face():
     ("khronos/CesiumMan.glb", "Cesium_Man", "smooth"),
     ("rocketbox/Male_Adult_08.glb", "Mesh", "creased"),
     ("khronos/Fox.glb", "fox1", "none"),
+    # One normal per vertex, 2.9 degrees from its faces' on average (the faces are small): smooth.
+    ("makehuman/derived/MakeHuman_default_body_subdiv2.glb", "makehuman_body", "smooth"),
 ])
 def test_normal_style_of_real_files(relative, mesh_name, style):
     asset = read_gltf(data_file(relative))

@@ -5,7 +5,8 @@
     faceting(vertices, faces, corner_normals)   # mean angle (degrees) of each corner normal to its own face's
 
 The pipeline reads the style to choose its default (skinlod.pipeline): a FACETED mesh (flat shading:
-every corner normal is its face's normal, e.g. RobotExpressive, mean 0.0-2.4 degrees) is written with
+its vertices split by face and every corner normal its face's normal, e.g. RobotExpressive, mean
+0.0-2.4 degrees; one normal per vertex is smooth however close it lies to the faces') is written with
 face normals on every level; a CREASED mesh (some vertex has several normals: hard edges, split
 normals) keeps those creases as seams and recomputes smooth normals between them; a SMOOTH one (one
 normal per vertex) and one without normals get recomputed smooth normals.
@@ -73,8 +74,11 @@ def normal_style(mesh: SkinnedMesh) -> str:
     normals = mesh.wedge_attributes.get("NORMAL")
     if normals is None or not np.isfinite(normals[mesh.face_wedges]).all():
         return "none"
-    if faceting(mesh.vertices, mesh.faces, normals[mesh.face_wedges]) <= FACETED_DEG:
-        return "faceted"
     length = np.linalg.norm(normals, axis=1, keepdims=True)
     unit = normals / np.where(length > 0, length, 1.0)
-    return "creased" if _creased(mesh, unit) else "smooth"
+    # One normal per vertex is interpolated across its faces: smooth shading, however close to the
+    # face normals it lies (a dense mesh's are: MakeHuman subdiv2 measures 2.9 degrees). Flat
+    # shading needs every vertex split into its faces' normals.
+    if not _creased(mesh, unit):
+        return "smooth"
+    return "faceted" if faceting(mesh.vertices, mesh.faces, normals[mesh.face_wedges]) <= FACETED_DEG else "creased"
