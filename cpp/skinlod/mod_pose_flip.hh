@@ -85,9 +85,11 @@ class ModPoseFlipT : public OpenMesh::Decimater::ModBaseT<MeshT> {
         for (const int j : checked_poses_) {
           for (int i = 0; i < 3; ++i) x[i] = c.state.posed_point(idx[i], j);
           // Likewise a face that the pose folds over: its posed normal is turned away from where
-          // the bone carries its rest normal. Its orientation in this pose says nothing.
-          if (skip_folded_ && folded(x, rest_normal, c.poses.matrix(j, frame_bone))) continue;
-          if (flips(x, moved, posed_new_[j], min_area2)) return float(Base::ILLEGAL_COLLAPSE);
+          // the bone carries its rest normal. Its orientation in this pose says nothing. (Asked
+          // only of a face that would flip: most do not.)
+          if (flips(x, moved, posed_new_[j], min_area2) &&
+              !(skip_folded_ && folded(x, rest_normal, c.poses.matrix(j, frame_bone))))
+            return float(Base::ILLEGAL_COLLAPSE);
         }
       }
     }
