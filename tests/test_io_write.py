@@ -379,6 +379,25 @@ def test_angle_weighted_normals_reproduce_the_exporters(tmp_path):
     assert np.degrees(np.arccos(np.clip(min(cosines), -1, 1))) < 1.0
 
 
+@pytest.mark.parametrize("relative", ["rocketbox/Male_Adult_08.glb", "khronos/CesiumMan.glb"])
+def test_recomputed_normals_through_wedges_are_the_same_bits(relative):
+    """Grouping the corners through their wedges (the writer's fast path) gives the same normals as
+    grouping them by (vertex, source normal); a wedge at two vertices falls back to the latter."""
+    mesh = read_gltf(data_file(relative)).meshes[0]  # Male_Adult_08: creased, so hard edges matter
+    wedges = mesh.face_wedges.ravel()
+    stored = mesh.wedge_attributes["NORMAL"][wedges]
+    plain = recomputed_normals(mesh.vertices, mesh.faces, stored)
+    assert recomputed_normals(mesh.vertices, mesh.faces, stored, corner_wedges=wedges).tobytes() == plain.tobytes()
+    # A level whose corners reuse one wedge at two vertices (a merged vertex's neighbour's wedge).
+    faces = mesh.faces.copy()
+    shared = wedges.copy()
+    shared[3] = shared[0]
+    stored_shared = mesh.wedge_attributes["NORMAL"][shared]
+    assert faces.ravel()[3] != faces.ravel()[0]
+    np.testing.assert_array_equal(recomputed_normals(mesh.vertices, faces, stored_shared, corner_wedges=shared),
+                                  recomputed_normals(mesh.vertices, faces, stored_shared))
+
+
 def test_back_to_back_faces_do_not_cancel():
     """A double-sided card: two faces on the same corners, opposite windings, one source normal."""
     vertices = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], dtype=np.float64)

@@ -11,12 +11,13 @@ import numpy as np
 from skinlod.rows import row_groups
 
 def recomputed_normals(vertices: np.ndarray, faces: np.ndarray, corner_source_normals: np.ndarray,
-                       weighting: str = "area") -> np.ndarray:
+                       weighting: str = "area", corner_wedges: np.ndarray | None = None) -> np.ndarray:
     """Corner normals (m*3, 3) averaged over the faces around each vertex, smoothed only among corners
     whose source normals were equal (so hard edges stay hard), each face oriented like its corner's
     source normal. ``corner_source_normals`` (m*3,3) may hold NaN rows (no source normal: the face's
     winding decides). ``weighting``: "area" (face area) or "angle" (the corner's angle: independent of
-    how polygons were triangulated; what COLLADA2GLTF and Blender use)."""
+    how polygons were triangulated; what COLLADA2GLTF and Blender use). ``corner_wedges`` (m*3,) int,
+    optional: the source wedge each corner's normal was read from; the same result, sooner."""
     a, b, c = (vertices[faces[:, i]] for i in range(3))
     face_normals = np.cross(b - a, c - a)  # length = twice the area
     if weighting == "angle":
@@ -30,10 +31,7 @@ def recomputed_normals(vertices: np.ndarray, faces: np.ndarray, corner_source_no
         corner_face_normals = np.repeat(unit, 3, axis=0) * corner_weight[:, None]
     else:
         corner_face_normals = np.repeat(face_normals, 3, axis=0)
-    corner_vertex = faces.ravel().astype(np.float64)
-    # Corners grouped by (vertex, source normal); only the partition matters (sums per group run in
-    # corner order whatever the labels).
-    group = row_groups(np.column_stack([corner_vertex, np.nan_to_num(corner_source_normals + 0.0, nan=9.0)]))
+    group = _smoothing_groups(faces.ravel(), corner_source_normals, corner_wedges)
     # A face wound against its corner's source normal (back-to-back double-sided cards, flipped authoring)
     # counts with that normal's orientation, so such contributions do not cancel or flip the result.
     against = np.sum(corner_face_normals * np.nan_to_num(corner_source_normals), axis=1) < 0
@@ -47,6 +45,30 @@ def recomputed_normals(vertices: np.ndarray, faces: np.ndarray, corner_source_no
     fallback = np.where(np.isfinite(corner_source_normals), corner_source_normals, 0.0)
     fallback[~np.any(fallback != 0, axis=1)] = (0.0, 0.0, 1.0)
     return np.where(usable[:, None], normal / np.where(length > 0, length, 1.0), fallback)
+
+
+def _smoothing_groups(corner_vertex: np.ndarray, corner_source_normals: np.ndarray,
+                      corner_wedges: np.ndarray | None) -> np.ndarray:
+    """(m*3,) labels of the corners grouped by (vertex, source normal); only the partition matters
+    (the sums per group run in corner order whatever the labels)."""
+    def by_rows(vertex, normals):
+        return row_groups(np.column_stack([vertex.astype(np.float64), np.nan_to_num(normals + 0.0, nan=9.0)]))
+
+    wedges = None if corner_wedges is None else np.asarray(corner_wedges, dtype=np.int64)
+    if wedges is not None and len(wedges) and wedges.min() >= 0:
+        # Corners of one wedge share its normal, and a wedge sits at one vertex (checked: a level's
+        # corners could take wedges of a vertex merged elsewhere): group the wedges, a few times
+        # fewer rows than corners.
+        vertex_of = np.full(int(wedges.max()) + 1, -1, dtype=np.int64)
+        vertex_of[wedges] = corner_vertex  # repeated wedges: any of their corners' (checked next)
+        if np.array_equal(vertex_of[wedges], corner_vertex):
+            some_corner = np.full(len(vertex_of), -1, dtype=np.int64)
+            some_corner[wedges] = np.arange(len(wedges))  # any: a wedge's corners share its normal
+            used = np.flatnonzero(some_corner >= 0)
+            label = np.zeros(len(vertex_of), dtype=np.int64)
+            label[used] = by_rows(vertex_of[used], corner_source_normals[some_corner[used]])
+            return label[wedges]
+    return by_rows(corner_vertex, corner_source_normals)
 
 
 def face_corner_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:

@@ -296,7 +296,8 @@ def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
         source_normals = mesh.wedge_attributes.get("NORMAL")
         corner_source = source_normals[face_wedges.ravel()][:, :3] if source_normals is not None \
             else np.full((faces.size, 3), np.nan)
-        corner_normals = recomputed_normals(vertices, faces, corner_source, normal_weighting)
+        corner_normals = recomputed_normals(vertices, faces, corner_source, normal_weighting,
+                                            corner_wedges=face_wedges.ravel() if source_normals is not None else None)
     # TANGENT with recomputed normals: rebuilt from them and the normal texture's UVs, else dropped.
     tangent_uv: dict[int, str | None] = {}
     if recompute:
