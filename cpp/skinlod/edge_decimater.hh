@@ -166,9 +166,8 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
   }
 
   // Starts ranking the cheapest entries of the heap that need ranking (`first` left to the loop),
-  // up to batch_size_ edges, reading at most 2 x batch_size_ entries (best first,
-  // down the heap's tree; outdated ones are passed over, as the loop would skip them). The heap
-  // is not changed.
+  // up to batch_size_ edges, reading at most 2 x batch_size_ entries (best first, down the heap's
+  // tree; outdated ones are passed over, as the loop would skip them). The heap is not changed.
   void rank_ahead(int first) {
     MeshT& mesh = Base::mesh();
     batch_.clear();

@@ -99,7 +99,7 @@ PosedState compute_posed_state(const Mesh& mesh, const std::vector<Influences>& 
       for (int j = 0; j < P; ++j) state.set_posed_point(static_cast<int>(v), j, skin_point(poses, j, weights[v], p));
     }
   };
-  auto add_pose_planes = [&](int, int j) {
+  auto add_pose_planes = [&](int j) {
     for (const auto fh : mesh.faces()) {
       int idx[3];
       int c = 0;
@@ -146,18 +146,15 @@ PosedState compute_posed_state(const Mesh& mesh, const std::vector<Influences>& 
         add_edge_plane(h0, mesh.halfedge_handle(eh, 1), params.seam_weight);
       }
   };
-  if (pool != nullptr) {
-    pool->run(blocks, pose_vertices);
-    // Each thread a run of consecutive poses: a vertex's P quadrics are adjacent in memory, and
-    // threads on neighbouring poses would write the same cache lines face after face.
-    const int runs = std::min(P, pool->size());
-    pool->run(runs, [&](int, int r) {
-      for (int j = r * P / runs; j < (r + 1) * P / runs; ++j) add_pose_planes(0, j);
-    });
-  } else {
-    for (int b = 0; b < blocks; ++b) pose_vertices(0, b);
-    for (int j = 0; j < P; ++j) add_pose_planes(0, j);
-  }
+  WorkerPool caller_only(1);  // no pool given: the same loops on this thread
+  WorkerPool& threads = pool != nullptr ? *pool : caller_only;
+  threads.run(blocks, pose_vertices);
+  // Each thread a run of consecutive poses: a vertex's P quadrics are adjacent in memory, and
+  // threads on neighbouring poses would write the same cache lines face after face.
+  const int runs = std::min(P, threads.size());
+  threads.run(runs, [&](int, int r) {
+    for (int j = r * P / runs; j < (r + 1) * P / runs; ++j) add_pose_planes(j);
+  });
   return state;
 }
 

@@ -24,6 +24,8 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+std::atomic<int> g_default_threads{0};  // set_default_threads(); 0: every hardware thread
+
 double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
@@ -314,10 +316,6 @@ std::vector<Level> decimate_levels(Host& host, Mesh& mesh, const BuiltMesh& buil
   return levels;
 }
 
-}  // namespace
-
-namespace {
-std::atomic<int> g_default_threads{0};
 }  // namespace
 
 void set_default_threads(int n) {

@@ -61,7 +61,7 @@ struct SimplifyContext {
     const auto h = mesh.halfedge_handle(e, 0);
     // The seam rule depends on the neighbourhood, so it is checked on every use.
     const SeamRule rule = rule_of(h);
-    if (holds(c, h, rule)) return c;
+    if (is_current(e) && c.rule == rule) return c;
     solve(c, h, rule, fitter, merged_quadric);
     ++solves;
     rounds += c.fit.rounds;
@@ -88,20 +88,15 @@ struct SimplifyContext {
   void end_solve_ahead();
   std::vector<int> solving_ahead;  // the edges between begin and end
 
-  // Threads for the solves (prefill_candidates, solve_ahead) and compute_posed_state: the pool, and per worker thread its
-  // own fitter and scratch (thread 0, the caller, uses `fitter` and `merged_quadric`).
+  // Threads for the solves (prefill_candidates, begin_solve_ahead) and compute_posed_state: the
+  // pool, and per worker thread its own fitter and scratch (thread 0, the caller, uses `fitter` and
+  // `merged_quadric`).
   void start_pool(int threads);
   int pool_size() const { return pool ? pool->size() : 1; }
   void solve_on(int thread, int e);  // edge e's candidate on pool thread `thread`'s fitter
   std::unique_ptr<WorkerPool> pool;
   std::vector<VertexFitter> worker_fitters;
   std::vector<std::vector<double>> worker_scratch;
-
-  // c holds for the edge of h (from a to b) under `rule`: solved for these endpoints, neither
-  // changed since, and the same seam rule.
-  bool holds(const CollapseCandidate& c, Mesh::HalfedgeHandle h, const SeamRule& rule) const {
-    return is_current(mesh.edge_handle(h)) && c.rule == rule;
-  }
 
   // The seam rule of the edge of halfedge h: the seams' (locks included), and the walls' when priced.
   SeamRule rule_of(Mesh::HalfedgeHandle h) const {

@@ -1,7 +1,8 @@
 """Connected components of a graph given as an edge list, vectorised (no per-edge Python loop).
 
-Used for UV charts: faces joined across edges whose corners share their wedges. On a 428k-face mesh a
-Python union-find spent 5 s there; this takes a few array passes.
+Used for UV charts (faces joined across edges whose corners share their wedges) and for the sectors
+of the attribute interpolation (skinlod.pipeline.surface). On a 428k-face mesh a Python union-find
+spent 5 s on the charts; this takes a few array passes.
 """
 from __future__ import annotations
 

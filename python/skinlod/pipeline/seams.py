@@ -11,8 +11,8 @@ from typing import Sequence
 import numpy as np
 
 from skinlod.api import Level
-from skinlod.io import SkinnedMesh
 from skinlod.components import connected_components
+from skinlod.io import SkinnedMesh
 from skinlod.rows import unique_rows
 
 # Wedge attributes that do not make seams by default: the writer recomputes normals (and rebuilds

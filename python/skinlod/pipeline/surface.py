@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from skinlod import _core
+from skinlod.components import connected_components
 from skinlod.io import SkinnedMesh
 from skinlod.rows import unique_rows
 
@@ -125,24 +126,6 @@ def interpolate_corner_attributes(mesh: SkinnedMesh, vertices: np.ndarray, faces
     return corner_attributes, corner_morph
 
 
-def _components(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Connected-component label (the smallest member) of n nodes joined by the edges (a, b)."""
-    label = np.arange(n)
-    while True:
-        low = np.minimum(label[a], label[b])
-        new = label.copy()
-        for ends in (a, b, label[a], label[b]):
-            np.minimum.at(new, ends, low)
-        while True:
-            jumped = new[new]
-            if np.array_equal(jumped, new):
-                break
-            new = jumped
-        if np.array_equal(new, label):
-            return label
-        label = new
-
-
 def _sector_closest(mesh: SkinnedMesh, tri: np.ndarray, points: np.ndarray, key_rows: np.ndarray,
                     charts: np.ndarray, groups: np.ndarray, corner_out: np.ndarray):
     """Per key (output vertex, chart, group): the closest point among the input faces of its sector
@@ -173,7 +156,7 @@ def _sector_closest(mesh: SkinnedMesh, tri: np.ndarray, points: np.ndarray, key_
         same = in_v[selected[pa]] == in_v[selected[pb]]
         a_parts.append(node_in[pa[same]])
         b_parts.append(node_in[pb[same]])
-    label = _components(len(nodes), np.concatenate(a_parts), np.concatenate(b_parts))
+    label = connected_components(len(nodes), np.stack([np.concatenate(a_parts), np.concatenate(b_parts)], axis=1))
     # (sector, input face) pairs, grown by one ring of faces across edges that are not seams (so never
     # onto the other side of a seam), then each key's candidates.
     pairs = unique_rows(np.stack([label[node_in], selected // 3], axis=1))
