@@ -436,10 +436,13 @@ def test_unsimplified_round_trip_rebuilds_the_input_tangents(tube_asset, tmp_pat
     UVs on a full-detail round trip they come back (also on both seams and the mirrored island).
     Normals angle-weighted, as the CLI writes them: area weights tilt the border rows' normals by
     2.5 degrees (a border vertex has two triangles of one quad and one of the other), and the rebuilt
-    tangents, orthogonal to them, tilt alike."""
+    tangents, orthogonal to them, tilt alike. (The UVs are given as corner values, the same as the
+    wedges', so that the writer treats the level as a new one: the mesh itself keeps its own frames.)"""
     mesh = tube_asset.meshes[0]
     out = tmp_path / "round.glb"
-    report = write_gltf(tube_asset, out, {0: mesh.geometry()}, normal_weighting="angle")
+    level = mesh.geometry()
+    level.corner_attributes = {"TEXCOORD_0": mesh.wedge_attributes["TEXCOORD_0"][mesh.face_wedges]}
+    report = write_gltf(tube_asset, out, {0: level}, normal_weighting="angle")
     assert any("rebuilt TANGENT" in line for line in report)
     assert_valid_gltf(out)
     again = read_gltf(out).meshes[0]

@@ -215,8 +215,9 @@ def test_replace_compacts_the_buffer(tmp_path):
     asset = read_gltf(path)
     mesh = asset.meshes[0]
     full, half = tmp_path / "full.glb", tmp_path / "half.glb"
-    write_gltf(asset, full, {0: mesh.geometry()})
-    write_gltf(asset, half, {0: half_geometry(mesh)})
+    # Copied normals on both: a recomputed level would drop the chain's TANGENT (no normal texture).
+    write_gltf(asset, full, {0: mesh.geometry()}, normals="copy")
+    write_gltf(asset, half, {0: half_geometry(mesh)}, normals="copy")
     assert_valid_gltf(half)
     doc_full, doc_half = read_gltf(full).gltf, read_gltf(half).gltf
     # The old geometry is gone: no accessor of the original vertex count is left (except none needed).
@@ -414,13 +415,31 @@ def test_tangents_dropped_with_recomputed_normals_and_kept_when_copied(tmp_path)
     asset = read_gltf(skinned_chain(tmp_path / "chain.glb"))
     mesh = asset.meshes[0]
     recomputed, copied = tmp_path / "r.glb", tmp_path / "c.glb"
-    report = write_gltf(asset, recomputed, {0: mesh.geometry()}, normals="recompute")
+    report = write_gltf(asset, recomputed, {0: half_geometry(mesh)}, normals="recompute")
     assert any("dropped TANGENT" in line and "recomputed" in line for line in report)
     assert "TANGENT" not in read_gltf(recomputed).gltf["meshes"][0]["primitives"][0]["attributes"]
     write_gltf(asset, copied, {0: mesh.geometry()}, normals="copy")
     again = read_gltf(copied).meshes[0]
     np.testing.assert_array_equal(again.wedge_attributes["TANGENT"], np.tile([1.0, 0, 0, 1], (len(again.wedge_vertex), 1)))
     assert_valid_gltf(copied)
+
+
+def test_an_unsimplified_level_keeps_its_authored_normals_and_tangents(tmp_path):
+    asset = read_gltf(skinned_chain(tmp_path / "chain.glb"))
+    mesh = asset.meshes[0]
+    out = tmp_path / "lod0.glb"
+    report = write_gltf(asset, out, {0: mesh.geometry()}, normals="recompute")
+    assert not any("TANGENT" in line for line in report)
+    again = read_gltf(out).meshes[0]
+    for name in ("NORMAL", "TANGENT"):
+        np.testing.assert_array_equal(again.wedge_attributes[name][again.face_wedges],
+                                      mesh.wedge_attributes[name][mesh.face_wedges])
+    # One vertex moved: no longer the mesh itself, so normals are recomputed (and the tangent dropped).
+    moved = mesh.geometry()
+    moved.vertices = moved.vertices.copy()
+    moved.vertices[0] += 0.01
+    write_gltf(asset, out, {0: moved}, normals="recompute")
+    assert "TANGENT" not in read_gltf(out).gltf["meshes"][0]["primitives"][0]["attributes"]
 
 
 def test_morph_targets_follow_their_wedges(tmp_path):

@@ -54,6 +54,7 @@ normals (--normals auto): a flat-shaded mesh (every corner normal its face's) st
 level, written with face normals; where a vertex has several normals (hard edges, split normals) those
 creases are kept; elsewhere normals are recomputed smooth. --normals smooth recomputes smooth normals
 everywhere (keeping only --crease-angle edges), --normals copy copies each corner's source normal.
+LOD0, the input mesh itself, keeps its authored normals and tangents in every mode.
 
 error floor: in a file of several meshes, none is simplified past a rest-pose Hausdorff distance of
 --error-floor % (default 10) of its own bounding-box diagonal, nor past 5 % of its area turned over

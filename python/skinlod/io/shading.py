@@ -21,12 +21,13 @@ def recomputed_normals(vertices: np.ndarray, faces: np.ndarray, corner_source_no
     a, b, c = (vertices[faces[:, i]] for i in range(3))
     face_normals = np.cross(b - a, c - a)  # length = twice the area
     if weighting == "angle":
-        unit = face_normals / np.maximum(np.linalg.norm(face_normals, axis=1, keepdims=True), 1e-300)
-        corners = np.stack([a, b, c], axis=1)
-        to_next = np.roll(corners, -1, axis=1) - corners
-        to_prev = np.roll(corners, 1, axis=1) - corners
-        cosine = np.sum(to_next * to_prev, axis=2) / np.maximum(
-            np.linalg.norm(to_next, axis=2) * np.linalg.norm(to_prev, axis=2), 1e-300)
+        unit = face_normals / np.maximum(np.sqrt(_dot(face_normals, face_normals))[:, None], 1e-300)
+        # Corner k's edges: to the next corner and (negated) the edge arriving from the previous one.
+        edges = (b - a, c - b, a - c)
+        lengths = [np.sqrt(_dot(e, e)) for e in edges]
+        cosine = np.empty((len(faces), 3))
+        for k in range(3):
+            cosine[:, k] = -_dot(edges[k], edges[k - 1]) / np.maximum(lengths[k] * lengths[k - 1], 1e-300)
         corner_weight = np.arccos(np.clip(cosine, -1.0, 1.0)).ravel()
         corner_face_normals = np.repeat(unit, 3, axis=0) * corner_weight[:, None]
     else:
@@ -34,17 +35,28 @@ def recomputed_normals(vertices: np.ndarray, faces: np.ndarray, corner_source_no
     group = _smoothing_groups(faces.ravel(), corner_source_normals, corner_wedges)
     # A face wound against its corner's source normal (back-to-back double-sided cards, flipped authoring)
     # counts with that normal's orientation, so such contributions do not cancel or flip the result.
-    against = np.sum(corner_face_normals * np.nan_to_num(corner_source_normals), axis=1) < 0
+    against = _dot(corner_face_normals, np.nan_to_num(corner_source_normals)) < 0
     corner_face_normals[against] *= -1
+    # Sums, lengths and unit normals per group (a few times fewer rows than corners), then per corner.
     sums = np.stack([np.bincount(group, weights=corner_face_normals[:, i]) for i in range(3)], axis=1)
-    magnitude = np.bincount(group, weights=np.linalg.norm(corner_face_normals, axis=1))
-    normal = sums[group]
-    length = np.linalg.norm(normal, axis=1, keepdims=True)
+    magnitude = np.bincount(group, weights=np.sqrt(_dot(corner_face_normals, corner_face_normals)))
+    length = np.sqrt(_dot(sums, sums))
     # Cancelled or degenerate (zero-area) neighbourhoods keep the source normal, else +z.
-    usable = (length[:, 0] > 1e-9 * magnitude[group]) & (length[:, 0] > 0)
-    fallback = np.where(np.isfinite(corner_source_normals), corner_source_normals, 0.0)
-    fallback[~np.any(fallback != 0, axis=1)] = (0.0, 0.0, 1.0)
-    return np.where(usable[:, None], normal / np.where(length > 0, length, 1.0), fallback)
+    usable = (length > 1e-9 * magnitude) & (length > 0)
+    group_normal = sums / np.where(length > 0, length, 1.0)[:, None]
+    out = group_normal[group]
+    lost = np.flatnonzero(~usable[group])
+    if lost.size:
+        fallback = corner_source_normals[lost]
+        fallback = np.where(np.isfinite(fallback), fallback, 0.0)
+        fallback[~np.any(fallback != 0, axis=1)] = (0.0, 0.0, 1.0)
+        out[lost] = fallback
+    return out
+
+
+def _dot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Row-wise dot products of (n, 3) arrays, summed left to right (as ``np.sum(x * y, axis=1)``)."""
+    return x[:, 0] * y[:, 0] + x[:, 1] * y[:, 1] + x[:, 2] * y[:, 2]
 
 
 def _smoothing_groups(corner_vertex: np.ndarray, corner_source_normals: np.ndarray,

@@ -61,7 +61,8 @@ def write_gltf(asset: Asset, out_path: str | Path,
     convention, see :func:`rebuilt_tangents`, or dropped when the primitive has no such UVs) or
     "faceted" (every corner takes its own face's normal: flat shading stays flat; tangents as with
     "recompute") or "copy" (from the source wedges), or a dict mesh index -> one of those (meshes not
-    in it: "recompute"); ``normal_weighting`` "area" or "angle" for recomputed normals (angle
+    in it: "recompute"); "recompute" copies them on a level that is the mesh itself (its vertices,
+    faces and wedges, nothing overridden: a chain's LOD0), where the authored normals are exact; ``normal_weighting`` "area" or "angle" for recomputed normals (angle
     reproduces COLLADA2GLTF / Blender normals, see :func:`recomputed_normals`). ``animations=False``
     leaves the clips out (and the data only they used): for the coarser levels of an engine that drives
     every LOD with one skeleton's clips. Returns the report lines (repairs of the input start with
@@ -224,6 +225,14 @@ def _checked_geometry(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
         face_wedges.astype(np.int64), overrides, morph_overrides
 
 
+def _is_source_surface(mesh: SkinnedMesh, vertices: np.ndarray, faces: np.ndarray, face_wedges: np.ndarray,
+                       overrides: dict, morph_overrides: list | None) -> bool:
+    """Whether a level is the mesh itself: the same vertices, faces and corner wedges, nothing overridden."""
+    return not overrides and morph_overrides is None and faces.shape == mesh.faces.shape \
+        and vertices.shape == mesh.vertices.shape and np.array_equal(faces, mesh.faces) \
+        and np.array_equal(face_wedges, mesh.face_wedges) and np.array_equal(vertices, mesh.vertices)
+
+
 def _checked_corner_values(mesh: SkinnedMesh, geometry: MeshGeometry, m: int, where: str
                            ) -> tuple[dict[str, np.ndarray], list[dict[str, np.ndarray]] | None]:
     """The geometry's per-corner attribute overrides as float64 (m,3,c) arrays, checked against the mesh."""
@@ -288,6 +297,8 @@ def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
         _checked_geometry(asset, mesh, geometry, level)
     source_prims = builder.doc["meshes"][mesh.mesh_index]["primitives"]
     wedge_count = len(mesh.wedge_vertex)
+    if normals == "recompute" and _is_source_surface(mesh, vertices, faces, face_wedges, overrides, morph_overrides):
+        normals = "copy"  # an unsimplified level (a chain's LOD0): its authored normals and tangents are exact
     recompute = normals in ("recompute", "faceted") and any("NORMAL" in a for a in mesh.primitive_attributes.values())
     corner_normals = None
     if recompute and normals == "faceted":
@@ -305,16 +316,14 @@ def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
             if "TANGENT" in attrs:
                 uv_name = _normal_texcoord(builder.doc, source_prims[prim_index])
                 tangent_uv[prim_index] = uv_name if uv_name in attrs else None
-    if level == 0 and tangent_uv:
-        rebuilt = sorted(p for p, uv in tangent_uv.items() if uv)
-        dropped = sorted(p for p, uv in tangent_uv.items() if not uv)
-        if rebuilt:
-            report.append(f"mesh {mesh.name!r}: rebuilt TANGENT of primitive(s) {rebuilt} from the recomputed "
-                          "normals and UVs (MikkTSpace convention)")
-        if dropped:
-            report.append(f"mesh {mesh.name!r}: dropped TANGENT of primitive(s) {dropped} (normals were recomputed, "
-                          "so the stored tangent frames no longer match, and the primitive has no UVs to rebuild "
-                          "them from; renderers derive tangents, e.g. MikkTSpace)")
+    rebuilt = sorted(p for p, uv in tangent_uv.items() if uv)
+    dropped = sorted(p for p, uv in tangent_uv.items() if not uv)
+    lines = ([f"mesh {mesh.name!r}: rebuilt TANGENT of primitive(s) {rebuilt} from the recomputed normals and "
+              "UVs (MikkTSpace convention)"] if rebuilt else []) + \
+        ([f"mesh {mesh.name!r}: dropped TANGENT of primitive(s) {dropped} (normals were recomputed, so the stored "
+          "tangent frames no longer match, and the primitive has no UVs to rebuild them from; renderers derive "
+          "tangents, e.g. MikkTSpace)"] if dropped else [])
+    report.extend(line for line in lines if line not in report)  # once per mesh, whichever level first
     weight_columns = encode_skin_sets(joints, weights, weights_type, asset.skeletons[mesh.skin_index].bone_count) \
         if mesh.is_skinned else []
     filled_missing = 0
