@@ -3,7 +3,9 @@
 // leaves v1 in place: after a collapse it re-ranks only the one-ring of the removed vertex and it
 // checks the binary (legality) modules only when an entry is ranked, so with a moving v1 entries
 // of v1's other neighbours keep stale legality and can flip triangles. This one
-//   - keeps one heap entry per edge (the optimal-placement cost is symmetric),
+//   - keeps one heap entry per edge (the optimal-placement cost is symmetric) in an indexed heap,
+//     whose key is updated in place (a heap of pushed copies, each outdated copy popped and passed
+//     over, popped three entries for every one it used),
 //   - checks legality when an edge is popped (lazily), and parks an illegal edge until a
 //     collapse touches its neighbourhood,
 //   - after each collapse marks every edge of the merged vertex stale and un-parks the edges of
@@ -14,7 +16,9 @@
 //   - optionally ranks ahead: the cheapest few entries that must be ranked again (the one the loop
 //     is about to rank left out) are handed to RankAhead, which ranks them in the background
 //     (skinlod solves them on its worker threads) while this loop ranks and checks the top one;
-//     the work is waited for before the next collapse or before the loop reaches one of them.
+//     the work is waited for before the loop reaches one of them; before the next collapse the
+//     edges not begun are dropped (ranked when they come up, or by a later batch) and only the
+//     ones under way are waited for, so the collapse does not wait for solves it may undo.
 #pragma once
 
 #include <OpenMesh/Tools/Decimater/BaseDecimaterT.hh>
@@ -44,6 +48,7 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
     virtual bool needs_rank(EdgeHandle e) = 0;              // ranking e now would (likely) do work
     virtual void begin(const std::vector<int>& edges) = 0;  // starts that work for these (distinct) edges
     virtual void end() = 0;                                 // waits for it
+    virtual void drop() = 0;  // drops the work not begun (those edges stay unranked), waits for the rest
   };
   // `batch`: the most edges per call (the cheapest first); null turns ranking ahead off.
   void set_rank_ahead(RankAhead* ahead, std::size_t batch) {
@@ -74,40 +79,41 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
       EdgeDecimaterT& d;
       ~EndAhead() {
         try {
-          d.end_ahead();
+          d.end_ahead(/*drop_unbegun=*/true);
         } catch (...) {  // the exception already propagating is the one to report
         }
       }
     } end_ahead_on_exit{*this};
     const std::size_t before = n_collapses_;
     while (n_faces_ > target_faces && !heap_.empty()) {
-      const Entry top = heap_.front();
+      const int top = heap_.front().edge;
+      const float key = heap_.front().key;
       pop();
-      const EdgeHandle e(top.edge);
-      if (mesh.status(e).deleted() || top.version != version_[top.edge]) continue;
-      if (ranking_ahead_ && std::find(batch_.begin(), batch_.end(), top.edge) != batch_.end()) end_ahead();
-      if (ahead_ != nullptr && !ranking_ahead_) rank_ahead(top.edge);
+      const EdgeHandle e(top);
+      if (mesh.status(e).deleted()) continue;
+      if (ranking_ahead_ && std::find(batch_.begin(), batch_.end(), top) != batch_.end()) end_ahead();
+      if (ahead_ != nullptr && !ranking_ahead_) rank_ahead(top);
       // A change next to the edge that did not re-push it (a wedge leaving the fan of a vertex
       // opposite a collapsed edge) leaves its entry stale: re-ranked here (a cache hit otherwise).
       const float now = priority_->collapse_priority(CollapseInfo(mesh, mesh.halfedge_handle(e, 0)));
-      last_priority_[top.edge] = now;
-      if (now != top.priority) {
+      last_priority_[top] = now;
+      if (now != key) {
         // Still the cheapest (the same order as if it had been re-pushed): no heap round trip.
-        const bool still_first = now >= 0.0f && (heap_.empty() || !(Entry{now, top.edge, 0} > heap_.front()));
+        const bool still_first = now >= 0.0f && (heap_.empty() || !precedes(heap_.front(), {now, top}));
         if (!still_first) {
           if (now >= 0.0f)
-            push_entry({now, top.edge, top.version});
+            set_key(top, now);
           else
-            parked_[top.edge] = 1;
+            parked_[top] = 1;
           continue;
         }
       }
       const auto heh = legal_direction(e);
       if (!heh.is_valid()) {
-        parked_[top.edge] = 1;
+        parked_[top] = 1;
         continue;
       }
-      end_ahead();
+      end_ahead(/*drop_unbegun=*/true);
       CollapseInfo ci(mesh, heh);
       const std::size_t removed = (ci.fl.is_valid() ? 1 : 0) + (ci.fr.is_valid() ? 1 : 0);
       Base::preprocess_collapse(ci);
@@ -115,7 +121,7 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
       Base::postprocess_collapse(ci);
       n_faces_ -= removed;
       ++n_collapses_;
-      requeue_around(ci.v1, top.priority);
+      requeue_around(ci.v1, key);
       // The next top is left to the loop, the rest is ranked while it pops and checks that one.
       if (ahead_ != nullptr && !heap_.empty()) rank_ahead(heap_.front().edge);
       if (!Base::notify_observer(n_collapses_)) break;
@@ -125,14 +131,6 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
   }
 
  private:
-  struct Entry {
-    float priority;
-    int edge;
-    unsigned version;
-    bool operator>(const Entry& o) const {
-      return priority > o.priority || (priority == o.priority && edge > o.edge);
-    }
-  };
 
   bool start() {
     if (!Base::initialize()) return false;
@@ -148,26 +146,76 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
     MeshT& mesh = Base::mesh();
     n_faces_ = 0;
     for (const auto fh : mesh.faces()) n_faces_ += !mesh.status(fh).deleted();
-    version_.assign(mesh.n_edges(), 0);
+    heap_position_.assign(mesh.n_edges(), -1);
     parked_.assign(mesh.n_edges(), 0);
     last_priority_.assign(mesh.n_edges(), -1.0f);
     return true;
   }
 
-  // The heap: a binary min-heap in a vector (std::push_heap / pop_heap, as std::priority_queue),
-  // so that rank_ahead can read the entries below the top without popping them.
-  void push_entry(const Entry& x) {
-    heap_.push_back(x);
-    std::push_heap(heap_.begin(), heap_.end(), std::greater<Entry>());
+  // The heap: a binary min-heap of (key, edge) in a vector, ordered by key then edge index (the
+  // tie rule that keeps the order the same on every run), with each edge's place in it, so that a
+  // key is changed in place and rank_ahead can read the entries below the top without popping them.
+  struct Node {
+    float key;
+    int edge;
+  };
+  static bool precedes(const Node& a, const Node& b) {
+    return a.key < b.key || (a.key == b.key && a.edge < b.edge);
+  }
+  void place(std::size_t at, const Node& node) {
+    heap_[at] = node;
+    heap_position_[node.edge] = static_cast<int>(at);
+  }
+  void sift_up(std::size_t at) {
+    const Node node = heap_[at];
+    while (at > 0) {
+      const std::size_t parent = (at - 1) / 2;
+      if (!precedes(node, heap_[parent])) break;
+      place(at, heap_[parent]);
+      at = parent;
+    }
+    place(at, node);
+  }
+  void sift_down(std::size_t at) {
+    const Node node = heap_[at];
+    const std::size_t n = heap_.size();
+    for (;;) {
+      std::size_t child = 2 * at + 1;
+      if (child >= n) break;
+      if (child + 1 < n && precedes(heap_[child + 1], heap_[child])) ++child;
+      if (!precedes(heap_[child], node)) break;
+      place(at, heap_[child]);
+      at = child;
+    }
+    place(at, node);
+  }
+  // Puts the edge in the heap with this key, or moves it there if it is in already.
+  void set_key(int edge, float key) {
+    const int at = heap_position_[edge];
+    if (at < 0) {
+      heap_.push_back({key, edge});
+      sift_up(heap_.size() - 1);
+      return;
+    }
+    const float old = heap_[at].key;
+    heap_[at].key = key;
+    if (key < old)
+      sift_up(static_cast<std::size_t>(at));
+    else
+      sift_down(static_cast<std::size_t>(at));
   }
   void pop() {
-    std::pop_heap(heap_.begin(), heap_.end(), std::greater<Entry>());
+    heap_position_[heap_.front().edge] = -1;
+    const Node last = heap_.back();
     heap_.pop_back();
+    if (heap_.empty()) return;
+    place(0, last);
+    sift_down(0);
   }
 
   // Starts ranking the cheapest entries of the heap that need ranking (`first` left to the loop),
   // up to batch_size_ edges, reading at most 2 x batch_size_ entries (best first, down the heap's
-  // tree; outdated ones are passed over, as the loop would skip them). The heap is not changed.
+  // tree; deleted edges are passed over, as the loop would skip them). The heap is not changed.
   void rank_ahead(int first) {
     MeshT& mesh = Base::mesh();
     batch_.clear();
@@ -177,28 +225,32 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
       // The cheapest entry on the frontier; its children join it (they cost at least as much).
       std::size_t best = 0;
       for (std::size_t k = 1; k < frontier_.size(); ++k)
-        if (heap_[frontier_[best]] > heap_[frontier_[k]]) best = k;
+        if (precedes(heap_[frontier_[k]], heap_[frontier_[best]])) best = k;
       const std::size_t at = frontier_[best];
       frontier_[best] = frontier_.back();
       frontier_.pop_back();
       for (const std::size_t child : {2 * at + 1, 2 * at + 2})
         if (child < heap_.size()) frontier_.push_back(child);
-      const Entry& x = heap_[at];
-      const EdgeHandle e(x.edge);
-      if (mesh.status(e).deleted() || x.version != version_[x.edge]) continue;
-      if (x.edge != first && ahead_->needs_rank(e)) batch_.push_back(x.edge);
+      const int edge = heap_[at].edge;
+      const EdgeHandle e(edge);
+      if (mesh.status(e).deleted()) continue;
+      if (edge != first && ahead_->needs_rank(e)) batch_.push_back(edge);
     }
     if (batch_.empty()) return;
     ahead_->begin(batch_);
     ranking_ahead_ = true;
   }
-  void end_ahead() {
+  void end_ahead(bool drop_unbegun = false) {
     if (!ranking_ahead_) return;
     ranking_ahead_ = false;
-    ahead_->end();
+    if (drop_unbegun)
+      ahead_->drop();
+    else
+      ahead_->end();
   }
 
   void rebuild_heap() {
+    for (const Node& node : heap_) heap_position_[node.edge] = -1;
     heap_.clear();
     MeshT& mesh = Base::mesh();
     for (const auto e : mesh.edges()) {
@@ -210,12 +262,11 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
 
   void push(EdgeHandle e) {
     MeshT& mesh = Base::mesh();
-    const unsigned v = ++version_[e.idx()];
     CollapseInfo ci(mesh, mesh.halfedge_handle(e, 0));
     const float p = priority_->collapse_priority(ci);
     last_priority_[e.idx()] = p;
     if (p >= 0.0f)
-      push_entry({p, e.idx(), v});
+      set_key(e.idx(), p);
     else
       parked_[e.idx()] = 1;
   }
@@ -223,10 +274,9 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
   // Re-queues an edge whose endpoints changed without solving it: its key is its last cost (or
   // `floor`, the cost just paid, when it had none or was illegal); the pop re-ranks it.
   void push_stale(EdgeHandle e, float floor) {
-    const unsigned v = ++version_[e.idx()];
     parked_[e.idx()] = 0;
     const float last = last_priority_[e.idx()];
-    push_entry({last >= floor ? last : floor, e.idx(), v});
+    set_key(e.idx(), last >= floor ? last : floor);
   }
 
   // Picks a direction OpenMesh accepts topologically (the merged vertex is the same either way),
@@ -262,8 +312,8 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
   std::vector<Module*> modules_;
   Module* priority_ = nullptr;
   std::vector<Module*> legality_;
-  std::vector<Entry> heap_;
-  std::vector<unsigned> version_;
+  std::vector<Node> heap_;
+  std::vector<int> heap_position_;  // per edge: its place in heap_, -1 when not in it
   std::vector<char> parked_;
   std::vector<float> last_priority_;  // the cost of each edge when last ranked (negative: illegal)
   RankAhead* ahead_ = nullptr;

@@ -123,10 +123,10 @@ void SimplifyContext::begin_solve_ahead(std::vector<int> edges) {
   pool->start(static_cast<int>(solving_ahead.size()), [this](int t, int i) { solve_on(t, solving_ahead[i]); });
 }
 
-void SimplifyContext::end_solve_ahead() {
-  pool->finish();
-  solves += solving_ahead.size();
-  for (const int e : solving_ahead) rounds += candidates[e].fit.rounds;
+void SimplifyContext::end_solve_ahead(bool run_unclaimed) {
+  const int ran = pool->finish(run_unclaimed);
+  solves += static_cast<std::size_t>(ran);
+  for (int i = 0; i < ran; ++i) rounds += candidates[solving_ahead[i]].fit.rounds;
   solving_ahead.clear();
 }
 
@@ -157,6 +157,7 @@ struct SolveAhead : EdgeDecimaterT<Mesh>::RankAhead {
   bool needs_rank(Mesh::EdgeHandle e) override { return !context.is_current(e); }
   void begin(const std::vector<int>& edges) override { context.begin_solve_ahead(edges); }
   void end() override { context.end_solve_ahead(); }
+  void drop() override { context.end_solve_ahead(/*run_unclaimed=*/false); }
   SimplifyContext& context;
 };
 

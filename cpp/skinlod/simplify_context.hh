@@ -80,12 +80,13 @@ struct SimplifyContext {
   }
 
   // Solving the candidates of `edges` (distinct) on the pool's threads: begin hands them to the
-  // worker threads and returns; end joins in and waits. In between the caller may read the mesh and
+  // worker threads and returns; end joins in and waits (with run_unclaimed false it drops the edges
+  // no thread has begun, which stay unsolved, and waits for the rest). In between the caller may read the mesh and
   // solve other edges (candidate()), but must not change the mesh or use these edges' candidates.
   // A candidate is a function of its edge's state alone, so solving it before candidate() asks
   // gives the same numbers.
   void begin_solve_ahead(std::vector<int> edges);
-  void end_solve_ahead();
+  void end_solve_ahead(bool run_unclaimed = true);
   std::vector<int> solving_ahead;  // the edges between begin and end
 
   // Threads for the solves (prefill_candidates, begin_solve_ahead) and compute_posed_state: the

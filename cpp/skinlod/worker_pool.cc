@@ -1,5 +1,6 @@
 #include "skinlod/worker_pool.hh"
 
+#include <algorithm>
 #include <chrono>
 #include <system_error>
 
@@ -88,12 +89,17 @@ void WorkerPool::start(int n, std::function<void(int, int)> job) {
   wake_.notify_all();
 }
 
-void WorkerPool::finish() {
-  if (!started_) return;
+int WorkerPool::finish(bool run_unclaimed) {
+  if (!started_) return 0;
   started_ = false;
-  work(0);
+  int ran = n_;
+  if (run_unclaimed)
+    work(0);
+  else
+    ran = std::min(next_.exchange(n_, std::memory_order_relaxed), n_);
   while (busy_.load(std::memory_order_acquire) != 0) SKINLOD_CPU_RELAX();
   if (error_) std::rethrow_exception(error_);
+  return ran;
 }
 
 }  // namespace skinlod

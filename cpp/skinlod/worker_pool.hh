@@ -38,8 +38,11 @@ class WorkerPool {
   // so that the caller can do other work alongside (reading only what the job reads, writing
   // nothing it reads); finish() claims the items still unclaimed, waits for the rest and rethrows.
   // Every start() needs its finish() before the next start(); finish() without start() returns.
+  // With run_unclaimed false, finish() runs none of the items still unclaimed: it drops them and
+  // only waits for the ones under way. Returns how many items ran: items are claimed in order, so
+  // those are [0, returned value).
   void start(int n, std::function<void(int, int)> job);
-  void finish();
+  int finish(bool run_unclaimed = true);
 
  private:
   void work(int thread);
