@@ -16,9 +16,10 @@
 //   - optionally ranks ahead: the cheapest few entries that must be ranked again (the one the loop
 //     is about to rank left out) are handed to RankAhead, which ranks them in the background
 //     (skinlod solves them on its worker threads) while this loop ranks and checks the top one;
-//     the work is waited for before the loop reaches one of them; before the next collapse the
-//     edges not begun are dropped (ranked when they come up, or by a later batch) and only the
-//     ones under way are waited for, so the collapse does not wait for solves it may undo.
+//     the work is waited for before the loop reaches one of them. Before the next collapse the
+//     edges not begun are dropped (ranked when they come up, or by a later batch); the ones under
+//     way are waited for only if the collapse touches them (an endpoint on the collapsing edge or
+//     next to it), else they go on alongside the collapse, which writes nothing they read.
 #pragma once
 
 #include <OpenMesh/Tools/Decimater/BaseDecimaterT.hh>
@@ -48,7 +49,9 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
     virtual bool needs_rank(EdgeHandle e) = 0;              // ranking e now would (likely) do work
     virtual void begin(const std::vector<int>& edges) = 0;  // starts that work for these (distinct) edges
     virtual void end() = 0;                                 // waits for it
-    virtual void drop() = 0;  // drops the work not begun (those edges stay unranked), waits for the rest
+    // Drops the work not begun (those edges stay unranked) and returns at once how many of the
+    // edges, from the first, are ranked or under way; end() then waits for those.
+    virtual int stop() = 0;
   };
   // `batch`: the most edges per call (the cheapest first); null turns ranking ahead off.
   void set_rank_ahead(RankAhead* ahead, std::size_t batch) {
@@ -79,7 +82,7 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
       EdgeDecimaterT& d;
       ~EndAhead() {
         try {
-          d.end_ahead(/*drop_unbegun=*/true);
+          d.end_ahead(/*drop_unbegun=*/true);  // whatever the loop was about to change
         } catch (...) {  // the exception already propagating is the one to report
         }
       }
@@ -113,7 +116,7 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
         parked_[top] = 1;
         continue;
       }
-      end_ahead(/*drop_unbegun=*/true);
+      const bool overlapped = stop_ahead_unless_touched(heh);
       CollapseInfo ci(mesh, heh);
       const std::size_t removed = (ci.fl.is_valid() ? 1 : 0) + (ci.fr.is_valid() ? 1 : 0);
       Base::preprocess_collapse(ci);
@@ -122,6 +125,7 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
       n_faces_ -= removed;
       ++n_collapses_;
       requeue_around(ci.v1, key);
+      if (overlapped) end_ahead();
       // The next top is left to the loop, the rest is ranked while it pops and checks that one.
       if (ahead_ != nullptr && !heap_.empty()) rank_ahead(heap_.front().edge);
       if (!Base::notify_observer(n_collapses_)) break;
@@ -243,10 +247,34 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
   void end_ahead(bool drop_unbegun = false) {
     if (!ranking_ahead_) return;
     ranking_ahead_ = false;
-    if (drop_unbegun)
-      ahead_->drop();
-    else
-      ahead_->end();
+    if (drop_unbegun) ahead_->stop();
+    ahead_->end();
+  }
+  // Before the collapse of halfedge heh: drops the ranking not begun, and waits for the ranking
+  // under way if the collapse touches one of those edges (an endpoint in the closed one-rings of
+  // heh's vertices, the faces the collapse rewrites and the vertex it moves). Returns whether
+  // ranking is left under way, to be ended after the collapse.
+  bool stop_ahead_unless_touched(typename MeshT::HalfedgeHandle heh) {
+    if (!ranking_ahead_) return false;
+    const int under_way = ahead_->stop();
+    MeshT& mesh = Base::mesh();
+    touched_.clear();
+    for (const auto v : {mesh.from_vertex_handle(heh), mesh.to_vertex_handle(heh)}) {
+      touched_.push_back(v.idx());
+      for (const auto r : mesh.vv_range(v)) touched_.push_back(r.idx());
+    }
+    auto is_touched = [&](typename MeshT::VertexHandle v) {
+      return std::find(touched_.begin(), touched_.end(), v.idx()) != touched_.end();
+    };
+    for (int i = 0; i < under_way; ++i) {
+      const auto h = mesh.halfedge_handle(EdgeHandle(batch_[i]), 0);
+      if (is_touched(mesh.from_vertex_handle(h)) || is_touched(mesh.to_vertex_handle(h))) {
+        end_ahead();
+        return false;
+      }
+    }
+    if (under_way == 0) end_ahead();  // nothing under way: ended now (a worker may still be waking)
+    return under_way > 0;
   }
 
   void rebuild_heap() {
@@ -320,6 +348,7 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
   std::size_t batch_size_ = 0;
   std::vector<int> batch_;  // scratch of rank_ahead
   std::vector<std::size_t> frontier_;
+  std::vector<int> touched_;  // scratch of stop_ahead_unless_touched
   bool ranking_ahead_ = false;
   std::size_t n_faces_ = 0;
   std::size_t n_collapses_ = 0;

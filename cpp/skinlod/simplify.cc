@@ -112,19 +112,23 @@ void SimplifyContext::start_pool(int threads) {
   worker_scratch.assign(pool->size() - 1, {});
 }
 
-void SimplifyContext::solve_on(int thread, int e) {
+void SimplifyContext::solve_on(int thread, int e, std::uint32_t stamp) {
   const auto h = mesh.halfedge_handle(Mesh::EdgeHandle(e), 0);
   solve(candidates[e], h, rule_of(h), thread == 0 ? fitter : worker_fitters[thread - 1],
-        thread == 0 ? merged_quadric : worker_scratch[thread - 1]);
+        thread == 0 ? merged_quadric : worker_scratch[thread - 1], stamp);
 }
 
 void SimplifyContext::begin_solve_ahead(std::vector<int> edges) {
   solving_ahead = std::move(edges);
-  pool->start(static_cast<int>(solving_ahead.size()), [this](int t, int i) { solve_on(t, solving_ahead[i]); });
+  ahead_step = step;
+  pool->start(static_cast<int>(solving_ahead.size()),
+              [this](int t, int i) { solve_on(t, solving_ahead[i], ahead_step); });
 }
 
-void SimplifyContext::end_solve_ahead(bool run_unclaimed) {
-  const int ran = pool->finish(run_unclaimed);
+int SimplifyContext::stop_solve_ahead() { return pool->stop_claims(); }
+
+void SimplifyContext::end_solve_ahead() {
+  const int ran = pool->finish();
   solves += static_cast<std::size_t>(ran);
   for (int i = 0; i < ran; ++i) rounds += candidates[solving_ahead[i]].fit.rounds;
   solving_ahead.clear();
@@ -132,7 +136,8 @@ void SimplifyContext::end_solve_ahead(bool run_unclaimed) {
 
 void SimplifyContext::prefill_candidates() {
   const int n = static_cast<int>(mesh.n_edges());
-  pool->run(n, [this](int t, int e) { solve_on(t, e); });
+  const std::uint32_t stamp = step;
+  pool->run(n, [this, stamp](int t, int e) { solve_on(t, e, stamp); });
   solves += n;
   for (const CollapseCandidate& c : candidates) rounds += c.fit.rounds;
 }
@@ -156,8 +161,8 @@ struct SolveAhead : EdgeDecimaterT<Mesh>::RankAhead {
   explicit SolveAhead(SimplifyContext& context) : context(context) {}
   bool needs_rank(Mesh::EdgeHandle e) override { return !context.is_current(e); }
   void begin(const std::vector<int>& edges) override { context.begin_solve_ahead(edges); }
+  int stop() override { return context.stop_solve_ahead(); }
   void end() override { context.end_solve_ahead(); }
-  void drop() override { context.end_solve_ahead(/*run_unclaimed=*/false); }
   SimplifyContext& context;
 };
 

@@ -62,7 +62,7 @@ struct SimplifyContext {
     // The seam rule depends on the neighbourhood, so it is checked on every use.
     const SeamRule rule = rule_of(h);
     if (is_current(e) && c.rule == rule) return c;
-    solve(c, h, rule, fitter, merged_quadric);
+    solve(c, h, rule, fitter, merged_quadric, step);
     ++solves;
     rounds += c.fit.rounds;
     return c;
@@ -80,13 +80,17 @@ struct SimplifyContext {
   }
 
   // Solving the candidates of `edges` (distinct) on the pool's threads: begin hands them to the
-  // worker threads and returns; end joins in and waits (with run_unclaimed false it drops the edges
-  // no thread has begun, which stay unsolved, and waits for the rest). In between the caller may read the mesh and
-  // solve other edges (candidate()), but must not change the mesh or use these edges' candidates.
-  // A candidate is a function of its edge's state alone, so solving it before candidate() asks
-  // gives the same numbers.
+  // worker threads and returns; end joins in and waits. stop drops the edges no thread has begun
+  // (they stay unsolved) and returns how many of `edges`, from the first, are solved or under way.
+  // In between the caller may read the mesh and solve other edges (candidate()), but must not
+  // change the mesh or use these edges' candidates; after stop it may also change what none of the
+  // solves under way reads (EdgeDecimaterT's collapse far from them): their candidates carry the
+  // step at begin, still true of their endpoints. A candidate is a function of its edge's state
+  // alone, so solving it before candidate() asks gives the same numbers.
   void begin_solve_ahead(std::vector<int> edges);
-  void end_solve_ahead(bool run_unclaimed = true);
+  int stop_solve_ahead();
+  void end_solve_ahead();
+  std::uint32_t ahead_step = 0;  // `step` at begin_solve_ahead: the stamp of those solves
   std::vector<int> solving_ahead;  // the edges between begin and end
 
   // Threads for the solves (prefill_candidates, begin_solve_ahead) and compute_posed_state: the
@@ -94,7 +98,7 @@ struct SimplifyContext {
   // `merged_quadric`).
   void start_pool(int threads);
   int pool_size() const { return pool ? pool->size() : 1; }
-  void solve_on(int thread, int e);  // edge e's candidate on pool thread `thread`'s fitter
+  void solve_on(int thread, int e, std::uint32_t stamp);  // edge e's candidate on thread `thread`'s fitter
   std::unique_ptr<WorkerPool> pool;
   std::vector<VertexFitter> worker_fitters;
   std::vector<std::vector<double>> worker_scratch;
@@ -114,13 +118,14 @@ struct SimplifyContext {
 
   // An illegal rule is not solved: the candidate costs infinity (and the seam guard refuses it).
   // h: a halfedge of the edge, from a to b.
+  // stamp: the step the solve is of (`step`, as the calling thread last saw it).
   void solve(CollapseCandidate& c, Mesh::HalfedgeHandle h, const SeamRule& rule, VertexFitter& with,
-             std::vector<double>& scratch) const {
+             std::vector<double>& scratch, std::uint32_t stamp) const {
     const int a = mesh.from_vertex_handle(h).idx();
     const int b = mesh.to_vertex_handle(h).idx();
     c.a = a;
     c.b = b;
-    c.solved_at = step;
+    c.solved_at = stamp;
     c.rule = rule;
     const auto va = Mesh::VertexHandle(a), vb = Mesh::VertexHandle(b);
     if (!rule.legal) {

@@ -73,10 +73,13 @@ void WorkerPool::worker_loop(int thread) {
 }
 
 void WorkerPool::start(int n, std::function<void(int, int)> job) {
+  if (started_) finish();  // a start() without its finish(): the workers must be out of the last run
   job_ = std::move(job);
   n_ = n;
   error_ = nullptr;
   next_.store(0, std::memory_order_relaxed);
+  ran_ = n;
+  stopped_ = false;
   started_ = true;
   if (workers_.empty() || n <= 0) return;  // finish() runs the items
   busy_.store(static_cast<int>(workers_.size()), std::memory_order_relaxed);
@@ -89,17 +92,21 @@ void WorkerPool::start(int n, std::function<void(int, int)> job) {
   wake_.notify_all();
 }
 
-int WorkerPool::finish(bool run_unclaimed) {
+int WorkerPool::stop_claims() {
+  if (!started_ || stopped_) return started_ ? ran_ : 0;
+  stopped_ = true;
+  // A claim after this one finds next_ >= n_ and stops; ran_ is the items claimed before.
+  ran_ = std::min(next_.exchange(n_, std::memory_order_relaxed), n_);
+  return ran_;
+}
+
+int WorkerPool::finish() {
   if (!started_) return 0;
   started_ = false;
-  int ran = n_;
-  if (run_unclaimed)
-    work(0);
-  else
-    ran = std::min(next_.exchange(n_, std::memory_order_relaxed), n_);
+  work(0);  // nothing left to claim after stop_claims()
   while (busy_.load(std::memory_order_acquire) != 0) SKINLOD_CPU_RELAX();
   if (error_) std::rethrow_exception(error_);
-  return ran;
+  return ran_;
 }
 
 }  // namespace skinlod

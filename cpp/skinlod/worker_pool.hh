@@ -38,11 +38,12 @@ class WorkerPool {
   // so that the caller can do other work alongside (reading only what the job reads, writing
   // nothing it reads); finish() claims the items still unclaimed, waits for the rest and rethrows.
   // Every start() needs its finish() before the next start(); finish() without start() returns.
-  // With run_unclaimed false, finish() runs none of the items still unclaimed: it drops them and
-  // only waits for the ones under way. Returns how many items ran: items are claimed in order, so
-  // those are [0, returned value).
+  // stop_claims() in between drops the items no thread has claimed yet and returns at once: items
+  // are claimed in order, so the ones that run are [0, returned value); finish() then only waits
+  // for those. finish() returns how many items ran.
   void start(int n, std::function<void(int, int)> job);
-  int finish(bool run_unclaimed = true);
+  int stop_claims();
+  int finish();
 
  private:
   void work(int thread);
@@ -57,7 +58,9 @@ class WorkerPool {
   std::atomic<bool> stop_{false};
   std::function<void(int, int)> job_;
   int n_ = 0;
+  int ran_ = 0;  // the items that run: n_, or fewer after stop_claims()
   bool started_ = false;
+  bool stopped_ = false;  // stop_claims() called since start()
   std::exception_ptr error_;
 };
 
