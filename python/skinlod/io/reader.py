@@ -8,6 +8,7 @@ from typing import Iterable
 import numpy as np
 
 from skinlod.errors import InputError, ResourceLimitError
+from skinlod.rows import first_use_numbering, row_groups
 
 from ._container import GltfSource, check_no_compression, load_source
 from .accessors import FLOAT, UNSIGNED_BYTE, UNSIGNED_INT, UNSIGNED_SHORT, accessor_info, read_accessor, read_float
@@ -220,13 +221,9 @@ def weld_positions(positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
     Vertices are numbered in order of first appearance, so an unwelded mesh keeps its numbering.
     """
-    canonical = np.ascontiguousarray(positions + 0.0)  # +0.0 turns -0.0 into 0.0 so they weld
-    keys = canonical.view(np.dtype((np.void, canonical.dtype.itemsize * 3))).ravel()
-    _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
-    order = np.argsort(first, kind="stable")
-    rank = np.empty(len(order), dtype=np.int64)
-    rank[order] = np.arange(len(order))
-    return first[order].astype(np.int64), rank[inverse.ravel()]
+    # Groups of equal rows (-0.0 welds with 0.0), numbered by first appearance: hashed, no sort of
+    # the rows themselves.
+    return first_use_numbering(row_groups(positions))
 
 
 def _skin_sets(attributes: dict, where: str) -> list[tuple[int, int]]:
