@@ -3,9 +3,9 @@
 // leaves v1 in place: after a collapse it re-ranks only the one-ring of the removed vertex and it
 // checks the binary (legality) modules only when an entry is ranked, so with a moving v1 entries
 // of v1's other neighbours keep stale legality and can flip triangles. This one
-//   - keeps one heap entry per edge (the optimal-placement cost is symmetric) in an indexed heap,
-//     whose key is updated in place (a heap of pushed copies, each outdated copy popped and passed
-//     over, popped three entries for every one it used),
+//   - keeps one heap entry per edge (the optimal-placement cost is symmetric) in an indexed heap
+//     whose keys change in place (pushing a new copy per change, and passing over the outdated
+//     ones when they surface, popped three entries for every one used),
 //   - checks legality when an edge is popped (lazily), and parks an illegal edge until a
 //     collapse touches its neighbourhood,
 //   - after each collapse marks every edge of the merged vertex stale and un-parks the edges of
@@ -25,7 +25,6 @@
 #include <OpenMesh/Tools/Decimater/BaseDecimaterT.hh>
 
 #include <algorithm>
-#include <functional>
 #include <vector>
 
 namespace skinlod {
@@ -135,7 +134,6 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
   }
 
  private:
-
   bool start() {
     if (!Base::initialize()) return false;
     priority_ = nullptr;
