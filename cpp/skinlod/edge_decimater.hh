@@ -42,7 +42,11 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
   // Ranks edges ahead of their turn. A cost must depend on the edge's own state only (what the
   // priority module checks again when it ranks the edge), so ranking ahead changes when the work
   // is done, not the result. Between begin() and end() this loop only reads the mesh, ranks other
-  // edges and asks the legality modules; end() comes before any change and any use of them.
+  // edges and asks the legality modules, and end() comes before any use of those edges, with one
+  // exception: after stop(), a collapse may run before end() when none of the edges under way has
+  // an endpoint in the closed one-rings of the collapsing edge's vertices. So the work for an edge
+  // (a, b) may read only the state of a and b and of the faces around them (see
+  // SimplifyContext::solve), which such a collapse leaves alone.
   struct RankAhead {
     virtual ~RankAhead() = default;
     virtual bool needs_rank(EdgeHandle e) = 0;              // ranking e now would (likely) do work
@@ -126,7 +130,7 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
       requeue_around(ci.v1, key);
       if (overlapped) end_ahead();
       // The next top is left to the loop, the rest is ranked while it pops and checks that one.
-      if (ahead_ != nullptr && !heap_.empty()) rank_ahead(heap_.front().edge);
+      if (ahead_ != nullptr && !heap_.empty() && n_faces_ > target_faces) rank_ahead(heap_.front().edge);
       if (!Base::notify_observer(n_collapses_)) break;
     }
     end_ahead();
@@ -251,7 +255,7 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
   // Before the collapse of halfedge heh: drops the ranking not begun, and waits for the ranking
   // under way if the collapse touches one of those edges (an endpoint in the closed one-rings of
   // heh's vertices, the faces the collapse rewrites and the vertex it moves). Returns whether
-  // ranking is left under way, to be ended after the collapse.
+  // the ranking is left open (stopped, the rest under way or none), to be ended after the collapse.
   bool stop_ahead_unless_touched(typename MeshT::HalfedgeHandle heh) {
     if (!ranking_ahead_) return false;
     const int under_way = ahead_->stop();
@@ -271,8 +275,9 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
         return false;
       }
     }
-    if (under_way == 0) end_ahead();  // nothing under way: ended now (a worker may still be waking)
-    return under_way > 0;
+    // Nothing under way: nothing can be claimed any more either, so the end (a worker may still be
+    // waking up to find the batch gone) is left for after the collapse too.
+    return true;
   }
 
   void rebuild_heap() {

@@ -119,6 +119,7 @@ void SimplifyContext::solve_on(int thread, int e, std::uint32_t stamp) {
 }
 
 void SimplifyContext::begin_solve_ahead(std::vector<int> edges) {
+  if (!solving_ahead.empty()) end_solve_ahead();  // the last batch's workers still read it
   solving_ahead = std::move(edges);
   ahead_step = step;
   pool->start(static_cast<int>(solving_ahead.size()),
@@ -128,10 +129,13 @@ void SimplifyContext::begin_solve_ahead(std::vector<int> edges) {
 int SimplifyContext::stop_solve_ahead() { return pool->stop_claims(); }
 
 void SimplifyContext::end_solve_ahead() {
+  struct Clear {  // also when a solve threw: the batch is over either way
+    std::vector<int>& edges;
+    ~Clear() { edges.clear(); }
+  } clear_on_exit{solving_ahead};
   const int ran = pool->finish();
   solves += static_cast<std::size_t>(ran);
   for (int i = 0; i < ran; ++i) rounds += candidates[solving_ahead[i]].fit.rounds;
-  solving_ahead.clear();
 }
 
 void SimplifyContext::prefill_candidates() {

@@ -119,13 +119,17 @@ struct SimplifyContext {
   // An illegal rule is not solved: the candidate costs infinity (and the seam guard refuses it).
   // h: a halfedge of the edge, from a to b.
   // stamp: the step the solve is of (`step`, as the calling thread last saw it).
+  // Reads only the state of a and b (positions, weights, per-pose quadrics) and of the faces around
+  // them (seam labels and rules, wedge attribute quadrics): solves ahead rely on it to run during
+  // a collapse away from both (EdgeDecimaterT::RankAhead). The stamp is written last, so that a
+  // solve that throws leaves the candidate outdated.
   void solve(CollapseCandidate& c, Mesh::HalfedgeHandle h, const SeamRule& rule, VertexFitter& with,
              std::vector<double>& scratch, std::uint32_t stamp) const {
     const int a = mesh.from_vertex_handle(h).idx();
     const int b = mesh.to_vertex_handle(h).idx();
+    c.solved_at = 0;
     c.a = a;
     c.b = b;
-    c.solved_at = stamp;
     c.rule = rule;
     const auto va = Mesh::VertexHandle(a), vb = Mesh::VertexHandle(b);
     if (!rule.legal) {
@@ -133,6 +137,7 @@ struct SimplifyContext {
       c.fit.position = 0.5 * (mesh.point(va) + mesh.point(vb));
       c.fit.weights = mesh.property(weights, va);
       c.fit.error = std::numeric_limits<double>::infinity();
+      c.solved_at = stamp;
       return;
     }
     const int P = state.n_poses;
@@ -150,6 +155,7 @@ struct SimplifyContext {
     }
     c.fit = with.fit(scratch.data(), mesh.point(va), mesh.property(weights, va), mesh.point(vb),
                      mesh.property(weights, vb), fixed, attribute);
+    c.solved_at = stamp;
   }
 
   // The reduced attribute quadric (attribute_quadrics.hh) of the vertex that collapsing the edge of
