@@ -119,7 +119,7 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
         parked_[top] = 1;
         continue;
       }
-      const bool overlapped = stop_ahead_unless_touched(heh);
+      stop_ahead_unless_touched(heh);
       CollapseInfo ci(mesh, heh);
       const std::size_t removed = (ci.fl.is_valid() ? 1 : 0) + (ci.fr.is_valid() ? 1 : 0);
       Base::preprocess_collapse(ci);
@@ -128,7 +128,7 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
       n_faces_ -= removed;
       ++n_collapses_;
       requeue_around(ci.v1, key);
-      if (overlapped) end_ahead();
+      end_ahead();  // the ranking left under way through the collapse, if any
       // The next top is left to the loop, the rest is ranked while it pops and checks that one.
       if (ahead_ != nullptr && !heap_.empty() && n_faces_ > target_faces) rank_ahead(heap_.front().edge);
       if (!Base::notify_observer(n_collapses_)) break;
@@ -254,10 +254,10 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
   }
   // Before the collapse of halfedge heh: drops the ranking not begun, and waits for the ranking
   // under way if the collapse touches one of those edges (an endpoint in the closed one-rings of
-  // heh's vertices, the faces the collapse rewrites and the vertex it moves). Returns whether
-  // the ranking is left open (stopped, the rest under way or none), to be ended after the collapse.
-  bool stop_ahead_unless_touched(typename MeshT::HalfedgeHandle heh) {
-    if (!ranking_ahead_) return false;
+  // heh's vertices, the faces the collapse rewrites and the vertex it moves). Otherwise the ranking
+  // stays open (stopped: the rest under way, or none), to be ended after the collapse.
+  void stop_ahead_unless_touched(typename MeshT::HalfedgeHandle heh) {
+    if (!ranking_ahead_) return;
     const int under_way = ahead_->stop();
     MeshT& mesh = Base::mesh();
     touched_.clear();
@@ -272,12 +272,11 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
       const auto h = mesh.halfedge_handle(EdgeHandle(batch_[i]), 0);
       if (is_touched(mesh.from_vertex_handle(h)) || is_touched(mesh.to_vertex_handle(h))) {
         end_ahead();
-        return false;
+        return;
       }
     }
-    // Nothing under way: nothing can be claimed any more either, so the end (a worker may still be
-    // waking up to find the batch gone) is left for after the collapse too.
-    return true;
+    // With nothing under way nothing can be claimed any more either, so that end (a worker may
+    // still be waking up to find the batch gone) is left for after the collapse too.
   }
 
   void rebuild_heap() {

@@ -73,7 +73,6 @@ void WorkerPool::worker_loop(int thread) {
 }
 
 void WorkerPool::start(int n, std::function<void(int, int)> job) {
-  if (started_) finish();  // a start() without its finish(): the workers must be out of the last run
   job_ = std::move(job);
   n_ = n;
   error_ = nullptr;
@@ -93,7 +92,8 @@ void WorkerPool::start(int n, std::function<void(int, int)> job) {
 }
 
 int WorkerPool::stop_claims() {
-  if (!started_ || stopped_) return started_ ? ran_ : 0;
+  if (!started_) return 0;
+  if (stopped_) return ran_;
   stopped_ = true;
   // A claim after this one finds next_ >= n_ and stops; ran_ is the items claimed before.
   ran_ = std::min(next_.exchange(n_, std::memory_order_relaxed), n_);

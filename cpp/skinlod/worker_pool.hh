@@ -37,10 +37,11 @@ class WorkerPool {
   // The same in two halves: start() hands the items to the worker threads and returns at once,
   // so that the caller can do other work alongside (reading only what the job reads, writing
   // nothing it reads); finish() claims the items still unclaimed, waits for the rest and rethrows.
-  // Every start() needs its finish() before the next start() (a start() without one finishes the
-  // open run first); finish() without start() returns. stop_claims() in between drops the items no thread has claimed yet and returns at once: items
-  // are claimed in order, so the ones that run are [0, returned value); finish() then only waits
-  // for those. finish() returns how many items ran.
+  // Every start() needs its finish() before the next start() (SimplifyContext::begin_solve_ahead
+  // sees to it for the decimation's batches); finish() without start() returns. stop_claims() in
+  // between drops the items no thread has claimed yet and returns at once: items are claimed in
+  // order, so the ones that run are [0, returned value); finish() then only waits for those.
+  // finish() returns how many items ran.
   void start(int n, std::function<void(int, int)> job);
   int stop_claims();
   int finish();

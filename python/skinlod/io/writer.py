@@ -62,7 +62,8 @@ def write_gltf(asset: Asset, out_path: str | Path,
     "faceted" (every corner takes its own face's normal: flat shading stays flat; tangents as with
     "recompute") or "copy" (from the source wedges), or a dict mesh index -> one of those (meshes not
     in it: "recompute"); "recompute" copies them on a level that is the mesh itself (its vertices,
-    faces and wedges, nothing overridden: a chain's LOD0), where the authored normals are exact; ``normal_weighting`` "area" or "angle" for recomputed normals (angle
+    faces and wedges, nothing overridden: a chain's LOD0), where the authored normals are exact;
+    ``normal_weighting`` "area" or "angle" for recomputed normals (angle
     reproduces COLLADA2GLTF / Blender normals, see :func:`recomputed_normals`). ``animations=False``
     leaves the clips out (and the data only they used): for the coarser levels of an engine that drives
     every LOD with one skeleton's clips. Returns the report lines (repairs of the input start with
