@@ -62,6 +62,13 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
     batch_size_ = batch;
   }
 
+  // Keys (per edge index; negative: illegal, parked) that the first run puts the edges in the heap
+  // with instead of ranking them: guesses at their costs, cheaper than ranking every edge. An edge is
+  // ranked when it comes up (its key is then corrected, and the loop goes on with the next top), or
+  // re-queued unranked as any other edge when a collapse changes it first. Read by the first
+  // decimate_to_faces() only; the vector must live until then.
+  void set_first_keys(const std::vector<float>* keys) { first_keys_ = keys; }
+
   // Registers a module (OpenMesh's add) and remembers it, to split priority from legality.
   template <class M>
   bool add(OpenMesh::Decimater::ModHandleT<M>& handle) {
@@ -283,10 +290,21 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
     for (const Node& node : heap_) heap_position_[node.edge] = -1;
     heap_.clear();
     MeshT& mesh = Base::mesh();
+    const std::vector<float>* first = first_keys_;
+    first_keys_ = nullptr;
     for (const auto e : mesh.edges()) {
       if (mesh.status(e).deleted()) continue;
       parked_[e.idx()] = 0;
-      push(e);
+      if (first == nullptr) {
+        push(e);
+        continue;
+      }
+      const float key = (*first)[e.idx()];
+      last_priority_[e.idx()] = key;
+      if (key >= 0.0f)
+        set_key(e.idx(), key);
+      else
+        parked_[e.idx()] = 1;
     }
   }
 
@@ -346,6 +364,7 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
   std::vector<int> heap_position_;  // per edge: its place in heap_, -1 when not in it
   std::vector<char> parked_;
   std::vector<float> last_priority_;  // the cost of each edge when last ranked (negative: illegal)
+  const std::vector<float>* first_keys_ = nullptr;
   RankAhead* ahead_ = nullptr;
   std::size_t batch_size_ = 0;
   std::vector<int> batch_;  // scratch of rank_ahead

@@ -138,6 +138,15 @@ void SimplifyContext::end_solve_ahead() {
   for (int i = 0; i < ran; ++i) rounds += candidates[solving_ahead[i]].fit.rounds;
 }
 
+std::vector<float> SimplifyContext::first_keys() {
+  std::vector<float> keys(mesh.n_edges());
+  pool->run(static_cast<int>(keys.size()), [this, &keys](int t, int e) {
+    keys[e] = first_key(mesh.halfedge_handle(Mesh::EdgeHandle(e), 0), t == 0 ? fitter : worker_fitters[t - 1],
+                        t == 0 ? merged_quadric : worker_scratch[t - 1]);
+  });
+  return keys;
+}
+
 void SimplifyContext::prefill_candidates() {
   const int n = static_cast<int>(mesh.n_edges());
   const std::uint32_t stamp = step;
@@ -176,18 +185,30 @@ struct EdgeHost {
     // A few solves per thread and call: enough to share, few enough that a collapse rarely
     // changes an edge solved ahead before it comes up (bench/speed.py).
     if (context.pool_size() > 1) decimater.set_rank_ahead(&ahead, kSolvesPerThread * context.pool_size());
+    // Large meshes start from guessed keys: four edges in five change before they come up, so
+    // solving them all first was a third of the run (MakeHuman subdiv2). Small ones are solved: the
+    // solves cost little there, and on a few hundred faces, where nearly every edge comes up, the
+    // order of the guesses showed (Fox at 5 %: +18 % held-out error; bench/quality.py).
+    if (mesh.n_edges() > kSolvedFirstRankingEdges) {
+      first_keys = context.first_keys();
+      decimater.set_first_keys(&first_keys);
+    } else {
+      context.prefill_candidates();
+    }
   }
   std::size_t run_to(std::size_t target) { return decimater.decimate_to_faces(target); }
   std::size_t faces() const { return decimater.n_faces(); }
   static constexpr std::size_t kSolvesPerThread = 4;
+  static constexpr std::size_t kSolvedFirstRankingEdges = 20000;  // about 13k triangles
   EdgeDecimaterT<Mesh> decimater;
   SolveAhead ahead;
+  std::vector<float> first_keys;
 };
 
 // OpenMesh's own DecimaterT: the halfedge-collapse host. Kept selectable to show why skinlod does
 // not use it for moving collapses (see edge_decimater.hh): its entries go stale around the survivor.
 struct OpenMeshHost {
-  explicit OpenMeshHost(Mesh& mesh) : mesh(mesh), decimater(mesh) {}
+  OpenMeshHost(Mesh& mesh, SimplifyContext& context) : mesh(mesh), decimater(mesh) { context.prefill_candidates(); }
   std::size_t run_to(std::size_t target) {
     // DecimaterT counts deleted faces too (it expects a garbage collection between runs, which
     // would renumber the handles the levels are read through): ask for the target plus those.
@@ -450,20 +471,25 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
       if (input.vertex_importance != nullptr) scale_quadrics_by_importance();
     }
   }
-  context.prefill_candidates();
   OpenMesh::MPropHandleT<SimplifyContext*> context_handle;
   mesh.add_property(context_handle, SimplifyContext::kPropertyName);
   mesh.property(context_handle) = &context;
-  report.seconds_setup = seconds_since(t0);
 
-  const auto t1 = Clock::now();
+  // The hosts' first ranking of every edge (first keys, or solves) is set-up too.
   std::vector<Level> levels;
+  auto t1 = Clock::now();
+  auto setup_done = [&] {
+    t1 = Clock::now();
+    report.seconds_setup = std::chrono::duration<double>(t1 - t0).count();
+  };
   if (params.host == DecimaterHost::OpenMesh) {
-    OpenMeshHost host(mesh);
+    OpenMeshHost host(mesh, context);
+    setup_done();
     levels = decimate_levels(host, mesh, built, context, input.n_vertices, face_targets, params, progress, report,
                              joints ? &*joints : nullptr);
   } else {
     EdgeHost host(mesh, context);
+    setup_done();
     levels = decimate_levels(host, mesh, built, context, input.n_vertices, face_targets, params, progress, report,
                              joints ? &*joints : nullptr);
   }

@@ -93,9 +93,9 @@ struct SimplifyContext {
   std::uint32_t ahead_step = 0;  // `step` at begin_solve_ahead: the stamp of those solves
   std::vector<int> solving_ahead;  // the edges between begin and end
 
-  // Threads for the solves (prefill_candidates, begin_solve_ahead) and compute_posed_state: the
-  // pool, and per worker thread its own fitter and scratch (thread 0, the caller, uses `fitter` and
-  // `merged_quadric`).
+  // Threads for the solves (first_keys, prefill_candidates, begin_solve_ahead) and
+  // compute_posed_state: the pool, and per worker thread its own fitter and scratch (thread 0, the
+  // caller, uses `fitter` and `merged_quadric`).
   void start_pool(int threads);
   int pool_size() const { return pool ? pool->size() : 1; }
   void solve_on(int thread, int e, std::uint32_t stamp);  // edge e's candidate on thread `thread`'s fitter
@@ -112,8 +112,8 @@ struct SimplifyContext {
   // The state the decimater relaxes when the rules stall: the walls when priced, else the seams.
   SeamState& strict_seams() { return priced ? walls : seams; }
 
-  // Solves every edge's candidate before decimation starts, on the pool's threads: the first
-  // ranking of all edges is a third of the work, and its solves are independent.
+  // Solves every edge's candidate before decimation starts, on the pool's threads (for OpenMesh's
+  // DecimaterT host, which ranks every edge itself; skinlod's own takes first_keys()).
   void prefill_candidates();
 
   // An illegal rule is not solved: the candidate costs infinity (and the seam guard refuses it).
@@ -140,22 +140,44 @@ struct SimplifyContext {
       c.solved_at = stamp;
       return;
     }
+    const double* attribute = merged_quadrics(h, scratch);
+    c.fit = with.fit(scratch.data(), mesh.point(va), mesh.property(weights, va), mesh.point(vb),
+                     mesh.property(weights, vb), fixed_end(rule, a), attribute);
+    c.solved_at = stamp;
+  }
+
+  // The first key of each edge in the decimater's heap (EdgeDecimaterT::set_first_keys), on the
+  // pool's threads: VertexFitter::first_guess, negative where the seam rules forbid the collapse.
+  // Solving every edge instead (prefill_candidates) was a third of the run, and four edges in five
+  // changed before they came up (MakeHuman subdiv2 to 10k faces): their solves were only keys.
+  std::vector<float> first_keys();
+  // One edge's first key; reads what solve() reads.
+  float first_key(Mesh::HalfedgeHandle h, VertexFitter& with, std::vector<double>& scratch) const {
+    const SeamRule rule = rule_of(h);
+    if (!rule.legal) return -1.0f;
+    const auto va = mesh.from_vertex_handle(h), vb = mesh.to_vertex_handle(h);
+    const double* attribute = merged_quadrics(h, scratch);
+    const double guess = with.first_guess(scratch.data(), mesh.point(va), mesh.property(weights, va), mesh.point(vb),
+                                          mesh.property(weights, vb), fixed_end(rule, va.idx()), attribute);
+    return static_cast<float>(std::min(guess, static_cast<double>(std::numeric_limits<float>::max())));
+  }
+
+  // The endpoint a rule holds the merged vertex at, as VertexFitter::fit takes it: -1 none, 0 the
+  // edge's from-vertex a, 1 its other end.
+  static int fixed_end(const SeamRule& rule, int a) { return rule.fixed < 0 ? -1 : (rule.fixed == a ? 0 : 1); }
+
+  // The merged vertex's per-pose quadrics (P x 10) into scratch, followed, with corner attributes,
+  // by the merged reduced attribute quadric (10; returned, else null) and room for one merged
+  // wedge's full quadric.
+  const double* merged_quadrics(Mesh::HalfedgeHandle h, std::vector<double>& scratch) const {
     const int P = state.n_poses;
     scratch.assign(10 * P, 0.0);
-    state.add_absolute_quadric(a, scratch.data());
-    state.add_absolute_quadric(b, scratch.data());
-    const int fixed = rule.fixed < 0 ? -1 : (rule.fixed == a ? 0 : 1);
-    const double* attribute = nullptr;
-    if (attributes.active()) {
-      // After the P geometric quadrics: the merged reduced attribute quadric (10), then room for one
-      // merged wedge's full quadric.
-      scratch.resize(10 * P + 10 + attributes.stride());
-      merged_attribute_quadric(h, &scratch[10 * P], &scratch[10 * P + 10]);
-      attribute = &scratch[10 * P];
-    }
-    c.fit = with.fit(scratch.data(), mesh.point(va), mesh.property(weights, va), mesh.point(vb),
-                     mesh.property(weights, vb), fixed, attribute);
-    c.solved_at = stamp;
+    state.add_absolute_quadric(mesh.from_vertex_handle(h).idx(), scratch.data());
+    state.add_absolute_quadric(mesh.to_vertex_handle(h).idx(), scratch.data());
+    if (!attributes.active()) return nullptr;
+    scratch.resize(10 * P + 10 + attributes.stride());
+    merged_attribute_quadric(h, &scratch[10 * P], &scratch[10 * P + 10]);
+    return &scratch[10 * P];
   }
 
   // The reduced attribute quadric (attribute_quadrics.hh) of the vertex that collapsing the edge of

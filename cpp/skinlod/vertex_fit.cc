@@ -379,6 +379,45 @@ VertexFit VertexFitter::fit(const double* Q, const Vec3& pa, const Influences& w
   return out;
 }
 
+BoneVector VertexFitter::set_union_support(const Influences& wa, const Influences& wb) {
+  // The union of the endpoints' bones (sorted). Above kMaxBones keep the heaviest.
+  int bones[2 * kMaxBones];
+  int count = 0;
+  for (const Influence& inf : wa) bones[count++] = inf.bone;
+  for (const Influence& inf : wb) bones[count++] = inf.bone;
+  std::sort(bones, bones + count);
+  count = static_cast<int>(std::unique(bones, bones + count) - bones);
+  if (count > kMaxBones) {
+    std::sort(bones, bones + count, [&](int x, int y) {
+      return weight_of(wa, x) + weight_of(wb, x) > weight_of(wa, y) + weight_of(wb, y);
+    });
+    count = kMaxBones;
+    std::sort(bones, bones + count);
+  }
+  set_support(bones, count);
+  BoneVector alpha(count);
+  for (int k = 0; k < count; ++k) alpha[k] = 0.5 * (weight_of(wa, bones[k]) + weight_of(wb, bones[k]));
+  alpha /= alpha.sum();
+  return alpha;
+}
+
+double VertexFitter::first_guess(const double* Q, const Vec3& pa, const Influences& wa, const Vec3& pb,
+                                 const Influences& wb, int fixed, const double* attribute) {
+  struct Scope {  // the attribute quadric takes part in this call's errors only
+    const double*& slot;
+    ~Scope() { slot = nullptr; }
+  } scope{attribute_};
+  attribute_ = attribute;
+  const BoneVector alpha = set_union_support(wa, wb);
+  load_quadric(Q);
+  const Vec3 mid = 0.5 * (pa + pb);
+  if (fixed >= 0) return support_error(fixed == 0 ? pa : pb, alpha);
+  const Vec3 v = position_step(alpha, mid);
+  // As in alternate(): a position far beyond the edge means a nearly singular system.
+  const bool wild = !std::isfinite(v[0] + v[1] + v[2]) || (v - mid).norm() > 3.0 * (pb - pa).norm();
+  return support_error(wild ? mid : v, alpha);
+}
+
 VertexFit VertexFitter::fit_geometry_and_attributes(const double* Q, const Vec3& pa, const Influences& wa,
                                                     const Vec3& pb, const Influences& wb, int fixed) {
   VertexFit out;
@@ -399,26 +438,9 @@ VertexFit VertexFitter::fit_geometry_and_attributes(const double* Q, const Vec3&
     return out;
   }
 
-  // Support: the union of the endpoints' bones (sorted). Above kMaxBones keep the heaviest.
-  int bones[2 * kMaxBones];
-  int count = 0;
-  for (const Influence& inf : wa) bones[count++] = inf.bone;
-  for (const Influence& inf : wb) bones[count++] = inf.bone;
-  std::sort(bones, bones + count);
-  count = static_cast<int>(std::unique(bones, bones + count) - bones);
-  if (count > kMaxBones) {
-    std::sort(bones, bones + count, [&](int x, int y) {
-      return weight_of(wa, x) + weight_of(wb, x) > weight_of(wa, y) + weight_of(wb, y);
-    });
-    count = kMaxBones;
-    std::sort(bones, bones + count);
-  }
-  set_support(bones, count);
+  BoneVector alpha = set_union_support(wa, wb);
   load_quadric(Q);
-
-  BoneVector alpha(count);
-  for (int k = 0; k < count; ++k) alpha[k] = 0.5 * (weight_of(wa, bones[k]) + weight_of(wb, bones[k]));
-  alpha /= alpha.sum();
+  const int count = support_size_;
   const bool hold = fixed >= 0;
   Vec3 v = hold ? (fixed == 0 ? pa : pb) : 0.5 * (pa + pb);
   if (hold && params_.weights != WeightMode::Solve) {

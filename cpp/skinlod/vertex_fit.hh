@@ -66,6 +66,13 @@ class VertexFitter {
   // one; also the start). Used when bones are taken away from a vertex (joint_reduction.hh).
   Influences solve_weights(const double* Q, const Vec3& p, const int* bones, const double* target, int count);
 
+  // A quick guess at fit()'s error, for an edge's first place in the decimater's heap: the error
+  // with the endpoints' weights averaged, at the rest position best for those weights (one position
+  // step; fixed as in fit()). Neither a bound nor fit()'s answer: the decimater solves the edge
+  // properly when it comes up, and most edges change before they do (bench/speed.py).
+  double first_guess(const double* Q, const Vec3& pa, const Influences& wa, const Vec3& pb, const Influences& wb,
+                     int fixed = -1, const double* attribute = nullptr);
+
   // E(v, w) summed over the poses (+ the attribute error of the current fit, inside fit()).
   double error(const double* Q, const Vec3& v, const Influences& w) const;
 
@@ -97,6 +104,10 @@ class VertexFitter {
   void keep_largest(BoneVector& alpha, int n);
   // Zero all but the n largest weights of alpha and renormalise, keeping the support.
   static void zero_all_but_largest(BoneVector& alpha, int n);
+
+  // The support (the union of wa's and wb's bones, the heaviest kMaxBones above that) set, and the
+  // endpoints' averaged weights on it returned.
+  BoneVector set_union_support(const Influences& wa, const Influences& wb);
 
   VertexFit fit_geometry_and_attributes(const double* Q, const Vec3& pa, const Influences& wa, const Vec3& pb,
                                         const Influences& wb, int fixed);

@@ -1,0 +1,42 @@
+"""The decimation loop's first ranking (cpp/skinlod/edge_decimater.hh, set_first_keys): a large mesh
+starts from guessed keys and solves an edge only when it comes up, a small one solves every edge
+first. Either way the run reaches its target."""
+from __future__ import annotations
+
+import pytest
+
+import skinlod
+from skinlod import characters
+
+
+def light_run(c, ratio: float):
+    poses = c.random_poses(8, seed=5)
+    return skinlod.simplify(c.vertices, c.faces, c.joints, c.weights, poses, levels=[ratio])
+
+
+def edge_count(faces) -> int:
+    pairs = {tuple(sorted((int(f[i]), int(f[(i + 1) % 3])))) for f in faces for i in range(3)}
+    return len(pairs)
+
+
+@pytest.fixture(scope="module")
+def large():
+    return characters.creature(2)  # about 40k edges: above the size where every edge is solved first
+
+
+def test_a_large_mesh_solves_only_the_edges_that_come_up(large):
+    result = light_run(large, 0.9)
+    edges = edge_count(large.faces)
+    assert edges > 20000
+    assert len(result.levels[0].faces) <= round(0.9 * len(large.faces))
+    # Removing a tenth of the faces touches a fraction of the edges; solving all first would be >= edges.
+    assert result.stats["solves"] < 0.5 * edges
+
+
+def test_a_small_mesh_solves_every_edge_first():
+    small = characters.creature(1)
+    edges = edge_count(small.faces)
+    assert edges < 20000
+    result = light_run(small, 0.9)
+    assert len(result.levels[0].faces) <= round(0.9 * len(small.faces))
+    assert result.stats["solves"] >= edges
