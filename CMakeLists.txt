@@ -27,6 +27,7 @@ endif()
 add_library(skinlod_core STATIC
   cpp/skinlod/mesh_build.cc
   cpp/skinlod/pose_quadrics.cc
+  cpp/skinlod/posed_flips.cc
   cpp/skinlod/weight_solver.cc
   cpp/skinlod/vertex_fit.cc
   cpp/skinlod/joint_reduction.cc
@@ -41,6 +42,9 @@ target_link_libraries(skinlod_core PUBLIC Eigen3::Eigen OpenMeshTools OpenMeshCo
 target_compile_definitions(skinlod_core PUBLIC _USE_MATH_DEFINES)
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   target_compile_options(skinlod_core PRIVATE -Wall -Wextra -Wno-unused-parameter)
+  # The flip kernel's sqrt vectorises only when it need not set errno (its argument is never
+  # negative; sqrt rounds the same either way).
+  set_source_files_properties(cpp/skinlod/posed_flips.cc PROPERTIES COMPILE_OPTIONS -fno-math-errno)
 endif()
 
 # The Python extension, only when built by scikit-build-core (or with -DSKINLOD_PYTHON=ON).

@@ -13,6 +13,7 @@ find_package(OpenMesh CONFIG REQUIRED)
 find_package(Threads REQUIRED)
 file(GLOB CORE ${REPO}/cpp/skinlod/*.cc)
 add_executable(core_driver core_driver.cc ${CORE})
+set_source_files_properties(${REPO}/cpp/skinlod/posed_flips.cc PROPERTIES COMPILE_OPTIONS -fno-math-errno)  # as the extension
 target_include_directories(core_driver PRIVATE ${REPO}/cpp)
 target_link_libraries(core_driver Eigen3::Eigen OpenMeshTools OpenMeshCore Threads::Threads)
 target_compile_definitions(core_driver PRIVATE _USE_MATH_DEFINES)

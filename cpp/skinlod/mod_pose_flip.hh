@@ -3,6 +3,7 @@
 // position and new weights. In a pose, faces that the pose itself crushes are exempt (see below).
 #pragma once
 
+#include "skinlod/posed_flips.hh"
 #include "skinlod/simplify_context.hh"
 
 #include <OpenMesh/Tools/Decimater/ModBaseT.hh>
@@ -47,9 +48,15 @@ class ModPoseFlipT : public OpenMesh::Decimater::ModBaseT<MeshT> {
     SimplifyContext& c = *context_;
     MeshT& mesh = Base::mesh();
     const CollapseCandidate& cand = c.candidate(mesh.edge_handle(ci.v0v1));
-    const int P = c.state.n_poses;
-    posed_new_.resize(P);
-    for (const int j : checked_poses_) posed_new_[j] = skin_point(c.poses, j, cand.fit.weights, cand.fit.position);
+    // The merged vertex in every checked pose, as runs over those poses (posed_flips' layout).
+    const int n = static_cast<int>(checked_poses_.size());
+    runs_.resize(12 * static_cast<std::size_t>(n));
+    flags_.resize(n);
+    double* to = &runs_[9 * static_cast<std::size_t>(n)];
+    for (int k = 0; k < n; ++k) {
+      const Vec3 x = skin_point(c.poses, checked_poses_[k], cand.fit.weights, cand.fit.position);
+      for (int i = 0; i < 3; ++i) to[i * n + k] = x[i];
+    }
     // The local frame of the merged vertex: its heaviest bone.
     int frame_bone = cand.fit.weights.empty() ? 0 : cand.fit.weights[0].bone;
     double heaviest = -1.0;
@@ -82,13 +89,27 @@ class ModPoseFlipT : public OpenMesh::Decimater::ModBaseT<MeshT> {
         const Vec3 rest_normal = (x[1] - x[0]) % (x[2] - x[0]);
         const double rest_area2 = rest_normal.sqrnorm();
         const double min_area2 = crushed_area_ratio_ * crushed_area_ratio_ * rest_area2;
-        for (const int j : checked_poses_) {
-          for (int i = 0; i < 3; ++i) x[i] = c.state.posed_point(idx[i], j);
+        // The face in every checked pose, then the test over all of them at once.
+        const double* corner[9];
+        const double* after[9];
+        for (int i = 0; i < 3; ++i) {
+          const double* posed = &c.state.posed[static_cast<std::size_t>(idx[i]) * c.state.n_poses * 3];
+          for (int r = 0; r < 3; ++r) {
+            double* run = &runs_[(3 * i + r) * static_cast<std::size_t>(n)];
+            for (int k = 0; k < n; ++k) run[k] = posed[3 * checked_poses_[k] + r];
+            corner[3 * i + r] = run;
+            after[3 * i + r] = i == moved ? to + r * static_cast<std::size_t>(n) : run;
+          }
+        }
+        posed_flips(corner, after, min_area2, min_cos_, n, flags_.data());
+        for (int k = 0; k < n; ++k) {
+          if (!flags_[k]) continue;
           // Likewise a face that the pose folds over: its posed normal is turned away from where
           // the bone carries its rest normal. Its orientation in this pose says nothing. (Asked
           // only of a face that would flip: most do not.)
-          if (flips(x, moved, posed_new_[j], min_area2) &&
-              !(skip_folded_ && folded(x, rest_normal, c.poses.matrix(j, frame_bone))))
+          const int j = checked_poses_[k];
+          for (int i = 0; i < 3; ++i) x[i] = c.state.posed_point(idx[i], j);
+          if (!(skip_folded_ && folded(x, rest_normal, c.poses.matrix(j, frame_bone))))
             return float(Base::ILLEGAL_COLLAPSE);
         }
       }
@@ -121,7 +142,8 @@ class ModPoseFlipT : public OpenMesh::Decimater::ModBaseT<MeshT> {
   }
 
   SimplifyContext* context_ = nullptr;
-  std::vector<Vec3> posed_new_;
+  std::vector<double> runs_;  // per checked pose: the face's 3 corners (9 runs), the merged vertex (3)
+  std::vector<unsigned char> flags_;
   std::vector<int> checked_poses_;  // example poses that are not the rest pose
   double min_cos_ = 0.0;
   double crushed_area_ratio_ = 0.5;

@@ -1,5 +1,7 @@
 #include "skinlod/vertex_fit.hh"
 
+#include "skinlod/pose_kernel.hh"
+
 #include <Eigen/Eigenvalues>
 
 #include <algorithm>
@@ -35,14 +37,7 @@ double weight_of(const Influences& w, int bone) {
   return 0.0;
 }
 
-// The pose kernels below are also compiled for AVX2 (picked at load time where the CPU has it;
-// without FMA contraction, so both versions round identically and the results do not depend on
-// the machine).
-#if defined(__GNUC__) && defined(__x86_64__) && defined(__linux__)
-#define SKINLOD_POSE_KERNEL __attribute__((target_clones("avx2", "default")))
-#else
-#define SKINLOD_POSE_KERNEL
-#endif
+// The pose kernels below: see pose_kernel.hh.
 
 // y += a x over n numbers.
 SKINLOD_POSE_KERNEL void add_scaled(double a, const double* __restrict x, double* __restrict y, int n) {
