@@ -108,7 +108,12 @@ VertexFitter::VertexFitter(const BonePoses& poses, const FitParams& params)
     : poses_(poses), params_(params), n_poses_(poses.n_poses), padded_((poses.n_poses + 3) / 4 * 4) {
   if (params_.max_influences < 1 || params_.max_influences > kMaxBones / 2)
     throw InputError("max_influences must be between 1 and " + std::to_string(kMaxBones / 2));
-  support_m_.assign(static_cast<std::size_t>(kMaxBones) * 12 * padded_, 0.0);
+  pose_runs_.assign(static_cast<std::size_t>(poses.n_bones) * 12 * padded_, 0.0);
+  for (int b = 0; b < poses.n_bones; ++b)
+    for (int j = 0; j < n_poses_; ++j) {
+      const double* m = poses_.matrix(j, b);
+      for (int r = 0; r < 12; ++r) pose_runs_[(static_cast<std::size_t>(b) * 12 + r) * padded_ + j] = m[r];
+    }
   quadric_soa_.assign(static_cast<std::size_t>(10) * padded_, 0.0);
   posed_scratch_.assign(static_cast<std::size_t>(kMaxBones) * 3 * padded_, 0.0);
   product_scratch_.assign(static_cast<std::size_t>(kMaxBones) * 4 * padded_, 0.0);
@@ -119,11 +124,7 @@ void VertexFitter::set_support(const int* bones, int count) {
   support_size_ = count;
   for (int k = 0; k < count; ++k) {
     support_bones_[k] = bones[k];
-    double* out = &support_m_[static_cast<std::size_t>(k) * 12 * padded_];
-    for (int j = 0; j < n_poses_; ++j) {
-      const double* m = poses_.matrix(j, bones[k]);
-      for (int r = 0; r < 12; ++r) out[r * padded_ + j] = m[r];
-    }
+    support_m_[k] = &pose_runs_[static_cast<std::size_t>(bones[k]) * 12 * padded_];
   }
 }
 

@@ -80,11 +80,11 @@ class VertexFitter {
   // The pose kernels work on structure-of-arrays over the poses (each of the support's 12 matrix
   // entries and each of the merged quadric's 10 entries is a contiguous run of P numbers, padded to
   // a multiple of 4 with zeros), so that their inner loops run over poses and vectorise.
-  // The candidate's bones and their matrices in every pose, gathered.
+  // The candidate's bones (their matrices in every pose are runs of pose_runs_).
   void set_support(const int* bones, int count);
   // The merged per-pose quadrics Q (P x 10) into pose-major runs.
   void load_quadric(const double* Q);
-  const double* support_entry(int k, int r) const { return &support_m_[(static_cast<std::size_t>(k) * 12 + r) * padded_]; }
+  const double* support_entry(int k, int r) const { return support_m_[k] + static_cast<std::size_t>(r) * padded_; }
   const double* quadric_entry(int r) const { return &quadric_soa_[static_cast<std::size_t>(r) * padded_]; }
   Vec3 position_step(const BoneVector& alpha, const Vec3& ref) const;
   void weight_hessian(const Vec3& v, BoneMatrix& H) const;
@@ -121,7 +121,10 @@ class VertexFitter {
   int padded_;  // n_poses_ rounded up to a multiple of 4
   int support_size_ = 0;
   int support_bones_[kMaxBones];
-  std::vector<double> support_m_;    // (kMaxBones, 12, padded_)
+  // Every bone's matrices as runs over the poses, (n_bones, 12, padded_), made once: gathering the
+  // support's from the pose-major BonePoses on every solve was 5 % of the decimation.
+  std::vector<double> pose_runs_;
+  const double* support_m_[kMaxBones];  // per support bone: its 12 runs in pose_runs_
   std::vector<double> quadric_soa_;  // (10, padded_)
   // Scratch of the kernels, allocated once: per bone of the support its posed point (3 runs) and
   // the quadric times it (4 runs); per pose the 9 accumulators of the position step.

@@ -40,8 +40,10 @@ DEFAULT_MAX_MEMORY = 16 * 2**30
 # 1 / 16 / 64 poses 130 / 213 / 470 MB (estimate 136 / 226 / 493 MB), subdiv2 16 poses 717 MB (estimate 794).
 _BYTES_PER_VERTEX_POSE = 104
 _BYTES_PER_VERTEX = 2432
-# Per pose and bone: the (P,B,4,4) float64 matrices and the copies made while building them.
-_BYTES_PER_POSE_BONE = 4 * 128
+# Per pose and bone: the (P,B,4,4) float64 matrices and the copies made while building them, and
+# each of the core's fitters' bone-major copy (12 float64; one fitter per thread and one for joint
+# budgets: four on this machine's two threads).
+_BYTES_PER_POSE_BONE = 4 * 128 + 4 * 96
 
 
 def core_memory_bytes(n_vertices: int, n_faces: int, n_poses: int, n_bones: int, attribute_channels: int = 0) -> int:
