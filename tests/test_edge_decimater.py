@@ -9,9 +9,9 @@ import skinlod
 from skinlod import characters
 
 
-def light_run(c, ratio: float):
+def light_run(c, *ratios: float):
     poses = c.random_poses(8, seed=5)
-    return skinlod.simplify(c.vertices, c.faces, c.joints, c.weights, poses, levels=[ratio])
+    return skinlod.simplify(c.vertices, c.faces, c.joints, c.weights, poses, levels=list(ratios))
 
 
 def edge_count(faces) -> int:
@@ -24,12 +24,14 @@ def large():
     return characters.creature(2)  # about 40k edges: above the size where every edge is solved first
 
 
-def test_a_large_mesh_solves_only_the_edges_that_come_up(large):
-    result = light_run(large, 0.9)
+@pytest.mark.parametrize("ratios", [(0.9,), (1.0, 0.9)], ids=["one level", "after the input itself as LOD0"])
+def test_a_large_mesh_solves_only_the_edges_that_come_up(large, ratios):
+    result = light_run(large, *ratios)
     edges = edge_count(large.faces)
     assert edges > 20000
-    assert len(result.levels[0].faces) <= round(0.9 * len(large.faces))
+    assert len(result.levels[-1].faces) <= round(0.9 * len(large.faces))
     # Removing a tenth of the faces touches a fraction of the edges; solving all first would be >= edges.
+    # A level that collapses nothing (LOD0, as the lod command asks for) leaves the first keys unused.
     assert result.stats["solves"] < 0.5 * edges
 
 

@@ -86,6 +86,9 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
   std::size_t decimate_to_faces(std::size_t target_faces) {
     MeshT& mesh = Base::mesh();
     if (!started_ && !(started_ = start())) return 0;
+    // Nothing to collapse (a level that is the input itself): the heap, and the first keys, wait
+    // for a run that collapses; ranking every edge here would only be repeated by that run.
+    if (n_faces_ <= target_faces) return 0;
     rebuild_heap();
     // Work ranked ahead must end before the state it reads goes away, also when a module throws.
     struct EndAhead {
