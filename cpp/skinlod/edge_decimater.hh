@@ -65,8 +65,9 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
   // Keys (per edge index; negative: illegal, parked) that the first run puts the edges in the heap
   // with instead of ranking them: guesses at their costs, cheaper than ranking every edge. An edge is
   // ranked when it comes up (its key is then corrected, and the loop goes on with the next top), or
-  // re-queued unranked as any other edge when a collapse changes it first. Read by the first
-  // decimate_to_faces() only; the vector must live until then.
+  // re-queued unranked as any other edge when a collapse changes it first; later runs (levels) keep
+  // the key of an edge still on its guess. Read by the first decimate_to_faces() that collapses; the
+  // vector must live until then.
   void set_first_keys(const std::vector<float>* keys) { first_keys_ = keys; }
 
   // Registers a module (OpenMesh's add) and remembers it, to split priority from legality.
@@ -113,6 +114,7 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
       // opposite a collapsed edge) leaves its entry stale: re-ranked here (a cache hit otherwise).
       const float now = priority_->collapse_priority(CollapseInfo(mesh, mesh.halfedge_handle(e, 0)));
       last_priority_[top] = now;
+      guessed_[top] = 0;
       if (now != key) {
         // Still the cheapest (the same order as if it had been re-pushed): no heap round trip.
         const bool still_first = now >= 0.0f && (heap_.empty() || !precedes(heap_.front(), {now, top}));
@@ -165,6 +167,7 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
     heap_position_.assign(mesh.n_edges(), -1);
     parked_.assign(mesh.n_edges(), 0);
     last_priority_.assign(mesh.n_edges(), -1.0f);
+    guessed_.assign(mesh.n_edges(), 0);
     return true;
   }
 
@@ -290,32 +293,58 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
   }
 
   void rebuild_heap() {
-    for (const Node& node : heap_) heap_position_[node.edge] = -1;
+    for (const Node& node : heap_) {
+      heap_position_[node.edge] = -1;
+      // An edge still on its guess keeps the key it had (raised by the collapses around it).
+      if (guessed_[node.edge]) last_priority_[node.edge] = node.key;
+    }
     heap_.clear();
     MeshT& mesh = Base::mesh();
     const std::vector<float>* first = first_keys_;
     first_keys_ = nullptr;
+    if (first == nullptr && ahead_ != nullptr) {
+      // The edges that changed since they were last ranked (after an earlier level, most edges
+      // near its collapses), ranked ahead all at once: the pushes below then find them ranked, and
+      // the loop does not rank them one by one while the other threads wait.
+      batch_.clear();
+      for (const auto e : mesh.edges())
+        if (!mesh.status(e).deleted() && !keeps_guess(e) && ahead_->needs_rank(e)) batch_.push_back(e.idx());
+      if (!batch_.empty()) {
+        ahead_->begin(batch_);
+        ranking_ahead_ = true;
+        end_ahead();
+      }
+    }
     for (const auto e : mesh.edges()) {
       if (mesh.status(e).deleted()) continue;
       parked_[e.idx()] = 0;
       if (first == nullptr) {
-        push(e);
+        // An edge still on its first guess keeps it: ranking it now would rank every edge that no
+        // earlier level came to (most of a large mesh after its first level).
+        if (keeps_guess(e))
+          set_key(e.idx(), last_priority_[e.idx()]);
+        else
+          push(e);
         continue;
       }
       const float key = (*first)[e.idx()];
       last_priority_[e.idx()] = key;
+      guessed_[e.idx()] = 1;
       if (key >= 0.0f)
         set_key(e.idx(), key);
       else
         parked_[e.idx()] = 1;
     }
   }
+  // Whether edge e's key is still its first guess (never ranked since), a legal one.
+  bool keeps_guess(EdgeHandle e) const { return guessed_[e.idx()] && last_priority_[e.idx()] >= 0.0f; }
 
   void push(EdgeHandle e) {
     MeshT& mesh = Base::mesh();
     CollapseInfo ci(mesh, mesh.halfedge_handle(e, 0));
     const float p = priority_->collapse_priority(ci);
     last_priority_[e.idx()] = p;
+    guessed_[e.idx()] = 0;
     if (p >= 0.0f)
       set_key(e.idx(), p);
     else
@@ -367,6 +396,7 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
   std::vector<int> heap_position_;  // per edge: its place in heap_, -1 when not in it
   std::vector<char> parked_;
   std::vector<float> last_priority_;  // the cost of each edge when last ranked (negative: illegal)
+  std::vector<char> guessed_;         // per edge: last_priority_ is its first key, not a ranking
   const std::vector<float>* first_keys_ = nullptr;
   RankAhead* ahead_ = nullptr;
   std::size_t batch_size_ = 0;

@@ -50,13 +50,13 @@ class ModPoseFlipT : public OpenMesh::Decimater::ModBaseT<MeshT> {
     const CollapseCandidate& cand = c.candidate(mesh.edge_handle(ci.v0v1));
     // The merged vertex in every checked pose, as runs over those poses (posed_flips' layout).
     const int n = static_cast<int>(checked_poses_.size());
-    runs_.resize(12 * static_cast<std::size_t>(n));
+    to_.resize(3 * static_cast<std::size_t>(n));
     flags_.resize(n);
-    double* to = &runs_[9 * static_cast<std::size_t>(n)];
     for (int k = 0; k < n; ++k) {
       const Vec3 x = skin_point(c.poses, checked_poses_[k], cand.fit.weights, cand.fit.position);
-      for (int i = 0; i < 3; ++i) to[i * n + k] = x[i];
+      for (int i = 0; i < 3; ++i) to_[i * n + k] = x[i];
     }
+    gathered_.clear();
     // The local frame of the merged vertex: its heaviest bone.
     int frame_bone = cand.fit.weights.empty() ? 0 : cand.fit.weights[0].bone;
     double heaviest = -1.0;
@@ -90,17 +90,15 @@ class ModPoseFlipT : public OpenMesh::Decimater::ModBaseT<MeshT> {
         const double rest_area2 = rest_normal.sqrnorm();
         const double min_area2 = crushed_area_ratio_ * crushed_area_ratio_ * rest_area2;
         // The face in every checked pose, then the test over all of them at once.
+        std::size_t slot[3];
+        for (int i = 0; i < 3; ++i) slot[i] = gather(idx[i]);
         const double* corner[9];
         const double* after[9];
-        for (int i = 0; i < 3; ++i) {
-          const double* posed = &c.state.posed[static_cast<std::size_t>(idx[i]) * c.state.n_poses * 3];
+        for (int i = 0; i < 3; ++i)
           for (int r = 0; r < 3; ++r) {
-            double* run = &runs_[(3 * i + r) * static_cast<std::size_t>(n)];
-            for (int k = 0; k < n; ++k) run[k] = posed[3 * checked_poses_[k] + r];
-            corner[3 * i + r] = run;
-            after[3 * i + r] = i == moved ? to + r * static_cast<std::size_t>(n) : run;
+            corner[3 * i + r] = &runs_[(3 * slot[i] + r) * static_cast<std::size_t>(n)];
+            after[3 * i + r] = i == moved ? &to_[r * static_cast<std::size_t>(n)] : corner[3 * i + r];
           }
-        }
         posed_flips(corner, after, min_area2, min_cos_, n, flags_.data());
         for (int k = 0; k < n; ++k) {
           if (!flags_[k]) continue;
@@ -118,6 +116,27 @@ class ModPoseFlipT : public OpenMesh::Decimater::ModBaseT<MeshT> {
   }
 
  private:
+  // The slot of vertex v's posed positions in the checked poses (3 runs in runs_), gathered on
+  // first use in this check: a vertex is a corner of two to all of the faces tested.
+  std::size_t gather(int v) {
+    for (std::size_t s = 0; s < gathered_.size(); ++s)
+      if (gathered_[s] == v) return s;
+    const std::size_t s = gathered_.size();
+    gathered_.push_back(v);
+    const std::size_t n = checked_poses_.size();
+    runs_.resize(3 * n * gathered_.size());
+    const PosedState& state = context_->state;
+    const double* posed = &state.posed[static_cast<std::size_t>(v) * state.n_poses * 3];
+    double* out = &runs_[3 * n * s];
+    for (std::size_t k = 0; k < n; ++k) {
+      const double* p = posed + 3 * checked_poses_[k];
+      out[k] = p[0];
+      out[n + k] = p[1];
+      out[2 * n + k] = p[2];
+    }
+    return s;
+  }
+
   static bool folded(const Vec3 x[3], const Vec3& rest_normal, const double* m) {
     const Vec3 posed = (x[1] - x[0]) % (x[2] - x[0]);
     const Vec3 carried(m[0] * rest_normal[0] + m[1] * rest_normal[1] + m[2] * rest_normal[2],
@@ -142,7 +161,9 @@ class ModPoseFlipT : public OpenMesh::Decimater::ModBaseT<MeshT> {
   }
 
   SimplifyContext* context_ = nullptr;
-  std::vector<double> runs_;  // per checked pose: the face's 3 corners (9 runs), the merged vertex (3)
+  std::vector<double> to_;        // the merged vertex in the checked poses (3 runs)
+  std::vector<int> gathered_;     // the vertices gathered in this check, by slot
+  std::vector<double> runs_;      // their posed positions in the checked poses (3 runs per slot)
   std::vector<unsigned char> flags_;
   std::vector<int> checked_poses_;  // example poses that are not the rest pose
   double min_cos_ = 0.0;
