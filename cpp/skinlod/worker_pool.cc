@@ -17,6 +17,18 @@ namespace {
 // How long an idle worker spins before it sleeps: a few collapses' worth of the decimation loop
 // (one is 50-100 us), so that a busy loop rarely pays a wake-up.
 constexpr auto kSpin = std::chrono::microseconds(200);
+// Pauses before a waiting thread also yields its core between them (about 80 us, longer than a
+// solve): on a machine shared with other work, the thread waited for may be the one waiting for
+// this core. (Unloaded, subdiv2 to 10k faces: the same time; with one busy process beside it,
+// subdiv1: 6.5 -> 6.1 s. Yielding after 20 us cost 8 % unloaded.)
+constexpr int kPausesBeforeYield = 2048;
+
+void wait_step(int spins) {
+  if (spins < kPausesBeforeYield)
+    SKINLOD_CPU_RELAX();
+  else
+    std::this_thread::yield();
+}
 }  // namespace
 
 WorkerPool::WorkerPool(int threads) {
@@ -56,7 +68,7 @@ void WorkerPool::worker_loop(int thread) {
       const auto until = std::chrono::steady_clock::now() + kSpin;
       for (int spins = 0; (now = generation_.load(std::memory_order_acquire)) == seen; ++spins) {
         if (stop_.load(std::memory_order_relaxed)) break;
-        SKINLOD_CPU_RELAX();
+        wait_step(spins);
         if ((spins & 63) == 63 && std::chrono::steady_clock::now() > until) {
           std::unique_lock<std::mutex> lock(mutex_);
           wake_.wait(lock, [&] { return generation_.load(std::memory_order_acquire) != seen || stop_.load(); });
@@ -104,7 +116,7 @@ int WorkerPool::finish() {
   if (!started_) return 0;
   started_ = false;
   work(0);  // nothing left to claim after stop_claims()
-  while (busy_.load(std::memory_order_acquire) != 0) SKINLOD_CPU_RELAX();
+  for (int spins = 0; busy_.load(std::memory_order_acquire) != 0; ++spins) wait_step(spins);
   if (error_) std::rethrow_exception(error_);
   return ran_;
 }
