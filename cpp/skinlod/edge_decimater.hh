@@ -327,26 +327,23 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
           push(e);
         continue;
       }
-      const float key = (*first)[e.idx()];
-      last_priority_[e.idx()] = key;
-      guessed_[e.idx()] = 1;
-      if (key >= 0.0f)
-        set_key(e.idx(), key);
-      else
-        parked_[e.idx()] = 1;
+      queue(e, (*first)[e.idx()], /*guess=*/true);
     }
   }
   // Whether edge e's key is still its first guess (never ranked since), a legal one.
   bool keeps_guess(EdgeHandle e) const { return guessed_[e.idx()] && last_priority_[e.idx()] >= 0.0f; }
 
+  // Ranks the edge and queues it.
   void push(EdgeHandle e) {
     MeshT& mesh = Base::mesh();
-    CollapseInfo ci(mesh, mesh.halfedge_handle(e, 0));
-    const float p = priority_->collapse_priority(ci);
-    last_priority_[e.idx()] = p;
-    guessed_[e.idx()] = 0;
-    if (p >= 0.0f)
-      set_key(e.idx(), p);
+    queue(e, priority_->collapse_priority(CollapseInfo(mesh, mesh.halfedge_handle(e, 0))), /*guess=*/false);
+  }
+  // Queues the edge with this cost (a ranking, or a guess), or parks it when negative (illegal).
+  void queue(EdgeHandle e, float cost, bool guess) {
+    last_priority_[e.idx()] = cost;
+    guessed_[e.idx()] = guess;
+    if (cost >= 0.0f)
+      set_key(e.idx(), cost);
     else
       parked_[e.idx()] = 1;
   }
