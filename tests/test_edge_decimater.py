@@ -4,6 +4,7 @@ every edge first. Either way the run reaches its target."""
 from __future__ import annotations
 
 import pytest
+from mesh_checks import edge_use_counts
 
 import skinlod
 from skinlod import characters
@@ -15,8 +16,7 @@ def light_run(c, *ratios: float):
 
 
 def edge_count(faces) -> int:
-    pairs = {tuple(sorted((int(f[i]), int(f[(i + 1) % 3])))) for f in faces for i in range(3)}
-    return len(pairs)
+    return len(edge_use_counts(faces)[0])
 
 
 @pytest.fixture(scope="module")

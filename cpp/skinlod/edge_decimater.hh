@@ -311,8 +311,7 @@ class EdgeDecimaterT : public OpenMesh::Decimater::BaseDecimaterT<MeshT> {
         if (!mesh.status(e).deleted() && !keeps_guess(e) && ahead_->needs_rank(e)) batch_.push_back(e.idx());
       if (!batch_.empty()) {
         ahead_->begin(batch_);
-        ranking_ahead_ = true;
-        end_ahead();
+        ahead_->end();
       }
     }
     for (const auto e : mesh.edges()) {

@@ -83,7 +83,7 @@ class ModPoseFlipT : public OpenMesh::Decimater::ModBaseT<MeshT> {
         // Rest pose.
         Vec3 x[3];
         for (int i = 0; i < 3; ++i) x[i] = mesh.point(typename MeshT::VertexHandle(idx[i]));
-        if (flips(x, moved, cand.fit.position, 0.0)) return float(Base::ILLEGAL_COLLAPSE);
+        if (rest_flips(x, moved, cand.fit.position)) return float(Base::ILLEGAL_COLLAPSE);
         // A face that a pose crushes (linear blend skinning folds it at a sharp bend) has no
         // reliable orientation there; only faces keeping a fair share of their rest area count.
         const Vec3 rest_normal = (x[1] - x[0]) % (x[2] - x[0]);
@@ -145,19 +145,18 @@ class ModPoseFlipT : public OpenMesh::Decimater::ModBaseT<MeshT> {
     return (posed | carried) <= 0.0;
   }
 
-  // Does moving corner `moved` of triangle x to `to` turn its normal by more than acos(min_cos)?
-  // Faces whose squared doubled area is at most min_area2 before the move are not tested.
-  bool flips(const Vec3 x[3], int moved, const Vec3& to, double min_area2) const {
-    const Vec3 before = (x[1] - x[0]) % (x[2] - x[0]);
-    const double before_len2 = before.sqrnorm();
-    if (!(before_len2 > min_area2) || !(before_len2 > 0.0)) return false;
-    Vec3 y[3] = {x[0], x[1], x[2]};
-    y[moved] = to;
-    const Vec3 after = (y[1] - y[0]) % (y[2] - y[0]);
-    const double after_len2 = after.sqrnorm();
-    if (!(after_len2 > 1e-24 * before_len2)) return true;  // collapses to (near) zero area
-    const double d = before | after;
-    return d <= min_cos_ * std::sqrt(before_len2 * after_len2);
+  // Does moving corner `moved` of rest triangle x to `to` flip it (posed_flips on the one pose)?
+  bool rest_flips(const Vec3 x[3], int moved, const Vec3& to) const {
+    const double* corner[9];
+    const double* after[9];
+    for (int i = 0; i < 3; ++i)
+      for (int r = 0; r < 3; ++r) {
+        corner[3 * i + r] = &x[i][r];
+        after[3 * i + r] = i == moved ? &to[r] : corner[3 * i + r];
+      }
+    unsigned char flag = 0;
+    posed_flips(corner, after, 0.0, min_cos_, 1, &flag);
+    return flag != 0;
   }
 
   SimplifyContext* context_ = nullptr;

@@ -114,8 +114,7 @@ void SimplifyContext::start_pool(int threads) {
 
 void SimplifyContext::solve_on(int thread, int e, std::uint32_t stamp) {
   const auto h = mesh.halfedge_handle(Mesh::EdgeHandle(e), 0);
-  solve(candidates[e], h, rule_of(h), thread == 0 ? fitter : worker_fitters[thread - 1],
-        thread == 0 ? merged_quadric : worker_scratch[thread - 1], stamp);
+  solve(candidates[e], h, rule_of(h), fitter_on(thread), scratch_on(thread), stamp);
 }
 
 void SimplifyContext::begin_solve_ahead(std::vector<int> edges) {
@@ -141,8 +140,7 @@ void SimplifyContext::end_solve_ahead() {
 std::vector<float> SimplifyContext::first_keys() {
   std::vector<float> keys(mesh.n_edges());
   pool->run(static_cast<int>(keys.size()), [this, &keys](int t, int e) {
-    keys[e] = first_key(mesh.halfedge_handle(Mesh::EdgeHandle(e), 0), t == 0 ? fitter : worker_fitters[t - 1],
-                        t == 0 ? merged_quadric : worker_scratch[t - 1]);
+    keys[e] = first_key(mesh.halfedge_handle(Mesh::EdgeHandle(e), 0), fitter_on(t), scratch_on(t));
   });
   return keys;
 }

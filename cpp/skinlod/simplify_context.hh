@@ -99,6 +99,8 @@ struct SimplifyContext {
   void start_pool(int threads);
   int pool_size() const { return pool ? pool->size() : 1; }
   void solve_on(int thread, int e, std::uint32_t stamp);  // edge e's candidate on thread `thread`'s fitter
+  VertexFitter& fitter_on(int thread) { return thread == 0 ? fitter : worker_fitters[thread - 1]; }
+  std::vector<double>& scratch_on(int thread) { return thread == 0 ? merged_quadric : worker_scratch[thread - 1]; }
   std::unique_ptr<WorkerPool> pool;
   std::vector<VertexFitter> worker_fitters;
   std::vector<std::vector<double>> worker_scratch;

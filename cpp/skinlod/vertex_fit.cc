@@ -31,6 +31,13 @@ inline double clean_error(double e) {
   return e >= 0.0 ? e : (e < 0.0 ? 0.0 : std::numeric_limits<double>::infinity());
 }
 
+// A position step's answer far beyond the edge (reach: three edge lengths from its midpoint) or not
+// finite means a nearly singular system; the midpoint is safer.
+Vec3 within_reach(const Vec3& v, const Vec3& pa, const Vec3& pb) {
+  const Vec3 mid = 0.5 * (pa + pb);
+  return !std::isfinite(v[0] + v[1] + v[2]) || (v - mid).norm() > 3.0 * (pb - pa).norm() ? mid : v;
+}
+
 double weight_of(const Influences& w, int bone) {
   for (const Influence& inf : w)
     if (inf.bone == bone) return inf.weight;
@@ -273,8 +280,6 @@ BoneVector VertexFitter::edge_interpolation(const Vec3& v, const Vec3& pa, const
 double VertexFitter::alternate(const Vec3& pa, const Influences& wa, const Vec3& pb,
                                const Influences& wb, Vec3& v, BoneVector& alpha, int& rounds,
                                bool hold_position) const {
-  const Vec3 mid = 0.5 * (pa + pb);
-  const double reach = 3.0 * (pb - pa).norm();
   const bool solve_weights = params_.weights == WeightMode::Solve && support_size_ > 1;
   Vec3 best_v = v;
   BoneVector best_alpha = alpha;
@@ -284,9 +289,7 @@ double VertexFitter::alternate(const Vec3& pa, const Influences& wa, const Vec3&
     ++rounds;
     Vec3 nv = v;
     if (!hold_position) {
-      nv = position_step(alpha, v);
-      // A position far beyond the edge means a nearly singular system; the midpoint is safer.
-      if (!std::isfinite(nv[0] + nv[1] + nv[2]) || (nv - mid).norm() > reach) nv = mid;
+      nv = within_reach(position_step(alpha, v), pa, pb);
     }
     BoneVector na = alpha;
     double e;
@@ -406,12 +409,8 @@ double VertexFitter::first_guess(const double* Q, const Vec3& pa, const Influenc
   attribute_ = attribute;
   const BoneVector alpha = set_union_support(wa, wb);
   load_quadric(Q);
-  const Vec3 mid = 0.5 * (pa + pb);
   if (fixed >= 0) return support_error(fixed == 0 ? pa : pb, alpha);
-  const Vec3 v = position_step(alpha, mid);
-  // As in alternate(): a position far beyond the edge means a nearly singular system.
-  const bool wild = !std::isfinite(v[0] + v[1] + v[2]) || (v - mid).norm() > 3.0 * (pb - pa).norm();
-  return support_error(wild ? mid : v, alpha);
+  return support_error(within_reach(position_step(alpha, 0.5 * (pa + pb)), pa, pb), alpha);
 }
 
 VertexFit VertexFitter::fit_geometry_and_attributes(const double* Q, const Vec3& pa, const Influences& wa,
