@@ -30,6 +30,7 @@ add_library(skinlod_core STATIC
   cpp/skinlod/posed_flips.cc
   cpp/skinlod/weight_solver.cc
   cpp/skinlod/vertex_fit.cc
+  cpp/skinlod/refit.cc
   cpp/skinlod/joint_reduction.cc
   cpp/skinlod/simplify.cc
   cpp/skinlod/stock_decimate.cc

@@ -73,6 +73,15 @@ py::dict level_to_dict(const Level& l) {
     d["kept_joints"] = py::none();
   else
     d["kept_joints"] = to_numpy(l.kept_joints, {static_cast<py::ssize_t>(l.kept_joints.size())});
+  py::dict refit;
+  refit["applied"] = l.refit.applied;
+  refit["error_before"] = l.refit.error_before;
+  refit["error_after"] = l.refit.error_after;
+  refit["rounds"] = l.refit.rounds;
+  refit["samples"] = l.refit.samples;
+  refit["backed_off"] = l.refit.backed_off;
+  refit["seconds"] = l.refit.seconds;
+  d["refit"] = refit;
   return d;
 }
 
@@ -117,6 +126,30 @@ JointReductionParams joint_params(const std::optional<CArray<std::int64_t>>& par
   for (std::size_t l = 0; l < levels; ++l) {
     if (l < max_joints.size()) p.levels[l].max_joints = max_joints[l];
     if (removed) p.levels[l].forced.assign(removed->data() + l * n_bones, removed->data() + (l + 1) * n_bones);
+  }
+  return p;
+}
+
+// RefitParams from `enabled` and expert options by name (refit.hh); an unknown name is an InputError.
+RefitParams refit_params(bool enabled, const py::dict& options) {
+  RefitParams p;
+  p.enabled = enabled;
+  for (const auto& [key, value] : options) {
+    const std::string name = py::str(key);
+    if (name == "max_rounds") p.max_rounds = value.cast<int>();
+    else if (name == "min_gain") p.min_gain = value.cast<double>();
+    else if (name == "samples_per_face") p.samples_per_face = value.cast<double>();
+    else if (name == "min_samples") p.min_samples = value.cast<std::size_t>();
+    else if (name == "max_samples") p.max_samples = value.cast<std::size_t>();
+    else if (name == "position_regularization") p.position_regularization = value.cast<double>();
+    else if (name == "weight_regularization") p.weight_regularization = value.cast<double>();
+    else if (name == "max_support") p.max_support = value.cast<int>();
+    else if (name == "check_flips") p.check_flips = value.cast<bool>();
+    else if (name == "weights") p.fit_weights = value.cast<bool>();
+    else if (name == "positions") p.fit_positions = value.cast<bool>();
+    else if (name == "cg_iterations") p.cg_iterations = value.cast<int>();
+    else if (name == "cg_tolerance") p.cg_tolerance = value.cast<double>();
+    else throw InputError("unknown refit option '" + name + "'");
   }
   return p;
 }
@@ -178,7 +211,8 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
                       std::optional<CArray<std::int64_t>> joint_parents,
                       std::optional<CArray<std::uint8_t>> joint_removable, std::vector<int> level_max_joints,
                       std::optional<CArray<std::uint8_t>> level_removed_joints, const std::string& joint_removal,
-                      double joint_point_weight, const std::string& joint_target) {
+                      double joint_point_weight, const std::string& joint_target, bool refit,
+                      const py::dict& refit_options) {
   SkinnedMeshInput in = skinned_mesh_input(vertices, faces, joints, weights, poses);
   if (corner_groups) {
     require_shape(*corner_groups, "corner_groups", {faces.shape(0), 3});
@@ -228,6 +262,7 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
   params.progress_interval = progress_interval;
   params.joints = joint_params(joint_parents, joint_removable, level_max_joints, level_removed_joints, joint_removal,
                                joint_point_weight, in.poses.n_bones, joint_target);
+  params.refit = refit_params(refit, refit_options);
   params.host =
       choice<DecimaterHost>("host", host, {{"edge", DecimaterHost::Edge}, {"openmesh", DecimaterHost::OpenMesh}});
 
@@ -276,6 +311,7 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
   r["seconds_setup"] = report.seconds_setup;
   r["seconds_decimate"] = report.seconds_decimate;
   r["seconds_joints"] = report.seconds_joints;
+  r["seconds_refit"] = report.seconds_refit;
   py::list joint_levels;
   for (const JointLevelReport& j : report.joint_levels) {
     py::dict d;
@@ -410,6 +446,7 @@ PYBIND11_MODULE(_core, m) {
         py::arg("joint_parents") = py::none(), py::arg("joint_removable") = py::none(),
         py::arg("level_max_joints") = std::vector<int>(), py::arg("level_removed_joints") = py::none(),
         py::arg("joint_removal") = "solve", py::arg("joint_point_weight") = 0.1, py::arg("joint_target") = "original",
+        py::arg("refit") = true, py::arg("refit_options") = py::dict(),
         "Greedy skinned-quadric decimation to each face target; returns (levels, report).");
   m.def("resolve_weights", &resolve_weights_py, py::arg("vertices"), py::arg("faces"), py::arg("joints"),
         py::arg("weights"), py::arg("poses"), py::arg("joint_parents"), py::arg("allowed"), py::kw_only(),

@@ -223,11 +223,105 @@ struct OpenMeshHost {
   OpenMesh::Decimater::DecimaterT<Mesh> decimater;
 };
 
+// What the refit may change at each of a level's vertices and the attribute model of each corner's
+// wedge, read from the decimation's state when the level is made (refit.hh).
+RefitConstraints refit_constraints(const Mesh& mesh, SimplifyContext& context, const std::vector<std::int64_t>& out_index,
+                                   std::int64_t n_out) {
+  RefitConstraints c;
+  c.freedom.assign(n_out, kRefitFree);
+  const SeamState& strict = context.strict_seams();  // the walls (priced seams stay free)
+  for (const auto vh : mesh.vertices()) {
+    const std::int64_t o = out_index[vh.idx()];
+    if (o < 0) continue;
+    if (context.seams.is_locked(vh)) {
+      c.freedom[o] = kRefitNone;
+      continue;
+    }
+    bool held = strict.kind(mesh, vh) != SeamKind::Interior;
+    // A border the mesh builder made by splitting a non-manifold vertex: its copies stay together.
+    for (const auto h : mesh.voh_range(vh)) {
+      const auto e = mesh.edge_handle(h);
+      held |= mesh.is_boundary(e) && !context.seams.is_open_border(e);
+    }
+    if (held) c.freedom[o] = kRefitWeightsOnly;
+  }
+  const AttributeQuadrics& attributes = context.attributes;
+  if (!attributes.active()) return c;
+  c.channels = attributes.channels();
+  std::vector<std::int32_t> id(context.seams.n_labels(), -1);
+  for (const auto fh : mesh.faces()) {
+    if (mesh.status(fh).deleted()) continue;
+    for (const auto vh : mesh.fv_range(fh)) {
+      const int wedge = context.seams.label(fh, vh);
+      if (wedge < 0) {
+        c.corner_wedge.push_back(-1);
+        continue;
+      }
+      if (id[wedge] < 0) {
+        id[wedge] = static_cast<std::int32_t>(c.wedge_models.size() / (5 * c.channels));
+        const double* q = attributes.of(wedge);
+        for (int j = 0; j < c.channels; ++j) {
+          const double* m = q + 10 + 5 * j;
+          c.wedge_models.insert(c.wedge_models.end(), m, m + 5);
+          if (attributes.mixed(wedge)) c.wedge_models.back() = 0.0;  // no value (optimal_values' NaN)
+        }
+      }
+      c.corner_wedge.push_back(id[wedge]);
+    }
+  }
+  return c;
+}
+
+// The refit of every level made by collapses, against the input surface with its own weights.
+void refit_levels(const SkinnedMeshInput& input, const BuiltMesh& built, const SimplifyParams& params, WorkerPool* pool,
+                  const std::vector<RefitConstraints>& constraints, std::vector<Level>& levels) {
+  std::vector<std::int64_t> faces;
+  faces.reserve(3 * built.source_face.size());
+  std::vector<char> used(input.n_vertices, 0);
+  for (const int f : built.source_face)
+    for (int k = 0; k < 3; ++k) {
+      faces.push_back(input.faces[3 * static_cast<std::size_t>(f) + k]);
+      used[faces.back()] = 1;
+    }
+  std::vector<Influences> target(input.n_vertices);
+  for (std::size_t i = 0; i < input.n_vertices; ++i)
+    if (used[i]) target[i] = read_influences(input, i, input.poses.n_bones);
+  std::unique_ptr<RefitOriginal> original;
+  for (std::size_t l = 0; l < levels.size(); ++l) {
+    Level& level = levels[l];
+    if (level.collapses == 0 || level.faces.empty()) continue;  // the input itself
+    if (!original)
+      original = std::make_unique<RefitOriginal>(input.vertices, input.n_vertices, faces, target, input.poses,
+                                                 input.vertex_importance, pool);
+    const std::size_t n = level.source_vertex.size();
+    std::vector<Influences> weights(n);
+    for (std::size_t i = 0; i < n; ++i)
+      for (int k = 0; k < level.width; ++k)
+        if (level.weights[i * level.width + k] > 0.0)
+          weights[i].push_back({static_cast<int>(level.joints[i * level.width + k]), level.weights[i * level.width + k]});
+    level.refit = refit_level(*original, level.faces, constraints[l], params.refit, params.fit, level.vertices, weights,
+                              pool);
+    if (!level.refit.applied || level.refit.rounds == 0) continue;
+    level.width = 0;
+    for (const Influences& w : weights) level.width = std::max(level.width, static_cast<int>(w.size()));
+    level.joints.assign(n * level.width, 0);
+    level.weights.assign(n * level.width, 0.0);
+    for (std::size_t i = 0; i < n; ++i)
+      for (std::size_t k = 0; k < weights[i].size(); ++k) {
+        level.joints[i * level.width + k] = weights[i][k].bone;
+        level.weights[i * level.width + k] = weights[i][k].weight;
+      }
+    if (!level.corner_attributes.empty())
+      refit_corner_attributes(constraints[l], level.faces, level.vertices, level.corner_attributes);
+  }
+}
+
 template <class Host>
 std::vector<Level> decimate_levels(Host& host, Mesh& mesh, const BuiltMesh& built, SimplifyContext& context,
                                    std::size_t n_input_vertices, std::vector<std::size_t> face_targets,
                                    const SimplifyParams& params, const ProgressCallback& progress,
-                                   SimplifyReport& report, JointReducer* joints) {
+                                   SimplifyReport& report, JointReducer* joints,
+                                   std::vector<RefitConstraints>* refit) {
   auto& decimater = host.decimater;
   ModSkinnedQuadricT<Mesh>::Handle quadric;
   ModCollapseRecordT<Mesh>::Handle record;
@@ -318,6 +412,7 @@ std::vector<Level> decimate_levels(Host& host, Mesh& mesh, const BuiltMesh& buil
     }
     level.max_collapse_error = decimater.module(quadric).max_cost_done();
     level.collapses = collapses;
+    if (refit != nullptr) refit->push_back(refit_constraints(mesh, context, out_index, n_out));
     return level;
   };
 
@@ -475,6 +570,8 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
 
   // The hosts' first ranking of every edge (first keys, or solves) is set-up too.
   std::vector<Level> levels;
+  const bool refit_on = params.refit.enabled && params.refit.max_rounds > 0;
+  std::vector<RefitConstraints> refit;  // per level, saved by its snapshot
   auto t1 = Clock::now();
   auto setup_done = [&] {
     t1 = Clock::now();
@@ -484,14 +581,23 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
     OpenMeshHost host(mesh, context);
     setup_done();
     levels = decimate_levels(host, mesh, built, context, input.n_vertices, face_targets, params, progress, report,
-                             joints ? &*joints : nullptr);
+                             joints ? &*joints : nullptr, refit_on ? &refit : nullptr);
   } else {
     EdgeHost host(mesh, context);
     setup_done();
     levels = decimate_levels(host, mesh, built, context, input.n_vertices, face_targets, params, progress, report,
-                             joints ? &*joints : nullptr);
+                             joints ? &*joints : nullptr, refit_on ? &refit : nullptr);
   }
   report.seconds_decimate = seconds_since(t1);
+  // The refit, once the run is over (it changes copies: the run's later levels never see it), after
+  // the decimation's largest arrays are gone. A cancelled run (fewer levels) is returned as it is.
+  if (refit_on && levels.size() == face_targets.size()) {
+    const auto t2 = Clock::now();
+    context.state = PosedState();
+    std::vector<CollapseCandidate>().swap(context.candidates);
+    refit_levels(input, built, params, context.pool.get(), refit, levels);
+    report.seconds_refit = seconds_since(t2);
+  }
   report.solves = context.solves;
   report.rounds = context.rounds;
   mesh.remove_property(context_handle);

@@ -4,6 +4,7 @@
 #include "skinlod/joint_reduction.hh"
 #include "skinlod/mesh_build.hh"
 #include "skinlod/pose_quadrics.hh"
+#include "skinlod/refit.hh"
 #include "skinlod/types.hh"
 #include "skinlod/vertex_fit.hh"
 
@@ -40,6 +41,8 @@ struct SimplifyParams {
   // Bone LOD (inactive by default): each level's joints, applied before the level's collapses so
   // that they see the reduced skeleton; levels aligned with the face targets in decreasing order.
   JointReductionParams joints;
+  // The refit of every level reached by collapses (refit.hh), after the run: on by default.
+  RefitParams refit;
 };
 
 struct SkinnedMeshInput {
@@ -94,6 +97,7 @@ struct Level {
   double max_collapse_error = 0.0;     // the largest collapse cost paid to reach this level
   std::size_t collapses = 0;
   std::vector<std::int64_t> kept_joints;  // with a joint reduction: the bones this level keeps; else empty
+  RefitReport refit;  // the refit's example-pose error before and after (applied = false: not refitted)
 };
 
 struct SimplifyReport {
@@ -114,6 +118,7 @@ struct SimplifyReport {
   double seconds_decimate = 0.0;
   std::vector<JointLevelReport> joint_levels;  // per level reached, with a joint reduction
   double seconds_joints = 0.0;    // choosing joints and re-solving weights (inside setup + decimate)
+  double seconds_refit = 0.0;     // the refit of the levels (after the decimation)
 };
 
 // Row `row` of the input's (n, k) joint/weight arrays as sorted sparse influences summing to one

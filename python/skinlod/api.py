@@ -20,7 +20,7 @@ from skinlod.checks import as_array, as_number as _number
 from skinlod.errors import InputError
 from skinlod.limits import DEFAULT_MAX_MEMORY, MAX_LEVELS, check_core_memory, out_of_memory
 
-__all__ = ["simplify", "SimplifyResult", "Level", "METHODS", "prepare_skin", "prepare_poses", "attribute_scales",
+__all__ = ["simplify", "SimplifyResult", "Level", "LevelRefit", "METHODS", "REFIT_METHODS", "prepare_skin", "prepare_poses", "attribute_scales",
            "DEFAULT_ATTRIBUTE_WEIGHT"]
 
 # Each method is the same decimater with a different cost and placement, so only the method differs.
@@ -37,12 +37,31 @@ METHODS: dict[str, dict[str, str]] = {
     "decoro": {"poses": "examples", "placement": "optimal", "weights": "interpolate"},
 }
 
+# Methods refitted by default (``simplify(refit=None)``): skinlod's own; the baselines stay as published
+# (:func:`skinlod.pipeline.simplify_asset` refits the rigid meshes of a skinlod run, simplified with
+# static-optimal, too).
+REFIT_METHODS = ("skinlod",)
+
 # Influence slots when the cap is lifted (max_influences=None): the solver's half-width.
 UNCAPPED_INFLUENCES = 32
 
 # The weight of every corner attribute channel when ``corner_attributes`` are given without
 # ``attribute_weights`` (units: see :func:`attribute_scales`; chosen by measurement, see README).
 DEFAULT_ATTRIBUTE_WEIGHT = 0.1
+
+
+@dataclass(frozen=True)
+class LevelRefit:
+    """What the refit did to one level: the example-pose error (two-sided RMS over the example poses, in % of
+    the posed original's bounding-box diagonal) before and after it, and the rounds it kept (0: none helped,
+    the level is as the greedy run left it)."""
+
+    error_before: float
+    error_after: float
+    rounds: int
+    samples: int  # correspondences of the last round (both directions)
+    backed_off: int  # vertex steps shortened or undone so that no face flips in any example pose
+    seconds: float
 
 
 @dataclass
@@ -68,6 +87,7 @@ class Level:
     # vertices of vertex_importance 0, whose quadrics weigh nothing); else None.
     corner_attributes: np.ndarray | None = None
     kept_joints: np.ndarray | None = None  # (B',) int64 bones this level keeps (joint budgets); None: all
+    refit: LevelRefit | None = None  # the refit's errors; None: not refitted (off, or the input itself)
 
     @property
     def n_faces(self) -> int:
@@ -283,6 +303,7 @@ def simplify(
     max_memory: int | None = DEFAULT_MAX_MEMORY,
     joint_parents=None, joint_budgets: Sequence[int | float | None] | None = None, removable_joints=None,
     remove_joints=None, joint_removal: str = "solve", joint_target: str = "original",
+    refit: bool | None = None,
 ) -> SimplifyResult:
     """Simplify a skinned mesh so that it stays close to the original in the example poses.
 
@@ -349,6 +370,10 @@ def simplify(
     max_memory : bytes the core may need (None: no limit); see :func:`skinlod.limits.check_core_memory`.
     joint_parents, joint_budgets, removable_joints, remove_joints, joint_removal, joint_target : bone LOD, see
         :func:`skinlod.bone_lod.joint_plan`; each level's joints are then in ``level.kept_joints``.
+    refit : after the greedy run, fit every level's rest positions and weights (connectivity fixed) so that
+        its surface lies close to the original's over the example poses (see :data:`REFIT_METHODS`; the
+        C++ ``refit.hh``). None (default): on for the methods of :data:`REFIT_METHODS`, off for the
+        baselines. Each level's ``refit`` holds its example-pose error before and after.
 
     Returns
     -------
@@ -425,6 +450,8 @@ def simplify(
         if kept.size:  # else: no attribute cost at all, exactly the attribute-blind cost
             attributes = np.ascontiguousarray((values[:, :, kept] - offsets[kept]) * scales[kept])
 
+    if refit is None:
+        refit = method in REFIT_METHODS
     need = check_core_memory(v, f, example_poses, attributes, max_memory)
     try:
         raw_levels, stats = _core.simplify(
@@ -450,6 +477,7 @@ def simplify(
             corner_attributes=attributes,
             attributes_move_position=bool(attributes_move_position),
             wall_groups=walls,
+            refit=bool(refit),
             **({} if plan is None else plan.core_arguments()),
         )
     except ValueError as exc:  # the core's own input checks (e.g. no usable face left)
@@ -491,6 +519,9 @@ def simplify(
                 corner_source=lv["corner_source"],
                 corner_attributes=solved,
                 kept_joints=lv["kept_joints"],
+                refit=LevelRefit(**{k: lv["refit"][k] for k in ("error_before", "error_after", "rounds", "samples",
+                                                                "backed_off", "seconds")})
+                if lv["refit"]["applied"] else None,
             )
         )
     report.extend(plan.report(stats["joint_levels"]) if plan is not None else [])

@@ -8,13 +8,14 @@ their error in every pose.
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 import numpy as np
 
-from skinlod.api import METHODS, SimplifyResult, simplify
+from skinlod.api import METHODS, REFIT_METHODS, SimplifyResult, simplify
 from skinlod.errors import InputError
 from skinlod.io import Asset, MeshGeometry, SkinnedMesh
 from skinlod.io.summary import all_triangles
@@ -109,6 +110,19 @@ class LodRun:
                 for lv, g in zip(m.result.levels, m.geometries)]
         return out
 
+    def refit_errors(self) -> list[tuple[float, float] | None]:
+        """Per level: the example-pose error (RMS, % of each mesh's posed diagonal) before and after the refit,
+        over the meshes refitted (their squares weighted by their input triangles); None where no mesh was."""
+        out: list[tuple[float, float] | None] = []
+        for i in range(len(self.ratios)):
+            fits = [(len(m.mesh.faces), m.result.levels[i].refit) for m in self.meshes
+                    if i < len(m.result.levels) and m.result.levels[i].refit is not None]
+            total = sum(n for n, _ in fits)
+            out.append(None if not total else tuple(
+                math.sqrt(sum(n * getattr(r, key) ** 2 for n, r in fits) / total)
+                for key in ("error_before", "error_after")))
+        return out
+
     def triangle_counts(self) -> list[int]:
         """Triangles of each level summed over the simplified meshes."""
         return [sum(len(m.geometries[i].faces) for m in self.meshes) for i in range(len(self.ratios))]
@@ -156,6 +170,7 @@ def simplify_asset(
     keep_joints: Sequence[str] | None = None,
     joint_removal: str = "solve",
     joint_target: str = "auto",
+    refit: bool | None = None,
     **options,
 ) -> LodRun:
     """Simplify every mesh of ``asset`` (skinned, and rigid unless ``skinned_only``) to each level.
@@ -227,9 +242,14 @@ def simplify_asset(
     every example pose is random, else "original"; see :func:`skinlod.bone_lod.joint_plan`), "original"
     or "reduced". Each mesh's levels then list their joints
     (``MeshLods.kept_joints``; :meth:`LodRun.level_joints` for the writer).
+
+    ``refit`` (default None: on with ``method="skinlod"``, off for the baselines): every level of every mesh,
+    rigid ones included, is refitted after its greedy run (see :func:`skinlod.simplify`); the example-pose
+    error of each level before and after is in :meth:`LodRun.refit_errors`.
     """
     importance = checked_importance(importance)
     lock_joints = checked_joint_names(lock_joints, "lock_joints")
+    options["refit"] = method in REFIT_METHODS if refit is None else bool(refit)
     if attributes == "auto":
         attributes = "solved" if seams else "interpolate"
     if attributes not in ATTRIBUTE_MODES:

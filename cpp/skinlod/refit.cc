@@ -1,0 +1,783 @@
+#include "skinlod/refit.hh"
+
+#include "skinlod/posed_flips.hh"
+
+#include <Eigen/IterativeLinearSolvers>
+#include <Eigen/SparseCore>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <numeric>
+
+namespace skinlod {
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+// Halvings of a vertex's step before it is undone, when a face around it would flip.
+constexpr int kHalvings = 4;
+
+inline std::uint64_t mix64(std::uint64_t x) {  // splitmix64's finaliser
+  x += 0x9E3779B97F4A7C15ull;
+  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+  return x ^ (x >> 31);
+}
+inline double unit(std::uint64_t h) { return static_cast<double>(h >> 11) * 0x1.0p-53; }
+
+inline Vec3 point(const std::vector<double>& v, std::int64_t i) { return Vec3(v[3 * i], v[3 * i + 1], v[3 * i + 2]); }
+
+// body(thread, begin, end) over [0, n) in chunks of a fixed size on the pool's threads: what a chunk
+// computes does not depend on the number of threads.
+template <class F>
+void parallel_chunks(WorkerPool* pool, std::size_t n, std::size_t chunk, F&& body) {
+  const std::size_t chunks = (n + chunk - 1) / chunk;
+  if (pool == nullptr || pool->size() == 1 || chunks <= 1) {
+    for (std::size_t c = 0; c < chunks; ++c) body(0, c * chunk, std::min(n, (c + 1) * chunk));
+    return;
+  }
+  pool->run(static_cast<int>(chunks), [&](int thread, int c) {
+    body(thread, static_cast<std::size_t>(c) * chunk, std::min(n, static_cast<std::size_t>(c + 1) * chunk));
+  });
+}
+
+// A point of a face: the face and its barycentric coordinates (corner order of the face's row).
+struct FacePoint {
+  int face;
+  double bary[3];
+};
+
+// Area-uniform samples of a mesh whose faces have `areas`, `density` per unit area: face f gets
+// floor(area_f x density + u_f) of them (u_f uniform in [0, 1): the expected count is exact, and the
+// samples of a lower density are mostly those of a higher one). Seeded by `salt`, the same every run.
+std::vector<FacePoint> area_samples(const std::vector<double>& areas, double density, std::uint64_t salt) {
+  std::vector<FacePoint> out;
+  std::size_t total = 0;
+  std::vector<std::uint32_t> count(areas.size());
+  for (std::size_t f = 0; f < areas.size(); ++f) {
+    const double expected = areas[f] * density;
+    const double n = std::floor(expected + unit(mix64(salt ^ (0x100000001B3ull * (f + 1)))));
+    count[f] = expected > 0.0 && std::isfinite(n) ? static_cast<std::uint32_t>(std::min(n, 1e6)) : 0u;
+    total += count[f];
+  }
+  out.reserve(total);
+  for (std::size_t f = 0; f < areas.size(); ++f)
+    for (std::uint32_t k = 0; k < count[f]; ++k) {
+      const std::uint64_t h = mix64(salt + 0x9E3779B97F4A7C15ull * (f + 1) + k);
+      const double r = std::sqrt(unit(h)), s = unit(mix64(h));
+      out.push_back({static_cast<int>(f), {1.0 - r, r * (1.0 - s), r * s}});
+    }
+  return out;
+}
+
+}  // namespace
+
+RefitOriginal::RefitOriginal(const double* vertices, std::size_t n_vertices, std::vector<std::int64_t> faces_in,
+                             const std::vector<Influences>& weights, const BonePoses& poses_in,
+                             const double* importance, WorkerPool* pool)
+    : poses(poses_in), rest(vertices, vertices + 3 * n_vertices), faces(std::move(faces_in)) {
+  const int P = poses.n_poses;
+  const std::size_t m = n_faces();
+  posed.assign(n_vertices * P * 3, 0.0);
+  parallel_chunks(pool, n_vertices, 1024, [&](int, std::size_t b, std::size_t e) {
+    for (std::size_t i = b; i < e; ++i)
+      for (int j = 0; j < P; ++j) {
+        const Vec3 x = weights[i].empty() ? point(rest, i) : skin_point(poses, j, weights[i], point(rest, i));
+        std::copy(x.data(), x.data() + 3, &posed[(i * P + j) * 3]);
+      }
+  });
+  face_area.resize(m);
+  face_normal.resize(3 * m);
+  face_weight.assign(m, 1.0);
+  for (std::size_t f = 0; f < m; ++f) {
+    const Vec3 a = point(rest, faces[3 * f]), b = point(rest, faces[3 * f + 1]), c = point(rest, faces[3 * f + 2]);
+    const Vec3 n = (b - a) % (c - a);
+    const double len = n.norm();
+    face_area[f] = 0.5 * len;
+    area += face_area[f];
+    for (int k = 0; k < 3; ++k) face_normal[3 * f + k] = len > 0.0 ? n[k] / len : 0.0;
+    if (importance != nullptr)
+      face_weight[f] = (importance[faces[3 * f]] + importance[faces[3 * f + 1]] + importance[faces[3 * f + 2]]) / 3.0;
+  }
+  std::vector<char> used(n_vertices, 0);
+  for (const std::int64_t i : faces) used[i] = 1;
+  for (int j = 0; j < P; ++j) {
+    double lo[3] = {HUGE_VAL, HUGE_VAL, HUGE_VAL}, hi[3] = {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
+    for (std::size_t i = 0; i < n_vertices; ++i) {
+      if (!used[i]) continue;
+      for (int k = 0; k < 3; ++k) {
+        lo[k] = std::min(lo[k], posed[(i * P + j) * 3 + k]);
+        hi[k] = std::max(hi[k], posed[(i * P + j) * 3 + k]);
+      }
+    }
+    diagonal += std::sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) +
+                          (hi[2] - lo[2]) * (hi[2] - lo[2]));
+  }
+  diagonal /= std::max(P, 1);
+  if (m > 0) tree = std::make_unique<TriangleTree>(rest.data(), n_vertices, faces.data(), m);
+}
+
+namespace {
+
+// One term of the fit: a point of a level face and a point of an original face that should coincide
+// in every example pose, weighted by the area its sample stands for (x importance).
+struct Term {
+  int level_face;
+  int original_face;
+  double beta[3];   // on the level face
+  double gamma[3];  // on the original face
+  double weight;
+};
+
+// The refit of one level: its state and the steps of refit_level.
+class LevelFit {
+ public:
+  LevelFit(const RefitOriginal& original, const std::vector<std::int64_t>& faces, const RefitConstraints& constraints,
+           const RefitParams& params, const FitParams& fit, std::vector<double>& vertices,
+           std::vector<Influences>& weights, WorkerPool* pool)
+      : o_(original), faces_(faces), freedom_(constraints.freedom), params_(params), vertices_(vertices),
+        weights_(weights), pool_(pool), P_(original.poses.n_poses), n_(vertices.size() / 3), m_(faces.size() / 3) {
+    FitParams weight_fit = fit;
+    weight_fit.weights = WeightMode::Solve;
+    weight_fit.weight_regularization = params.weight_regularization;
+    const int threads = pool ? pool->size() : 1;
+    for (int t = 0; t < threads; ++t) fitters_.emplace_back(original.poses, weight_fit);
+    build_adjacency();
+    // Samples: as many per direction, over the original's area.
+    const double wanted = std::clamp(params.samples_per_face * static_cast<double>(m_),
+                                     static_cast<double>(params.min_samples), static_cast<double>(params.max_samples));
+    density_ = o_.area > 0.0 ? wanted / o_.area : 0.0;
+    forward_ = area_samples(o_.face_area, density_, 0x5eed0001ull);
+    forward_points_.resize(3 * forward_.size());
+    for (std::size_t s = 0; s < forward_.size(); ++s) {
+      const FacePoint& p = forward_[s];
+      Vec3 y(0, 0, 0);
+      for (int k = 0; k < 3; ++k) y += p.bary[k] * point(o_.rest, o_.faces[3 * p.face + k]);
+      std::copy(y.data(), y.data() + 3, &forward_points_[3 * s]);
+    }
+    posed_.assign(n_ * P_ * 3, 0.0);
+  }
+
+  bool usable() const { return m_ > 0 && n_ > 0 && density_ > 0.0 && std::isfinite(density_) && o_.diagonal > 0.0; }
+  std::size_t backed_off() const { return backed_off_; }
+  std::size_t n_terms() const { return terms_.size(); }
+
+  // Posed positions of every vertex from its rest position and weights.
+  void pose_all() {
+    parallel_chunks(pool_, n_, 512, [&](int, std::size_t b, std::size_t e) {
+      for (std::size_t i = b; i < e; ++i) pose_vertex(i, posed_.data());
+    });
+  }
+
+  // The terms of the current level: correspondences both ways, grouped by level face.
+  void find_terms();
+
+  // RMS distance over the terms and poses, in % of the original's diagonal.
+  double rms() const;
+
+  // The position step with the weights fixed (one sparse solve), then backed off where a face flips.
+  void position_step();
+
+  // The weight step with the positions fixed, vertex by vertex, undone where a face flips.
+  void weight_step();
+
+ private:
+  void build_adjacency();
+  void pose_vertex(std::size_t i, double* out) const {
+    const Vec3 v = point(vertices_, i);
+    for (int j = 0; j < P_; ++j) {
+      const Vec3 x = skin_point(o_.poses, j, weights_[i], v);
+      std::copy(x.data(), x.data() + 3, &out[(i * P_ + j) * 3]);
+    }
+  }
+  // Term t's target in pose j (the original's point) and the level's point from `posed`.
+  Vec3 target(const Term& t, int j) const {
+    Vec3 x(0, 0, 0);
+    for (int k = 0; k < 3; ++k) {
+      const double* p = &o_.posed[(static_cast<std::size_t>(o_.faces[3 * t.original_face + k]) * P_ + j) * 3];
+      x += t.gamma[k] * Vec3(p[0], p[1], p[2]);
+    }
+    return x;
+  }
+  Vec3 posed_corner(std::int64_t v, int j, const double* posed) const {
+    const double* p = &posed[(static_cast<std::size_t>(v) * P_ + j) * 3];
+    return Vec3(p[0], p[1], p[2]);
+  }
+  // The faces among `test` (flags per face) that flip between the `before` state (rest positions,
+  // posed positions, weights) and the current one; flags the result in `flipped` (per face).
+  std::size_t flipped_faces(const std::vector<char>& test, const std::vector<double>& rest_before,
+                            const std::vector<double>& posed_before, const std::vector<Influences>* weights_before,
+                            bool check_rest, std::vector<char>& flipped);
+  // (R, T) of vertex i's blended bone matrices in pose j: A = sum_k w_k R_k, b = sum_k w_k T_k.
+  void blended(std::size_t i, int j, double* A) const {
+    std::fill(A, A + 12, 0.0);
+    for (const Influence& inf : weights_[i]) {
+      const double* m = o_.poses.matrix(j, inf.bone);
+      for (int r = 0; r < 12; ++r) A[r] += inf.weight * m[r];
+    }
+  }
+
+  const RefitOriginal& o_;
+  const std::vector<std::int64_t>& faces_;
+  const std::vector<std::uint8_t>& freedom_;
+  const RefitParams& params_;
+  std::vector<double>& vertices_;
+  std::vector<Influences>& weights_;
+  WorkerPool* pool_;
+  const int P_;
+  const std::size_t n_, m_;
+  std::vector<VertexFitter> fitters_;  // per thread
+  // Adjacency: faces of each vertex (CSR), neighbours of each vertex incl. itself (CSR, ascending),
+  // and a colouring in which vertices sharing a face differ.
+  std::vector<std::size_t> vf_start_, nb_start_;
+  std::vector<int> vf_, nb_;
+  std::vector<int> colour_;
+  int colours_ = 0;
+  double density_ = 0.0;
+  std::vector<FacePoint> forward_;
+  std::vector<double> forward_points_;
+  std::vector<Term> terms_;
+  std::vector<std::size_t> face_terms_;  // (m + 1): terms_ of face f are [face_terms_[f], face_terms_[f + 1])
+  std::vector<double> posed_;            // (n, P, 3)
+  std::size_t backed_off_ = 0;
+};
+
+void LevelFit::build_adjacency() {
+  vf_start_.assign(n_ + 1, 0);
+  for (const std::int64_t v : faces_) ++vf_start_[v + 1];
+  for (std::size_t i = 0; i < n_; ++i) vf_start_[i + 1] += vf_start_[i];
+  vf_.resize(faces_.size());
+  std::vector<std::size_t> fill(vf_start_.begin(), vf_start_.end() - 1);
+  for (std::size_t f = 0; f < m_; ++f)
+    for (int k = 0; k < 3; ++k) vf_[fill[faces_[3 * f + k]]++] = static_cast<int>(f);
+  nb_start_.assign(n_ + 1, 0);
+  std::vector<int> ring;
+  for (std::size_t i = 0; i < n_; ++i) {
+    ring.clear();
+    ring.push_back(static_cast<int>(i));
+    for (std::size_t k = vf_start_[i]; k < vf_start_[i + 1]; ++k)
+      for (int c = 0; c < 3; ++c) ring.push_back(static_cast<int>(faces_[3 * vf_[k] + c]));
+    std::sort(ring.begin(), ring.end());
+    ring.erase(std::unique(ring.begin(), ring.end()), ring.end());
+    nb_.insert(nb_.end(), ring.begin(), ring.end());
+    nb_start_[i + 1] = nb_.size();
+  }
+  // Greedy colouring in vertex order.
+  colour_.assign(n_, -1);
+  std::vector<char> taken;
+  for (std::size_t i = 0; i < n_; ++i) {
+    taken.assign(taken.size(), 0);
+    for (std::size_t k = nb_start_[i]; k < nb_start_[i + 1]; ++k) {
+      const int c = colour_[nb_[k]];
+      if (c >= 0) {
+        if (static_cast<std::size_t>(c) >= taken.size()) taken.resize(c + 1, 0);
+        taken[c] = 1;
+      }
+    }
+    int c = 0;
+    while (static_cast<std::size_t>(c) < taken.size() && taken[c]) ++c;
+    colour_[i] = c;
+    colours_ = std::max(colours_, c + 1);
+  }
+}
+
+void LevelFit::find_terms() {
+  const unsigned threads = pool_ ? static_cast<unsigned>(pool_->size()) : 1u;
+  std::vector<double> level_area(m_), level_normal(3 * m_);
+  for (std::size_t f = 0; f < m_; ++f) {
+    const Vec3 a = point(vertices_, faces_[3 * f]), b = point(vertices_, faces_[3 * f + 1]),
+               c = point(vertices_, faces_[3 * f + 2]);
+    const Vec3 n = (b - a) % (c - a);
+    const double len = n.norm();
+    level_area[f] = 0.5 * len;
+    for (int k = 0; k < 3; ++k) level_normal[3 * f + k] = len > 0.0 ? n[k] / len : 0.0;
+  }
+  auto facing = [&](std::size_t level_face, std::size_t original_face) {
+    double d = 0.0;
+    for (int k = 0; k < 3; ++k) d += level_normal[3 * level_face + k] * o_.face_normal[3 * original_face + k];
+    return d > 0.0;
+  };
+  std::vector<Term> terms;
+  // The original's samples to the level.
+  {
+    const TriangleTree tree(vertices_.data(), n_, faces_.data(), m_);
+    const std::size_t N = forward_.size();
+    std::vector<double> sq(N), bary(3 * N);
+    std::vector<std::int64_t> face(N);
+    tree.closest(forward_points_.data(), N, sq.data(), face.data(), bary.data(), threads);
+    for (std::size_t s = 0; s < N; ++s) {
+      const FacePoint& p = forward_[s];
+      if (face[s] < 0 || !facing(face[s], p.face)) continue;
+      Term t;
+      t.level_face = static_cast<int>(face[s]);
+      t.original_face = p.face;
+      std::copy(&bary[3 * s], &bary[3 * s] + 3, t.beta);
+      std::copy(p.bary, p.bary + 3, t.gamma);
+      t.weight = o_.face_weight[p.face] / density_;
+      terms.push_back(t);
+    }
+  }
+  // The level's samples to the original.
+  {
+    const std::vector<FacePoint> backward = area_samples(level_area, density_, 0x5eed0002ull);
+    const std::size_t N = backward.size();
+    std::vector<double> q(3 * N), sq(N), bary(3 * N);
+    std::vector<std::int64_t> face(N);
+    for (std::size_t s = 0; s < N; ++s) {
+      Vec3 y(0, 0, 0);
+      for (int k = 0; k < 3; ++k) y += backward[s].bary[k] * point(vertices_, faces_[3 * backward[s].face + k]);
+      std::copy(y.data(), y.data() + 3, &q[3 * s]);
+    }
+    o_.tree->closest(q.data(), N, sq.data(), face.data(), bary.data(), threads);
+    for (std::size_t s = 0; s < N; ++s) {
+      const FacePoint& p = backward[s];
+      if (face[s] < 0 || !facing(p.face, face[s])) continue;
+      Term t;
+      t.level_face = p.face;
+      t.original_face = static_cast<int>(face[s]);
+      std::copy(p.bary, p.bary + 3, t.beta);
+      std::copy(&bary[3 * s], &bary[3 * s] + 3, t.gamma);
+      t.weight = o_.face_weight[face[s]] / density_;
+      terms.push_back(t);
+    }
+  }
+  // Grouped by level face, each face's in the order found (stable counting sort).
+  face_terms_.assign(m_ + 1, 0);
+  for (const Term& t : terms) ++face_terms_[t.level_face + 1];
+  for (std::size_t f = 0; f < m_; ++f) face_terms_[f + 1] += face_terms_[f];
+  terms_.resize(terms.size());
+  std::vector<std::size_t> fill(face_terms_.begin(), face_terms_.end() - 1);
+  for (const Term& t : terms) terms_[fill[t.level_face]++] = t;
+}
+
+double LevelFit::rms() const {
+  constexpr std::size_t kChunk = 2048;
+  const std::size_t chunks = (terms_.size() + kChunk - 1) / kChunk;
+  std::vector<double> error(chunks, 0.0), weight(chunks, 0.0);
+  parallel_chunks(pool_, terms_.size(), kChunk, [&](int, std::size_t b, std::size_t e) {
+    double sum = 0.0, w = 0.0;
+    for (std::size_t i = b; i < e; ++i) {
+      const Term& t = terms_[i];
+      double s = 0.0;
+      for (int j = 0; j < P_; ++j) {
+        Vec3 x(0, 0, 0);
+        for (int k = 0; k < 3; ++k) x += t.beta[k] * posed_corner(faces_[3 * t.level_face + k], j, posed_.data());
+        s += (x - target(t, j)).sqrnorm();
+      }
+      sum += t.weight * s;
+      w += t.weight;
+    }
+    error[b / kChunk] = sum;
+    weight[b / kChunk] = w;
+  });
+  double e = 0.0, w = 0.0;
+  for (std::size_t c = 0; c < chunks; ++c) e += error[c], w += weight[c];
+  if (!(w > 0.0)) return 0.0;
+  return 100.0 * std::sqrt(e / (w * P_)) / o_.diagonal;
+}
+
+std::size_t LevelFit::flipped_faces(const std::vector<char>& test, const std::vector<double>& rest_before,
+                                    const std::vector<double>& posed_before,
+                                    const std::vector<Influences>* weights_before, bool check_rest,
+                                    std::vector<char>& flipped) {
+  flipped.assign(m_, 0);
+  const double crushed2 = params_.flip_crushed_ratio * params_.flip_crushed_ratio;
+  struct Scratch {
+    std::vector<double> before, after;
+    std::vector<unsigned char> flags;
+  };
+  std::vector<Scratch> scratch(pool_ ? pool_->size() : 1);
+  parallel_chunks(pool_, m_, 256, [&](int thread, std::size_t b, std::size_t e) {
+    Scratch& s = scratch[thread];
+    s.before.resize(9 * static_cast<std::size_t>(P_));
+    s.after.resize(9 * static_cast<std::size_t>(P_));
+    s.flags.resize(P_);
+    const double* before[9];
+    const double* after[9];
+    for (std::size_t f = b; f < e; ++f) {
+      if (!test[f]) continue;
+      const std::int64_t* c = &faces_[3 * f];
+      Vec3 x[3], y[3];
+      for (int k = 0; k < 3; ++k) x[k] = point(rest_before, c[k]), y[k] = point(vertices_, c[k]);
+      const Vec3 rest_normal = (x[1] - x[0]) % (x[2] - x[0]);
+      if (check_rest) {
+        for (int k = 0; k < 3; ++k)
+          for (int r = 0; r < 3; ++r) before[3 * k + r] = &x[k][r], after[3 * k + r] = &y[k][r];
+        unsigned char flag = 0;
+        posed_flips(before, after, 0.0, params_.flip_min_cos, 1, &flag);
+        if (flag) {
+          flipped[f] = 1;
+          continue;
+        }
+      }
+      for (int k = 0; k < 3; ++k)
+        for (int r = 0; r < 3; ++r) {
+          double* pb = &s.before[(3 * k + r) * static_cast<std::size_t>(P_)];
+          double* pa = &s.after[(3 * k + r) * static_cast<std::size_t>(P_)];
+          for (int j = 0; j < P_; ++j) {
+            pb[j] = posed_before[(static_cast<std::size_t>(c[k]) * P_ + j) * 3 + r];
+            pa[j] = posed_[(static_cast<std::size_t>(c[k]) * P_ + j) * 3 + r];
+          }
+          before[3 * k + r] = pb;
+          after[3 * k + r] = pa;
+        }
+      posed_flips(before, after, crushed2 * rest_normal.sqrnorm(), params_.flip_min_cos, P_, s.flags.data());
+      // The frame of the face's folded test: the heaviest bone of its first corner (as it was).
+      const Influences& w0 = weights_before ? (*weights_before)[c[0]] : weights_[c[0]];
+      int frame = w0.empty() ? 0 : w0[0].bone;
+      double heaviest = -1.0;
+      for (const Influence& inf : w0)
+        if (inf.weight > heaviest) heaviest = inf.weight, frame = inf.bone;
+      for (int j = 0; j < P_; ++j) {
+        if (!s.flags[j]) continue;
+        if (params_.flip_skip_folded) {
+          // A face the pose folds over (its posed normal turned away from where the bone carries its
+          // rest normal) has no orientation worth keeping there (ModPoseFlipT's exemption).
+          Vec3 p[3];
+          for (int k = 0; k < 3; ++k) p[k] = posed_corner(c[k], j, posed_before.data());
+          const Vec3 posed_normal = (p[1] - p[0]) % (p[2] - p[0]);
+          const double* mtx = o_.poses.matrix(j, frame);
+          const Vec3 carried(mtx[0] * rest_normal[0] + mtx[1] * rest_normal[1] + mtx[2] * rest_normal[2],
+                             mtx[4] * rest_normal[0] + mtx[5] * rest_normal[1] + mtx[6] * rest_normal[2],
+                             mtx[8] * rest_normal[0] + mtx[9] * rest_normal[1] + mtx[10] * rest_normal[2]);
+          if ((posed_normal | carried) <= 0.0) continue;
+        }
+        flipped[f] = 1;
+        break;
+      }
+    }
+  });
+  return static_cast<std::size_t>(std::count(flipped.begin(), flipped.end(), 1));
+}
+
+void LevelFit::position_step() {
+  // Unknowns: the displacement of every free vertex.
+  std::vector<int> unknown(n_, -1);
+  int n_free = 0;
+  for (std::size_t i = 0; i < n_; ++i)
+    if (freedom_[i] == kRefitFree) unknown[i] = n_free++;
+  if (n_free == 0) return;
+  // Row pattern: per free vertex, its free neighbours (itself included), 3 x 3 blocks.
+  std::vector<int> free_vertex(n_free);
+  std::vector<std::size_t> block_start(n_free + 1, 0);
+  for (std::size_t i = 0; i < n_; ++i) {
+    if (unknown[i] < 0) continue;
+    free_vertex[unknown[i]] = static_cast<int>(i);
+    int count = 0;
+    for (std::size_t k = nb_start_[i]; k < nb_start_[i + 1]; ++k) count += unknown[nb_[k]] >= 0;
+    block_start[unknown[i] + 1] = count;
+  }
+  for (int r = 0; r < n_free; ++r) block_start[r + 1] += block_start[r];
+  const std::size_t n_blocks = block_start[n_free];
+  using SpMat = Eigen::SparseMatrix<double, Eigen::RowMajor, int>;
+  SpMat H(3 * n_free, 3 * n_free);
+  H.resizeNonZeros(static_cast<Eigen::Index>(9 * n_blocks));
+  int* outer = H.outerIndexPtr();
+  int* inner = H.innerIndexPtr();
+  double* value = H.valuePtr();
+  Eigen::VectorXd g(3 * n_free);
+  for (int r = 0; r < n_free; ++r) {
+    const std::size_t row_blocks = block_start[r + 1] - block_start[r];
+    for (int a = 0; a < 3; ++a) outer[3 * r + a] = static_cast<int>(9 * block_start[r] + a * 3 * row_blocks);
+  }
+  outer[3 * n_free] = static_cast<int>(9 * n_blocks);
+
+  struct Scratch {
+    std::vector<double> s, e, A;
+    std::vector<int> ring;
+  };
+  std::vector<Scratch> scratch(pool_ ? pool_->size() : 1);
+  parallel_chunks(pool_, static_cast<std::size_t>(n_free), 32, [&](int thread, std::size_t b, std::size_t e_) {
+    Scratch& sc = scratch[thread];
+    for (std::size_t r = b; r < e_; ++r) {
+      const std::size_t c = free_vertex[r];
+      const std::size_t ring0 = nb_start_[c], ring_size = nb_start_[c + 1] - ring0;
+      sc.s.assign(ring_size, 0.0);
+      sc.e.assign(3 * static_cast<std::size_t>(P_), 0.0);
+      auto slot_of = [&](std::int64_t d) {
+        return static_cast<std::size_t>(std::lower_bound(&nb_[ring0], &nb_[ring0] + ring_size, static_cast<int>(d)) -
+                                        &nb_[ring0]);
+      };
+      // s_cd = sum over the terms of c's faces of w beta_c beta_d; e_c^j = sum of w beta_c r^j.
+      for (std::size_t k = vf_start_[c]; k < vf_start_[c + 1]; ++k) {
+        const int f = vf_[k];
+        const std::int64_t* corners = &faces_[3 * f];
+        const int a = corners[0] == static_cast<std::int64_t>(c) ? 0 : corners[1] == static_cast<std::int64_t>(c) ? 1 : 2;
+        std::size_t slots[3];
+        for (int q = 0; q < 3; ++q) slots[q] = slot_of(corners[q]);
+        for (std::size_t ti = face_terms_[f]; ti < face_terms_[f + 1]; ++ti) {
+          const Term& t = terms_[ti];
+          const double wb = t.weight * t.beta[a];
+          for (int q = 0; q < 3; ++q) sc.s[slots[q]] += wb * t.beta[q];
+          for (int j = 0; j < P_; ++j) {
+            Vec3 x(0, 0, 0);
+            for (int q = 0; q < 3; ++q) x += t.beta[q] * posed_corner(corners[q], j, posed_.data());
+            const Vec3 res = x - target(t, j);
+            for (int q = 0; q < 3; ++q) sc.e[3 * j + q] += wb * res[q];
+          }
+        }
+      }
+      // Blended matrices of c and its free neighbours with a share (the others' blocks are not written).
+      sc.A.assign(ring_size * 12 * P_, 0.0);
+      const std::size_t self = slot_of(static_cast<std::int64_t>(c));
+      for (std::size_t q = 0; q < ring_size; ++q) {
+        if (unknown[nb_[ring0 + q]] < 0 || (sc.s[q] == 0.0 && q != self)) continue;
+        for (int j = 0; j < P_; ++j) blended(nb_[ring0 + q], j, &sc.A[(q * P_ + j) * 12]);
+      }
+      // Gradient: -sum_j A_c^jT e_c^j.
+      double grad[3] = {0, 0, 0};
+      for (int j = 0; j < P_; ++j) {
+        const double* A = &sc.A[(self * P_ + j) * 12];
+        const double* ej = &sc.e[3 * j];
+        for (int col = 0; col < 3; ++col) grad[col] -= A[col] * ej[0] + A[4 + col] * ej[1] + A[8 + col] * ej[2];
+      }
+      for (int a = 0; a < 3; ++a) g[3 * r + a] = grad[a];
+      // Blocks: s_cd sum_j A_c^jT A_d^j, in ascending column order; the regulariser on the diagonal.
+      const std::size_t row_blocks = block_start[r + 1] - block_start[r];
+      std::size_t blk = 0;
+      for (std::size_t q = 0; q < ring_size; ++q) {
+        const int d = nb_[ring0 + q];
+        if (unknown[d] < 0) continue;
+        double G[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
+        if (sc.s[q] != 0.0) {
+          for (int j = 0; j < P_; ++j) {
+            const double* Ac = &sc.A[(self * P_ + j) * 12];
+            const double* Ad = &sc.A[(q * P_ + j) * 12];
+            for (int x = 0; x < 3; ++x)
+              for (int y = 0; y < 3; ++y) G[3 * x + y] += Ac[x] * Ad[y] + Ac[4 + x] * Ad[4 + y] + Ac[8 + x] * Ad[8 + y];
+          }
+          for (double& v : G) v *= sc.s[q];
+        }
+        if (q == self) {
+          // Tikhonov, relative to the vertex's own data; a vertex without data stays (identity row).
+          const double data = (G[0] + G[4] + G[8]) / 3.0;
+          const double lambda = data > 0.0 ? params_.position_regularization * data : 1.0;
+          G[0] += lambda, G[4] += lambda, G[8] += lambda;
+        }
+        for (int a = 0; a < 3; ++a) {
+          const std::size_t at = outer[3 * r + a] + 3 * blk;
+          for (int y = 0; y < 3; ++y) {
+            inner[at + y] = 3 * unknown[d] + y;
+            value[at + y] = G[3 * a + y];
+          }
+        }
+        ++blk;
+      }
+      (void)row_blocks;
+    }
+  });
+
+  Eigen::ConjugateGradient<SpMat, Eigen::Lower | Eigen::Upper> cg;
+  cg.setMaxIterations(params_.cg_iterations);
+  cg.setTolerance(params_.cg_tolerance);
+  cg.compute(H);
+  const Eigen::VectorXd delta = cg.solve(g);
+  if (!delta.allFinite()) return;
+
+  // Move, then back off the steps of vertices around faces that would flip (rest or any pose).
+  const std::vector<double> rest_before = vertices_;
+  const std::vector<double> posed_before = posed_;
+  const std::vector<Influences>* no_change = nullptr;
+  std::vector<double> t(n_, 0.0);
+  std::vector<int> halvings(n_, 0);
+  for (std::size_t i = 0; i < n_; ++i)
+    if (unknown[i] >= 0) t[i] = 1.0;
+  std::vector<char> test(m_), flipped;
+  std::vector<char> backed(n_, 0);
+  for (int pass = 0;; ++pass) {
+    parallel_chunks(pool_, n_, 512, [&](int, std::size_t b, std::size_t e) {
+      for (std::size_t i = b; i < e; ++i) {
+        if (unknown[i] < 0) continue;
+        for (int a = 0; a < 3; ++a) vertices_[3 * i + a] = rest_before[3 * i + a] + t[i] * delta[3 * unknown[i] + a];
+        pose_vertex(i, posed_.data());
+      }
+    });
+    if (!params_.check_flips) break;
+    for (std::size_t f = 0; f < m_; ++f)
+      test[f] = t[faces_[3 * f]] > 0.0 || t[faces_[3 * f + 1]] > 0.0 || t[faces_[3 * f + 2]] > 0.0;
+    if (flipped_faces(test, rest_before, posed_before, no_change, true, flipped) == 0) break;
+    const bool last = pass >= 4 * (kHalvings + 1);
+    for (std::size_t f = 0; f < m_; ++f) {
+      if (!flipped[f]) continue;
+      for (int k = 0; k < 3; ++k) {
+        const std::int64_t v = faces_[3 * f + k];
+        if (t[v] <= 0.0) continue;
+        backed[v] = 1;
+        t[v] = (last || ++halvings[v] > kHalvings) ? 0.0 : 0.5 * t[v];
+      }
+    }
+    if (last) {  // every step around a flipping face undone; any left flipping: undo all
+      std::fill(t.begin(), t.end(), 0.0);
+      vertices_ = rest_before;
+      posed_ = posed_before;
+      break;
+    }
+  }
+  backed_off_ += static_cast<std::size_t>(std::count(backed.begin(), backed.end(), 1));
+}
+
+void LevelFit::weight_step() {
+  const std::vector<Influences> weights_before = weights_;
+  const std::vector<double> posed_before = posed_;
+  std::vector<char> changed(n_, 0);
+  struct Scratch {
+    std::vector<double> Q;
+    std::vector<std::pair<int, double>> bones;
+  };
+  std::vector<Scratch> scratch(pool_ ? pool_->size() : 1);
+  std::vector<std::vector<int>> by_colour(colours_);
+  for (std::size_t i = 0; i < n_; ++i)
+    if (freedom_[i] != kRefitNone) by_colour[colour_[i]].push_back(static_cast<int>(i));
+  for (const std::vector<int>& group : by_colour) {
+    parallel_chunks(pool_, group.size(), 16, [&](int thread, std::size_t b, std::size_t e) {
+      Scratch& sc = scratch[thread];
+      VertexFitter& fitter = fitters_[thread];
+      for (std::size_t gi = b; gi < e; ++gi) {
+        const int i = group[gi];
+        // The vertex's terms as a quadric of its posed position per pose: sum w |beta_i x + c|^2.
+        sc.Q.assign(10 * static_cast<std::size_t>(P_), 0.0);
+        double aa = 0.0;
+        for (std::size_t k = vf_start_[i]; k < vf_start_[i + 1]; ++k) {
+          const int f = vf_[k];
+          const std::int64_t* corners = &faces_[3 * f];
+          const int a = corners[0] == i ? 0 : corners[1] == i ? 1 : 2;
+          for (std::size_t ti = face_terms_[f]; ti < face_terms_[f + 1]; ++ti) {
+            const Term& t = terms_[ti];
+            const double wb = t.weight * t.beta[a];
+            aa += wb * t.beta[a];
+            for (int j = 0; j < P_; ++j) {
+              Vec3 cvec = -target(t, j);
+              for (int q = 0; q < 3; ++q)
+                if (q != a) cvec += t.beta[q] * posed_corner(corners[q], j, posed_.data());
+              double* Qj = &sc.Q[10 * j];
+              Qj[3] += wb * cvec[0];
+              Qj[6] += wb * cvec[1];
+              Qj[8] += wb * cvec[2];
+              Qj[9] += t.weight * cvec.sqrnorm();
+            }
+          }
+        }
+        if (!(aa > 0.0)) continue;
+        for (int j = 0; j < P_; ++j) sc.Q[10 * j] = sc.Q[10 * j + 4] = sc.Q[10 * j + 7] = aa;
+        // Support: its own bones and the heaviest of its neighbours'.
+        const Influences& own = weights_[i];
+        sc.bones.clear();
+        for (std::size_t k = nb_start_[i]; k < nb_start_[i + 1]; ++k) {
+          const int d = nb_[k];
+          if (d == i) continue;
+          for (const Influence& inf : weights_[d]) {
+            if (std::any_of(own.begin(), own.end(), [&](const Influence& o) { return o.bone == inf.bone; })) continue;
+            auto it = std::find_if(sc.bones.begin(), sc.bones.end(), [&](const auto& p) { return p.first == inf.bone; });
+            if (it == sc.bones.end())
+              sc.bones.push_back({inf.bone, inf.weight});
+            else
+              it->second += inf.weight;
+          }
+        }
+        std::sort(sc.bones.begin(), sc.bones.end(), [](const auto& x, const auto& y) {
+          return x.second > y.second || (x.second == y.second && x.first < y.first);
+        });
+        const int room = std::max(0, std::min(params_.max_support, kMaxBones) - static_cast<int>(own.size()));
+        if (static_cast<int>(sc.bones.size()) > room) sc.bones.resize(room);
+        for (auto& p : sc.bones) p.second = 0.0;
+        for (const Influence& inf : own) sc.bones.push_back({inf.bone, inf.weight});
+        if (static_cast<int>(sc.bones.size()) > kMaxBones) continue;  // more bones than the solver takes
+        std::sort(sc.bones.begin(), sc.bones.end());
+        int bones[kMaxBones];
+        double target[kMaxBones];
+        const int count = static_cast<int>(sc.bones.size());
+        for (int k = 0; k < count; ++k) bones[k] = sc.bones[k].first, target[k] = sc.bones[k].second;
+        const Vec3 v = point(vertices_, i);
+        Influences w = fitter.solve_weights(sc.Q.data(), v, bones, target, count);
+        if (w.empty() || !(fitter.error(sc.Q.data(), v, w) < fitter.error(sc.Q.data(), v, own))) continue;
+        weights_[i] = std::move(w);
+        changed[i] = 1;
+        pose_vertex(i, posed_.data());
+      }
+    });
+  }
+  if (!params_.check_flips) return;
+  // Weights that turn a face over in some pose go back (all of that face's changed corners).
+  std::vector<char> test(m_), flipped;
+  for (;;) {
+    for (std::size_t f = 0; f < m_; ++f)
+      test[f] = changed[faces_[3 * f]] || changed[faces_[3 * f + 1]] || changed[faces_[3 * f + 2]];
+    if (flipped_faces(test, vertices_, posed_before, &weights_before, false, flipped) == 0) break;
+    for (std::size_t f = 0; f < m_; ++f) {
+      if (!flipped[f]) continue;
+      for (int k = 0; k < 3; ++k) {
+        const std::int64_t v = faces_[3 * f + k];
+        if (!changed[v]) continue;
+        changed[v] = 0;
+        weights_[v] = weights_before[v];
+        std::copy(&posed_before[v * P_ * 3], &posed_before[(v + 1) * P_ * 3], &posed_[v * P_ * 3]);
+        ++backed_off_;
+      }
+    }
+  }
+}
+
+}  // namespace
+
+RefitReport refit_level(const RefitOriginal& original, const std::vector<std::int64_t>& faces,
+                        const RefitConstraints& constraints, const RefitParams& params, const FitParams& fit,
+                        std::vector<double>& vertices, std::vector<Influences>& weights, WorkerPool* pool) {
+  const auto t0 = std::chrono::steady_clock::now();
+  RefitReport report;
+  if (!params.enabled || params.max_rounds < 1 || original.n_faces() == 0 || faces.empty() ||
+      constraints.freedom.size() != vertices.size() / 3)
+    return report;
+  LevelFit level(original, faces, constraints, params, fit, vertices, weights, pool);
+  if (!level.usable()) return report;
+  level.pose_all();
+  level.find_terms();
+  double best = level.rms();
+  report.applied = true;
+  report.error_before = report.error_after = best;
+  report.samples = level.n_terms();
+  std::vector<double> best_vertices = vertices;
+  std::vector<Influences> best_weights = weights;
+  for (int round = 1; round <= params.max_rounds && best > 0.0; ++round) {
+    if (params.fit_positions) level.position_step();
+    if (params.fit_weights) level.weight_step();
+    level.find_terms();
+    const double error = level.rms();
+    if (!(error < best)) {  // the round did not help: undone
+      vertices = best_vertices;
+      weights = best_weights;
+      break;
+    }
+    const double gain = (best - error) / best;
+    best = error;
+    report.rounds = round;
+    report.samples = level.n_terms();
+    if (gain < params.min_gain || round == params.max_rounds) break;
+    best_vertices = vertices;
+    best_weights = weights;
+  }
+  report.error_after = best;
+  report.backed_off = level.backed_off();
+  report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return report;
+}
+
+void refit_corner_attributes(const RefitConstraints& constraints, const std::vector<std::int64_t>& faces,
+                             const std::vector<double>& vertices, std::vector<double>& corner_attributes) {
+  const int c = constraints.channels;
+  if (c == 0) return;
+  corner_attributes.assign(faces.size() * c, kNaN);
+  for (std::size_t k = 0; k < faces.size(); ++k) {
+    const int wedge = constraints.corner_wedge[k];
+    if (wedge < 0) continue;
+    const Vec3 v = point(vertices, faces[k]);
+    for (int j = 0; j < c; ++j) {
+      const double* q = &constraints.wedge_models[(static_cast<std::size_t>(wedge) * c + j) * 5];
+      // The same arithmetic as AttributeQuadrics::optimal_values.
+      corner_attributes[k * c + j] = q[4] > 0.0 ? (q[0] * v[0] + q[1] * v[1] + q[2] * v[2] + q[3]) / q[4] : kNaN;
+    }
+  }
+}
+
+}  // namespace skinlod

@@ -1,0 +1,132 @@
+// The refit of a finished level (issue 28): with its connectivity fixed, the level's rest positions and
+// skin weights are fitted so that, over all example poses, its surface lies close to the original's.
+//
+// The greedy collapses place each merged vertex once, from the quadrics at that moment; later
+// collapses around it change what it should be (Hoppe's mesh optimisation, 1993, and the skinning fits
+// of Kavan et al. 2010 and Le & Deng 2012 recover much of it with a global least-squares fit). Here:
+//   - correspondences both ways, re-found every round: area samples of the ORIGINAL rest surface to
+//     their closest points on the level, and area samples of the LEVEL to their closest points on the
+//     original (so that the fit does not shrink), in the rest pose, pairs whose faces point opposite
+//     ways left out. Each pair is a TERM: a point of a level face (barycentric) and a point of an
+//     original face, and in every example pose j the level's point, skinned with the level's weights,
+//     should land on the original's, skinned with the original's: the squared distance summed over
+//     the poses, weighted by the area the sample stands for;
+//   - positions: with the weights fixed the error is quadratic in the rest positions: one sparse
+//     linear least-squares solve (Eigen, conjugate gradients) for the displacement of every free
+//     vertex, with a small Tikhonov term (relative to the data of the vertex itself: scale-free) that
+//     keeps it well posed where few samples fall;
+//   - weights: with the positions fixed, every vertex in turn (Gauss-Seidel over a colouring, so that
+//     vertices sharing a face never run together) through the decimation's own weight solve
+//     (VertexFitter::solve_weights: the active-set QP, non-negative, summing to one, at most the
+//     influence cap) over its bones and its neighbours' bones, against its terms as a quadric per pose;
+//   - a few rounds, stopping when the error (fresh correspondences) stops falling; a round that
+//     raises it is undone.
+// What holds for a level holds after: vertices the seam rules hold (open borders, walls, material
+// borders, their corners) keep their rest position, locked vertices keep position and weights, a step
+// that would flip a face in the rest pose or any example pose is backed off (posed_flips, with the
+// decimation's exemptions for faces a pose crushes or folds), every vertex keeps the cap. The level's
+// solved corner attributes are re-evaluated at the new positions from the wedges' attribute models
+// saved when the level was made (RefitConstraints). Every weight and tolerance is relative to the
+// mesh's own scale, and the result is the same on any number of threads.
+#pragma once
+
+#include "skinlod/closest_point.hh"
+#include "skinlod/types.hh"
+#include "skinlod/vertex_fit.hh"
+#include "skinlod/worker_pool.hh"
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+namespace skinlod {
+
+struct RefitParams {
+  bool enabled = true;
+  int max_rounds = 3;         // alternations of the position and weight steps
+  bool fit_positions = true;  // the position step (false: weights only)
+  bool fit_weights = true;    // the weight step (false: positions only)
+  double min_gain = 0.01;     // stop when a round lowers the error by less than this fraction
+  // Area samples per direction: this many per level face, within [min_samples, max_samples].
+  double samples_per_face = 4.0;
+  std::size_t min_samples = 4000;
+  std::size_t max_samples = 150000;
+  // Tikhonov weight of a vertex's displacement, relative to its own data (P x its share of the area).
+  double position_regularization = 0.02;
+  // The weight step's pull towards the vertex's current weights (relative to the mean diagonal of its
+  // weight Hessian, as FitParams::weight_regularization).
+  double weight_regularization = 1e-3;
+  int max_support = 16;       // bones a vertex's weight solve may use (its own and the heaviest of its neighbours')
+  bool check_flips = true;
+  double flip_min_cos = 0.0;
+  double flip_crushed_ratio = 0.5;
+  bool flip_skip_folded = true;
+  int cg_iterations = 200;
+  double cg_tolerance = 1e-7;
+};
+
+// Per level vertex: what the refit may change.
+enum RefitFreedom : std::uint8_t {
+  kRefitFree = 0,          // rest position and weights
+  kRefitWeightsOnly = 1,   // weights only (the seam rules hold its place: borders, walls, their corners)
+  kRefitNone = 2,          // nothing (locked)
+};
+
+// What the refit needs of a level beyond its arrays, saved when the level is made (the decimation's
+// state moves on): what each vertex may change, and the attribute model of each corner's wedge.
+struct RefitConstraints {
+  std::vector<std::uint8_t> freedom;  // (n',) RefitFreedom
+  int channels = 0;                   // attribute channels (0: the level has no solved attributes)
+  std::vector<std::int32_t> corner_wedge;  // (m', 3): index into wedge_models, -1 for none
+  // (w, channels, 5): per wedge and channel G0 G1 G2 D W of attribute_quadrics.hh, value (G.v + D) / W
+  // (W <= 0 or a mixed wedge: NaN).
+  std::vector<double> wedge_models;
+};
+
+struct RefitReport {
+  bool applied = false;       // false: nothing to fit (no faces, no poses) or disabled
+  double error_before = 0.0;  // example-pose RMS distance (both ways), % of the original's rest diagonal
+  double error_after = 0.0;
+  int rounds = 0;             // rounds kept
+  std::size_t samples = 0;    // terms of the last round (both directions)
+  std::size_t backed_off = 0; // vertex steps shortened or undone to keep every face unflipped
+  double seconds = 0.0;
+};
+
+// The original surface every level is fitted to: its rest and posed positions, faces and a
+// closest-point tree, made once per simplification and shared by its levels.
+struct RefitOriginal {
+  // vertices (n, 3); faces (m, 3) into them (the faces the decimation took); weights per vertex (an
+  // empty row for a vertex no face uses); importance (n,) or null: a factor on the area it stands for.
+  RefitOriginal(const double* vertices, std::size_t n_vertices, std::vector<std::int64_t> faces,
+                const std::vector<Influences>& weights, const BonePoses& poses, const double* importance,
+                WorkerPool* pool);
+
+  std::size_t n_faces() const { return faces.size() / 3; }
+
+  const BonePoses& poses;
+  std::vector<double> rest;          // (n, 3)
+  std::vector<std::int64_t> faces;   // (m, 3)
+  std::vector<double> posed;         // (n, P, 3)
+  std::vector<double> face_area;     // (m,) rest area
+  std::vector<double> face_normal;   // (m, 3) rest normal, unit (zero for a degenerate face)
+  std::vector<double> face_weight;   // (m,) importance (mean of its corners'; 1 without)
+  std::unique_ptr<TriangleTree> tree;  // of the rest surface
+  double area = 0.0;                 // rest area
+  // The length the errors are given in percent of: the posed original's bounding-box diagonal, mean
+  // over the example poses (the units the poses produce, which a node scale may set apart from the
+  // rest positions').
+  double diagonal = 0.0;
+};
+
+// Refits one level in place: `vertices` (n', 3) and `weights` (n') change, `faces` (m', 3) do not.
+// fit: the decimation's fit parameters (the influence cap). pool: threads (null: the calling thread).
+RefitReport refit_level(const RefitOriginal& original, const std::vector<std::int64_t>& faces,
+                        const RefitConstraints& constraints, const RefitParams& params, const FitParams& fit,
+                        std::vector<double>& vertices, std::vector<Influences>& weights, WorkerPool* pool);
+
+// Every corner's solved attribute values at its vertex (m', 3, channels), from the saved wedge models.
+void refit_corner_attributes(const RefitConstraints& constraints, const std::vector<std::int64_t>& faces,
+                             const std::vector<double>& vertices, std::vector<double>& corner_attributes);
+
+}  // namespace skinlod
