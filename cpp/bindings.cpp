@@ -147,6 +147,8 @@ RefitParams refit_params(bool enabled, const py::dict& options) {
     else if (name == "check_flips") p.check_flips = value.cast<bool>();
     else if (name == "weights") p.fit_weights = value.cast<bool>();
     else if (name == "positions") p.fit_positions = value.cast<bool>();
+    else if (name == "plane_terms") p.plane_terms = value.cast<bool>();
+    else if (name == "point_weight") p.point_weight = value.cast<double>();
     else if (name == "cg_iterations") p.cg_iterations = value.cast<int>();
     else if (name == "cg_tolerance") p.cg_tolerance = value.cast<double>();
     else throw InputError("unknown refit option '" + name + "'");

@@ -16,6 +16,9 @@ namespace skinlod {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+// Bones of less than this share of a vertex's prior (the original's weights over the surface it stands
+// for) are left out of it.
+constexpr double kPriorShare = 0.01;
 // Halvings of a vertex's step before it is undone, when a face around it would flip.
 constexpr int kHalvings = 4;
 
@@ -77,7 +80,7 @@ std::vector<FacePoint> area_samples(const std::vector<double>& areas, double den
 RefitOriginal::RefitOriginal(const double* vertices, std::size_t n_vertices, std::vector<std::int64_t> faces_in,
                              const std::vector<Influences>& weights, const BonePoses& poses_in,
                              const double* importance, WorkerPool* pool)
-    : poses(poses_in), rest(vertices, vertices + 3 * n_vertices), faces(std::move(faces_in)) {
+    : poses(poses_in), rest(vertices, vertices + 3 * n_vertices), faces(std::move(faces_in)), weights(weights) {
   const int P = poses.n_poses;
   const std::size_t m = n_faces();
   posed.assign(n_vertices * P * 3, 0.0);
@@ -158,6 +161,8 @@ class LevelFit {
       std::copy(y.data(), y.data() + 3, &forward_points_[3 * s]);
     }
     posed_.assign(n_ * P_ * 3, 0.0);
+    plane_ = params.plane_terms;
+    point_ = plane_ ? params.point_weight : 1.0;
   }
 
   bool usable() const { return m_ > 0 && n_ > 0 && density_ > 0.0 && std::isfinite(density_) && o_.diagonal > 0.0; }
@@ -201,6 +206,22 @@ class LevelFit {
     }
     return x;
   }
+  // The original face's unit normal in pose j (zero where the pose crushes it to nothing).
+  Vec3 target_normal(const Term& t, int j) const {
+    Vec3 p[3];
+    for (int k = 0; k < 3; ++k) {
+      const double* q = &o_.posed[(static_cast<std::size_t>(o_.faces[3 * t.original_face + k]) * P_ + j) * 3];
+      p[k] = Vec3(q[0], q[1], q[2]);
+    }
+    const Vec3 n = (p[1] - p[0]) % (p[2] - p[0]);
+    const double len = n.norm();
+    return len > 0.0 ? n / len : Vec3(0, 0, 0);
+  }
+  // The term's squared distance in pose j, weighted as the fit weighs it: point_weight |r|^2 + (n . r)^2.
+  double residual2(const Term& t, int j, const Vec3& r) const {
+    const double along = plane_ ? (target_normal(t, j) | r) : 0.0;
+    return point_ * r.sqrnorm() + along * along;
+  }
   Vec3 posed_corner(std::int64_t v, int j, const double* posed) const {
     const double* p = &posed[(static_cast<std::size_t>(v) * P_ + j) * 3];
     return Vec3(p[0], p[1], p[2]);
@@ -242,6 +263,8 @@ class LevelFit {
   std::vector<std::size_t> face_terms_;  // (m + 1): terms_ of face f are [face_terms_[f], face_terms_[f + 1])
   std::vector<double> posed_;            // (n, P, 3)
   std::size_t backed_off_ = 0;
+  double point_ = 1.0;   // weight of the squared distance (RefitParams::point_weight)
+  bool plane_ = false;   // the distance along the original's posed normal (RefitParams::plane_weight > 0)
 };
 
 void LevelFit::build_adjacency() {
@@ -364,7 +387,7 @@ double LevelFit::rms() const {
       for (int j = 0; j < P_; ++j) {
         Vec3 x(0, 0, 0);
         for (int k = 0; k < 3; ++k) x += t.beta[k] * posed_corner(faces_[3 * t.level_face + k], j, posed_.data());
-        s += (x - target(t, j)).sqrnorm();
+        s += residual2(t, j, x - target(t, j));
       }
       sum += t.weight * s;
       w += t.weight;
@@ -375,7 +398,7 @@ double LevelFit::rms() const {
   double e = 0.0, w = 0.0;
   for (std::size_t c = 0; c < chunks; ++c) e += error[c], w += weight[c];
   if (!(w > 0.0)) return 0.0;
-  return 100.0 * std::sqrt(e / (w * P_)) / o_.diagonal;
+  return 100.0 * std::sqrt(e / ((point_ + (plane_ ? 1.0 : 0.0)) * w * P_)) / o_.diagonal;
 }
 
 std::size_t LevelFit::flipped_faces(const std::vector<char>& test, const std::vector<double>& rest_before,
@@ -485,8 +508,7 @@ void LevelFit::position_step() {
   outer[3 * n_free] = static_cast<int>(9 * n_blocks);
 
   struct Scratch {
-    std::vector<double> s, e, A;
-    std::vector<int> ring;
+    std::vector<double> s, e, A, B;
   };
   std::vector<Scratch> scratch(pool_ ? pool_->size() : 1);
   parallel_chunks(pool_, static_cast<std::size_t>(n_free), 32, [&](int thread, std::size_t b, std::size_t e_) {
@@ -500,7 +522,16 @@ void LevelFit::position_step() {
         return static_cast<std::size_t>(std::lower_bound(&nb_[ring0], &nb_[ring0] + ring_size, static_cast<int>(d)) -
                                         &nb_[ring0]);
       };
-      // s_cd = sum over the terms of c's faces of w beta_c beta_d; e_c^j = sum of w beta_c r^j.
+      // Blended matrices of c and its ring (every corner of its faces), in every pose.
+      sc.A.assign(ring_size * 12 * P_, 0.0);
+      const std::size_t self = slot_of(static_cast<std::int64_t>(c));
+      for (std::size_t q = 0; q < ring_size; ++q)
+        for (int j = 0; j < P_; ++j) blended(nb_[ring0 + q], j, &sc.A[(q * P_ + j) * 12]);
+      // Point part: s_cd = sum over the terms of c's faces of w beta_c beta_d (its blocks are s_cd sum_j
+      // A_c^jT A_d^j) and e_c^j = sum of w beta_c r^j. Plane part, term by term: w beta_c beta_d u_c u_d^T
+      // with u = A^T n, and the gradient's w beta_c u_c (n . r).
+      sc.B.assign(9 * ring_size, 0.0);
+      double grad[3] = {0, 0, 0};
       for (std::size_t k = vf_start_[c]; k < vf_start_[c + 1]; ++k) {
         const int f = vf_[k];
         const std::int64_t* corners = &faces_[3 * f];
@@ -516,22 +547,31 @@ void LevelFit::position_step() {
             for (int q = 0; q < 3; ++q) x += t.beta[q] * posed_corner(corners[q], j, posed_.data());
             const Vec3 res = x - target(t, j);
             for (int q = 0; q < 3; ++q) sc.e[3 * j + q] += wb * res[q];
+            if (!plane_) continue;
+            const Vec3 n = target_normal(t, j);
+            Vec3 u[3];
+            for (int q = 0; q < 3; ++q) {
+              const double* A = &sc.A[(slots[q] * P_ + j) * 12];
+              u[q] = Vec3(A[0] * n[0] + A[4] * n[1] + A[8] * n[2], A[1] * n[0] + A[5] * n[1] + A[9] * n[2],
+                          A[2] * n[0] + A[6] * n[1] + A[10] * n[2]);
+            }
+            const double along = wb * (n | res);
+            for (int x3 = 0; x3 < 3; ++x3) grad[x3] -= along * u[a][x3];
+            for (int q = 0; q < 3; ++q) {
+              double* B = &sc.B[9 * slots[q]];
+              const double scale = wb * t.beta[q];
+              for (int x3 = 0; x3 < 3; ++x3)
+                for (int y = 0; y < 3; ++y) B[3 * x3 + y] += scale * u[a][x3] * u[q][y];
+            }
           }
         }
       }
-      // Blended matrices of c and its free neighbours with a share (the others' blocks are not written).
-      sc.A.assign(ring_size * 12 * P_, 0.0);
-      const std::size_t self = slot_of(static_cast<std::int64_t>(c));
-      for (std::size_t q = 0; q < ring_size; ++q) {
-        if (unknown[nb_[ring0 + q]] < 0 || (sc.s[q] == 0.0 && q != self)) continue;
-        for (int j = 0; j < P_; ++j) blended(nb_[ring0 + q], j, &sc.A[(q * P_ + j) * 12]);
-      }
-      // Gradient: -sum_j A_c^jT e_c^j.
-      double grad[3] = {0, 0, 0};
+      // Gradient: -sum_j A_c^jT e_c^j (times the point weight), plus the plane part above.
       for (int j = 0; j < P_; ++j) {
         const double* A = &sc.A[(self * P_ + j) * 12];
         const double* ej = &sc.e[3 * j];
-        for (int col = 0; col < 3; ++col) grad[col] -= A[col] * ej[0] + A[4 + col] * ej[1] + A[8 + col] * ej[2];
+        for (int col = 0; col < 3; ++col)
+          grad[col] -= point_ * (A[col] * ej[0] + A[4 + col] * ej[1] + A[8 + col] * ej[2]);
       }
       for (int a = 0; a < 3; ++a) g[3 * r + a] = grad[a];
       // Blocks: s_cd sum_j A_c^jT A_d^j, in ascending column order; the regulariser on the diagonal.
@@ -541,15 +581,16 @@ void LevelFit::position_step() {
         const int d = nb_[ring0 + q];
         if (unknown[d] < 0) continue;
         double G[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
-        if (sc.s[q] != 0.0) {
+        if (sc.s[q] != 0.0 && point_ > 0.0) {
           for (int j = 0; j < P_; ++j) {
             const double* Ac = &sc.A[(self * P_ + j) * 12];
             const double* Ad = &sc.A[(q * P_ + j) * 12];
             for (int x = 0; x < 3; ++x)
               for (int y = 0; y < 3; ++y) G[3 * x + y] += Ac[x] * Ad[y] + Ac[4 + x] * Ad[4 + y] + Ac[8 + x] * Ad[8 + y];
           }
-          for (double& v : G) v *= sc.s[q];
+          for (double& v : G) v *= point_ * sc.s[q];
         }
+        for (int k = 0; k < 9; ++k) G[k] += sc.B[9 * q + k];
         if (q == self) {
           // Tikhonov, relative to the vertex's own data; a vertex without data stays (identity row).
           const double data = (G[0] + G[4] + G[8]) / 3.0;
@@ -625,6 +666,7 @@ void LevelFit::weight_step() {
   struct Scratch {
     std::vector<double> Q;
     std::vector<std::pair<int, double>> bones;
+    Influences prior;
   };
   std::vector<Scratch> scratch(pool_ ? pool_->size() : 1);
   std::vector<std::vector<int>> by_colour(colours_);
@@ -639,6 +681,10 @@ void LevelFit::weight_step() {
         // The vertex's terms as a quadric of its posed position per pose: sum w |beta_i x + c|^2.
         sc.Q.assign(10 * static_cast<std::size_t>(P_), 0.0);
         double aa = 0.0;
+        // Its prior: the original's weights over the surface it stands for (its terms' original points,
+        // weighted as the fit weighs them).
+        Influences& prior = sc.prior;
+        prior.clear();
         for (std::size_t k = vf_start_[i]; k < vf_start_[i + 1]; ++k) {
           const int f = vf_[k];
           const std::int64_t* corners = &faces_[3 * f];
@@ -647,51 +693,103 @@ void LevelFit::weight_step() {
             const Term& t = terms_[ti];
             const double wb = t.weight * t.beta[a];
             aa += wb * t.beta[a];
+            for (int k = 0; k < 3; ++k)
+              for (const Influence& inf : o_.weights[o_.faces[3 * t.original_face + k]]) {
+                const double share = wb * t.beta[a] * t.gamma[k] * inf.weight;
+                auto it = std::find_if(prior.begin(), prior.end(), [&](const Influence& x) { return x.bone == inf.bone; });
+                if (it == prior.end())
+                  prior.push_back({inf.bone, share});
+                else
+                  it->weight += share;
+              }
             for (int j = 0; j < P_; ++j) {
               Vec3 cvec = -target(t, j);
               for (int q = 0; q < 3; ++q)
                 if (q != a) cvec += t.beta[q] * posed_corner(corners[q], j, posed_.data());
+              // w |beta x + c|^2_W with W = point I + n n^T, as a quadric of x.
               double* Qj = &sc.Q[10 * j];
-              Qj[3] += wb * cvec[0];
-              Qj[6] += wb * cvec[1];
-              Qj[8] += wb * cvec[2];
-              Qj[9] += t.weight * cvec.sqrnorm();
+              Vec3 Wc = point_ * cvec;
+              if (plane_) {
+                const Vec3 n = target_normal(t, j);
+                const double nc = n | cvec;
+                Wc += nc * n;
+                const double wbb = wb * t.beta[a];
+                Qj[0] += wbb * n[0] * n[0], Qj[1] += wbb * n[0] * n[1], Qj[2] += wbb * n[0] * n[2];
+                Qj[4] += wbb * n[1] * n[1], Qj[5] += wbb * n[1] * n[2], Qj[7] += wbb * n[2] * n[2];
+              }
+              Qj[3] += wb * Wc[0];
+              Qj[6] += wb * Wc[1];
+              Qj[8] += wb * Wc[2];
+              Qj[9] += t.weight * (cvec | Wc);
             }
           }
         }
         if (!(aa > 0.0)) continue;
-        for (int j = 0; j < P_; ++j) sc.Q[10 * j] = sc.Q[10 * j + 4] = sc.Q[10 * j + 7] = aa;
-        // Support: its own bones and the heaviest of its neighbours'.
+        for (int j = 0; j < P_; ++j) {
+          sc.Q[10 * j] += point_ * aa;
+          sc.Q[10 * j + 4] += point_ * aa;
+          sc.Q[10 * j + 7] += point_ * aa;
+        }
+        // Its prior, normalised, without the bones of less than kPriorShare of it.
+        double total = 0.0;
+        for (const Influence& x : prior) total += x.weight;
+        if (!(total > 0.0)) continue;
+        for (Influence& x : prior) x.weight /= total;
+        prior.erase(std::remove_if(prior.begin(), prior.end(), [](const Influence& x) { return x.weight < kPriorShare; }),
+                    prior.end());
+        // Support: its own bones, and its neighbours' bones that its prior has (the heaviest in the prior
+        // first): a neighbour across a long edge of a coarse level moves with bones that never reach here.
         const Influences& own = weights_[i];
+        auto weight_in = [](const Influences& w, int bone) {
+          for (const Influence& x : w)
+            if (x.bone == bone) return x.weight;
+          return 0.0;
+        };
         sc.bones.clear();
+        for (const Influence& inf : own) sc.bones.push_back({inf.bone, 2.0});  // always kept
         for (std::size_t k = nb_start_[i]; k < nb_start_[i + 1]; ++k) {
           const int d = nb_[k];
           if (d == i) continue;
           for (const Influence& inf : weights_[d]) {
-            if (std::any_of(own.begin(), own.end(), [&](const Influence& o) { return o.bone == inf.bone; })) continue;
-            auto it = std::find_if(sc.bones.begin(), sc.bones.end(), [&](const auto& p) { return p.first == inf.bone; });
-            if (it == sc.bones.end())
-              sc.bones.push_back({inf.bone, inf.weight});
-            else
-              it->second += inf.weight;
+            const double in_prior = weight_in(prior, inf.bone);
+            if (in_prior > 0.0 && std::none_of(sc.bones.begin(), sc.bones.end(), [&](const auto& p) { return p.first == inf.bone; }))
+              sc.bones.push_back({inf.bone, in_prior});
           }
         }
         std::sort(sc.bones.begin(), sc.bones.end(), [](const auto& x, const auto& y) {
           return x.second > y.second || (x.second == y.second && x.first < y.first);
         });
-        const int room = std::max(0, std::min(params_.max_support, kMaxBones) - static_cast<int>(own.size()));
-        if (static_cast<int>(sc.bones.size()) > room) sc.bones.resize(room);
-        for (auto& p : sc.bones) p.second = 0.0;
-        for (const Influence& inf : own) sc.bones.push_back({inf.bone, inf.weight});
-        if (static_cast<int>(sc.bones.size()) > kMaxBones) continue;  // more bones than the solver takes
+        const std::size_t room = static_cast<std::size_t>(std::max<int>(
+            static_cast<int>(own.size()), std::min(params_.max_support, kMaxBones)));
+        if (sc.bones.size() > room) sc.bones.resize(room);
         std::sort(sc.bones.begin(), sc.bones.end());
         int bones[kMaxBones];
         double target[kMaxBones];
         const int count = static_cast<int>(sc.bones.size());
-        for (int k = 0; k < count; ++k) bones[k] = sc.bones[k].first, target[k] = sc.bones[k].second;
+        // The pull: towards the prior on the support (the vertex's own weights where the prior has none there).
+        double kept = 0.0;
+        for (int k = 0; k < count; ++k) bones[k] = sc.bones[k].first, kept += (target[k] = weight_in(prior, bones[k]));
+        if (!(kept > 0.0))
+          for (int k = 0; k < count; ++k) target[k] = weight_in(own, bones[k]), kept = 1.0;
+        for (int k = 0; k < count; ++k) target[k] /= kept;
         const Vec3 v = point(vertices_, i);
         Influences w = fitter.solve_weights(sc.Q.data(), v, bones, target, count);
-        if (w.empty() || !(fitter.error(sc.Q.data(), v, w) < fitter.error(sc.Q.data(), v, own))) continue;
+        // Kept where it lowers the regularised error (the solve's objective: the example poses' error
+        // plus the pull towards the prior).
+        double mean_diag = 0.0;
+        for (int k = 0; k < count; ++k) mean_diag += fitter.error(sc.Q.data(), v, Influences{{bones[k], 1.0}});
+        const double lambda = params_.weight_regularization * mean_diag / count;
+        auto objective = [&](const Influences& x) {
+          double pull = 0.0;
+          for (int k = 0; k < count; ++k) {
+            const double dx = weight_in(x, bones[k]) - target[k];
+            pull += dx * dx;
+          }
+          for (const Influence& inf : x)  // bones of x outside the support (none for the solve's answer)
+            if (std::none_of(bones, bones + count, [&](int b) { return b == inf.bone; })) pull += inf.weight * inf.weight;
+          return fitter.error(sc.Q.data(), v, x) + lambda * pull;
+        };
+        if (w.empty() || !(objective(w) < objective(own))) continue;
         weights_[i] = std::move(w);
         changed[i] = 1;
         pose_vertex(i, posed_.data());

@@ -51,11 +51,17 @@ struct RefitParams {
   double samples_per_face = 4.0;
   std::size_t min_samples = 4000;
   std::size_t max_samples = 150000;
+  // The distance of a term: with plane_terms, point_weight x its square plus the square of its part
+  // along the original's posed normal (point-to-plane, which leaves the level free to slide along the
+  // surface as the surface distance does); without, its square.
+  bool plane_terms = true;
+  double point_weight = 0.1;
   // Tikhonov weight of a vertex's displacement, relative to its own data (P x its share of the area).
   double position_regularization = 0.02;
-  // The weight step's pull towards the vertex's current weights (relative to the mean diagonal of its
-  // weight Hessian, as FitParams::weight_regularization).
-  double weight_regularization = 1e-3;
+  // The weight step's pull towards the original's weights at the vertex's closest point of the original
+  // surface (pose-independent: it holds what the example poses do not see), relative to the mean
+  // diagonal of the vertex's weight Hessian (as FitParams::weight_regularization).
+  double weight_regularization = 1e-2;
   int max_support = 16;       // bones a vertex's weight solve may use (its own and the heaviest of its neighbours')
   bool check_flips = true;
   double flip_min_cos = 0.0;
@@ -108,6 +114,7 @@ struct RefitOriginal {
   std::vector<double> rest;          // (n, 3)
   std::vector<std::int64_t> faces;   // (m, 3)
   std::vector<double> posed;         // (n, P, 3)
+  std::vector<Influences> weights;   // (n,) the original's skin weights
   std::vector<double> face_area;     // (m,) rest area
   std::vector<double> face_normal;   // (m, 3) rest normal, unit (zero for a degenerate face)
   std::vector<double> face_weight;   // (m,) importance (mean of its corners'; 1 without)
