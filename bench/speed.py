@@ -24,7 +24,9 @@ Cases
            command from another version's python/ folder (e.g. `git archive main python`, the built
            _core copied in), runs alternating, medians compared (not in the default --cases)
   lod      the whole `skinlod lod subdiv2 --ratios 0.5,0.25,0.1` as a user runs it (a fresh process):
-           wall time, peak memory, and its read / decimate / write stages from --timings-json
+           wall time, peak memory, and its read / decimate / write stages from --timings-json; beside it,
+           alternating, the same command with --no-refit (the cost of the levels' refit: issue 28's
+           targets, at most +25 % time and +30 % peak memory)
 
 With --baseline-src DIR the main case also runs skinlod (16 poses) from DIR's package and the lod and
 command cases run DIR's CLI too, alternating with the current one: the same run as the baseline.
@@ -187,14 +189,15 @@ def command_case(repeat: int, baseline: str | None, names: list[str]) -> dict:
     return out
 
 
-def run_lod_command(file: Path, ratios: str, source: str | None = None) -> dict:
-    """`skinlod lod FILE --ratios R` in a fresh interpreter (this one's skinlod, or ``source``'s),
+def run_lod_command(file: Path, ratios: str, source: str | None = None, extra: tuple[str, ...] = ()) -> dict:
+    """`skinlod lod FILE --ratios R [EXTRA]` in a fresh interpreter (this one's skinlod, or ``source``'s),
     timed as a whole, with its stages and the process's peak memory."""
     with tempfile.TemporaryDirectory() as tmp:
         timings = Path(tmp) / "timings.json"
         t0 = time.perf_counter()
         proc = subprocess.Popen(python_code(source, CLI) + ["lod", str(file), "-o", str(Path(tmp) / "out.glb"),
-                                                           "--ratios", ratios, "-q", "--timings-json", str(timings)],
+                                                           "--ratios", ratios, "-q", "--timings-json", str(timings),
+                                                           *extra],
                                 stderr=subprocess.PIPE)
         _, status, usage = os.wait4(proc.pid, 0)
         seconds = time.perf_counter() - t0
@@ -328,15 +331,24 @@ def main() -> int:
         results["command"] = command_case(repeat, args.baseline_src, args.command_files.split(","))
     if "lod" in cases:
         ratios = "0.5,0.25,0.1"
-        runs: dict[str, list[dict]] = {"current": [], **({"baseline": []} if args.baseline_src else {})}
-        for _ in range(repeat):  # alternating, so that the machine's load hits both alike
+        runs: dict[str, list[dict]] = {"current": [], "no_refit": [], **({"baseline": []} if args.baseline_src else {})}
+        for _ in range(repeat):  # alternating, so that the machine's load hits all alike
             runs["current"].append(run_lod_command(MAKEHUMAN["subdiv2"], ratios))
+            runs["no_refit"].append(run_lod_command(MAKEHUMAN["subdiv2"], ratios, extra=("--no-refit",)))
             if args.baseline_src:
                 runs["baseline"].append(run_lod_command(MAKEHUMAN["subdiv2"], ratios, args.baseline_src))
         command = lod_summary(runs["current"], ratios)
+        command["no_refit"] = lod_summary(runs["no_refit"], ratios)
+        # Paired ratios (run i with refit over run i without), median: the machine's load cancels.
+        command["refit_time_ratio"] = statistics.median(a["seconds"] / b["seconds"]
+                                                        for a, b in zip(runs["current"], runs["no_refit"]))
+        command["refit_memory_ratio"] = statistics.median(a["peak_rss_mb"] / b["peak_rss_mb"]
+                                                          for a, b in zip(runs["current"], runs["no_refit"]))
         if args.baseline_src:
             command["baseline"] = lod_summary(runs["baseline"], ratios)
-        for label, c in (("", command), (" (baseline)", command.get("baseline"))):
+        print(f"command skinlod lod subdiv2: refit / --no-refit time {command['refit_time_ratio']:.3f}x (target <= 1.25), "
+              f"peak memory {command['refit_memory_ratio']:.3f}x (target <= 1.30)", flush=True)
+        for label, c in (("", command), (" (--no-refit)", command["no_refit"]), (" (baseline)", command.get("baseline"))):
             if c is not None:
                 print(f"command skinlod lod subdiv2 --ratios {ratios}{label}: {c['seconds']:.2f} s, "
                       f"peak {c['peak_rss_mb']:.0f} MB (stages {', '.join(f'{k} {v:.2f}' for k, v in c['stages'].items())}; "

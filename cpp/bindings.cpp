@@ -80,6 +80,7 @@ py::dict level_to_dict(const Level& l) {
   refit["rounds"] = l.refit.rounds;
   refit["samples"] = l.refit.samples;
   refit["backed_off"] = l.refit.backed_off;
+  refit["held"] = l.refit.held;
   refit["seconds"] = l.refit.seconds;
   d["refit"] = refit;
   return d;

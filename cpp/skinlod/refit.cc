@@ -6,6 +6,8 @@
 #include <Eigen/SparseCore>
 
 #include <algorithm>
+#include <cstdio>
+#include <cstdlib>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -482,139 +484,163 @@ void LevelFit::position_step() {
   for (std::size_t i = 0; i < n_; ++i)
     if (freedom_[i] == kRefitFree) unknown[i] = n_free++;
   if (n_free == 0) return;
-  // Row pattern: per free vertex, its free neighbours (itself included), 3 x 3 blocks.
-  std::vector<int> free_vertex(n_free);
+  // The upper triangle of the 3 x 3 block matrix: per free vertex, its free neighbours of higher or
+  // equal index (its own block first).
   std::vector<std::size_t> block_start(n_free + 1, 0);
+  std::vector<int> columns;  // per block, the free vertex (unknown index) of its column
   for (std::size_t i = 0; i < n_; ++i) {
     if (unknown[i] < 0) continue;
-    free_vertex[unknown[i]] = static_cast<int>(i);
-    int count = 0;
-    for (std::size_t k = nb_start_[i]; k < nb_start_[i + 1]; ++k) count += unknown[nb_[k]] >= 0;
-    block_start[unknown[i] + 1] = count;
+    for (std::size_t k = nb_start_[i]; k < nb_start_[i + 1]; ++k)
+      if (unknown[nb_[k]] >= static_cast<int>(unknown[i])) columns.push_back(unknown[nb_[k]]);
+    block_start[unknown[i] + 1] = columns.size();
   }
-  for (int r = 0; r < n_free; ++r) block_start[r + 1] += block_start[r];
-  const std::size_t n_blocks = block_start[n_free];
-  using SpMat = Eigen::SparseMatrix<double, Eigen::RowMajor, int>;
-  SpMat H(3 * n_free, 3 * n_free);
-  H.resizeNonZeros(static_cast<Eigen::Index>(9 * n_blocks));
-  int* outer = H.outerIndexPtr();
-  int* inner = H.innerIndexPtr();
-  double* value = H.valuePtr();
-  Eigen::VectorXd g(3 * n_free);
-  for (int r = 0; r < n_free; ++r) {
-    const std::size_t row_blocks = block_start[r + 1] - block_start[r];
-    for (int a = 0; a < 3; ++a) outer[3 * r + a] = static_cast<int>(9 * block_start[r] + a * 3 * row_blocks);
-  }
-  outer[3 * n_free] = static_cast<int>(9 * n_blocks);
+  const std::size_t n_blocks = columns.size();
+  std::vector<double> blocks(9 * n_blocks, 0.0);
+  Eigen::VectorXd g = Eigen::VectorXd::Zero(3 * n_free);
+  auto block_of = [&](int row, int col) {  // row <= col, both unknown indices
+    const int* begin = &columns[block_start[row]];
+    const int* end = begin + (block_start[row + 1] - block_start[row]);
+    return static_cast<std::size_t>(std::lower_bound(begin, end, col) - columns.data());
+  };
 
+  // Face by face, in batches: each face's 6 blocks (corner pairs p <= q) and 3 gradients, then added
+  // in face order (the same sums on any number of threads).
+  //   point part: w beta_p beta_q A_p^T A_q and -w beta_p A_p^T r (x point_);
+  //   plane part: w beta_p beta_q u_p u_q^T and -w beta_p u_p (n . r), u = A^T n.
+  constexpr std::size_t kBatch = 4096, kPerFace = 6 * 9 + 9;
+  constexpr int kPair[6][2] = {{0, 0}, {0, 1}, {0, 2}, {1, 1}, {1, 2}, {2, 2}};
+  std::vector<double> batch(kBatch * kPerFace);
   struct Scratch {
-    std::vector<double> s, e, A, B;
+    std::vector<double> A, e;
   };
   std::vector<Scratch> scratch(pool_ ? pool_->size() : 1);
-  parallel_chunks(pool_, static_cast<std::size_t>(n_free), 32, [&](int thread, std::size_t b, std::size_t e_) {
-    Scratch& sc = scratch[thread];
-    for (std::size_t r = b; r < e_; ++r) {
-      const std::size_t c = free_vertex[r];
-      const std::size_t ring0 = nb_start_[c], ring_size = nb_start_[c + 1] - ring0;
-      sc.s.assign(ring_size, 0.0);
-      sc.e.assign(3 * static_cast<std::size_t>(P_), 0.0);
-      auto slot_of = [&](std::int64_t d) {
-        return static_cast<std::size_t>(std::lower_bound(&nb_[ring0], &nb_[ring0] + ring_size, static_cast<int>(d)) -
-                                        &nb_[ring0]);
-      };
-      // Blended matrices of c and its ring (every corner of its faces), in every pose.
-      sc.A.assign(ring_size * 12 * P_, 0.0);
-      const std::size_t self = slot_of(static_cast<std::int64_t>(c));
-      for (std::size_t q = 0; q < ring_size; ++q)
-        for (int j = 0; j < P_; ++j) blended(nb_[ring0 + q], j, &sc.A[(q * P_ + j) * 12]);
-      // Point part: s_cd = sum over the terms of c's faces of w beta_c beta_d (its blocks are s_cd sum_j
-      // A_c^jT A_d^j) and e_c^j = sum of w beta_c r^j. Plane part, term by term: w beta_c beta_d u_c u_d^T
-      // with u = A^T n, and the gradient's w beta_c u_c (n . r).
-      sc.B.assign(9 * ring_size, 0.0);
-      double grad[3] = {0, 0, 0};
-      for (std::size_t k = vf_start_[c]; k < vf_start_[c + 1]; ++k) {
-        const int f = vf_[k];
+  for (std::size_t first = 0; first < m_; first += kBatch) {
+    const std::size_t count = std::min(kBatch, m_ - first);
+    std::fill(batch.begin(), batch.begin() + count * kPerFace, 0.0);
+    parallel_chunks(pool_, count, 64, [&](int thread, std::size_t b, std::size_t e_) {
+      Scratch& sc = scratch[thread];
+      sc.A.resize(3 * 12 * static_cast<std::size_t>(P_));
+      sc.e.resize(3 * 3 * static_cast<std::size_t>(P_));
+      for (std::size_t local = b; local < e_; ++local) {
+        const std::size_t f = first + local;
         const std::int64_t* corners = &faces_[3 * f];
-        const int a = corners[0] == static_cast<std::int64_t>(c) ? 0 : corners[1] == static_cast<std::int64_t>(c) ? 1 : 2;
-        std::size_t slots[3];
-        for (int q = 0; q < 3; ++q) slots[q] = slot_of(corners[q]);
+        if (face_terms_[f] == face_terms_[f + 1]) continue;
+        if (unknown[corners[0]] < 0 && unknown[corners[1]] < 0 && unknown[corners[2]] < 0) continue;
+        double* out = &batch[local * kPerFace];
+        for (int q = 0; q < 3; ++q)
+          for (int j = 0; j < P_; ++j) blended(corners[q], j, &sc.A[(q * P_ + j) * 12]);
+        std::fill(sc.e.begin(), sc.e.end(), 0.0);
+        double s[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
         for (std::size_t ti = face_terms_[f]; ti < face_terms_[f + 1]; ++ti) {
           const Term& t = terms_[ti];
-          const double wb = t.weight * t.beta[a];
-          for (int q = 0; q < 3; ++q) sc.s[slots[q]] += wb * t.beta[q];
+          for (int p = 0; p < 3; ++p)
+            for (int q = 0; q < 3; ++q) s[p][q] += t.weight * t.beta[p] * t.beta[q];
           for (int j = 0; j < P_; ++j) {
             Vec3 x(0, 0, 0);
             for (int q = 0; q < 3; ++q) x += t.beta[q] * posed_corner(corners[q], j, posed_.data());
             const Vec3 res = x - target(t, j);
-            for (int q = 0; q < 3; ++q) sc.e[3 * j + q] += wb * res[q];
+            for (int p = 0; p < 3; ++p)
+              for (int k = 0; k < 3; ++k) sc.e[(p * P_ + j) * 3 + k] += t.weight * t.beta[p] * res[k];
             if (!plane_) continue;
             const Vec3 n = target_normal(t, j);
             Vec3 u[3];
             for (int q = 0; q < 3; ++q) {
-              const double* A = &sc.A[(slots[q] * P_ + j) * 12];
+              const double* A = &sc.A[(q * P_ + j) * 12];
               u[q] = Vec3(A[0] * n[0] + A[4] * n[1] + A[8] * n[2], A[1] * n[0] + A[5] * n[1] + A[9] * n[2],
                           A[2] * n[0] + A[6] * n[1] + A[10] * n[2]);
             }
-            const double along = wb * (n | res);
-            for (int x3 = 0; x3 < 3; ++x3) grad[x3] -= along * u[a][x3];
-            for (int q = 0; q < 3; ++q) {
-              double* B = &sc.B[9 * slots[q]];
-              const double scale = wb * t.beta[q];
+            const double along = t.weight * (n | res);
+            for (int p = 0; p < 3; ++p)
+              for (int k = 0; k < 3; ++k) out[54 + 3 * p + k] -= along * t.beta[p] * u[p][k];
+            for (int pair = 0; pair < 6; ++pair) {
+              const int p = kPair[pair][0], q = kPair[pair][1];
+              const double scale = t.weight * t.beta[p] * t.beta[q];
+              double* B = out + 9 * pair;
               for (int x3 = 0; x3 < 3; ++x3)
-                for (int y = 0; y < 3; ++y) B[3 * x3 + y] += scale * u[a][x3] * u[q][y];
+                for (int y = 0; y < 3; ++y) B[3 * x3 + y] += scale * u[p][x3] * u[q][y];
             }
           }
         }
-      }
-      // Gradient: -sum_j A_c^jT e_c^j (times the point weight), plus the plane part above.
-      for (int j = 0; j < P_; ++j) {
-        const double* A = &sc.A[(self * P_ + j) * 12];
-        const double* ej = &sc.e[3 * j];
-        for (int col = 0; col < 3; ++col)
-          grad[col] -= point_ * (A[col] * ej[0] + A[4 + col] * ej[1] + A[8 + col] * ej[2]);
-      }
-      for (int a = 0; a < 3; ++a) g[3 * r + a] = grad[a];
-      // Blocks: s_cd sum_j A_c^jT A_d^j, in ascending column order; the regulariser on the diagonal.
-      const std::size_t row_blocks = block_start[r + 1] - block_start[r];
-      std::size_t blk = 0;
-      for (std::size_t q = 0; q < ring_size; ++q) {
-        const int d = nb_[ring0 + q];
-        if (unknown[d] < 0) continue;
-        double G[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
-        if (sc.s[q] != 0.0 && point_ > 0.0) {
+        if (point_ <= 0.0) continue;
+        for (int pair = 0; pair < 6; ++pair) {
+          const int p = kPair[pair][0], q = kPair[pair][1];
+          double G[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
           for (int j = 0; j < P_; ++j) {
-            const double* Ac = &sc.A[(self * P_ + j) * 12];
-            const double* Ad = &sc.A[(q * P_ + j) * 12];
-            for (int x = 0; x < 3; ++x)
-              for (int y = 0; y < 3; ++y) G[3 * x + y] += Ac[x] * Ad[y] + Ac[4 + x] * Ad[4 + y] + Ac[8 + x] * Ad[8 + y];
+            const double* Ap = &sc.A[(p * P_ + j) * 12];
+            const double* Aq = &sc.A[(q * P_ + j) * 12];
+            for (int x3 = 0; x3 < 3; ++x3)
+              for (int y = 0; y < 3; ++y)
+                G[3 * x3 + y] += Ap[x3] * Aq[y] + Ap[4 + x3] * Aq[4 + y] + Ap[8 + x3] * Aq[8 + y];
           }
-          for (double& v : G) v *= point_ * sc.s[q];
+          const double scale = point_ * s[p][q];
+          for (int k = 0; k < 9; ++k) out[9 * pair + k] += scale * G[k];
         }
-        for (int k = 0; k < 9; ++k) G[k] += sc.B[9 * q + k];
-        if (q == self) {
-          // Tikhonov, relative to the vertex's own data; a vertex without data stays (identity row).
-          const double data = (G[0] + G[4] + G[8]) / 3.0;
-          const double lambda = data > 0.0 ? params_.position_regularization * data : 1.0;
-          G[0] += lambda, G[4] += lambda, G[8] += lambda;
-        }
-        for (int a = 0; a < 3; ++a) {
-          const std::size_t at = outer[3 * r + a] + 3 * blk;
-          for (int y = 0; y < 3; ++y) {
-            inner[at + y] = 3 * unknown[d] + y;
-            value[at + y] = G[3 * a + y];
+        for (int p = 0; p < 3; ++p)
+          for (int j = 0; j < P_; ++j) {
+            const double* A = &sc.A[(p * P_ + j) * 12];
+            const double* ej = &sc.e[(p * P_ + j) * 3];
+            for (int col = 0; col < 3; ++col)
+              out[54 + 3 * p + col] -= point_ * (A[col] * ej[0] + A[4 + col] * ej[1] + A[8 + col] * ej[2]);
           }
-        }
-        ++blk;
       }
-      (void)row_blocks;
+    });
+    for (std::size_t local = 0; local < count; ++local) {
+      const std::size_t f = first + local;
+      const std::int64_t* corners = &faces_[3 * f];
+      const double* in = &batch[local * kPerFace];
+      for (int p = 0; p < 3; ++p)
+        if (unknown[corners[p]] >= 0)
+          for (int k = 0; k < 3; ++k) g[3 * unknown[corners[p]] + k] += in[54 + 3 * p + k];
+      for (int pair = 0; pair < 6; ++pair) {
+        int p = kPair[pair][0], q = kPair[pair][1];
+        int up = unknown[corners[p]], uq = unknown[corners[q]];
+        if (up < 0 || uq < 0) continue;
+        const double* B = in + 9 * pair;
+        // Stored as the block of (lower index, higher index); the pair's transpose where swapped.
+        const bool swap = up > uq;
+        if (swap) std::swap(up, uq);
+        double* to = &blocks[9 * block_of(up, uq)];
+        for (int x3 = 0; x3 < 3; ++x3)
+          for (int y = 0; y < 3; ++y) to[3 * x3 + y] += swap ? B[3 * y + x3] : B[3 * x3 + y];
+      }
     }
-  });
+  }
+  // Tikhonov on every diagonal block, relative to the vertex's own data; a vertex without data stays.
+  for (int r = 0; r < n_free; ++r) {
+    double* D = &blocks[9 * block_start[r]];  // its own block comes first
+    const double data = (D[0] + D[4] + D[8]) / 3.0;
+    const double lambda = data > 0.0 ? params_.position_regularization * data : 1.0;
+    D[0] += lambda, D[4] += lambda, D[8] += lambda;
+  }
+  using SpMat = Eigen::SparseMatrix<double, Eigen::RowMajor, int>;
+  SpMat H(3 * n_free, 3 * n_free);
+  H.resizeNonZeros(static_cast<Eigen::Index>(9 * n_blocks - 3 * n_free));  // diagonal blocks: upper 6 of 9
+  {
+    int* outer = H.outerIndexPtr();
+    int* inner = H.innerIndexPtr();
+    double* value = H.valuePtr();
+    std::size_t at = 0;
+    for (int r = 0; r < n_free; ++r)
+      for (int a = 0; a < 3; ++a) {
+        outer[3 * r + a] = static_cast<int>(at);
+        for (std::size_t k = block_start[r]; k < block_start[r + 1]; ++k)
+          for (int y = (k == block_start[r] ? a : 0); y < 3; ++y) {
+            inner[at] = 3 * columns[k] + y;
+            value[at] = blocks[9 * k + 3 * a + y];
+            ++at;
+          }
+      }
+    outer[3 * n_free] = static_cast<int>(at);
+  }
+  std::vector<double>().swap(blocks);
 
-  Eigen::ConjugateGradient<SpMat, Eigen::Lower | Eigen::Upper> cg;
+  const auto tc0 = std::chrono::steady_clock::now();
+  Eigen::ConjugateGradient<SpMat, Eigen::Upper> cg;
   cg.setMaxIterations(params_.cg_iterations);
   cg.setTolerance(params_.cg_tolerance);
   cg.compute(H);
   const Eigen::VectorXd delta = cg.solve(g);
+  if (std::getenv("SKINLOD_REFIT_TRACE")) std::fprintf(stderr, "    cg %ld iterations, error %.2e, %.3f s\n", (long)cg.iterations(), cg.error(), std::chrono::duration<double>(std::chrono::steady_clock::now() - tc0).count());
   if (!delta.allFinite()) return;
 
   // Move, then back off the steps of vertices around faces that would flip (rest or any pose).
@@ -824,6 +850,7 @@ RefitReport refit_level(const RefitOriginal& original, const std::vector<std::in
                         std::vector<double>& vertices, std::vector<Influences>& weights, WorkerPool* pool) {
   const auto t0 = std::chrono::steady_clock::now();
   RefitReport report;
+  for (const std::uint8_t f : constraints.freedom) report.held += f != kRefitFree;
   if (!params.enabled || params.max_rounds < 1 || original.n_faces() == 0 || faces.empty() ||
       constraints.freedom.size() != vertices.size() / 3)
     return report;
@@ -837,11 +864,20 @@ RefitReport refit_level(const RefitOriginal& original, const std::vector<std::in
   report.samples = level.n_terms();
   std::vector<double> best_vertices = vertices;
   std::vector<Influences> best_weights = weights;
+  const bool trace = std::getenv("SKINLOD_REFIT_TRACE") != nullptr;  // TEMP
+  auto now = [] { return std::chrono::steady_clock::now(); };
+  auto secs = [](auto a, auto b) { return std::chrono::duration<double>(b - a).count(); };
+  if (trace) std::fprintf(stderr, "refit level: %zu vertices %zu faces %zu terms setup %.3f s\n", vertices.size() / 3, faces.size() / 3, level.n_terms(), secs(t0, now()));
   for (int round = 1; round <= params.max_rounds && best > 0.0; ++round) {
+    const auto r0 = now();
     if (params.fit_positions) level.position_step();
+    const auto r1 = now();
     if (params.fit_weights) level.weight_step();
+    const auto r2 = now();
     level.find_terms();
+    const auto r3 = now();
     const double error = level.rms();
+    if (trace) std::fprintf(stderr, "  round %d: positions %.3f weights %.3f terms %.3f rms %.3f s: %.5f -> %.5f\n", round, secs(r0, r1), secs(r1, r2), secs(r2, r3), secs(r3, now()), best, error);
     if (!(error < best)) {  // the round did not help: undone
       vertices = best_vertices;
       weights = best_weights;

@@ -50,7 +50,7 @@ struct RefitParams {
   // Area samples per direction: this many per level face, within [min_samples, max_samples].
   double samples_per_face = 4.0;
   std::size_t min_samples = 4000;
-  std::size_t max_samples = 150000;
+  std::size_t max_samples = 50000;
   // The distance of a term: with plane_terms, point_weight x its square plus the square of its part
   // along the original's posed normal (point-to-plane, which leaves the level free to slide along the
   // surface as the surface distance does); without, its square.
@@ -68,7 +68,7 @@ struct RefitParams {
   double flip_crushed_ratio = 0.5;
   bool flip_skip_folded = true;
   int cg_iterations = 200;
-  double cg_tolerance = 1e-7;
+  double cg_tolerance = 1e-4;
 };
 
 // Per level vertex: what the refit may change.
@@ -96,6 +96,7 @@ struct RefitReport {
   int rounds = 0;             // rounds kept
   std::size_t samples = 0;    // terms of the last round (both directions)
   std::size_t backed_off = 0; // vertex steps shortened or undone to keep every face unflipped
+  std::size_t held = 0;       // vertices whose rest position the constraints hold (kRefitWeightsOnly, kRefitNone)
   double seconds = 0.0;
 };
 

@@ -61,6 +61,7 @@ class LevelRefit:
     rounds: int
     samples: int  # correspondences of the last round (both directions)
     backed_off: int  # vertex steps shortened or undone so that no face flips in any example pose
+    held: int  # vertices whose rest position stays (on open borders, walls, material borders; locked)
     seconds: float
 
 
@@ -520,7 +521,7 @@ def simplify(
                 corner_attributes=solved,
                 kept_joints=lv["kept_joints"],
                 refit=LevelRefit(**{k: lv["refit"][k] for k in ("error_before", "error_after", "rounds", "samples",
-                                                                "backed_off", "seconds")})
+                                                                "backed_off", "held", "seconds")})
                 if lv["refit"]["applied"] else None,
             )
         )

@@ -37,7 +37,8 @@ def pipeline_options(settings: dict[str, Any]) -> dict[str, Any]:
                 relax_seams=not settings["no_relax_seams"], attributes=settings["attributes"],
                 attribute_weights=settings["attribute_weight"], importance_color=settings["importance_color"],
                 hard_seams=settings["hard_seams"], keep_seams=settings["keep_seams"], normals=settings["normals"],
-                error_floor=None if settings["error_floor"] is None else settings["error_floor"] / 100.0)
+                error_floor=None if settings["error_floor"] is None else settings["error_floor"] / 100.0,
+                refit=False if settings["no_refit"] else None)
 
 
 def level_list(asset: Asset, settings: dict[str, Any]) -> list[float | int]:

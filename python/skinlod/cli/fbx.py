@@ -15,7 +15,8 @@ from .progress import ProgressBar
 # Options of the glTF path that the FBX path does not take, with their defaults.
 GLTF_ONLY_OPTIONS = {"weights_type": "float", "attributes": "auto", "attribute_weight": None, "importance_color": None,
                      "lock_joints": None, "skinned_only": False, "free_borders": False, "no_relax_seams": False,
-                     "no_lod_animations": False, "hard_seams": False, "keep_seams": None, "error_floor": 10.0}
+                     "no_lod_animations": False, "hard_seams": False, "keep_seams": None, "error_floor": 10.0,
+                     "no_refit": False}
 
 
 def wants_fbx(args) -> bool:

@@ -229,6 +229,9 @@ def add_simplify_options(p: argparse.ArgumentParser) -> None:
                         "counts like W more example poses; default 0)")
     p.add_argument("--no-relax-seams", action="store_true",
                    help="stop at the face count where the seam rules stall instead of relaxing them")
+    p.add_argument("--no-refit", action="store_true",
+                   help="keep each level as the greedy collapses left it (default: every level's rest positions and "
+                        "weights are refitted to the original over the example poses, connectivity fixed)")
     p.add_argument("--importance", type=importance_option, metavar="JOINT=F,...",
                    help="scale the cost around these joints and their children, e.g. head=4,hand_L=2")
     p.add_argument("--importance-color", type=color_mask, metavar="ATTR[:CH][=F]",

@@ -195,11 +195,14 @@ def _print_report(run, paths: Sequence[Path | str], quiet: bool, verbose: bool =
     untouched = f", {run.untouched_triangles} of them untouched" if run.untouched_triangles else ""
     held = set(run.stopped_short)  # why a level misses its budget is said on its line
     counts = run.file_triangle_counts()
+    fits = run.refit_errors()
     for i, (path, ratio, count, budget) in enumerate(zip(paths, run.ratios, counts, run.budgets)):
         why = "; held above it by the error floors, see --error-floor" if i in held else ""
         if i in run.error_stops:
             same = ", the same as the level above" if i > 0 and counts[i - 1] == count else ""
             why += f"; --max-error stopped it above the {run.error_stops[i]} asked for{same}"
+        if fits[i] is not None:  # the refit's example-pose RMS, % of the diagonal
+            why += f"; example-pose error {fits[i][0]:.3g} -> {fits[i][1]:.3g} % by the refit"
         say(f"{path}: {count} triangles (ratio {ratio:g}, budget {budget + run.untouched_triangles}{untouched}{why})")
     stalled = sum(any(m.stalled) for m in run.meshes)
     shared = f"; {stalled} stopped above their share, the others took it over" if stalled else ""
@@ -225,6 +228,8 @@ def _timings(args, run, paths: Sequence[Path], layout: str) -> dict:
         "stopped_short": run.stopped_short,  # levels (with lod, 1 = the first after LOD0) held by error floors
         "floors": {str(k): v for k, v in run.floors.items()},
         "meshes": run.mesh_table(),
+        # per level: the example-pose RMS (% of the diagonal) before and after the refit; null: not refitted
+        "refit": [None if e is None else {"before": round(e[0], 5), "after": round(e[1], 5)} for e in run.refit_errors()],
         "notes": list(run.report),
     }
 
@@ -257,7 +262,7 @@ def write_levels(args, ratios: list[float | int], paths: list[Path], layout: str
                              importance_color=args.importance_color, hard_seams=args.hard_seams,
                              keep_seams=args.keep_seams, normals=args.normals,
                              error_floor=None if args.error_floor is None else args.error_floor / 100.0,
-                             max_memory=args.max_memory, **(joints or {}))
+                             max_memory=args.max_memory, refit=False if args.no_refit else None, **(joints or {}))
     finally:
         bar.done()
     run.seconds = {"read": t_read, **run.seconds}
