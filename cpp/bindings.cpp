@@ -148,6 +148,8 @@ RefitParams refit_params(bool enabled, const py::dict& options) {
     else if (name == "check_flips") p.check_flips = value.cast<bool>();
     else if (name == "weights") p.fit_weights = value.cast<bool>();
     else if (name == "positions") p.fit_positions = value.cast<bool>();
+    else if (name == "slide_curves") p.slide_curves = value.cast<bool>();
+    else if (name == "max_active") p.max_active = value.cast<std::size_t>();
     else if (name == "plane_terms") p.plane_terms = value.cast<bool>();
     else if (name == "point_weight") p.point_weight = value.cast<double>();
     else if (name == "cg_iterations") p.cg_iterations = value.cast<int>();

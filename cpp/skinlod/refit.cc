@@ -3,6 +3,7 @@
 #include "skinlod/posed_flips.hh"
 
 #include <Eigen/IterativeLinearSolvers>
+#include <Eigen/LU>
 #include <Eigen/SparseCore>
 
 #include <algorithm>
@@ -21,6 +22,11 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 // Bones of less than this share of a vertex's prior (the original's weights over the surface it stands
 // for) are left out of it.
 constexpr double kPriorShare = 0.01;
+// A vertex slid along its curve goes back onto the original's wall edges only where that is nearer than
+// this fraction of its slide (else another curve passes near, and it stays).
+constexpr double kCurveSnap = 0.25;
+// The weight across the curve of a vertex that slides along one, relative to its data.
+constexpr double kStiff = 1e6;
 // Halvings of a vertex's step before it is undone, when a face around it would flip.
 constexpr int kHalvings = 4;
 
@@ -77,11 +83,37 @@ std::vector<FacePoint> area_samples(const std::vector<double>& areas, double den
   return out;
 }
 
+// Eigen's preconditioner interface over the inverses of the 3 x 3 diagonal blocks (set after compute()).
+struct BlockJacobi {
+  using StorageIndex = int;
+  enum { ColsAtCompileTime = Eigen::Dynamic, MaxColsAtCompileTime = Eigen::Dynamic };
+  BlockJacobi() = default;
+  template <class M>
+  explicit BlockJacobi(const M&) {}
+  template <class M>
+  BlockJacobi& analyzePattern(const M&) { return *this; }
+  template <class M>
+  BlockJacobi& factorize(const M&) { return *this; }
+  template <class M>
+  BlockJacobi& compute(const M&) { return *this; }
+  Eigen::VectorXd solve(const Eigen::VectorXd& b) const {
+    Eigen::VectorXd x(b.size());
+    const std::vector<double>& inv = *inverse;
+    for (Eigen::Index r = 0; r < b.size() / 3; ++r)
+      for (int a = 0; a < 3; ++a)
+        x[3 * r + a] = inv[9 * r + 3 * a] * b[3 * r] + inv[9 * r + 3 * a + 1] * b[3 * r + 1] + inv[9 * r + 3 * a + 2] * b[3 * r + 2];
+    return x;
+  }
+  Eigen::ComputationInfo info() const { return Eigen::Success; }
+  const std::vector<double>* inverse = nullptr;
+};
+
 }  // namespace
 
 RefitOriginal::RefitOriginal(const double* vertices, std::size_t n_vertices, std::vector<std::int64_t> faces_in,
                              const std::vector<Influences>& weights, const BonePoses& poses_in,
-                             const double* importance, WorkerPool* pool)
+                             const double* importance, const std::vector<std::int64_t>& wall_edges,
+                             WorkerPool* pool)
     : poses(poses_in), rest(vertices, vertices + 3 * n_vertices), faces(std::move(faces_in)), weights(weights) {
   const int P = poses.n_poses;
   const std::size_t m = n_faces();
@@ -122,6 +154,11 @@ RefitOriginal::RefitOriginal(const double* vertices, std::size_t n_vertices, std
   }
   diagonal /= std::max(P, 1);
   if (m > 0) tree = std::make_unique<TriangleTree>(rest.data(), n_vertices, faces.data(), m);
+  if (!wall_edges.empty()) {
+    for (std::size_t k = 0; k + 1 < wall_edges.size(); k += 2)
+      wall_segments.insert(wall_segments.end(), {wall_edges[k], wall_edges[k + 1], wall_edges[k + 1]});
+    walls = std::make_unique<TriangleTree>(rest.data(), n_vertices, wall_segments.data(), wall_segments.size() / 3);
+  }
 }
 
 namespace {
@@ -142,7 +179,7 @@ class LevelFit {
   LevelFit(const RefitOriginal& original, const std::vector<std::int64_t>& faces, const RefitConstraints& constraints,
            const RefitParams& params, const FitParams& fit, std::vector<double>& vertices,
            std::vector<Influences>& weights, WorkerPool* pool)
-      : o_(original), faces_(faces), freedom_(constraints.freedom), params_(params), vertices_(vertices),
+      : o_(original), faces_(faces), freedom_(constraints.freedom), curve_(constraints.curve), params_(params), vertices_(vertices),
         weights_(weights), pool_(pool), P_(original.poses.n_poses), n_(vertices.size() / 3), m_(faces.size() / 3) {
     FitParams weight_fit = fit;
     weight_fit.weights = WeightMode::Solve;
@@ -183,6 +220,10 @@ class LevelFit {
 
   // RMS distance over the terms and poses, in % of the original's diagonal.
   double rms() const;
+
+  // The vertices this round changes: every one the constraints let change, or the RefitParams::max_active
+  // of them whose terms' share of the error is the largest.
+  void choose_active();
 
   // The position step with the weights fixed (one sparse solve), then backed off where a face flips.
   void position_step();
@@ -230,7 +271,7 @@ class LevelFit {
   }
   // The faces among `test` (flags per face) that flip between the `before` state (rest positions,
   // posed positions, weights) and the current one; flags the result in `flipped` (per face).
-  std::size_t flipped_faces(const std::vector<char>& test, const std::vector<double>& rest_before,
+  std::size_t flipped_faces(const std::vector<int>& test, const std::vector<double>& rest_before,
                             const std::vector<double>& posed_before, const std::vector<Influences>* weights_before,
                             bool check_rest, std::vector<char>& flipped);
   // (R, T) of vertex i's blended bone matrices in pose j: A = sum_k w_k R_k, b = sum_k w_k T_k.
@@ -245,6 +286,7 @@ class LevelFit {
   const RefitOriginal& o_;
   const std::vector<std::int64_t>& faces_;
   const std::vector<std::uint8_t>& freedom_;
+  const std::vector<std::int32_t>& curve_;
   const RefitParams& params_;
   std::vector<double>& vertices_;
   std::vector<Influences>& weights_;
@@ -264,7 +306,11 @@ class LevelFit {
   std::vector<Term> terms_;
   std::vector<std::size_t> face_terms_;  // (m + 1): terms_ of face f are [face_terms_[f], face_terms_[f + 1])
   std::vector<double> posed_;            // (n, P, 3)
+  std::vector<char> active_;             // (n,) changed by this round (choose_active)
   std::size_t backed_off_ = 0;
+ public:
+  std::size_t slid_ = 0;  // TEMP
+ private:
   double point_ = 1.0;   // weight of the squared distance (RefitParams::point_weight)
   bool plane_ = false;   // the distance along the original's posed normal (RefitParams::plane_weight > 0)
 };
@@ -377,6 +423,39 @@ void LevelFit::find_terms() {
   for (const Term& t : terms) terms_[fill[t.level_face]++] = t;
 }
 
+void LevelFit::choose_active() {
+  active_.assign(n_, 0);
+  std::vector<int> candidates;
+  for (std::size_t i = 0; i < n_; ++i)
+    if (freedom_[i] != kRefitNone) candidates.push_back(static_cast<int>(i));
+  if (candidates.size() <= params_.max_active) {
+    for (const int i : candidates) active_[i] = 1;
+    return;
+  }
+  // Each term's error, then every vertex's share: sum over the terms of its faces of beta_i x that.
+  std::vector<double> term_error(terms_.size());
+  parallel_chunks(pool_, terms_.size(), 2048, [&](int, std::size_t b, std::size_t e) {
+    for (std::size_t i = b; i < e; ++i) {
+      const Term& t = terms_[i];
+      double s = 0.0;
+      for (int j = 0; j < P_; ++j) {
+        Vec3 x(0, 0, 0);
+        for (int k = 0; k < 3; ++k) x += t.beta[k] * posed_corner(faces_[3 * t.level_face + k], j, posed_.data());
+        s += residual2(t, j, x - target(t, j));
+      }
+      term_error[i] = t.weight * s;
+    }
+  });
+  std::vector<double> share(n_, 0.0);
+  for (std::size_t f = 0; f < m_; ++f)
+    for (std::size_t ti = face_terms_[f]; ti < face_terms_[f + 1]; ++ti)
+      for (int k = 0; k < 3; ++k) share[faces_[3 * f + k]] += terms_[ti].beta[k] * term_error[ti];
+  std::nth_element(candidates.begin(), candidates.begin() + params_.max_active, candidates.end(), [&](int a, int b) {
+    return share[a] > share[b] || (share[a] == share[b] && a < b);
+  });
+  for (std::size_t k = 0; k < params_.max_active; ++k) active_[candidates[k]] = 1;
+}
+
 double LevelFit::rms() const {
   constexpr std::size_t kChunk = 2048;
   const std::size_t chunks = (terms_.size() + kChunk - 1) / kChunk;
@@ -403,26 +482,26 @@ double LevelFit::rms() const {
   return 100.0 * std::sqrt(e / ((point_ + (plane_ ? 1.0 : 0.0)) * w * P_)) / o_.diagonal;
 }
 
-std::size_t LevelFit::flipped_faces(const std::vector<char>& test, const std::vector<double>& rest_before,
+std::size_t LevelFit::flipped_faces(const std::vector<int>& test, const std::vector<double>& rest_before,
                                     const std::vector<double>& posed_before,
                                     const std::vector<Influences>* weights_before, bool check_rest,
                                     std::vector<char>& flipped) {
-  flipped.assign(m_, 0);
+  flipped.assign(test.size(), 0);
   const double crushed2 = params_.flip_crushed_ratio * params_.flip_crushed_ratio;
   struct Scratch {
     std::vector<double> before, after;
     std::vector<unsigned char> flags;
   };
   std::vector<Scratch> scratch(pool_ ? pool_->size() : 1);
-  parallel_chunks(pool_, m_, 256, [&](int thread, std::size_t b, std::size_t e) {
+  parallel_chunks(pool_, test.size(), 128, [&](int thread, std::size_t b, std::size_t e) {
     Scratch& s = scratch[thread];
     s.before.resize(9 * static_cast<std::size_t>(P_));
     s.after.resize(9 * static_cast<std::size_t>(P_));
     s.flags.resize(P_);
     const double* before[9];
     const double* after[9];
-    for (std::size_t f = b; f < e; ++f) {
-      if (!test[f]) continue;
+    for (std::size_t item = b; item < e; ++item) {
+      const std::size_t f = test[item];
       const std::int64_t* c = &faces_[3 * f];
       Vec3 x[3], y[3];
       for (int k = 0; k < 3; ++k) x[k] = point(rest_before, c[k]), y[k] = point(vertices_, c[k]);
@@ -433,7 +512,7 @@ std::size_t LevelFit::flipped_faces(const std::vector<char>& test, const std::ve
         unsigned char flag = 0;
         posed_flips(before, after, 0.0, params_.flip_min_cos, 1, &flag);
         if (flag) {
-          flipped[f] = 1;
+          flipped[item] = 1;
           continue;
         }
       }
@@ -469,7 +548,7 @@ std::size_t LevelFit::flipped_faces(const std::vector<char>& test, const std::ve
                              mtx[8] * rest_normal[0] + mtx[9] * rest_normal[1] + mtx[10] * rest_normal[2]);
           if ((posed_normal | carried) <= 0.0) continue;
         }
-        flipped[f] = 1;
+        flipped[item] = 1;
         break;
       }
     }
@@ -478,12 +557,26 @@ std::size_t LevelFit::flipped_faces(const std::vector<char>& test, const std::ve
 }
 
 void LevelFit::position_step() {
-  // Unknowns: the displacement of every free vertex.
+  // Unknowns: the displacement of every free vertex and of every vertex on a curve (along it: a
+  // stiff term across the curve's direction there, the level's chord through its two neighbours).
   std::vector<int> unknown(n_, -1);
+  std::vector<Vec3> along(n_, Vec3(0, 0, 0));
   int n_free = 0;
-  for (std::size_t i = 0; i < n_; ++i)
-    if (freedom_[i] == kRefitFree) unknown[i] = n_free++;
+  for (std::size_t i = 0; i < n_; ++i) {
+    if (!active_[i]) continue;
+    if (freedom_[i] == kRefitCurve) {
+      const int a = curve_[2 * i], b = curve_[2 * i + 1];
+      if (a < 0 || b < 0 || !o_.walls || !params_.slide_curves) continue;
+      const Vec3 d = point(vertices_, b) - point(vertices_, a);
+      if (!(d.norm() > 0.0)) continue;
+      along[i] = d / d.norm();
+    } else if (freedom_[i] != kRefitFree) {
+      continue;
+    }
+    unknown[i] = n_free++;
+  }
   if (n_free == 0) return;
+  const auto ta0 = std::chrono::steady_clock::now();
   // The upper triangle of the 3 x 3 block matrix: per free vertex, its free neighbours of higher or
   // equal index (its own block first).
   std::vector<std::size_t> block_start(n_free + 1, 0);
@@ -605,12 +698,30 @@ void LevelFit::position_step() {
       }
     }
   }
+  const auto ta1 = std::chrono::steady_clock::now();
+  if (std::getenv("SKINLOD_REFIT_TRACE")) std::fprintf(stderr, "    assembly %.3f s (%d unknown vertices)\n", std::chrono::duration<double>(ta1 - ta0).count(), n_free);
   // Tikhonov on every diagonal block, relative to the vertex's own data; a vertex without data stays.
+  // A vertex on a curve: kStiff x that across the curve.
+  std::vector<double> inverse(9 * static_cast<std::size_t>(n_free));  // of each diagonal block: block Jacobi
+  std::vector<int> vertex_of(n_free);
+  for (std::size_t i = 0; i < n_; ++i)
+    if (unknown[i] >= 0) vertex_of[unknown[i]] = static_cast<int>(i);
   for (int r = 0; r < n_free; ++r) {
     double* D = &blocks[9 * block_start[r]];  // its own block comes first
     const double data = (D[0] + D[4] + D[8]) / 3.0;
     const double lambda = data > 0.0 ? params_.position_regularization * data : 1.0;
     D[0] += lambda, D[4] += lambda, D[8] += lambda;
+    const Vec3& d = along[vertex_of[r]];
+    if (d.sqrnorm() > 0.0) {
+      const double stiff = kStiff * (data > 0.0 ? data : 1.0);
+      for (int x3 = 0; x3 < 3; ++x3)
+        for (int y = 0; y < 3; ++y) D[3 * x3 + y] += stiff * ((x3 == y ? 1.0 : 0.0) - d[x3] * d[y]);
+    }
+    Eigen::Matrix3d block;
+    for (int x3 = 0; x3 < 3; ++x3)
+      for (int y = 0; y < 3; ++y) block(x3, y) = D[3 * std::min(x3, y) + std::max(x3, y)];
+    const Eigen::Matrix3d inv = block.inverse();
+    for (int k = 0; k < 9; ++k) inverse[9 * r + k] = std::isfinite(inv(k / 3, k % 3)) ? inv(k / 3, k % 3) : 0.0;
   }
   using SpMat = Eigen::SparseMatrix<double, Eigen::RowMajor, int>;
   SpMat H(3 * n_free, 3 * n_free);
@@ -635,14 +746,26 @@ void LevelFit::position_step() {
   std::vector<double>().swap(blocks);
 
   const auto tc0 = std::chrono::steady_clock::now();
-  Eigen::ConjugateGradient<SpMat, Eigen::Upper> cg;
+  Eigen::ConjugateGradient<SpMat, Eigen::Upper, BlockJacobi> cg;
   cg.setMaxIterations(params_.cg_iterations);
   cg.setTolerance(params_.cg_tolerance);
   cg.compute(H);
-  const Eigen::VectorXd delta = cg.solve(g);
+  cg.preconditioner().inverse = &inverse;
+  Eigen::VectorXd delta = cg.solve(g);
   if (std::getenv("SKINLOD_REFIT_TRACE")) std::fprintf(stderr, "    cg %ld iterations, error %.2e, %.3f s\n", (long)cg.iterations(), cg.error(), std::chrono::duration<double>(std::chrono::steady_clock::now() - tc0).count());
   if (!delta.allFinite()) return;
+  // A vertex on a curve: the step along it, at most half way to either neighbour.
+  for (std::size_t i = 0; i < n_; ++i) {
+    const Vec3& d = along[i];
+    if (unknown[i] < 0 || !(d.sqrnorm() > 0.0)) continue;
+    double step = d[0] * delta[3 * unknown[i]] + d[1] * delta[3 * unknown[i] + 1] + d[2] * delta[3 * unknown[i] + 2];
+    const Vec3 v = point(vertices_, i);
+    const double room = 0.5 * std::min((point(vertices_, curve_[2 * i]) - v).norm(), (point(vertices_, curve_[2 * i + 1]) - v).norm());
+    step = std::clamp(step, -room, room);
+    for (int a = 0; a < 3; ++a) delta[3 * unknown[i] + a] = step * d[a];
+  }
 
+  const auto tm0 = std::chrono::steady_clock::now();
   // Move, then back off the steps of vertices around faces that would flip (rest or any pose).
   const std::vector<double> rest_before = vertices_;
   const std::vector<double> posed_before = posed_;
@@ -651,23 +774,57 @@ void LevelFit::position_step() {
   std::vector<int> halvings(n_, 0);
   for (std::size_t i = 0; i < n_; ++i)
     if (unknown[i] >= 0) t[i] = 1.0;
-  std::vector<char> test(m_), flipped;
+  std::vector<int> around;  // the faces with a corner that moves
+  for (std::size_t f = 0; f < m_; ++f)
+    if (unknown[faces_[3 * f]] >= 0 || unknown[faces_[3 * f + 1]] >= 0 || unknown[faces_[3 * f + 2]] >= 0)
+      around.push_back(static_cast<int>(f));
+  std::vector<int> test;
+  std::vector<char> flipped;
   std::vector<char> backed(n_, 0);
+  std::vector<int> on_curve;
+  for (std::size_t i = 0; i < n_; ++i)
+    if (unknown[i] >= 0 && along[i].sqrnorm() > 0.0) on_curve.push_back(static_cast<int>(i));
+  std::vector<double> query(3 * on_curve.size()), sq(on_curve.size()), bary(3 * on_curve.size());
+  std::vector<std::int64_t> segment(on_curve.size());
   for (int pass = 0;; ++pass) {
-    parallel_chunks(pool_, n_, 512, [&](int, std::size_t b, std::size_t e) {
-      for (std::size_t i = b; i < e; ++i) {
-        if (unknown[i] < 0) continue;
-        for (int a = 0; a < 3; ++a) vertices_[3 * i + a] = rest_before[3 * i + a] + t[i] * delta[3 * unknown[i] + a];
-        pose_vertex(i, posed_.data());
+    for (std::size_t i = 0; i < n_; ++i) {
+      if (unknown[i] < 0) continue;
+      for (int a = 0; a < 3; ++a) vertices_[3 * i + a] = rest_before[3 * i + a] + t[i] * delta[3 * unknown[i] + a];
+    }
+    // Vertices on a curve go back onto the original's wall edges: to the nearest point of them, unless
+    // that is farther than the step (another curve passing near: the vertex then stays).
+    for (std::size_t k = 0; k < on_curve.size(); ++k)
+      std::copy(&vertices_[3 * on_curve[k]], &vertices_[3 * on_curve[k]] + 3, &query[3 * k]);
+    if (!on_curve.empty())
+      o_.walls->closest(query.data(), on_curve.size(), sq.data(), segment.data(), bary.data(), pool_ ? pool_->size() : 1u);
+    for (std::size_t k = 0; k < on_curve.size(); ++k) {
+      const int i = on_curve[k];
+      if (t[i] <= 0.0) continue;
+      const double slid = t[i] * std::abs(along[i] | Vec3(delta[3 * unknown[i]], delta[3 * unknown[i] + 1], delta[3 * unknown[i] + 2]));
+      if (segment[k] < 0 || !(std::sqrt(sq[k]) <= kCurveSnap * slid)) {
+        t[i] = 0.0;
+        std::copy(&rest_before[3 * i], &rest_before[3 * i] + 3, &vertices_[3 * i]);
+        continue;
       }
+      const std::int64_t* e = &o_.wall_segments[3 * segment[k]];
+      Vec3 p(0, 0, 0);
+      for (int c = 0; c < 3; ++c) p += bary[3 * k + c] * point(o_.rest, e[c]);
+      std::copy(p.data(), p.data() + 3, &vertices_[3 * i]);
+      ++slid_;
+    }
+    parallel_chunks(pool_, n_, 512, [&](int, std::size_t b, std::size_t e) {
+      for (std::size_t i = b; i < e; ++i)
+        if (unknown[i] >= 0) pose_vertex(i, posed_.data());
     });
     if (!params_.check_flips) break;
-    for (std::size_t f = 0; f < m_; ++f)
-      test[f] = t[faces_[3 * f]] > 0.0 || t[faces_[3 * f + 1]] > 0.0 || t[faces_[3 * f + 2]] > 0.0;
+    test.clear();
+    for (const int f : around)
+      if (t[faces_[3 * f]] > 0.0 || t[faces_[3 * f + 1]] > 0.0 || t[faces_[3 * f + 2]] > 0.0) test.push_back(f);
     if (flipped_faces(test, rest_before, posed_before, no_change, true, flipped) == 0) break;
     const bool last = pass >= 4 * (kHalvings + 1);
-    for (std::size_t f = 0; f < m_; ++f) {
-      if (!flipped[f]) continue;
+    for (std::size_t item = 0; item < test.size(); ++item) {
+      if (!flipped[item]) continue;
+      const int f = test[item];
       for (int k = 0; k < 3; ++k) {
         const std::int64_t v = faces_[3 * f + k];
         if (t[v] <= 0.0) continue;
@@ -683,6 +840,7 @@ void LevelFit::position_step() {
     }
   }
   backed_off_ += static_cast<std::size_t>(std::count(backed.begin(), backed.end(), 1));
+  if (std::getenv("SKINLOD_REFIT_TRACE")) std::fprintf(stderr, "    moves %.3f s\n", std::chrono::duration<double>(std::chrono::steady_clock::now() - tm0).count());
 }
 
 void LevelFit::weight_step() {
@@ -697,7 +855,7 @@ void LevelFit::weight_step() {
   std::vector<Scratch> scratch(pool_ ? pool_->size() : 1);
   std::vector<std::vector<int>> by_colour(colours_);
   for (std::size_t i = 0; i < n_; ++i)
-    if (freedom_[i] != kRefitNone) by_colour[colour_[i]].push_back(static_cast<int>(i));
+    if (freedom_[i] != kRefitNone && active_[i]) by_colour[colour_[i]].push_back(static_cast<int>(i));
   for (const std::vector<int>& group : by_colour) {
     parallel_chunks(pool_, group.size(), 16, [&](int thread, std::size_t b, std::size_t e) {
       Scratch& sc = scratch[thread];
@@ -824,13 +982,16 @@ void LevelFit::weight_step() {
   }
   if (!params_.check_flips) return;
   // Weights that turn a face over in some pose go back (all of that face's changed corners).
-  std::vector<char> test(m_), flipped;
+  std::vector<int> test;
+  std::vector<char> flipped;
   for (;;) {
+    test.clear();
     for (std::size_t f = 0; f < m_; ++f)
-      test[f] = changed[faces_[3 * f]] || changed[faces_[3 * f + 1]] || changed[faces_[3 * f + 2]];
+      if (changed[faces_[3 * f]] || changed[faces_[3 * f + 1]] || changed[faces_[3 * f + 2]]) test.push_back(static_cast<int>(f));
     if (flipped_faces(test, vertices_, posed_before, &weights_before, false, flipped) == 0) break;
-    for (std::size_t f = 0; f < m_; ++f) {
-      if (!flipped[f]) continue;
+    for (std::size_t item = 0; item < test.size(); ++item) {
+      if (!flipped[item]) continue;
+      const int f = test[item];
       for (int k = 0; k < 3; ++k) {
         const std::int64_t v = faces_[3 * f + k];
         if (!changed[v]) continue;
@@ -850,7 +1011,7 @@ RefitReport refit_level(const RefitOriginal& original, const std::vector<std::in
                         std::vector<double>& vertices, std::vector<Influences>& weights, WorkerPool* pool) {
   const auto t0 = std::chrono::steady_clock::now();
   RefitReport report;
-  for (const std::uint8_t f : constraints.freedom) report.held += f != kRefitFree;
+  for (const std::uint8_t f : constraints.freedom) report.held += f == kRefitWeightsOnly || f == kRefitNone;
   if (!params.enabled || params.max_rounds < 1 || original.n_faces() == 0 || faces.empty() ||
       constraints.freedom.size() != vertices.size() / 3)
     return report;
@@ -867,9 +1028,14 @@ RefitReport refit_level(const RefitOriginal& original, const std::vector<std::in
   const bool trace = std::getenv("SKINLOD_REFIT_TRACE") != nullptr;  // TEMP
   auto now = [] { return std::chrono::steady_clock::now(); };
   auto secs = [](auto a, auto b) { return std::chrono::duration<double>(b - a).count(); };
-  if (trace) std::fprintf(stderr, "refit level: %zu vertices %zu faces %zu terms setup %.3f s\n", vertices.size() / 3, faces.size() / 3, level.n_terms(), secs(t0, now()));
+  if (trace) {
+    std::size_t kinds[4] = {0, 0, 0, 0};
+    for (const std::uint8_t f : constraints.freedom) ++kinds[f];
+    std::fprintf(stderr, "refit level: %zu vertices (free %zu curve %zu weights-only %zu none %zu) %zu faces %zu terms setup %.3f s\n", vertices.size() / 3, kinds[0], kinds[1], kinds[2], kinds[3], faces.size() / 3, level.n_terms(), secs(t0, now()));
+  }
   for (int round = 1; round <= params.max_rounds && best > 0.0; ++round) {
     const auto r0 = now();
+    level.choose_active();
     if (params.fit_positions) level.position_step();
     const auto r1 = now();
     if (params.fit_weights) level.weight_step();
@@ -877,6 +1043,7 @@ RefitReport refit_level(const RefitOriginal& original, const std::vector<std::in
     level.find_terms();
     const auto r3 = now();
     const double error = level.rms();
+    if (trace) std::fprintf(stderr, "  slid %zu\n", level.slid_);
     if (trace) std::fprintf(stderr, "  round %d: positions %.3f weights %.3f terms %.3f rms %.3f s: %.5f -> %.5f\n", round, secs(r0, r1), secs(r1, r2), secs(r2, r3), secs(r3, now()), best, error);
     if (!(error < best)) {  // the round did not help: undone
       vertices = best_vertices;

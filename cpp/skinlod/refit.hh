@@ -46,10 +46,11 @@ struct RefitParams {
   int max_rounds = 3;         // alternations of the position and weight steps
   bool fit_positions = true;  // the position step (false: weights only)
   bool fit_weights = true;    // the weight step (false: positions only)
-  double min_gain = 0.01;     // stop when a round lowers the error by less than this fraction
+  bool slide_curves = true;   // kRefitCurve vertices slide along their curve (false: they stay)
+  double min_gain = 0.015;    // stop when a round lowers the error by less than this fraction
   // Area samples per direction: this many per level face, within [min_samples, max_samples].
-  double samples_per_face = 4.0;
-  std::size_t min_samples = 4000;
+  double samples_per_face = 16.0;
+  std::size_t min_samples = 2000;
   std::size_t max_samples = 50000;
   // The distance of a term: with plane_terms, point_weight x its square plus the square of its part
   // along the original's posed normal (point-to-plane, which leaves the level free to slide along the
@@ -62,6 +63,10 @@ struct RefitParams {
   // surface (pose-independent: it holds what the example poses do not see), relative to the mean
   // diagonal of the vertex's weight Hessian (as FitParams::weight_regularization).
   double weight_regularization = 1e-2;
+  // Vertices a round changes at most: on a level of more, the ones that carry the largest share of the
+  // error (their terms' weighted squared distances) are refitted and the others stay. It bounds the cost
+  // of the fine levels of large meshes, where the greedy run is already close.
+  std::size_t max_active = 20000;
   int max_support = 16;       // bones a vertex's weight solve may use (its own and the heaviest of its neighbours')
   bool check_flips = true;
   double flip_min_cos = 0.0;
@@ -74,14 +79,17 @@ struct RefitParams {
 // Per level vertex: what the refit may change.
 enum RefitFreedom : std::uint8_t {
   kRefitFree = 0,          // rest position and weights
-  kRefitWeightsOnly = 1,   // weights only (the seam rules hold its place: borders, walls, their corners)
-  kRefitNone = 2,          // nothing (locked)
+  kRefitCurve = 1,         // weights, and its place along the wall curve it is on (open border, material
+                           // border, crease: RefitConstraints::curve), projected back onto the original's
+  kRefitWeightsOnly = 2,   // weights only (where wall curves meet or end, and copies of a split vertex)
+  kRefitNone = 3,          // nothing (locked)
 };
 
 // What the refit needs of a level beyond its arrays, saved when the level is made (the decimation's
 // state moves on): what each vertex may change, and the attribute model of each corner's wedge.
 struct RefitConstraints {
   std::vector<std::uint8_t> freedom;  // (n',) RefitFreedom
+  std::vector<std::int32_t> curve;    // (n', 2): a kRefitCurve vertex's two neighbours along its curve (else -1)
   int channels = 0;                   // attribute channels (0: the level has no solved attributes)
   std::vector<std::int32_t> corner_wedge;  // (m', 3): index into wedge_models, -1 for none
   // (w, channels, 5): per wedge and channel G0 G1 G2 D W of attribute_quadrics.hh, value (G.v + D) / W
@@ -97,6 +105,7 @@ struct RefitReport {
   std::size_t samples = 0;    // terms of the last round (both directions)
   std::size_t backed_off = 0; // vertex steps shortened or undone to keep every face unflipped
   std::size_t held = 0;       // vertices whose rest position the constraints hold (kRefitWeightsOnly, kRefitNone)
+  std::size_t on_curves = 0;  // vertices that may only slide along a wall curve (kRefitCurve)
   double seconds = 0.0;
 };
 
@@ -105,9 +114,11 @@ struct RefitReport {
 struct RefitOriginal {
   // vertices (n, 3); faces (m, 3) into them (the faces the decimation took); weights per vertex (an
   // empty row for a vertex no face uses); importance (n,) or null: a factor on the area it stands for.
+  // wall_edges: (k, 2) vertex pairs, the edges of the wall curves (open borders, material borders,
+  // creases: what the seam rules keep), which kRefitCurve vertices are projected back onto.
   RefitOriginal(const double* vertices, std::size_t n_vertices, std::vector<std::int64_t> faces,
                 const std::vector<Influences>& weights, const BonePoses& poses, const double* importance,
-                WorkerPool* pool);
+                const std::vector<std::int64_t>& wall_edges, WorkerPool* pool);
 
   std::size_t n_faces() const { return faces.size() / 3; }
 
@@ -115,11 +126,13 @@ struct RefitOriginal {
   std::vector<double> rest;          // (n, 3)
   std::vector<std::int64_t> faces;   // (m, 3)
   std::vector<double> posed;         // (n, P, 3)
-  std::vector<Influences> weights;   // (n,) the original's skin weights
+  const std::vector<Influences>& weights;  // (n,) the original's skin weights
   std::vector<double> face_area;     // (m,) rest area
   std::vector<double> face_normal;   // (m, 3) rest normal, unit (zero for a degenerate face)
   std::vector<double> face_weight;   // (m,) importance (mean of its corners'; 1 without)
   std::unique_ptr<TriangleTree> tree;  // of the rest surface
+  std::vector<std::int64_t> wall_segments;  // (k, 3): each wall edge (a, b) as the triangle (a, b, b)
+  std::unique_ptr<TriangleTree> walls;  // of wall_segments (a triangle of no area is its edges); null: none
   double area = 0.0;                 // rest area
   // The length the errors are given in percent of: the posed original's bounding-box diagonal, mean
   // over the example poses (the units the poses produce, which a node scale may set apart from the

@@ -229,6 +229,7 @@ RefitConstraints refit_constraints(const Mesh& mesh, SimplifyContext& context, c
                                    std::int64_t n_out) {
   RefitConstraints c;
   c.freedom.assign(n_out, kRefitFree);
+  c.curve.assign(2 * n_out, -1);
   const SeamState& strict = context.strict_seams();  // the walls (priced seams stay free)
   for (const auto vh : mesh.vertices()) {
     const std::int64_t o = out_index[vh.idx()];
@@ -237,13 +238,20 @@ RefitConstraints refit_constraints(const Mesh& mesh, SimplifyContext& context, c
       c.freedom[o] = kRefitNone;
       continue;
     }
-    bool held = strict.kind(mesh, vh) != SeamKind::Interior;
+    const SeamKind kind = strict.kind(mesh, vh);
+    bool held = kind == SeamKind::Corner;
     // A border the mesh builder made by splitting a non-manifold vertex: its copies stay together.
+    int along = 0;
     for (const auto h : mesh.voh_range(vh)) {
       const auto e = mesh.edge_handle(h);
       held |= mesh.is_boundary(e) && !context.seams.is_open_border(e);
+      if (kind == SeamKind::Seam && strict.is_seam_edge(mesh, e) && along < 2)
+        c.curve[2 * o + along++] = static_cast<std::int32_t>(out_index[mesh.to_vertex_handle(h).idx()]);
     }
-    if (held) c.freedom[o] = kRefitWeightsOnly;
+    if (held || (kind == SeamKind::Seam && along != 2))
+      c.freedom[o] = kRefitWeightsOnly;
+    else if (kind == SeamKind::Seam)
+      c.freedom[o] = kRefitCurve;
   }
   const AttributeQuadrics& attributes = context.attributes;
   if (!attributes.active()) return c;
@@ -274,7 +282,8 @@ RefitConstraints refit_constraints(const Mesh& mesh, SimplifyContext& context, c
 
 // The refit of every level made by collapses, against the input surface with its own weights.
 void refit_levels(const SkinnedMeshInput& input, const BuiltMesh& built, const SimplifyParams& params, WorkerPool* pool,
-                  const std::vector<RefitConstraints>& constraints, std::vector<Level>& levels) {
+                  const std::vector<std::int64_t>& wall_edges, const std::vector<RefitConstraints>& constraints,
+                  std::vector<Level>& levels) {
   std::vector<std::int64_t> faces;
   faces.reserve(3 * built.source_face.size());
   std::vector<char> used(input.n_vertices, 0);
@@ -292,7 +301,7 @@ void refit_levels(const SkinnedMeshInput& input, const BuiltMesh& built, const S
     if (level.collapses == 0 || level.faces.empty()) continue;  // the input itself
     if (!original)
       original = std::make_unique<RefitOriginal>(input.vertices, input.n_vertices, faces, target, input.poses,
-                                                 input.vertex_importance, pool);
+                                                 input.vertex_importance, wall_edges, pool);
     const std::size_t n = level.source_vertex.size();
     std::vector<Influences> weights(n);
     for (std::size_t i = 0; i < n; ++i)
@@ -572,6 +581,16 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
   std::vector<Level> levels;
   const bool refit_on = params.refit.enabled && params.refit.max_rounds > 0;
   std::vector<RefitConstraints> refit;  // per level, saved by its snapshot
+  // The input's wall curves (the seam rules' edges: open borders, material borders, creases), as input
+  // vertex pairs: vertices that slide along one in the refit go back onto them.
+  std::vector<std::int64_t> wall_edges;
+  if (refit_on)
+    for (const auto eh : mesh.edges())
+      if (context.strict_seams().is_seam_edge(mesh, eh)) {
+        const auto h = mesh.halfedge_handle(eh, 0);
+        wall_edges.push_back(built.source_vertex[mesh.from_vertex_handle(h).idx()]);
+        wall_edges.push_back(built.source_vertex[mesh.to_vertex_handle(h).idx()]);
+      }
   auto t1 = Clock::now();
   auto setup_done = [&] {
     t1 = Clock::now();
@@ -595,7 +614,7 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
     const auto t2 = Clock::now();
     context.state = PosedState();
     std::vector<CollapseCandidate>().swap(context.candidates);
-    refit_levels(input, built, params, context.pool.get(), refit, levels);
+    refit_levels(input, built, params, context.pool.get(), wall_edges, refit, levels);
     report.seconds_refit = seconds_since(t2);
   }
   report.solves = context.solves;

@@ -527,6 +527,7 @@ def simplify(
         )
     report.extend(plan.report(stats["joint_levels"]) if plan is not None else [])
     stats["n_poses"] = int(example_poses.shape[0])
+    stats["refit"] = bool(refit)
     stats["attribute_channels"] = 0 if attributes is None else int(attributes.shape[2])
     stats["input_faces"] = int(len(f))
     return SimplifyResult(levels=out_levels, method=method, report=report, stats=stats)

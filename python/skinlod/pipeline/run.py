@@ -381,9 +381,14 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
         extra.update((joints or {}).get(mesh.mesh_index, {}))
         per_mesh.append(extra)
 
-    def decimate(k: int, targets: np.ndarray) -> SimplifyResult:
+    # The refit (options["refit"]) runs on the first pass and on the final results only: the passes that
+    # rebalance the budget and the error floors' probes decimate again without it.
+    refit_wanted = bool(options.get("refit"))
+    first_pass = True
+
+    def decimate(k: int, targets: np.ndarray, refit: bool | None = None) -> SimplifyResult:
         mesh = jobs[k]
-        mesh_options = per_mesh[k]
+        mesh_options = dict(per_mesh[k], refit=refit_wanted and first_pass if refit is None else refit)
         callback = None
         if progress is not None:
             callback = lambda done, expected, name=mesh.name: progress(name, done, expected)  # noqa: E731
@@ -402,6 +407,7 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
 
     targets = initial_targets(face_counts, totals)
     results: list[SimplifyResult] = [decimate(k, targets[k]) for k in range(len(jobs))]
+    first_pass = False
     runs = np.ones(len(jobs), dtype=np.int64)
     reached = np.array([_reached(m, r) for m, r in zip(jobs, results)], dtype=np.int64).reshape(targets.shape)
     for p in range(1, MAX_PASSES):
@@ -421,6 +427,9 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
         targets, reached = apply_floors(jobs, results, targets, reached, runs, floors, totals, face_counts,
                                         decimate, _reached, error_floor)
         run.floors = {jobs[k].mesh_index: int(floors[k]) for k in range(len(jobs)) if floors[k] > 1}
+    for k in range(len(jobs)):  # the final results of the later passes, refitted (the same faces)
+        if refit_wanted and not results[k].stats.get("refit"):
+            results[k] = decimate(k, targets[k], refit=True)
     if seams:
         run.report += seam_set_notes(jobs, ignored, sorted(priced_names), hard_seams)
 
