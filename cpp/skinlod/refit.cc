@@ -786,40 +786,50 @@ void LevelFit::position_step() {
     if (unknown[i] >= 0 && along[i].sqrnorm() > 0.0) on_curve.push_back(static_cast<int>(i));
   std::vector<double> query(3 * on_curve.size()), sq(on_curve.size()), bary(3 * on_curve.size());
   std::vector<std::int64_t> segment(on_curve.size());
+  // Each pass moves (and tests the faces around) only the vertices whose step changed since the last.
+  std::vector<char> redo(n_, 0);
+  std::vector<int> moving;
+  for (std::size_t i = 0; i < n_; ++i)
+    if (unknown[i] >= 0) redo[i] = 1;
   for (int pass = 0;; ++pass) {
-    for (std::size_t i = 0; i < n_; ++i) {
-      if (unknown[i] < 0) continue;
+    moving.clear();
+    for (std::size_t i = 0; i < n_; ++i)
+      if (redo[i]) moving.push_back(static_cast<int>(i));
+    for (const int i : moving)
       for (int a = 0; a < 3; ++a) vertices_[3 * i + a] = rest_before[3 * i + a] + t[i] * delta[3 * unknown[i] + a];
-    }
     // Vertices on a curve go back onto the original's wall edges: to the nearest point of them, unless
-    // that is farther than the step (another curve passing near: the vertex then stays).
+    // that is farther than kCurveSnap x the slide (another curve passing near: the vertex then stays).
+    std::size_t n_query = 0;
     for (std::size_t k = 0; k < on_curve.size(); ++k)
-      std::copy(&vertices_[3 * on_curve[k]], &vertices_[3 * on_curve[k]] + 3, &query[3 * k]);
-    if (!on_curve.empty())
-      o_.walls->closest(query.data(), on_curve.size(), sq.data(), segment.data(), bary.data(), pool_ ? pool_->size() : 1u);
-    for (std::size_t k = 0; k < on_curve.size(); ++k) {
+      if (redo[on_curve[k]] && t[on_curve[k]] > 0.0)
+        std::copy(&vertices_[3 * on_curve[k]], &vertices_[3 * on_curve[k]] + 3, &query[3 * n_query++]);
+    if (n_query > 0)
+      o_.walls->closest(query.data(), n_query, sq.data(), segment.data(), bary.data(), pool_ ? pool_->size() : 1u);
+    for (std::size_t k = 0, q = 0; k < on_curve.size(); ++k) {
       const int i = on_curve[k];
-      if (t[i] <= 0.0) continue;
+      if (!redo[i] || t[i] <= 0.0) continue;
+      const std::size_t at = q++;
       const double slid = t[i] * std::abs(along[i] | Vec3(delta[3 * unknown[i]], delta[3 * unknown[i] + 1], delta[3 * unknown[i] + 2]));
-      if (segment[k] < 0 || !(std::sqrt(sq[k]) <= kCurveSnap * slid)) {
+      if (segment[at] < 0 || !(std::sqrt(sq[at]) <= kCurveSnap * slid)) {
         t[i] = 0.0;
         std::copy(&rest_before[3 * i], &rest_before[3 * i] + 3, &vertices_[3 * i]);
         continue;
       }
-      const std::int64_t* e = &o_.wall_segments[3 * segment[k]];
+      const std::int64_t* e = &o_.wall_segments[3 * segment[at]];
       Vec3 p(0, 0, 0);
-      for (int c = 0; c < 3; ++c) p += bary[3 * k + c] * point(o_.rest, e[c]);
+      for (int c = 0; c < 3; ++c) p += bary[3 * at + c] * point(o_.rest, e[c]);
       std::copy(p.data(), p.data() + 3, &vertices_[3 * i]);
-      ++slid_;
     }
-    parallel_chunks(pool_, n_, 512, [&](int, std::size_t b, std::size_t e) {
-      for (std::size_t i = b; i < e; ++i)
-        if (unknown[i] >= 0) pose_vertex(i, posed_.data());
+    parallel_chunks(pool_, moving.size(), 256, [&](int, std::size_t b, std::size_t e) {
+      for (std::size_t k = b; k < e; ++k) pose_vertex(moving[k], posed_.data());
     });
     if (!params_.check_flips) break;
     test.clear();
-    for (const int f : around)
-      if (t[faces_[3 * f]] > 0.0 || t[faces_[3 * f + 1]] > 0.0 || t[faces_[3 * f + 2]] > 0.0) test.push_back(f);
+    for (const int f : around) {
+      const std::int64_t* c = &faces_[3 * f];
+      if (redo[c[0]] || redo[c[1]] || redo[c[2]]) test.push_back(f);
+    }
+    std::fill(redo.begin(), redo.end(), 0);
     if (flipped_faces(test, rest_before, posed_before, no_change, true, flipped) == 0) break;
     const bool last = pass >= 4 * (kHalvings + 1);
     for (std::size_t item = 0; item < test.size(); ++item) {
@@ -827,8 +837,9 @@ void LevelFit::position_step() {
       const int f = test[item];
       for (int k = 0; k < 3; ++k) {
         const std::int64_t v = faces_[3 * f + k];
-        if (t[v] <= 0.0) continue;
+        if (t[v] <= 0.0 || redo[v]) continue;
         backed[v] = 1;
+        redo[v] = 1;
         t[v] = (last || ++halvings[v] > kHalvings) ? 0.0 : 0.5 * t[v];
       }
     }

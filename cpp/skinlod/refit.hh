@@ -66,7 +66,7 @@ struct RefitParams {
   // Vertices a round changes at most: on a level of more, the ones that carry the largest share of the
   // error (their terms' weighted squared distances) are refitted and the others stay. It bounds the cost
   // of the fine levels of large meshes, where the greedy run is already close.
-  std::size_t max_active = 20000;
+  std::size_t max_active = 12000;
   int max_support = 16;       // bones a vertex's weight solve may use (its own and the heaviest of its neighbours')
   bool check_flips = true;
   double flip_min_cos = 0.0;
