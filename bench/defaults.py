@@ -61,6 +61,7 @@ VARIANTS = {
     "static": {"method": "static"},
     "static-hard": {"method": "static", "hard_seams": True},  # --method static as it was (issue 10's reference)
     "smooth-normals": {"normals": "smooth"},
+    "no-refit": {"refit": False},  # the levels as the greedy run leaves them (issue 28's refit off)
 }
 FRAMES_PER_CLIP = 10
 RANDOM_POSES, RANDOM_ANGLE, RANDOM_SEED = 10, 30.0, 7

@@ -203,14 +203,17 @@ def run_lod_command(file: Path, ratios: str, source: str | None = None, extra: t
         seconds = time.perf_counter() - t0
         if status != 0:
             raise RuntimeError(f"skinlod lod failed: {proc.stderr.read().decode()[-400:]}")
-        stages = json.loads(timings.read_text())["seconds"]
-    return {"seconds": seconds, "peak_rss_mb": usage.ru_maxrss / 1024.0,
-            "stages": {k: float(v) for k, v in stages.items()}}
+        written = json.loads(timings.read_text())
+    return {"seconds": seconds, "cpu_seconds": usage.ru_utime + usage.ru_stime, "peak_rss_mb": usage.ru_maxrss / 1024.0,
+            "stages": {k: float(v) for k, v in written["seconds"].items()},
+            "refit_seconds": float(written.get("refit_seconds", 0.0))}
 
 
 def lod_summary(runs: list[dict], ratios: str) -> dict:
     stage_names = sorted({k for r in runs for k in r["stages"]})
     return {"ratios": ratios, "seconds": statistics.median(r["seconds"] for r in runs),
+            "cpu_seconds": statistics.median(r.get("cpu_seconds", 0.0) for r in runs),
+            "refit_seconds": statistics.median(r.get("refit_seconds", 0.0) for r in runs),
             "peak_rss_mb": statistics.median(r["peak_rss_mb"] for r in runs),
             "runs_seconds": [round(r["seconds"], 3) for r in runs],
             "stages": {k: statistics.median(r["stages"].get(k, 0.0) for r in runs) for k in stage_names},
@@ -344,10 +347,15 @@ def main() -> int:
                                                         for a, b in zip(runs["current"], runs["no_refit"]))
         command["refit_memory_ratio"] = statistics.median(a["peak_rss_mb"] / b["peak_rss_mb"]
                                                           for a, b in zip(runs["current"], runs["no_refit"]))
+        # CPU seconds of the process (less moved by other work on a shared machine than the wall clock).
+        command["refit_cpu_ratio"] = statistics.median(a["cpu_seconds"] / b["cpu_seconds"]
+                                                       for a, b in zip(runs["current"], runs["no_refit"]))
         if args.baseline_src:
             command["baseline"] = lod_summary(runs["baseline"], ratios)
-        print(f"command skinlod lod subdiv2: refit / --no-refit time {command['refit_time_ratio']:.3f}x (target <= 1.25), "
-              f"peak memory {command['refit_memory_ratio']:.3f}x (target <= 1.30)", flush=True)
+        print(f"command skinlod lod subdiv2: refit / --no-refit time {command['refit_time_ratio']:.3f}x (target <= 1.25; "
+              f"CPU time {command['refit_cpu_ratio']:.3f}x; the refit {command['refit_seconds']:.2f} s of "
+              f"{command['seconds']:.2f} s), peak memory {command['refit_memory_ratio']:.3f}x (target <= 1.30)",
+              flush=True)
         for label, c in (("", command), (" (--no-refit)", command["no_refit"]), (" (baseline)", command.get("baseline"))):
             if c is not None:
                 print(f"command skinlod lod subdiv2 --ratios {ratios}{label}: {c['seconds']:.2f} s, "

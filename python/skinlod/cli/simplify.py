@@ -230,6 +230,7 @@ def _timings(args, run, paths: Sequence[Path], layout: str) -> dict:
         "meshes": run.mesh_table(),
         # per level: the example-pose RMS (% of the diagonal) before and after the refit; null: not refitted
         "refit": [None if e is None else {"before": round(e[0], 5), "after": round(e[1], 5)} for e in run.refit_errors()],
+        "refit_seconds": round(run.refit_seconds(), 4),  # inside "decimate"
         "notes": list(run.report),
     }
 

@@ -123,6 +123,10 @@ class LodRun:
                 for key in ("error_before", "error_after")))
         return out
 
+    def refit_seconds(self) -> float:
+        """Seconds the refit took over every mesh (part of ``seconds["decimate"]``)."""
+        return float(sum(m.result.stats.get("seconds_refit", 0.0) for m in self.meshes))
+
     def triangle_counts(self) -> list[int]:
         """Triangles of each level summed over the simplified meshes."""
         return [sum(len(m.geometries[i].faces) for m in self.meshes) for i in range(len(self.ratios))]
