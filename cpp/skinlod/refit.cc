@@ -269,11 +269,19 @@ class LevelFit {
     const double* p = &posed[(static_cast<std::size_t>(v) * P_ + j) * 3];
     return Vec3(p[0], p[1], p[2]);
   }
-  // The faces among `test` (flags per face) that flip between the `before` state (rest positions,
-  // posed positions, weights) and the current one; flags the result in `flipped` (per face).
-  std::size_t flipped_faces(const std::vector<int>& test, const std::vector<double>& rest_before,
-                            const std::vector<double>& posed_before, const std::vector<Influences>* weights_before,
-                            bool check_rest, std::vector<char>& flipped);
+  // The faces among `test` that are turned over (or crushed to nothing) now against the level as the
+  // greedy run gave it (rest0_, posed0_, weights0_), in the rest pose (check_rest) and in any example
+  // pose, with ModPoseFlipT's exemptions; flipped[k] for test[k]. Against the given level, not the
+  // last step: steps of less than a half turn each cannot add up to one.
+  std::size_t flipped_faces(const std::vector<int>& test, bool check_rest, std::vector<char>& flipped);
+ public:
+  // The level as given: the reference of every flip test (posed positions in float: a direction test).
+  void keep_reference() {
+    rest0_ = vertices_;
+    weights0_ = weights_;
+    posed0_.assign(posed_.begin(), posed_.end());
+  }
+ private:
   // (R, T) of vertex i's blended bone matrices in pose j: A = sum_k w_k R_k, b = sum_k w_k T_k.
   void blended(std::size_t i, int j, double* A) const {
     std::fill(A, A + 12, 0.0);
@@ -307,12 +315,12 @@ class LevelFit {
   std::vector<std::size_t> face_terms_;  // (m + 1): terms_ of face f are [face_terms_[f], face_terms_[f + 1])
   std::vector<double> posed_;            // (n, P, 3)
   std::vector<char> active_;             // (n,) changed by this round (choose_active)
+  std::vector<double> rest0_;            // the level as given (keep_reference)
+  std::vector<Influences> weights0_;
+  std::vector<float> posed0_;
   std::size_t backed_off_ = 0;
- public:
-  std::size_t slid_ = 0;  // TEMP
- private:
   double point_ = 1.0;   // weight of the squared distance (RefitParams::point_weight)
-  bool plane_ = false;   // the distance along the original's posed normal (RefitParams::plane_weight > 0)
+  bool plane_ = false;   // the distance along the original's posed normal (RefitParams::plane_terms)
 };
 
 void LevelFit::build_adjacency() {
@@ -482,10 +490,7 @@ double LevelFit::rms() const {
   return 100.0 * std::sqrt(e / ((point_ + (plane_ ? 1.0 : 0.0)) * w * P_)) / o_.diagonal;
 }
 
-std::size_t LevelFit::flipped_faces(const std::vector<int>& test, const std::vector<double>& rest_before,
-                                    const std::vector<double>& posed_before,
-                                    const std::vector<Influences>* weights_before, bool check_rest,
-                                    std::vector<char>& flipped) {
+std::size_t LevelFit::flipped_faces(const std::vector<int>& test, bool check_rest, std::vector<char>& flipped) {
   flipped.assign(test.size(), 0);
   const double crushed2 = params_.flip_crushed_ratio * params_.flip_crushed_ratio;
   struct Scratch {
@@ -504,7 +509,7 @@ std::size_t LevelFit::flipped_faces(const std::vector<int>& test, const std::vec
       const std::size_t f = test[item];
       const std::int64_t* c = &faces_[3 * f];
       Vec3 x[3], y[3];
-      for (int k = 0; k < 3; ++k) x[k] = point(rest_before, c[k]), y[k] = point(vertices_, c[k]);
+      for (int k = 0; k < 3; ++k) x[k] = point(rest0_, c[k]), y[k] = point(vertices_, c[k]);
       const Vec3 rest_normal = (x[1] - x[0]) % (x[2] - x[0]);
       if (check_rest) {
         for (int k = 0; k < 3; ++k)
@@ -521,7 +526,7 @@ std::size_t LevelFit::flipped_faces(const std::vector<int>& test, const std::vec
           double* pb = &s.before[(3 * k + r) * static_cast<std::size_t>(P_)];
           double* pa = &s.after[(3 * k + r) * static_cast<std::size_t>(P_)];
           for (int j = 0; j < P_; ++j) {
-            pb[j] = posed_before[(static_cast<std::size_t>(c[k]) * P_ + j) * 3 + r];
+            pb[j] = posed0_[(static_cast<std::size_t>(c[k]) * P_ + j) * 3 + r];
             pa[j] = posed_[(static_cast<std::size_t>(c[k]) * P_ + j) * 3 + r];
           }
           before[3 * k + r] = pb;
@@ -529,7 +534,7 @@ std::size_t LevelFit::flipped_faces(const std::vector<int>& test, const std::vec
         }
       posed_flips(before, after, crushed2 * rest_normal.sqrnorm(), params_.flip_min_cos, P_, s.flags.data());
       // The frame of the face's folded test: the heaviest bone of its first corner (as it was).
-      const Influences& w0 = weights_before ? (*weights_before)[c[0]] : weights_[c[0]];
+      const Influences& w0 = weights0_[c[0]];
       int frame = w0.empty() ? 0 : w0[0].bone;
       double heaviest = -1.0;
       for (const Influence& inf : w0)
@@ -540,7 +545,10 @@ std::size_t LevelFit::flipped_faces(const std::vector<int>& test, const std::vec
           // A face the pose folds over (its posed normal turned away from where the bone carries its
           // rest normal) has no orientation worth keeping there (ModPoseFlipT's exemption).
           Vec3 p[3];
-          for (int k = 0; k < 3; ++k) p[k] = posed_corner(c[k], j, posed_before.data());
+          for (int k = 0; k < 3; ++k) {
+            const float* q = &posed0_[(static_cast<std::size_t>(c[k]) * P_ + j) * 3];
+            p[k] = Vec3(q[0], q[1], q[2]);
+          }
           const Vec3 posed_normal = (p[1] - p[0]) % (p[2] - p[0]);
           const double* mtx = o_.poses.matrix(j, frame);
           const Vec3 carried(mtx[0] * rest_normal[0] + mtx[1] * rest_normal[1] + mtx[2] * rest_normal[2],
@@ -699,7 +707,6 @@ void LevelFit::position_step() {
     }
   }
   const auto ta1 = std::chrono::steady_clock::now();
-  if (std::getenv("SKINLOD_REFIT_TRACE")) std::fprintf(stderr, "    assembly %.3f s (%d unknown vertices)\n", std::chrono::duration<double>(ta1 - ta0).count(), n_free);
   // Tikhonov on every diagonal block, relative to the vertex's own data; a vertex without data stays.
   // A vertex on a curve: kStiff x that across the curve.
   std::vector<double> inverse(9 * static_cast<std::size_t>(n_free));  // of each diagonal block: block Jacobi
@@ -752,7 +759,6 @@ void LevelFit::position_step() {
   cg.compute(H);
   cg.preconditioner().inverse = &inverse;
   Eigen::VectorXd delta = cg.solve(g);
-  if (std::getenv("SKINLOD_REFIT_TRACE")) std::fprintf(stderr, "    cg %ld iterations, error %.2e, %.3f s\n", (long)cg.iterations(), cg.error(), std::chrono::duration<double>(std::chrono::steady_clock::now() - tc0).count());
   if (!delta.allFinite()) return;
   // A vertex on a curve: the step along it, at most half way to either neighbour.
   for (std::size_t i = 0; i < n_; ++i) {
@@ -768,8 +774,6 @@ void LevelFit::position_step() {
   const auto tm0 = std::chrono::steady_clock::now();
   // Move, then back off the steps of vertices around faces that would flip (rest or any pose).
   const std::vector<double> rest_before = vertices_;
-  const std::vector<double> posed_before = posed_;
-  const std::vector<Influences>* no_change = nullptr;
   std::vector<double> t(n_, 0.0);
   std::vector<int> halvings(n_, 0);
   for (std::size_t i = 0; i < n_; ++i)
@@ -830,7 +834,7 @@ void LevelFit::position_step() {
       if (redo[c[0]] || redo[c[1]] || redo[c[2]]) test.push_back(f);
     }
     std::fill(redo.begin(), redo.end(), 0);
-    if (flipped_faces(test, rest_before, posed_before, no_change, true, flipped) == 0) break;
+    if (flipped_faces(test, true, flipped) == 0) break;
     const bool last = pass >= 4 * (kHalvings + 1);
     for (std::size_t item = 0; item < test.size(); ++item) {
       if (!flipped[item]) continue;
@@ -846,17 +850,18 @@ void LevelFit::position_step() {
     if (last) {  // every step around a flipping face undone; any left flipping: undo all
       std::fill(t.begin(), t.end(), 0.0);
       vertices_ = rest_before;
-      posed_ = posed_before;
+      parallel_chunks(pool_, n_, 512, [&](int, std::size_t b, std::size_t e) {
+        for (std::size_t i = b; i < e; ++i)
+          if (unknown[i] >= 0) pose_vertex(i, posed_.data());
+      });
       break;
     }
   }
   backed_off_ += static_cast<std::size_t>(std::count(backed.begin(), backed.end(), 1));
-  if (std::getenv("SKINLOD_REFIT_TRACE")) std::fprintf(stderr, "    moves %.3f s\n", std::chrono::duration<double>(std::chrono::steady_clock::now() - tm0).count());
 }
 
 void LevelFit::weight_step() {
   const std::vector<Influences> weights_before = weights_;
-  const std::vector<double> posed_before = posed_;
   std::vector<char> changed(n_, 0);
   struct Scratch {
     std::vector<double> Q;
@@ -999,7 +1004,7 @@ void LevelFit::weight_step() {
     test.clear();
     for (std::size_t f = 0; f < m_; ++f)
       if (changed[faces_[3 * f]] || changed[faces_[3 * f + 1]] || changed[faces_[3 * f + 2]]) test.push_back(static_cast<int>(f));
-    if (flipped_faces(test, vertices_, posed_before, &weights_before, false, flipped) == 0) break;
+    if (flipped_faces(test, false, flipped) == 0) break;
     for (std::size_t item = 0; item < test.size(); ++item) {
       if (!flipped[item]) continue;
       const int f = test[item];
@@ -1008,7 +1013,7 @@ void LevelFit::weight_step() {
         if (!changed[v]) continue;
         changed[v] = 0;
         weights_[v] = weights_before[v];
-        std::copy(&posed_before[v * P_ * 3], &posed_before[(v + 1) * P_ * 3], &posed_[v * P_ * 3]);
+        pose_vertex(v, posed_.data());
         ++backed_off_;
       }
     }
@@ -1029,6 +1034,7 @@ RefitReport refit_level(const RefitOriginal& original, const std::vector<std::in
   LevelFit level(original, faces, constraints, params, fit, vertices, weights, pool);
   if (!level.usable()) return report;
   level.pose_all();
+  if (params.check_flips) level.keep_reference();
   level.find_terms();
   double best = level.rms();
   report.applied = true;
@@ -1036,26 +1042,12 @@ RefitReport refit_level(const RefitOriginal& original, const std::vector<std::in
   report.samples = level.n_terms();
   std::vector<double> best_vertices = vertices;
   std::vector<Influences> best_weights = weights;
-  const bool trace = std::getenv("SKINLOD_REFIT_TRACE") != nullptr;  // TEMP
-  auto now = [] { return std::chrono::steady_clock::now(); };
-  auto secs = [](auto a, auto b) { return std::chrono::duration<double>(b - a).count(); };
-  if (trace) {
-    std::size_t kinds[4] = {0, 0, 0, 0};
-    for (const std::uint8_t f : constraints.freedom) ++kinds[f];
-    std::fprintf(stderr, "refit level: %zu vertices (free %zu curve %zu weights-only %zu none %zu) %zu faces %zu terms setup %.3f s\n", vertices.size() / 3, kinds[0], kinds[1], kinds[2], kinds[3], faces.size() / 3, level.n_terms(), secs(t0, now()));
-  }
   for (int round = 1; round <= params.max_rounds && best > 0.0; ++round) {
-    const auto r0 = now();
     level.choose_active();
     if (params.fit_positions) level.position_step();
-    const auto r1 = now();
     if (params.fit_weights) level.weight_step();
-    const auto r2 = now();
     level.find_terms();
-    const auto r3 = now();
     const double error = level.rms();
-    if (trace) std::fprintf(stderr, "  slid %zu\n", level.slid_);
-    if (trace) std::fprintf(stderr, "  round %d: positions %.3f weights %.3f terms %.3f rms %.3f s: %.5f -> %.5f\n", round, secs(r0, r1), secs(r1, r2), secs(r2, r3), secs(r3, now()), best, error);
     if (!(error < best)) {  // the round did not help: undone
       vertices = best_vertices;
       weights = best_weights;

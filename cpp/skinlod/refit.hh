@@ -51,7 +51,7 @@ struct RefitParams {
   // Area samples per direction: this many per level face, within [min_samples, max_samples].
   double samples_per_face = 16.0;
   std::size_t min_samples = 2000;
-  std::size_t max_samples = 50000;
+  std::size_t max_samples = 40000;
   // The distance of a term: with plane_terms, point_weight x its square plus the square of its part
   // along the original's posed normal (point-to-plane, which leaves the level free to slide along the
   // surface as the surface distance does); without, its square.
@@ -66,7 +66,7 @@ struct RefitParams {
   // Vertices a round changes at most: on a level of more, the ones that carry the largest share of the
   // error (their terms' weighted squared distances) are refitted and the others stay. It bounds the cost
   // of the fine levels of large meshes, where the greedy run is already close.
-  std::size_t max_active = 12000;
+  std::size_t max_active = 8000;
   int max_support = 16;       // bones a vertex's weight solve may use (its own and the heaviest of its neighbours')
   bool check_flips = true;
   double flip_min_cos = 0.0;
