@@ -1,7 +1,7 @@
 """The fuzz suite's long run: many seeds of tests/fuzz_engine.py, counts by outcome and failure class.
 
     python bench/fuzz.py                          # seeds 1..8, 1,000 random cases each (+ fixed families)
-    python bench/fuzz.py --seeds 1 --cases 300 --validate 20
+    python bench/fuzz.py --seeds 5 --cases 1000          # the long run of issue 25: every output validated
     python bench/fuzz.py --out bench/results/fuzz.json
 
 Exit 1 when any case falls in a failure class (the failing cases are listed).
@@ -20,12 +20,14 @@ from fuzz_engine import FAILURES, OUTCOMES, generate_cases, run_cases  # noqa: E
 
 
 def _markdown(results: dict) -> str:
-    lines = ["# Fuzz runs (bench/fuzz.py)", "", "| run | cases | seconds | " + " | ".join(OUTCOMES) + " | failures |",
-             "|---|---:|---:|" + "---:|" * len(OUTCOMES) + "---:|"]
+    lines = ["# Fuzz runs (bench/fuzz.py)", "", "| run | cases | seconds | " + " | ".join(OUTCOMES)
+             + " | outputs validated | passthrough | new validator errors | failures |",
+             "|---|---:|---:|" + "---:|" * len(OUTCOMES) + "---:|---:|---:|---:|"]
     for name, run in results.items():
         counts = run["counts"]
         lines.append(f"| {name} | {run['cases']} | {run['seconds']:.0f} | "
-                     + " | ".join(str(counts[k]) for k in OUTCOMES) + f" | {sum(counts[f] for f in FAILURES)} |")
+                     + " | ".join(str(counts[k]) for k in OUTCOMES) + f" | {run['validated']} | {counts['passthrough']} | "
+                     f"{counts['new-validator-error']} | {sum(counts[f] for f in FAILURES)} |")
     return "\n".join(lines) + "\n"
 
 
@@ -34,8 +36,8 @@ def main() -> int:
     parser.add_argument("--seeds", type=int, default=8, help="seeds 1..N (default 8)")
     parser.add_argument("--first-seed", type=int, default=1)
     parser.add_argument("--cases", type=int, default=1000, help="random cases per seed (default 1000)")
-    parser.add_argument("--validate", type=int, default=10, help="outputs per seed also run through the Khronos "
-                        "validator (default 10)")
+    parser.add_argument("--validate", type=int, default=None, help="validate only the first N outputs of a seed with "
+                        "the Khronos validator (default: every output)")
     parser.add_argument("--timeout", type=float, default=60.0, help="seconds before a case counts as a hang")
     parser.add_argument("--out", type=str, help="write the counts as JSON (and .md) here")
     args = parser.parse_args()

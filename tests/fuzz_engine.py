@@ -40,7 +40,7 @@ SEED_FILES = ("khronos/RiggedSimple.glb", "khronos/RiggedFigure.glb", "khronos/F
 SECRET = b"SKINLOD-FUZZ-SECRET-4f1d7c"
 OUTCOMES = ("output", "refused", "usage")
 FAILURES = ("traceback", "signal", "hang", "memory", "bad-output", "not-one-line", "terminal", "input-modified",
-            "touched-outside", "leak", "accepted-hostile", "temporary-left", "new-validator-error")
+            "touched-outside", "leak", "accepted-hostile", "temporary-left", "passthrough", "new-validator-error")
 # Control characters a terminal acts on; only the newline may reach it raw.
 _CONTROL = set(range(0x00, 0x20)) - {0x0A} | {0x7F} | set(range(0x80, 0xA0))
 
@@ -517,7 +517,7 @@ def _check(case: Case, root: Path, before: dict, after: dict, result: dict, memo
     printed = result.get("stdout", "") + result.get("stderr", "")
     if any(ord(c) in _CONTROL for c in printed):
         failures.append("terminal")
-    if "Traceback" in printed:
+    if "Traceback" in printed or ": internal error (" in printed:  # the CLI's one line for a bug is a bug too
         failures.append("traceback")
     if code == 0:
         if not result.get("outputs_ok", True):
@@ -550,28 +550,38 @@ def _check(case: Case, root: Path, before: dict, after: dict, result: dict, memo
     return sorted(set(failures))
 
 
-def _new_validator_errors(input_path: Path, outputs: list[str]) -> list[str]:
-    """Validator error codes of the outputs that the input does not have (the Khronos glTF Validator)."""
-    from skinlod.io.validator import validate
+def _validator_failures(held: list[tuple[int, Path, list[Path]]], chunk: int = 40) -> dict[int, tuple[str, str]]:
+    """Khronos glTF Validator of the kept (case number, input, outputs): case number -> (failure class,
+    detail) for each case whose outputs have an error: ``passthrough`` when the input has the same error
+    code (skinlod carried it through), ``new-validator-error`` when it does not."""
+    from skinlod.io.validator import validate_files
 
-    known = set(validate(input_path)["codes"]) if input_path.exists() else set()
-    new = []
-    for output in outputs:
-        if Path(output).exists():
-            report = validate(output)
-            codes = {m.split()[1] for m in report["messages"] if m.startswith("error ")}
-            new += sorted(codes - known)
-    return new
+    files = [path for _, source, outputs in held for path in (source, *outputs)]
+    reports = {}
+    for start in range(0, len(files), chunk):
+        for path, report in zip(files[start:start + chunk], validate_files(files[start:start + chunk])):
+            reports[path] = report
+    failures = {}
+    for number, source, outputs in held:
+        known = set(reports[source]["error_codes"])
+        codes = sorted({code for output in outputs for code in reports[output]["error_codes"]})
+        if codes:
+            kind = "new-validator-error" if set(codes) - known else "passthrough"
+            messages = [m for output in outputs for m in reports[output]["messages"] if m.startswith("error ")]
+            failures[number] = (kind, f"validator errors in the output: {', '.join(codes)}; first: {messages[0]}")
+    return failures
 
 
 def run_cases(cases: list[Case], *, timeout: float = 30.0, memory_mb: float = 1500.0, address_space_mb: int = 6144,
-              validate_outputs: int = 0, progress=None) -> dict:
+              validate_outputs: int | None = None, progress=None) -> dict:
     """Run every case; returns {"counts": {outcome or failure: n}, "failures": [(case name, [classes], detail)],
-    "seconds": total, "cases": n, "validated": n}. The first ``validate_outputs`` cases that exit 0 with
-    an output also go through the Khronos validator: an error code the input did not have is a failure."""
+    "seconds": total, "cases": n, "validated": n}. Every case that exits 0 with an output (or the first
+    ``validate_outputs`` of them, when not None) also goes through the Khronos validator, all at the end
+    in one process: an output with a validator error is a failure (``passthrough`` when the input has
+    the same error, ``new-validator-error`` when not)."""
     counts = {name: 0 for name in OUTCOMES + FAILURES}
     failures = []
-    validated = 0
+    held: list[tuple[int, Path, list[Path]]] = []
     worker = Worker(address_space_mb)
     started = time.monotonic()
     scratch = Path(tempfile.mkdtemp(prefix="skinlod-fuzz-"))
@@ -584,12 +594,7 @@ def run_cases(cases: list[Case], *, timeout: float = 30.0, memory_mb: float = 15
             result = worker.run(argv, outputs, timeout)
             after = _snapshot(root)
             problems = _check(case, root, before, after, result, memory_mb)
-            if not problems and result.get("code") == 0 and outputs and validated < validate_outputs:
-                validated += 1
-                new_errors = _new_validator_errors(Path(argv[1]), outputs)
-                if new_errors:
-                    problems = ["new-validator-error"]
-                    result["stderr"] = "new validator errors: " + ", ".join(new_errors)
+            written = [Path(o) for o in outputs if Path(o).is_file()]
             if problems:
                 for problem in problems:
                     counts[problem] += 1
@@ -598,11 +603,22 @@ def run_cases(cases: list[Case], *, timeout: float = 30.0, memory_mb: float = 15
                 failures.append((case.name, problems, detail))
             else:
                 counts[{0: "output", 1: "refused", 2: "usage"}[result["code"]]] += 1
+                if result["code"] == 0 and written and (validate_outputs is None or len(held) < validate_outputs):
+                    kept = scratch / "validate" / f"case{number}"  # out/ and in/ kept, as the URIs need them
+                    kept.mkdir(parents=True)
+                    shutil.move(str(root / "in"), str(kept / "in"))
+                    shutil.move(str(root / "out"), str(kept / "out"))
+                    held.append((number, kept / Path(argv[1]).relative_to(root),
+                                 [kept / w.relative_to(root) for w in written]))
             shutil.rmtree(root, ignore_errors=True)
             if progress is not None:
                 progress(number + 1, len(cases))
+        for number, (kind, detail) in _validator_failures(held).items():
+            counts["output"] -= 1
+            counts[kind] += 1
+            failures.append((cases[number].name, [kind], detail))
     finally:
         worker.stop()
         shutil.rmtree(scratch, ignore_errors=True)
     return {"counts": counts, "failures": failures, "seconds": time.monotonic() - started, "cases": len(cases),
-            "validated": validated}
+            "validated": len(held)}

@@ -1,6 +1,7 @@
 """The fuzz suite (tests/fuzz_engine.py) on a fixed seed: every case exits 0 with a readable output, or
 1 / 2 with one line, with no traceback, signal, hang, memory growth, terminal escape, modified input,
-file touched outside the output folder, leaked secret or accepted attack. A long run: bench/fuzz.py."""
+file touched outside the output folder, leaked secret or accepted attack; and every file written passes the
+Khronos glTF validator with no error (none carried through from the input, none new). A long run: bench/fuzz.py."""
 from __future__ import annotations
 
 import os
@@ -12,7 +13,6 @@ from fuzz_engine import FAILURES, SEED_FILES, generate_cases, run_cases
 
 CI_SEED = 20261217
 CI_RANDOM_CASES = 300     # plus the fixed URI / link / argument families: about 40 s on 2 shared cores
-CI_VALIDATED_OUTPUTS = 6  # outputs also checked by the Khronos validator (no error the input lacks)
 
 
 def _data_dir():
@@ -28,7 +28,7 @@ def _data_dir():
 
 def test_fuzz_fixed_seed():
     cases = generate_cases(CI_SEED, CI_RANDOM_CASES, _data_dir())
-    result = run_cases(cases, timeout=60.0, validate_outputs=CI_VALIDATED_OUTPUTS)
+    result = run_cases(cases, timeout=60.0)  # every exit-0 output validated
     counts = result["counts"]
     print(f"\nfuzz seed {CI_SEED}: {result['cases']} cases in {result['seconds']:.1f} s: "
           + ", ".join(f"{k} {v}" for k, v in counts.items() if v))
@@ -36,4 +36,4 @@ def test_fuzz_fixed_seed():
     assert not any(counts[f] for f in FAILURES), shown
     # The suite must exercise every outcome, or it tests nothing.
     assert counts["output"] > 20 and counts["refused"] > 100 and counts["usage"] > 5
-    assert result["validated"] == CI_VALIDATED_OUTPUTS
+    assert result["validated"] >= counts["output"] > 20  # every output (a case may write several files)

@@ -10,9 +10,8 @@ from typing import Any
 import numpy as np
 
 from skinlod.error_budget import held_out_errors, simplify_within_error
-from skinlod.errors import InputError
 from skinlod.io import Asset, read_gltf, write_gltf
-from skinlod.io.conformance import unrepaired_problems
+from skinlod.io.conformance import check_input
 from skinlod.io.summary import all_triangles
 from skinlod.io.validator import ValidatorUnavailable, validate
 from skinlod.pipeline import LodRun, simplify_asset
@@ -90,9 +89,7 @@ def make_lods(source: Path, relative: str, staging: Path, settings: dict[str, An
     relative names, the per-level rows, the notes and the validator's counts (None unless asked)."""
     # A library holds props too: a file of rigid meshes only is simplified in its rest pose.
     asset = read_gltf(source, rigid=not settings["skinned_only"], require_skin=False)
-    problems = unrepaired_problems(asset.gltf)
-    if problems and settings["strict"]:
-        raise InputError(f"{source.name}: {problems[0]}; refused (strict)")
+    check_input(asset.source, strict=settings["strict"])
     levels = level_list(asset, settings)
     if settings["max_error"] is not None:
         run = simplify_within_error(asset, levels, settings["max_error"], **pipeline_options(settings))

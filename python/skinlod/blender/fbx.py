@@ -16,7 +16,7 @@ from typing import Callable, Sequence
 
 import bpy
 
-from skinlod.errors import InputError
+from skinlod.errors import InputError, SkinlodError
 
 from .asset import LodSettings
 from .lods import LodJob, Progress, unity_name
@@ -30,17 +30,32 @@ EXPORT_OPTIONS = dict(use_selection=True, object_types={"ARMATURE", "MESH", "EMP
 
 @contextlib.contextmanager
 def _quiet():
-    """Blender's importers and exporters print to stdout (from Python and from C): not on ours."""
+    """Blender's importers and exporters print to stdout and, on failure, a traceback to stderr (from Python
+    and from C): not on ours. stderr goes to a file in memory (memfd: a full disk cannot fail it); the
+    error reaches the caller as the RuntimeError Blender raises."""
     sys.stdout.flush()
-    saved = os.dup(1)
+    sys.stderr.flush()
+    saved = os.dup(1), os.dup(2)
+    sink = os.memfd_create("skinlod-blender-stderr")
     try:
         with open(os.devnull, "w") as null, contextlib.redirect_stdout(null):
             os.dup2(null.fileno(), 1)
+            os.dup2(sink, 2)
             yield
     finally:
         sys.stdout.flush()
-        os.dup2(saved, 1)
-        os.close(saved)
+        sys.stderr.flush()
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (*saved, sink):
+            os.close(fd)
+
+
+def _reason(exc: RuntimeError) -> str:
+    """The last line of Blender's error text (e.g. ``OSError: [Errno 28] No space left on device``)."""
+    lines = [line.strip() for line in str(exc).strip().splitlines()
+             if line.strip() and not line.strip().startswith("Location:")]  # where in bpy's own code
+    return lines[-1] if lines else "unknown error"
 
 
 @dataclass
@@ -62,8 +77,7 @@ def import_fbx(path: Path) -> None:
             bpy.ops.wm.read_factory_settings(use_empty=True)
             result = bpy.ops.import_scene.fbx(filepath=str(path))
     except RuntimeError as exc:  # Blender reports importer errors as RuntimeError with its own text
-        reason = str(exc).strip().splitlines()[-1] if str(exc).strip() else "unknown error"
-        raise InputError(f"{path}: Blender could not import it as FBX ({reason})") from None
+        raise InputError(f"{path}: Blender could not import it as FBX ({_reason(exc)})") from None
     if "FINISHED" not in result:
         raise InputError(f"{path}: Blender could not import it as FBX")
 
@@ -96,8 +110,18 @@ def export_fbx(path: Path, objects: Sequence) -> None:
         obj.hide_set(False)
         obj.select_set(True)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with _quiet():
-        bpy.ops.export_scene.fbx(filepath=str(path), **EXPORT_OPTIONS)
+    # Written next to the target and renamed over it: a failed export (a full disk) leaves no truncated
+    # file under the output's name. The name ends in .fbx, which the exporter would otherwise append.
+    temporary = path.with_name(f".{path.name[:64]}.{os.urandom(8).hex()}.tmp.fbx")
+    try:
+        with _quiet():
+            bpy.ops.export_scene.fbx(filepath=str(temporary), **EXPORT_OPTIONS)
+        os.replace(temporary, path)
+    except RuntimeError as exc:
+        raise SkinlodError(f"{path}: Blender's FBX exporter failed ({_reason(exc)})") from None
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(temporary)
 
 
 def _shares(levels: Sequence[float | int], faces: Sequence[int]) -> list[list[float | int]]:

@@ -4,13 +4,18 @@ One module per command (or pair of commands sharing their options): each has ``a
 ``add_parsers``), which registers its subcommand and sets ``run``, the function that does the work and
 returns the exit code. A new command is a new module listed in :func:`build_parser`.
 
-Exit codes: 0 success, 1 bad input (one line on stderr says why), 2 bad usage.
+Exit codes (the README's table): 0 success (every file written is valid glTF), 1 the input refused or the
+work failed (one line on stderr says why: a bad file, a limit, a full disk, SIGINT / SIGTERM / SIGHUP,
+an internal error; a death by a signal is reported by the ``skinlod`` entry, :mod:`skinlod._entry`),
+2 bad usage (one line, and where to find --help).
 """
 from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
+import threading
 import warnings
 from typing import Sequence
 
@@ -41,12 +46,32 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# Signals that stop a run: turned into an exception, so that what is half done is cleaned up (temporary
+# files) and the user reads one line, exit 1.
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+
+
+class Stopped(Exception):
+    """A stop signal arrived (SIGTERM, SIGHUP)."""
+
+
+def _stop(signum, _frame):
+    raise Stopped(signal.Signals(signum).name)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     # Arithmetic on a hostile file's NaN / overflowing values warns before the checks refuse it: the
     # user gets the one error line, not numpy's warnings.
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        return _main(argv)
+    previous = {}
+    if threading.current_thread() is threading.main_thread():  # only the main thread may set handlers
+        previous = {s: signal.signal(s, _stop) for s in STOP_SIGNALS}
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return _main(argv)
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 def _main(argv: Sequence[str] | None) -> int:
@@ -78,5 +103,14 @@ def _main(argv: Sequence[str] | None) -> int:
         error(f"{where}{exc.strerror or exc}")
         return 1
     except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return 130
+        error("interrupted (SIGINT); the files not yet written were not written")
+        return 1
+    except Stopped as exc:
+        error(f"stopped by {exc}; the files not yet written were not written")
+        return 1
+    except Exception as exc:  # a bug: still one line and exit 1 (SKINLOD_TRACEBACK=1 shows where)
+        if os.environ.get("SKINLOD_TRACEBACK"):
+            raise
+        error(f"internal error ({type(exc).__name__}: {exc}); please report it with the input file "
+              "(SKINLOD_TRACEBACK=1 shows where)")
+        return 1

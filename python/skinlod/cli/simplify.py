@@ -10,15 +10,14 @@ from typing import Sequence
 
 from skinlod.batch.levels import level_list
 from skinlod.error_budget import simplify_within_error
-from skinlod.errors import InputError
 from skinlod.io import read_gltf, write_gltf
-from skinlod.io.conformance import REPAIRED, unrepaired_problems
+from skinlod.io.conformance import REPAIRED, check_input
 from skinlod.notes import note_lines
 from skinlod.pipeline import simplify_asset
 
 from . import fbx
 from .options import add_level_options, add_simplify_options, positive_int, ratio_value
-from .output import PROG, say, warning
+from .output import PROG, say
 from .paths import check_io_paths, guard_for, lod_paths
 from .progress import ProgressBar
 from .view import add_report_option, check_report_path, lod_report
@@ -237,10 +236,7 @@ def write_levels(args, ratios: list[float | int], paths: list[Path], layout: str
     # Every file written (levels, .bin, timings) against every file read, before the work.
     guard = guard_for([asset.path, *asset.source.resources],
                       [*paths, *([args.timings_json] if args.timings_json is not None else [])])
-    problems = unrepaired_problems(asset.gltf)
-    if problems and args.strict:
-        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
-        raise InputError(f"{args.input}: {problems[0]}{more}; refused (--strict)")
+    check_input(asset.source, strict=args.strict)  # a spec error not repaired: refused before the work
     bar = ProgressBar(not args.quiet)
     if getattr(args, "targets", None):
         ratios = level_list(asset, {"targets": args.targets, "skinned_only": args.skinned_only})
@@ -281,8 +277,6 @@ def write_levels(args, ratios: list[float | int], paths: list[Path], layout: str
     run.report += list(dict.fromkeys(line for line in written if line.startswith(REPAIRED)))
     labels = paths if layout != "single" else [f"{paths[0]} LOD{i}" for i in range(len(run.ratios))]
     _print_report(run, labels, args.quiet, args.verbose)
-    for line in problems if not args.quiet else []:
-        warning(f"{line} (passed through; --strict refuses such files)")
     if getattr(args, "report", None) is not None:
         lod_report(args, asset, run, paths, layout)
     if args.timings_json is not None:

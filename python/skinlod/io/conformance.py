@@ -1,36 +1,41 @@
-"""Spec conformance of what skinlod passes through: repairs made on the output document, and the
-problems it cannot repair (warned about, or refused with ``--strict``).
+"""Spec conformance of what skinlod writes: the input's spec errors are repaired in the output document
+(each kind reported in one line, ``repaired <problem>: <what was done>``) or the input is refused with
+one line naming the problem; ``strict`` refuses whatever would be repaired too (:func:`check_input`).
 
-Repaired in the written file (each reported, one line per kind, starting with ``REPAIRED``), so that
-skinlod never writes a Khronos glTF Validator error that it could have removed:
+Repaired here (the JSON document; the binary data in :mod:`skinlod.io.conformance_data`):
 
-* ``ACCESSOR_MIN_MISMATCH`` / ``ACCESSOR_MAX_MISMATCH`` and missing bounds where the spec requires
-  them (POSITION, animation inputs): recomputed from the data;
-* ``ROTATION_NON_UNIT`` (node rotations) and ``ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED_QUATERNION``:
-  normalised (a zero quaternion becomes the identity);
-* ``ACCESSOR_ANIMATION_INPUT_NEGATIVE``: the animation's key times shifted to start at 0 (all its
-  samplers together, so they stay in step);
-* ``DUPLICATE_ELEMENTS`` in ``skin.joints``: a repeated joint is replaced by a new child node with no
-  transform of its own (the same world matrix, so the skinning is unchanged);
-* ``ANIMATION_CHANNEL_TARGET_NODE_WEIGHTS_NO_MORPHS``: the channel (which moves nothing) is dropped.
+* node rotations that are not unit quaternions (``ROTATION_NON_UNIT``): normalised;
+* a joint listed twice in ``skin.joints`` (``DUPLICATE_ELEMENTS``): the repeat replaced by a new child node
+  of the joint with no transform of its own (the same world matrix, so the skinning is unchanged);
+* morph-weight animation channels of a node without morph targets
+  (``ANIMATION_CHANNEL_TARGET_NODE_WEIGHTS_NO_MORPHS``): dropped (they move nothing);
+* a second channel for the same node and path (``ANIMATION_DUPLICATE_TARGETS``): dropped, the first kept;
+* mesh or node default morph ``weights`` of the wrong length (``MESH_INVALID_WEIGHTS_COUNT``,
+  ``NODE_WEIGHTS_INVALID``): padded with zeros or cut to the number of targets;
+* a ``skin.skeleton`` that is not a common root of the skin's joints (``SKIN_SKELETON_INVALID``): dropped
+  (the property is optional and only a hint);
+* an image with both ``uri`` and ``bufferView`` (``ONE_OF_MISMATCH``): the embedded data kept, the URI
+  dropped; an embedded image without ``mimeType``: the type read from its first bytes.
 
-The writer also drops morph-target attributes that the written primitive lacks
-(``MESH_PRIMITIVE_MORPH_TARGET_NO_BASE_ACCESSOR``). Not repaired (:func:`unrepaired_problems`):
-``ANIMATION_DUPLICATE_TARGETS`` (which channel a player keeps is not defined) and mesh ``weights``
-whose length is not the number of morph targets.
+The writer also drops morph-target attributes that a rebuilt primitive lacks
+(``MESH_PRIMITIVE_MORPH_TARGET_NO_BASE_ACCESSOR``).
 """
 from __future__ import annotations
+
+import copy
 
 import numpy as np
 
 from skinlod.errors import InputError
 
 from ._container import GltfSource
-from .accessors import FLOAT, read_accessor, read_float
+from .buffers import BufferBuilder
+from .conformance_data import (REPAIRED, data_refusals, repair_animation_data, repair_bounds, repair_inverse_binds,
+                               repair_layouts, repair_line)
 
-REPAIRED = "repaired"
-# Quaternions further than this from unit length are normalised (the validator's tolerance is looser).
+__all__ = ["REPAIRED", "check_input", "input_repairs", "refusals", "repair_bounds", "repair_document"]
 UNIT_TOLERANCE = 1e-5
+_IMAGE_MAGIC = ((b"\x89PNG\r\n\x1a\n", "image/png"), (b"\xff\xd8\xff", "image/jpeg"))
 
 
 def repair_document(doc: dict, source: GltfSource, add_accessor) -> list[str]:
@@ -38,28 +43,41 @@ def repair_document(doc: dict, source: GltfSource, add_accessor) -> list[str]:
     ``add_accessor(values, type, component_type, bounds=...)`` appends an accessor to the output
     (the writer's buffer builder) and returns its index."""
     return [*_node_rotations(doc), *_duplicate_joints(doc), *_weight_channels_without_targets(doc),
-            *_animation_data(doc, source, add_accessor)]
+            *_duplicate_targets(doc), *_morph_weight_counts(doc), *_skeletons(doc), *_image_sources(doc, source),
+            *repair_animation_data(doc, source, add_accessor), *repair_inverse_binds(doc, source, add_accessor),
+            *repair_layouts(doc, source, add_accessor)]
 
 
-def unrepaired_problems(gltf: dict) -> list[str]:
-    """Validator errors of the input that the output keeps: one line per problem, naming where."""
-    problems = []
-    for a, animation in enumerate(gltf.get("animations", [])):
-        seen = set()
-        for c, channel in enumerate(animation.get("channels", [])):
-            target = channel.get("target") or {}
-            key = (target.get("node"), target.get("path"))
-            if key[0] is not None and key in seen:
-                problems.append(f"animation {a} channel {c}: a second channel for node {key[0]} {key[1]} "
-                                "(ANIMATION_DUPLICATE_TARGETS)")
-            seen.add(key)
-    for m, mesh in enumerate(gltf.get("meshes", [])):
-        targets = {len(p.get("targets") or []) for p in mesh.get("primitives", [])}
-        if "weights" in mesh and targets and len(mesh["weights"]) != max(targets):
-            problems.append(f"mesh {m}: {len(mesh['weights'])} default morph weights for {max(targets)} targets "
-                            "(MESH_INVALID_WEIGHTS_COUNT)")
-    return problems
+def input_repairs(source: GltfSource) -> list[str]:
+    """The repair lines writing ``source`` would give (on a copy of its document; nothing is written)."""
+    doc = copy.deepcopy(source.gltf)
+    builder = BufferBuilder(doc, buffer_index=len(source.buffers))
+    return [*repair_document(doc, source, builder.add), *repair_bounds(doc, source)]
 
+
+def refusals(source: GltfSource) -> list[str]:
+    """The input's spec errors that skinlod does not repair: one line each, naming where."""
+    return data_refusals(source)
+
+
+def check_input(source: GltfSource, strict: bool = False) -> list[str]:
+    """Refuse (InputError, one line) an input with a spec error skinlod does not repair, or with ``strict``
+    one it would repair; returns the repairs writing it will make."""
+    name = source.path.name
+    refused = refusals(source)
+    if refused:
+        more = f" (and {len(refused) - 1} more)" if len(refused) > 1 else ""
+        raise InputError(f"{name}: {refused[0]}{more}; refused (the output would not be valid glTF)")
+    repairs = input_repairs(source)
+    if strict and repairs:
+        problem = repairs[0][len(REPAIRED) + 1:].split(": ", 1)[0]
+        more = f" (and {len(repairs) - 1} more kinds)" if len(repairs) > 1 else ""
+        raise InputError(f"{name}: breaks the glTF spec: {problem}{more}; refused (--strict; without it skinlod "
+                         "repairs this in the output and says so)")
+    return repairs
+
+
+# ---------------------------------------------------------------------------------------------- nodes and skins
 
 def _node_rotations(doc: dict) -> list[str]:
     fixed = 0
@@ -72,7 +90,7 @@ def _node_rotations(doc: dict) -> list[str]:
         if abs(length - 1.0) > UNIT_TOLERANCE:
             node["rotation"] = [0.0, 0.0, 0.0, 1.0] if length < 1e-12 else [float(x) for x in q / length]
             fixed += 1
-    return [f"{REPAIRED} {fixed} node rotation(s) that were not unit quaternions (normalised)"] if fixed else []
+    return [repair_line(f"{fixed} node rotations that were not unit quaternions", "normalised")] if fixed else []
 
 
 def _duplicate_joints(doc: dict) -> list[str]:
@@ -88,16 +106,48 @@ def _duplicate_joints(doc: dict) -> list[str]:
                 skin["joints"][slot] = len(nodes) - 1
                 added += 1
             seen.add(skin["joints"][slot])
-    return [f"{REPAIRED} {added} repeated skin joint(s): each now a child node of its joint with no transform "
-            "(same skinning)"] if added else []
+    return [repair_line(f"{added} repeated skin joints", "each now a child node of its joint with no transform "
+                        "(same skinning)")] if added else []
+
+
+def _parents(doc: dict) -> dict[int, int]:
+    return {child: parent for parent, node in enumerate(doc.get("nodes", [])) for child in node.get("children", [])}
+
+
+def _skeletons(doc: dict) -> list[str]:
+    parents = _parents(doc)
+    dropped = []
+    for s, skin in enumerate(doc.get("skins", [])):
+        root = skin.get("skeleton")
+        if root is None:
+            continue
+        for joint in skin.get("joints", []):
+            seen = set()
+            while joint != root and joint in parents and joint not in seen:
+                seen.add(joint)
+                joint = parents[joint]
+            if joint != root:
+                del skin["skeleton"]
+                dropped.append(f"{s} (node {root})")
+                break
+    return [repair_line(f"the skeleton of skin {', '.join(dropped)} not a common root of its joints",
+                        "dropped (an optional hint; the joints define the skeleton)")] if dropped else []
+
+
+# ---------------------------------------------------------------------------------------------- animations and morphs
+
+def _targets_of(doc: dict, mesh_index) -> int | None:
+    meshes = doc.get("meshes", [])
+    if not isinstance(mesh_index, int) or not 0 <= mesh_index < len(meshes):
+        return None
+    return max((len(p.get("targets") or []) for p in meshes[mesh_index].get("primitives", [])), default=0)
 
 
 def _weight_channels_without_targets(doc: dict) -> list[str]:
-    nodes, meshes = doc.get("nodes", []), doc.get("meshes", [])
+    nodes = doc.get("nodes", [])
 
     def has_targets(node_index) -> bool:
-        mesh_index = nodes[node_index].get("mesh") if isinstance(node_index, int) else None
-        return mesh_index is not None and any(p.get("targets") for p in meshes[mesh_index].get("primitives", []))
+        return isinstance(node_index, int) and bool(_targets_of(doc, nodes[node_index].get("mesh")))
 
     dropped = 0
     for animation in doc.get("animations", []):
@@ -105,90 +155,71 @@ def _weight_channels_without_targets(doc: dict) -> list[str]:
                 if (c.get("target") or {}).get("path") != "weights" or has_targets(c["target"].get("node"))]
         dropped += len(animation.get("channels", [])) - len(kept)
         animation["channels"] = kept
-    return [f"{REPAIRED} dropped {dropped} morph-weight animation channel(s) whose node has no morph targets"] \
-        if dropped else []
+    return [repair_line(f"{dropped} morph-weight animation channels whose node has no morph targets",
+                        "dropped")] if dropped else []
 
 
-def _animation_data(doc: dict, source: GltfSource, add_accessor) -> list[str]:
-    shifted, normalised = [], 0
-    for a, animation in enumerate(doc.get("animations", [])):
-        samplers = animation.get("samplers", [])
-        rotation_samplers = {c.get("sampler") for c in animation.get("channels", [])
-                             if (c.get("target") or {}).get("path") == "rotation"}
-        starts = [float(read_float(source, s["input"], f"animation {a} input").min(initial=0.0)) for s in samplers]
-        start = min(starts, default=0.0)
-        for s, sampler in enumerate(samplers):
-            if start < 0:
-                times = read_float(source, sampler["input"], f"animation {a} input")[:, 0] - start
-                sampler["input"] = add_accessor(times.astype(np.float32)[:, None], "SCALAR", FLOAT, bounds=True)
-            if s in rotation_samplers:
-                values = read_float(source, sampler["output"], f"animation {a} output")
-                cubic = sampler.get("interpolation") == "CUBICSPLINE"
-                keys = values[1::3] if cubic else values  # cubic: in-tangent, value, out-tangent per key
-                lengths = np.linalg.norm(keys, axis=1)
-                bad = np.abs(lengths - 1.0) > UNIT_TOLERANCE
-                if values.shape[1] == 4 and bad.any():
-                    keys = np.where(lengths[:, None] < 1e-12, [0.0, 0.0, 0.0, 1.0],
-                                    keys / np.maximum(lengths, 1e-12)[:, None])
-                    if cubic:
-                        values = values.copy()
-                        values[1::3] = keys
-                    else:
-                        values = keys
-                    sampler["output"] = add_accessor(values.astype(np.float32), "VEC4", FLOAT)
-                    normalised += int(bad.sum())
-        if start < 0:
-            shifted.append(f"{animation.get('name') or a!r} by {-start:g} s")
-    notes = []
-    if shifted:
-        notes.append(f"{REPAIRED} negative animation key times: shifted {', '.join(shifted)} to start at 0")
-    if normalised:
-        notes.append(f"{REPAIRED} {normalised} animation rotation key(s) that were not unit quaternions (normalised)")
-    return notes
-
-
-def repair_bounds(doc: dict, source: GltfSource) -> list[str]:
-    """min / max of the input's accessors that ``doc`` still uses, where present or required (run once the
-    replaced meshes point at their new accessors, so that only passed-through data is read)."""
-    referenced, required = set(), set()
-    for mesh in doc.get("meshes", []):
-        for prim in mesh.get("primitives", []):
-            attributes = prim.get("attributes") or {}
-            referenced.update(attributes.values())
-            referenced.update([prim["indices"]] if "indices" in prim else [])
-            required.update([attributes["POSITION"]] if "POSITION" in attributes else [])
-            for target in prim.get("targets") or []:
-                referenced.update(target.values())
-                required.update([target["POSITION"]] if "POSITION" in target else [])
-    referenced.update(s["inverseBindMatrices"] for s in doc.get("skins", []) if "inverseBindMatrices" in s)
+def _duplicate_targets(doc: dict) -> list[str]:
+    dropped = 0
     for animation in doc.get("animations", []):
-        required.update(s["input"] for s in animation.get("samplers", []))
-        referenced.update(s["output"] for s in animation.get("samplers", []))
-    referenced |= required
-    original = len(source.gltf.get("accessors", []))
+        seen, kept = set(), []
+        for channel in animation.get("channels", []):
+            target = channel.get("target") or {}
+            key = (target.get("node"), target.get("path"))
+            if key[0] is not None and key in seen:
+                dropped += 1
+                continue
+            seen.add(key)
+            kept.append(channel)
+        animation["channels"] = kept
+    return [repair_line(f"{dropped} animation channels with the same target as an earlier channel",
+                        "dropped, the first one kept")] if dropped else []
+
+
+def _fit(weights: list, count: int) -> list:
+    return [*weights[:count], *[0.0] * (count - len(weights))]
+
+
+def _morph_weight_counts(doc: dict) -> list[str]:
     fixed = 0
-    for index in sorted(i for i in referenced if isinstance(i, int) and i < original):
-        accessor = doc["accessors"][index]
-        if (index not in required and "min" not in accessor and "max" not in accessor) or not accessor.get("count"):
-            continue
-        try:
-            values = read_accessor(source, index, f"accessor {index}")
-        except InputError:  # data skinlod never decoded (an extension's): left as it is
-            continue
-        if values.dtype.kind == "f":
-            values = values.astype(np.float32)
-        low, high = values.min(axis=0), values.max(axis=0)
-        if not (_same(accessor.get("min"), low) and _same(accessor.get("max"), high)):
-            accessor["min"], accessor["max"] = [v.item() for v in low], [v.item() for v in high]
+    for m, mesh in enumerate(doc.get("meshes", [])):
+        count = _targets_of(doc, m)
+        if "weights" in mesh and len(mesh["weights"]) != count:
+            mesh["weights"] = _fit(mesh["weights"], count)
             fixed += 1
-    return [f"{REPAIRED} min/max of {fixed} accessor(s) (missing or not matching the data)"] if fixed else []
+            if not count:
+                del mesh["weights"]
+    for node in doc.get("nodes", []):
+        count = _targets_of(doc, node.get("mesh"))
+        if "weights" in node and len(node["weights"]) != (count or 0):
+            node["weights"] = _fit(node["weights"], count or 0)
+            fixed += 1
+            if not count:
+                del node["weights"]
+    return [repair_line(f"{fixed} default morph weights lists not one per morph target",
+                        "padded with zeros or cut")] if fixed else []
 
 
-def _same(declared, actual: np.ndarray) -> bool:
-    """Declared bounds equal to the data's, compared in the data's own type (as the validator does)."""
-    if not isinstance(declared, list) or len(declared) != len(actual):
-        return False
-    try:
-        return bool(np.array_equal(np.asarray(declared, dtype=np.float64).astype(actual.dtype), actual))
-    except (TypeError, ValueError, OverflowError):
-        return False
+# ---------------------------------------------------------------------------------------------- images
+
+def _image_sources(doc: dict, source: GltfSource) -> list[str]:
+    both, typed = [], 0
+    for index, image in enumerate(doc.get("images", [])):
+        if "bufferView" not in image:
+            continue
+        if "uri" in image:
+            del image["uri"]
+            both.append(str(index))
+        if "mimeType" not in image:
+            head = bytes(source.buffer_view_bytes(image["bufferView"], f"image {index}")[:8])
+            mime = next((m for magic, m in _IMAGE_MAGIC if head.startswith(magic)), None)
+            if mime is None:
+                raise InputError(f"{source.path.name}: image {index} is embedded without a mimeType and is neither "
+                                 "PNG nor JPEG")
+            image["mimeType"] = mime
+            typed += 1
+    notes = [repair_line(f"image {', '.join(both)} had both a uri and a bufferView (exactly one is allowed)",
+                         "kept the embedded data")] if both else []
+    if typed:
+        notes.append(repair_line(f"{typed} embedded images without a mimeType", "typed from their first bytes"))
+    return notes

@@ -13,6 +13,7 @@ from skinlod.rows import first_use_numbering, row_groups
 from ._container import GltfSource, check_no_compression, load_source
 from .accessors import FLOAT, UNSIGNED_BYTE, UNSIGNED_INT, UNSIGNED_SHORT, accessor_info, read_accessor, read_float
 from .animation_reader import read_animation
+from .conformance_data import affine_inverse_binds
 from .model import Asset, Skeleton, SkinnedMesh
 
 TRIANGLE_MODES = (4, 5, 6)       # TRIANGLES, TRIANGLE_STRIP, TRIANGLE_FAN
@@ -152,7 +153,10 @@ def _read_skeleton(source: GltfSource, skin_index: int) -> Skeleton:
             raise InputError(f"{source.path.name}: {what} has {len(raw)} matrices for {bone_count} joints")
         if not np.all(np.isfinite(raw)):
             raise InputError(f"{source.path.name}: {what} contains NaN or infinite values")
-        inverse_bind = raw[:bone_count].reshape(bone_count, 4, 4).transpose(0, 2, 1).copy()
+        # A non-affine matrix (last row not 0,0,0,1) is recomputed from the joint's rest transform, as the
+        # writer repairs it (skinlod.io.conformance_data): the levels are fitted to what is written.
+        raw, _ = affine_inverse_binds(source, skin_index, raw[:bone_count])
+        inverse_bind = raw.reshape(bone_count, 4, 4).transpose(0, 2, 1).copy()
     names = [nodes[j].get("name") or f"node{j}" for j in joints]
     return Skeleton(skin_index=skin_index, joint_nodes=np.asarray(joints, dtype=np.int64), joint_names=names,
                     inverse_bind=inverse_bind, name=skin.get("name") or f"skin{skin_index}")

@@ -14,6 +14,7 @@ import os
 import shutil
 import subprocess
 from pathlib import Path
+from typing import Sequence
 
 from skinlod.errors import InputError, SkinlodError
 
@@ -73,28 +74,46 @@ def validate(path: str | Path, max_issues: int = 1000, timeout: float = 120.0) -
     """Validate a ``.glb`` / ``.gltf`` file.
 
     Returns ``{"errors": int, "warnings": int, "infos": int, "hints": int, "messages": [str],
-    "codes": {code: count}, "report": <the validator's full JSON report>}``; each message reads
-    ``"error ACCESSOR_WEIGHTS_NON_NORMALIZED /meshes/0/...: text"``.
+    "codes": {code: count}, "error_codes": {code: count}, "report": <the validator's full JSON report>}``;
+    each message reads ``"error ACCESSOR_WEIGHTS_NON_NORMALIZED /meshes/0/...: text"``; ``codes`` counts
+    every severity, ``error_codes`` the errors only.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: no such file to validate")
+    return validate_files([path], max_issues, timeout)[0]
+
+
+def validate_files(paths: Sequence[str | Path], max_issues: int = 1000, timeout: float = 120.0) -> list[dict]:
+    """:func:`validate` of each file, in order, by one Node.js process (``timeout`` seconds per file)."""
+    paths = [Path(p) for p in paths]
+    for path in paths:
+        if not path.is_file():
+            raise InputError(f"{path}: no such file to validate")
+    if not paths:
+        return []
     node = _node()
     package = find_validator()
     try:
-        done = subprocess.run([node, str(RUNNER), str(path.resolve()), str(max_issues), str(package)],
-                              capture_output=True, text=True, timeout=timeout, check=False)
+        done = subprocess.run([node, str(RUNNER), str(max_issues), str(package), *(str(p.resolve()) for p in paths)],
+                              capture_output=True, text=True, timeout=timeout * len(paths), check=False)
     except subprocess.TimeoutExpired:
-        raise SkinlodError(f"{path}: the glTF validator did not finish within {timeout:.0f} s") from None
-    if done.returncode != 0:
-        raise SkinlodError(f"{path}: the glTF validator failed: {done.stderr.strip() or done.returncode}")
-    report = json.loads(done.stdout)
+        raise SkinlodError(f"{paths[0]}: the glTF validator did not finish within {timeout:.0f} s a file") from None
+    lines = done.stdout.splitlines()
+    if done.returncode != 0 or len(lines) != len(paths):
+        raise SkinlodError(f"{paths[0]}: the glTF validator failed: {done.stderr.strip() or done.returncode}")
+    return [_summary(path, json.loads(line)) for path, line in zip(paths, lines)]
+
+
+def _summary(path: Path, report: dict) -> dict:
+    if "skinlodError" in report:
+        raise SkinlodError(f"{path}: the glTF validator failed: {report['skinlodError']}")
     issues = report.get("issues", {})
-    messages, codes = [], {}
+    messages, codes, error_codes = [], {}, {}
     for message in issues.get("messages", []):
         severity = SEVERITIES.get(message.get("severity"), "issue")
-        messages.append(f"{severity} {message.get('code')} {message.get('pointer', '')}: {message.get('message')}")
-        codes[message.get("code")] = codes.get(message.get("code"), 0) + 1
+        code = message.get("code")
+        messages.append(f"{severity} {code} {message.get('pointer', '')}: {message.get('message')}")
+        codes[code] = codes.get(code, 0) + 1
+        if severity == "error":
+            error_codes[code] = error_codes.get(code, 0) + 1
     return {"errors": issues.get("numErrors", 0), "warnings": issues.get("numWarnings", 0),
             "infos": issues.get("numInfos", 0), "hints": issues.get("numHints", 0),
-            "messages": messages, "codes": codes, "report": report}
+            "messages": messages, "codes": codes, "error_codes": error_codes, "report": report}
