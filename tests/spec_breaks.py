@@ -132,17 +132,24 @@ def stale_bounds(doc: dict, blob: bytearray):
     return doc, blob
 
 
-def non_unit_rotations(doc: dict, blob: bytearray):
-    """Node rotations and rotation keys that are not unit quaternions (scaled by 2)."""
+def non_unit_node_rotations(doc: dict, blob: bytearray):
+    """Node rotations that are not unit quaternions (halved: each component stays in the schema's [-1, 1])."""
     rotated = [node for node in doc["nodes"] if "rotation" in node]
-    outputs = sorted({a["samplers"][c["sampler"]]["output"] for a in doc.get("animations", [])
-                      for c in a["channels"] if c["target"].get("path") == "rotation"})
-    if not rotated and not outputs:
+    if not rotated:
         return None
     for node in rotated[:3]:
-        node["rotation"] = [2.0 * x for x in node["rotation"]]
+        node["rotation"] = [0.5 * x for x in node["rotation"]]
+    return doc, blob
+
+
+def non_unit_rotation_keys(doc: dict, blob: bytearray):
+    """Rotation keys of the animations that are not unit quaternions (halved)."""
+    outputs = sorted({a["samplers"][c["sampler"]]["output"] for a in doc.get("animations", [])
+                      for c in a["channels"] if c["target"].get("path") == "rotation"})
+    if not outputs:
+        return None
     for index in outputs[:3]:
-        _rewrite(doc, blob, index, 2.0 * _floats(doc, blob, index))
+        _rewrite(doc, blob, index, 0.5 * _floats(doc, blob, index))
     return doc, blob
 
 
@@ -177,7 +184,9 @@ BREAKS: dict[str, Break] = {
     "times-minus-1e6": Break(times_shifted(-1e6), "ACCESSOR_ANIMATION_INPUT_NEGATIVE", "key times"),
     "times-minus-1": Break(times_shifted(-1.0), "ACCESSOR_ANIMATION_INPUT_NEGATIVE", "key times"),
     "stale-bounds": Break(stale_bounds, "ACCESSOR_MAX_MISMATCH", "min/max"),
-    "non-unit-rotations": Break(non_unit_rotations, "ROTATION_NON_UNIT", "unit quaternions"),
+    "non-unit-node-rotations": Break(non_unit_node_rotations, "ROTATION_NON_UNIT", "node rotations"),
+    "non-unit-rotation-keys": Break(non_unit_rotation_keys, "ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED_QUATERNION",
+                                    "rotation keys"),
     "duplicate-channel": Break(duplicate_channel, "ANIMATION_DUPLICATE_TARGETS", "same target"),
     "weights-count": Break(weights_count_mismatch, "MESH_INVALID_WEIGHTS_COUNT", "morph weights"),
 }

@@ -17,8 +17,8 @@ Repaired here (the JSON document; the binary data in :mod:`skinlod.io.conformanc
 * an image with both ``uri`` and ``bufferView`` (``ONE_OF_MISMATCH``): the embedded data kept, the URI
   dropped; an embedded image without ``mimeType``: the type read from its first bytes.
 
-The writer also drops morph-target attributes that a rebuilt primitive lacks
-(``MESH_PRIMITIVE_MORPH_TARGET_NO_BASE_ACCESSOR``).
+* morph-target attributes the primitive lacks (``MESH_PRIMITIVE_MORPH_TARGET_NO_BASE_ACCESSOR``): dropped
+  (the writer drops them from the rebuilt primitives too).
 """
 from __future__ import annotations
 
@@ -43,7 +43,8 @@ def repair_document(doc: dict, source: GltfSource, add_accessor) -> list[str]:
     ``add_accessor(values, type, component_type, bounds=...)`` appends an accessor to the output
     (the writer's buffer builder) and returns its index."""
     return [*_node_rotations(doc), *_duplicate_joints(doc), *_weight_channels_without_targets(doc),
-            *_duplicate_targets(doc), *_morph_weight_counts(doc), *_skeletons(doc), *_image_sources(doc, source),
+            *_duplicate_targets(doc), *_morph_weight_counts(doc), *_morph_targets_without_base(doc), *_skeletons(doc),
+            *_image_sources(doc, source),
             *repair_animation_data(doc, source, add_accessor), *repair_inverse_binds(doc, source, add_accessor),
             *repair_layouts(doc, source, add_accessor)]
 
@@ -198,6 +199,19 @@ def _morph_weight_counts(doc: dict) -> list[str]:
                 del node["weights"]
     return [repair_line(f"{fixed} default morph weights lists not one per morph target",
                         "padded with zeros or cut")] if fixed else []
+
+
+def _morph_targets_without_base(doc: dict) -> list[str]:
+    dropped = set()
+    for mesh in doc.get("meshes", []):
+        for prim in mesh.get("primitives", []):
+            attributes = prim.get("attributes") or {}
+            for target in prim.get("targets") or []:
+                for name in [n for n in target if n not in attributes]:
+                    del target[name]
+                    dropped.add(name)
+    return [repair_line(f"morph target deltas of {', '.join(sorted(dropped))} on primitives without that attribute",
+                        "dropped")] if dropped else []
 
 
 # ---------------------------------------------------------------------------------------------- images

@@ -82,12 +82,14 @@ def repair_animation_data(doc: dict, source: GltfSource, add_accessor: AddAccess
         if start < 0:
             shifted.append(f"{animation.get('name') or a!r} by {-start:g} s")
     notes = []
-    if shifted:
+    moved = f"{tied} key times not after the one before (ties of the float32 store) each moved one float32 " \
+        "step later" if tied else ""
+    if shifted:  # one line for the key times, whatever was done to them
         notes.append(repair_line("negative animation key times", f"shifted {', '.join(shifted)} to start at 0 "
-                                 "(in double precision)"))
-    if tied:
-        notes.append(repair_line(f"{tied} animation key times not after the one before",
-                                 "each moved one float32 step later (the keys stay in order)"))
+                                 f"(in double precision){'; ' + moved if moved else ''}"))
+    elif tied:
+        notes.append(repair_line(f"{tied} animation key times not after the one before", "each moved one float32 "
+                                 "step later (the keys stay in order)"))
     if normalised:
         notes.append(repair_line(f"{normalised} animation rotation keys that were not unit quaternions",
                                  "normalised"))

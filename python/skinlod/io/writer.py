@@ -21,7 +21,7 @@ from ._container import COMPRESSION_EXTENSIONS
 from .accessors import FLOAT, UNSIGNED_INT, UNSIGNED_SHORT
 from .buffers import (ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, BufferBuilder, compact, embed_images, glb_bytes, rebuild_buffer,
                       target_accessors)
-from .conformance import REPAIRED, repair_bounds, repair_document
+from .conformance import REPAIRED, refusals, repair_bounds, repair_document
 from .encoding import encode_components, encode_skin_sets, quantize_weights  # noqa: F401 (quantize_weights: API)
 from .level_skins import reduced_skin
 from .model import Asset, MeshGeometry, SkinnedMesh
@@ -97,6 +97,9 @@ def write_gltf(asset: Asset, out_path: str | Path,
 
     levels_by_mesh = _normalise_replacements(asset, replacements)
     source = asset.source
+    refused = refusals(source)  # spec errors not repaired: no file that would not validate
+    if refused:
+        raise InputError(f"{source.path.name}: {refused[0]}; refused (the output would not be valid glTF)")
     doc = copy.deepcopy(source.gltf)
     builder = BufferBuilder(doc, buffer_index=len(source.buffers))
     report: list[str] = repair_document(doc, source, builder.add)
@@ -418,9 +421,7 @@ def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
         if targets:
             primitive["targets"] = targets
         out[prim_index] = primitive
-    if orphans and level == 0:
-        report.append(f"{REPAIRED} mesh {mesh.name!r}: dropped the morph target deltas of {', '.join(sorted(orphans))} "
-                      "(the primitive has no such attribute)")
+    # ``orphans``: target attributes the primitive lacks, dropped; reported by conformance._morph_targets_without_base
     if filled_missing:
         report.append(f"mesh {mesh.name!r} level {level}: {filled_missing} vertices took attributes from a wedge "
                       "of a primitive without them; filled with zeros")
