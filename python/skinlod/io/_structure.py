@@ -28,6 +28,11 @@ def uint(value, pointer, doc):
         raise _Bad(pointer, "a non-negative integer", value)
 
 
+def positive_int(value, pointer, doc):
+    if not _int(value) or value < 1:
+        raise _Bad(pointer, "a positive integer", value)
+
+
 def number(value, pointer, doc):
     if not _number(value):
         raise _Bad(pointer, "a number", value)
@@ -109,7 +114,47 @@ def obj(required: dict[str, Check] | None = None, optional: dict[str, Check] | N
     return check
 
 
+def number_in(low: float | None = None, high: float | None = None, above: float | None = None) -> Check:
+    """A number in [low, high] (either bound optional), or strictly above ``above``."""
+    def check(value, pointer, doc):
+        if not _number(value) or (low is not None and value < low) or (high is not None and value > high) \
+                or (above is not None and value <= above):
+            bounds = f"above {above:g}" if above is not None else \
+                f"in [{low if low is not None else '-inf'}, {high if high is not None else 'inf'}]"
+            raise _Bad(pointer, f"a number {bounds}", value)
+    return check
+
+
+def numbers_in(length: int, low: float, high: float) -> Check:
+    def check(value, pointer, doc):
+        if not isinstance(value, list) or len(value) != length or not all(_number(x) and low <= x <= high
+                                                                          for x in value):
+            raise _Bad(pointer, f"a list of {length} numbers in [{low:g}, {high:g}]", value)
+    return check
+
+
 COMPONENT_TYPES = one_of(5120, 5121, 5122, 5123, 5125, 5126)
+# The parts of the core schema skinlod copies without reading them (materials, textures, samplers,
+# cameras, the asset record): checked too, so that a file is refused in one line rather than written
+# with the same error.
+_TEXTURE_INFO = obj({"index": index("textures")}, {"texCoord": uint, "scale": number,
+                                                   "strength": number_in(0.0, 1.0)})
+_MATERIAL = obj({}, {
+    "name": string, "normalTexture": _TEXTURE_INFO, "occlusionTexture": _TEXTURE_INFO,
+    "emissiveTexture": _TEXTURE_INFO, "emissiveFactor": numbers_in(3, 0.0, 1.0),
+    "alphaMode": one_of("OPAQUE", "MASK", "BLEND"), "alphaCutoff": number_in(0.0), "doubleSided": boolean,
+    "pbrMetallicRoughness": obj({}, {"baseColorFactor": numbers_in(4, 0.0, 1.0), "baseColorTexture": _TEXTURE_INFO,
+                                     "metallicFactor": number_in(0.0, 1.0), "roughnessFactor": number_in(0.0, 1.0),
+                                     "metallicRoughnessTexture": _TEXTURE_INFO})})
+_WRAP = one_of(33071, 33648, 10497)
+_SAMPLER_OBJECT = obj({}, {"magFilter": one_of(9728, 9729), "minFilter": one_of(9728, 9729, 9984, 9985, 9986, 9987),
+                           "wrapS": _WRAP, "wrapT": _WRAP, "name": string})
+_CAMERA = obj({"type": one_of("perspective", "orthographic")}, {
+    "name": string,
+    "perspective": obj({"yfov": number_in(above=0.0), "znear": number_in(above=0.0)},
+                       {"aspectRatio": number_in(above=0.0), "zfar": number_in(above=0.0)}),
+    "orthographic": obj({"xmag": number, "ymag": number, "zfar": number_in(above=0.0), "znear": number_in(0.0)})})
+_ASSET = obj({"version": string}, {"minVersion": string, "generator": string, "copyright": string})
 _SPARSE = obj({"count": uint,
                "indices": obj({"bufferView": index("bufferViews"), "componentType": one_of(5121, 5123, 5125)},
                               {"byteOffset": uint}),
@@ -122,8 +167,9 @@ TOP_LEVEL: dict[str, Check] = {
                               "type": one_of("SCALAR", "VEC2", "VEC3", "VEC4", "MAT2", "MAT3", "MAT4")},
                              {"bufferView": index("bufferViews"), "byteOffset": uint, "normalized": boolean,
                               "max": numbers(), "min": numbers(), "sparse": _SPARSE, "name": string})),
-    "bufferViews": list_of(obj({"buffer": index("buffers"), "byteLength": uint},
-                               {"byteOffset": uint, "byteStride": uint, "target": uint, "name": string})),
+    "bufferViews": list_of(obj({"buffer": index("buffers"), "byteLength": positive_int},
+                               {"byteOffset": uint, "byteStride": one_of(*range(4, 253, 4)),
+                                "target": one_of(34962, 34963), "name": string})),
     "buffers": list_of(obj({"byteLength": uint}, {"uri": string, "name": string})),
     "meshes": list_of(obj({"primitives": list_of(_PRIMITIVE, non_empty=True)},
                           {"weights": numbers(), "name": string})),
@@ -139,11 +185,13 @@ TOP_LEVEL: dict[str, Check] = {
         {"name": string})),
     "scenes": list_of(obj({}, {"nodes": list_of(index("nodes")), "name": string})),
     "scene": index("scenes"),
-    "images": list_of(obj({}, {"uri": string, "bufferView": index("bufferViews"), "mimeType": string})),
-    "textures": list_of(obj({}, {"source": index("images"), "sampler": index("samplers")})),
-    "materials": list_of(obj()),
-    "samplers": list_of(obj()),
-    "cameras": list_of(obj()),
+    "images": list_of(obj({}, {"uri": string, "bufferView": index("bufferViews"), "mimeType": string,
+                               "name": string})),
+    "textures": list_of(obj({}, {"source": index("images"), "sampler": index("samplers"), "name": string})),
+    "materials": list_of(_MATERIAL),
+    "samplers": list_of(_SAMPLER_OBJECT),
+    "cameras": list_of(_CAMERA),
+    "asset": _ASSET,
     "extensionsUsed": list_of(string),
     "extensionsRequired": list_of(string),
     "extensions": map_of(anything),

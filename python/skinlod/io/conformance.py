@@ -31,7 +31,7 @@ from skinlod.errors import InputError
 from ._container import GltfSource
 from .buffers import BufferBuilder
 from .conformance_data import (REPAIRED, data_refusals, repair_animation_data, repair_bounds, repair_inverse_binds,
-                               repair_layouts, repair_line)
+                               repair_layouts, repair_line, repair_normalized_floats)
 
 __all__ = ["REPAIRED", "check_input", "input_repairs", "refusals", "repair_bounds", "repair_document"]
 UNIT_TOLERANCE = 1e-5
@@ -44,7 +44,7 @@ def repair_document(doc: dict, source: GltfSource, add_accessor) -> list[str]:
     (the writer's buffer builder) and returns its index."""
     return [*_node_rotations(doc), *_duplicate_joints(doc), *_weight_channels_without_targets(doc),
             *_duplicate_targets(doc), *_morph_weight_counts(doc), *_morph_targets_without_base(doc), *_skeletons(doc),
-            *_image_sources(doc, source),
+            *_image_sources(doc, source), *repair_normalized_floats(doc),
             *repair_animation_data(doc, source, add_accessor), *repair_inverse_binds(doc, source, add_accessor),
             *repair_layouts(doc, source, add_accessor)]
 

@@ -27,7 +27,10 @@ import numpy as np
 from skinlod.errors import InputError
 
 from ._container import GltfSource
-from .accessors import BYTE, FLOAT, SHORT, UNSIGNED_BYTE, UNSIGNED_SHORT, read_accessor, read_float
+from .accessors import (BYTE, COMPONENT_DTYPES, FLOAT, SHORT, UNSIGNED_BYTE, UNSIGNED_INT, UNSIGNED_SHORT,
+                        read_accessor, read_float)
+from .buffers import ARRAY_BUFFER
+from .materials import texcoords_read
 from .transforms import NodeGraph
 
 REPAIRED = "repaired"
@@ -204,44 +207,85 @@ def repair_inverse_binds(doc: dict, source: GltfSource, add_accessor: AddAccesso
 
 # ---------------------------------------------------------------------------------------------- layouts
 
-def _non_vertex_slots(doc: dict):
-    """(container, key) of the references to input accessors that must not sit on a strided view."""
+def _accessor_uses(doc: dict):
+    """(container, key, vertex data?) of the references to accessors in ``doc``."""
     for animation in doc.get("animations", []):
         for sampler in animation.get("samplers", []):
             for key in ("input", "output"):
-                yield sampler, key
+                yield sampler, key, False
     for skin in doc.get("skins", []):
         if "inverseBindMatrices" in skin:
-            yield skin, "inverseBindMatrices"
+            yield skin, "inverseBindMatrices", False
     for mesh in doc.get("meshes", []):
         for prim in mesh.get("primitives", []):
             if "indices" in prim:
-                yield prim, "indices"
+                yield prim, "indices", False
+            for container in [prim.get("attributes") or {}, *(prim.get("targets") or [])]:
+                for key in container:
+                    yield container, key, True
+    for node in doc.get("nodes", []):
+        attributes = ((node.get("extensions") or {}).get("EXT_mesh_gpu_instancing") or {}).get("attributes") or {}
+        for key in attributes:
+            yield attributes, key, False
+
+
+def _misplaced(accessor: dict, views: list, vertex: bool) -> bool:
+    """A byteStride where only vertex data may have one, or an offset off the component's alignment (4 bytes
+    for vertex data)."""
+    view = views[accessor["bufferView"]] if isinstance(accessor.get("bufferView"), int) else None
+    if view is None:
+        return False
+    if view.get("byteStride") and not vertex:
+        return True
+    size = COMPONENT_DTYPES[accessor["componentType"]].itemsize
+    offset = int(accessor.get("byteOffset", 0))
+    return offset % size != 0 or (int(view.get("byteOffset", 0)) + offset) % (4 if vertex else size) != 0
 
 
 def repair_layouts(doc: dict, source: GltfSource, add_accessor: AddAccessor) -> list[str]:
-    """Input accessors of non-vertex data on a bufferView with byteStride (or sharing a view with vertex
-    data under a stride): re-encoded tightly, each in a view of its own."""
+    """Input accessors the output still uses whose layout the spec forbids (a byteStride on animation,
+    inverse-bind-matrix or index data; a misaligned offset): re-encoded tightly, each in a view of its own."""
     accessors, views = source.gltf.get("accessors", []), source.gltf.get("bufferViews", [])
     original = len(accessors)
     replaced: dict[int, int] = {}
-    for container, key in list(_non_vertex_slots(doc)):
+    strided = misaligned = 0
+    for container, key, vertex in list(_accessor_uses(doc)):
         index = container[key]
         if not isinstance(index, int) or index >= original:
             continue  # written by skinlod (a replaced mesh, a repaired sampler): already tight
         accessor = accessors[index]
-        view = views[accessor["bufferView"]] if isinstance(accessor.get("bufferView"), int) else {}
-        if not view.get("byteStride"):
-            continue
         if index not in replaced:
+            if not _misplaced(accessor, views, vertex):
+                continue
+            view = views[accessor["bufferView"]]
+            strided += bool(view.get("byteStride")) and not vertex
+            misaligned += not (view.get("byteStride") and not vertex)
             values = read_accessor(source, index, f"accessor {index}")
-            bounds = "min" in accessor or "max" in accessor or key == "input"
+            bounds = "min" in accessor or "max" in accessor or key in ("input", "POSITION")
             replaced[index] = add_accessor(values, accessor["type"], accessor["componentType"],
-                                           normalized=bool(accessor.get("normalized")), bounds=bounds)
+                                           normalized=bool(accessor.get("normalized")), bounds=bounds,
+                                           target=ARRAY_BUFFER if vertex else None)
         container[key] = replaced[index]
-    return [repair_line(f"{len(replaced)} accessors of animation samplers, inverse bind matrices or indices "
-                        "on a bufferView with a byteStride (allowed for vertex data only)",
-                        "re-encoded tightly")] if replaced else []
+    notes = []
+    if strided:
+        notes.append(repair_line(f"{strided} accessors of animation samplers, inverse bind matrices or indices on a "
+                                 "bufferView with a byteStride (allowed for vertex data only)", "re-encoded tightly"))
+    if misaligned:
+        notes.append(repair_line(f"{misaligned} accessors at an offset not aligned to their components",
+                                 "re-encoded aligned"))
+    return notes
+
+
+def repair_normalized_floats(doc: dict) -> list[str]:
+    """``normalized`` on float accessors (only 8- and 16-bit integers can be): dropped; a float reads the
+    same either way (UNSIGNED_INT, where the flag would change the values, is refused instead)."""
+    fixed = 0
+    for accessor in doc.get("accessors", []):
+        if accessor.get("normalized") and accessor.get("componentType") == FLOAT:
+            del accessor["normalized"]
+            fixed += 1
+    return [repair_line(f"{fixed} float accessors marked normalized (only 8- and 16-bit integers can be)",
+                        "the flag dropped (the values read the same)")] if fixed else []
 
 
 # ---------------------------------------------------------------------------------------------- bounds
@@ -294,9 +338,29 @@ def _same(declared, actual: np.ndarray) -> bool:
         return False
 
 
+def _texcoord_problems(gltf: dict) -> list[str]:
+    problems = []
+    for m, mesh in enumerate(gltf.get("meshes", [])):
+        for p, prim in enumerate(mesh.get("primitives", [])):
+            material = prim.get("material")
+            missing = sorted(texcoords_read(gltf, material) - set(prim.get("attributes") or {}))
+            if missing:
+                problems.append(f"mesh {m} primitive {p}: material {material} samples {', '.join(missing)}, which "
+                                "the primitive lacks (MESH_PRIMITIVE_TOO_FEW_TEXCOORDS)")
+    return problems
+
+
 def data_refusals(source: GltfSource) -> list[str]:
     """Problems of the passed-through data that are refused, one line each."""
-    problems = _sampler_problems(source)
+    problems = _sampler_problems(source) + _texcoord_problems(source.gltf)
+    for index, file in sorted(source.image_files.items()):
+        if not file.is_file():
+            uri = source.gltf["images"][index].get("uri", "")
+            problems.append(f"image {index}: {uri[:80]!r} is not next to the input (the output would name a "
+                            "missing file: IO_ERROR); put it there or embed it")
+    for index, accessor in enumerate(source.gltf.get("accessors", [])):
+        if accessor.get("normalized") and accessor.get("componentType") == UNSIGNED_INT:
+            problems.append(f"accessor {index}: normalized UNSIGNED_INT is not allowed (ACCESSOR_NORMALIZED_INVALID)")
     for s, skin in enumerate(source.gltf.get("skins", [])):
         index = skin.get("inverseBindMatrices")
         if index is None:
@@ -316,5 +380,5 @@ def data_refusals(source: GltfSource) -> list[str]:
     return problems
 
 
-__all__ = ["REPAIRED", "affine_inverse_binds", "data_refusals", "repair_animation_data",
-           "repair_bounds", "repair_inverse_binds", "repair_layouts", "repair_line"]
+__all__ = ["REPAIRED", "affine_inverse_binds", "data_refusals", "repair_animation_data", "repair_bounds",
+           "repair_inverse_binds", "repair_layouts", "repair_line", "repair_normalized_floats"]
