@@ -61,21 +61,20 @@ def refusals(source: GltfSource) -> list[str]:
     return data_refusals(source)
 
 
-def check_input(source: GltfSource, strict: bool = False) -> list[str]:
+def check_input(source: GltfSource, strict: bool = False) -> None:
     """Refuse (InputError, one line) an input with a spec error skinlod does not repair, or with ``strict``
-    one it would repair; returns the repairs writing it will make."""
+    one it would repair (before any work: the writer would repair it, or refuse the same)."""
     name = source.path.name
     refused = refusals(source)
     if refused:
         more = f" (and {len(refused) - 1} more)" if len(refused) > 1 else ""
         raise InputError(f"{name}: {refused[0]}{more}; refused (the output would not be valid glTF)")
-    repairs = input_repairs(source)
-    if strict and repairs:
+    repairs = input_repairs(source) if strict else []
+    if repairs:
         problem = repairs[0][len(REPAIRED) + 1:].split(": ", 1)[0]
         more = f" (and {len(repairs) - 1} more kinds)" if len(repairs) > 1 else ""
         raise InputError(f"{name}: breaks the glTF spec: {problem}{more}; refused (--strict; without it skinlod "
                          "repairs this in the output and says so)")
-    return repairs
 
 
 # ---------------------------------------------------------------------------------------------- nodes and skins
