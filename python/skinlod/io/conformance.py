@@ -14,6 +14,8 @@ Repaired here (the JSON document; the binary data in :mod:`skinlod.io.conformanc
   ``NODE_WEIGHTS_INVALID``): padded with zeros or cut to the number of targets;
 * a ``skin.skeleton`` that is not a common root of the skin's joints (``SKIN_SKELETON_INVALID``): dropped
   (the property is optional and only a hint);
+* an extension used but not in ``extensionsUsed`` (``UNDECLARED_EXTENSION``): added to the list; a name
+  listed twice there (``DUPLICATE_ELEMENTS``): listed once;
 * an image with both ``uri`` and ``bufferView`` (``ONE_OF_MISMATCH``): the embedded data kept, the URI
   dropped; an embedded image without ``mimeType``: the type read from its first bytes.
 
@@ -44,7 +46,7 @@ def repair_document(doc: dict, source: GltfSource, add_accessor) -> list[str]:
     (the writer's buffer builder) and returns its index."""
     return [*_node_rotations(doc), *_duplicate_joints(doc), *_weight_channels_without_targets(doc),
             *_duplicate_targets(doc), *_morph_weight_counts(doc), *_morph_targets_without_base(doc), *_skeletons(doc),
-            *_image_sources(doc, source), *repair_normalized_floats(doc),
+            *_image_sources(doc, source), *repair_normalized_floats(doc), *_declared_extensions(doc),
             *repair_animation_data(doc, source, add_accessor), *repair_inverse_binds(doc, source, add_accessor),
             *repair_layouts(doc, source, add_accessor)]
 
@@ -211,6 +213,35 @@ def _morph_targets_without_base(doc: dict) -> list[str]:
                     dropped.add(name)
     return [repair_line(f"morph target deltas of {', '.join(sorted(dropped))} on primitives without that attribute",
                         "dropped")] if dropped else []
+
+
+def _extension_names(value, found: set) -> None:
+    stack = [value]
+    while stack:  # iterative: the reader bounds the depth, but no recursion is needed
+        item = stack.pop()
+        if isinstance(item, dict):
+            if isinstance(item.get("extensions"), dict):
+                found.update(item["extensions"])
+            stack.extend(v for k, v in item.items() if k != "extras")
+        elif isinstance(item, list):
+            stack.extend(item)
+
+
+def _declared_extensions(doc: dict) -> list[str]:
+    used: set = set()
+    _extension_names({k: v for k, v in doc.items() if k not in ("extensionsUsed", "extensionsRequired")}, used)
+    notes = []
+    for key in ("extensionsUsed", "extensionsRequired"):
+        if key in doc and len(set(doc[key])) != len(doc[key]):
+            doc[key] = list(dict.fromkeys(doc[key]))
+            notes.append(repair_line(f"names listed twice in {key}", "listed once"))
+    listed = doc.get("extensionsUsed", [])
+    missing = sorted((used | set(doc.get("extensionsRequired", []))) - set(listed))  # required ones are used too
+    if missing:
+        doc["extensionsUsed"] = [*listed, *missing]
+        notes.append(repair_line(f"extensions used but not declared ({', '.join(m[:40] for m in missing[:5])})",
+                                 "added to extensionsUsed"))
+    return notes
 
 
 # ---------------------------------------------------------------------------------------------- images

@@ -354,7 +354,7 @@ def data_refusals(source: GltfSource) -> list[str]:
     """Problems of the passed-through data that are refused, one line each."""
     problems = _sampler_problems(source) + _texcoord_problems(source.gltf)
     for index, file in sorted(source.image_files.items()):
-        if not file.is_file():
+        if not file.is_file() and "bufferView" not in source.gltf["images"][index]:  # else the data is kept
             uri = source.gltf["images"][index].get("uri", "")
             problems.append(f"image {index}: {uri[:80]!r} is not next to the input (the output would name a "
                             "missing file: IO_ERROR); put it there or embed it")
