@@ -2,7 +2,7 @@
 with the output and TMPDIR on a nearly full filesystem: counts of exit codes and of deaths by a signal.
 
     python bench/fbx_signals.py                                  # 300 simplify runs under load + disk phases
-    python bench/fbx_signals.py --runs 300 --lod-runs 20 --load 2 --out bench/results/fbx_signals.json
+    python bench/fbx_signals.py --runs 300 --streams 3 --load 1 --out bench/results/fbx_signals.json
 
 The FBX is made from khronos/Fox.glb by Blender (tests/blender_driver.py make-fbx). Each run is
 ``skinlod simplify Fox.fbx -o out/Fox_25.fbx --ratio 0.25`` (the issue's command); a death by a signal
@@ -20,6 +20,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -50,18 +51,31 @@ def run_once(argv: list[str], env: dict) -> dict:
             "one_line": done.returncode == 0 or len(errors) == 1, "error": errors[-1] if errors else ""}
 
 
-def phase(name: str, argv_of, runs: int, env: dict, out: Path) -> dict:
-    rows = []
-    for i in range(runs):
-        shutil.rmtree(out, ignore_errors=True)
-        out.mkdir(parents=True)
-        rows.append(run_once(argv_of(out), env))
-        if (i + 1) % 25 == 0 or i + 1 == runs:
-            codes = collections.Counter(r["code"] for r in rows)
-            print(f"{name}: {i + 1}/{runs} runs, exit codes {dict(codes)}, signals {sum(r['signal'] for r in rows)}",
-                  flush=True)
+def phase(name: str, argv_of, runs: int, env: dict, out: Path, streams: int = 1) -> dict:
+    """``runs`` runs in ``streams`` parallel streams (each the others' CPU load), each in its own folder."""
+    rows, lock = [], threading.Lock()
+
+    def stream(number: int, count: int) -> None:
+        folder = out.with_name(f"{out.name}{number}")
+        for _ in range(count):
+            shutil.rmtree(folder, ignore_errors=True)
+            folder.mkdir(parents=True)
+            row = run_once(argv_of(folder), env)
+            with lock:
+                rows.append(row)
+                if len(rows) % 25 == 0 or len(rows) == runs:
+                    codes = collections.Counter(r["code"] for r in rows)
+                    print(f"{name}: {len(rows)}/{runs} runs, exit codes {dict(codes)}, signals "
+                          f"{sum(r['signal'] for r in rows)}", flush=True)
+
+    threads = [threading.Thread(target=stream, args=(i, runs // streams + (i < runs % streams)))
+               for i in range(streams)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
     codes = collections.Counter(r["code"] for r in rows)
-    return {"runs": runs, "exit_codes": {str(k): v for k, v in sorted(codes.items())},
+    return {"runs": len(rows), "streams": streams, "exit_codes": {str(k): v for k, v in sorted(codes.items())},
             "signals": sum(r["signal"] for r in rows), "not_one_line": sum(not r["one_line"] for r in rows),
             "errors": sorted({r["error"] for r in rows if r["error"]})[:10],
             "seconds_median": sorted(r["seconds"] for r in rows)[len(rows) // 2] if rows else 0.0}
@@ -86,12 +100,14 @@ def main() -> int:
     parser.add_argument("--lod-runs", type=int, default=20, help="lod runs under the CPU load (default 20)")
     parser.add_argument("--disk-runs", type=int, default=10, help="runs per full-disk phase (default 10)")
     parser.add_argument("--load", type=int, default=1, help="busy processes beside the runs (default 1)")
+    parser.add_argument("--streams", type=int, default=1, help="simplify runs in this many parallel streams, each "
+                        "the others' CPU load too (default 1)")
     parser.add_argument("--free-kb", type=int, default=64, help="free space left on the full filesystem")
     parser.add_argument("--out", type=str, help="write the counts as JSON (and .md) here")
     args = parser.parse_args()
     entry = _skinlod()
     results = {"command": " ".join(entry) + " simplify Fox.fbx -o OUT/Fox_25.fbx --ratio 0.25",
-               "load_processes": args.load}
+               "load_processes": args.load, "machine_load_at_start": os.getloadavg()[0]}
     with tempfile.TemporaryDirectory(prefix="skinlod-fbx-signals-") as scratch:
         scratch = Path(scratch)
         fbx = make_fbx(scratch)
@@ -100,7 +116,8 @@ def main() -> int:
         lod = lambda out: [*entry, "lod", str(fbx), "-o", str(out / "Fox.fbx"), "--ratios", "0.5,0.25"]  # noqa: E731
         burners = [subprocess.Popen([sys.executable, "-c", BURN, "36000"]) for _ in range(args.load)]
         try:
-            results["simplify under load"] = phase("simplify under load", simplify, args.runs, env, scratch / "out")
+            results["simplify under load"] = phase("simplify under load", simplify, args.runs, env, scratch / "out",
+                                                   streams=args.streams)
             results["lod under load"] = phase("lod under load", lod, args.lod_runs, env, scratch / "out")
             full = scratch / "full"
             if args.disk_runs and _tmpfs(full, 4096, args.free_kb):
@@ -129,7 +146,8 @@ def main() -> int:
 
 def _markdown(results: dict) -> str:
     lines = ["# FBX path under load and with a full disk (bench/fbx_signals.py)", "",
-             f"Command: `{results['command']}`, beside {results['load_processes']} busy processes.", "",
+             f"Command: `{results['command']}`, beside {results['load_processes']} busy process(es) and the other "
+             "streams of runs.", "",
              "| phase | runs | exit codes | signals | not one line | median s | errors |", "|---|---:|---|---:|---:|---:|---|"]
     for name, value in results.items():
         if isinstance(value, dict):

@@ -44,7 +44,7 @@ def repair_document(doc: dict, source: GltfSource, add_accessor) -> list[str]:
     """Repair ``doc`` (a copy of ``source.gltf`` about to be written) in place; returns the report lines.
     ``add_accessor(values, type, component_type, bounds=...)`` appends an accessor to the output
     (the writer's buffer builder) and returns its index."""
-    return [*_node_rotations(doc), *_duplicate_joints(doc), *_weight_channels_without_targets(doc),
+    return [*_empty_lists(doc), *_node_rotations(doc), *_duplicate_joints(doc), *_weight_channels_without_targets(doc),
             *_duplicate_targets(doc), *_morph_weight_counts(doc), *_morph_targets_without_base(doc), *_skeletons(doc),
             *_image_sources(doc, source), *repair_normalized_floats(doc), *_declared_extensions(doc),
             *repair_animation_data(doc, source, add_accessor), *repair_inverse_binds(doc, source, add_accessor),
@@ -60,7 +60,24 @@ def input_repairs(source: GltfSource) -> list[str]:
 
 def refusals(source: GltfSource) -> list[str]:
     """The input's spec errors that skinlod does not repair: one line each, naming where."""
-    return data_refusals(source)
+    return _skins_without_common_root(source.gltf) + data_refusals(source)
+
+
+def _skins_without_common_root(gltf: dict) -> list[str]:
+    parents = _parents(gltf)
+    problems = []
+    for s, skin in enumerate(gltf.get("skins", [])):
+        roots = set()
+        for joint in skin.get("joints", []):
+            seen = set()
+            while joint in parents and joint not in seen:
+                seen.add(joint)
+                joint = parents[joint]
+            roots.add(joint)
+        if len(roots) > 1:
+            problems.append(f"skin {s}: its joints have no common root (SKIN_NO_COMMON_ROOT: they hang from nodes "
+                            f"{', '.join(map(str, sorted(roots)[:4]))})")
+    return problems
 
 
 def check_input(source: GltfSource, strict: bool = False) -> None:
@@ -110,6 +127,34 @@ def _duplicate_joints(doc: dict) -> list[str]:
             seen.add(skin["joints"][slot])
     return [repair_line(f"{added} repeated skin joints", "each now a child node of its joint with no transform "
                         "(same skinning)")] if added else []
+
+
+def _empty_lists(doc: dict) -> list[str]:
+    """Lists the schema wants non-empty (EMPTY_ENTITY): an empty one dropped where it is optional, an
+    animation without channels or samplers dropped whole (it moves nothing)."""
+    fixed = 0
+    for key in [k for k, v in doc.items() if isinstance(v, list) and not v]:  # top-level arrays
+        del doc[key]
+        fixed += 1
+    optional = {"nodes": ("children", "weights"), "scenes": ("nodes",), "meshes": ("weights",)}
+    for collection, keys in optional.items():
+        for item in doc.get(collection, []):
+            for key in keys:
+                if item.get(key) == []:
+                    del item[key]
+                    fixed += 1
+    for mesh in doc.get("meshes", []):
+        for prim in mesh.get("primitives", []):
+            if prim.get("targets") == []:
+                del prim["targets"]
+                fixed += 1
+    if "animations" in doc:
+        kept = [a for a in doc["animations"] if a.get("channels") and a.get("samplers")]
+        fixed += len(doc["animations"]) - len(kept)
+        doc["animations"] = kept
+        if not kept:
+            del doc["animations"]
+    return [repair_line(f"{fixed} empty lists (or animations without channels)", "dropped")] if fixed else []
 
 
 def _parents(doc: dict) -> dict[int, int]:

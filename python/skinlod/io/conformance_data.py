@@ -232,6 +232,8 @@ def _accessor_uses(doc: dict):
 def _misplaced(accessor: dict, views: list, vertex: bool) -> bool:
     """A byteStride where only vertex data may have one, or an offset off the component's alignment (4 bytes
     for vertex data)."""
+    if accessor.get("sparse"):
+        return True  # written dense: sparse parts on other data's views, or unordered indices, are errors
     view = views[accessor["bufferView"]] if isinstance(accessor.get("bufferView"), int) else None
     if view is None:
         return False
@@ -248,7 +250,7 @@ def repair_layouts(doc: dict, source: GltfSource, add_accessor: AddAccessor) -> 
     accessors, views = source.gltf.get("accessors", []), source.gltf.get("bufferViews", [])
     original = len(accessors)
     replaced: dict[int, int] = {}
-    strided = misaligned = 0
+    strided = misaligned = sparse = 0
     for container, key, vertex in list(_accessor_uses(doc)):
         index = container[key]
         if not isinstance(index, int) or index >= original:
@@ -257,9 +259,13 @@ def repair_layouts(doc: dict, source: GltfSource, add_accessor: AddAccessor) -> 
         if index not in replaced:
             if not _misplaced(accessor, views, vertex):
                 continue
-            view = views[accessor["bufferView"]]
-            strided += bool(view.get("byteStride")) and not vertex
-            misaligned += not (view.get("byteStride") and not vertex)
+            view = views[accessor["bufferView"]] if isinstance(accessor.get("bufferView"), int) else {}
+            if accessor.get("sparse"):
+                sparse += 1
+            elif view.get("byteStride") and not vertex:
+                strided += 1
+            else:
+                misaligned += 1
             values = read_accessor(source, index, f"accessor {index}")
             bounds = "min" in accessor or "max" in accessor or key in ("input", "POSITION")
             replaced[index] = add_accessor(values, accessor["type"], accessor["componentType"],
@@ -273,6 +279,8 @@ def repair_layouts(doc: dict, source: GltfSource, add_accessor: AddAccessor) -> 
     if misaligned:
         notes.append(repair_line(f"{misaligned} accessors at an offset not aligned to their components",
                                  "re-encoded aligned"))
+    if sparse:
+        notes.append(repair_line(f"{sparse} sparse accessors passed through", "written dense (the same values)"))
     return notes
 
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .accessors import COMPONENT_DTYPES, FLOAT, UNSIGNED_BYTE, UNSIGNED_SHORT
+from .accessors import BYTE, COMPONENT_DTYPES, FLOAT, SHORT, UNSIGNED_BYTE, UNSIGNED_INT, UNSIGNED_SHORT
 
 
 def quantize_weights(weights: np.ndarray, total: int) -> np.ndarray:
@@ -56,3 +56,46 @@ def encode_skin_sets(joints: np.ndarray, weights: np.ndarray, weights_type: str,
     joint_dtype, joint_ctype = (np.uint8, UNSIGNED_BYTE) if bone_count <= 256 else (np.uint16, UNSIGNED_SHORT)
     joints = joints.astype(joint_dtype)
     return [(joints[:, i:i + 4], values[:, i:i + 4], weight_ctype, joint_ctype) for i in range(0, width, 4)]
+
+
+# Vertex attribute formats the spec allows (componentType, normalized) per semantic; KHR_mesh_quantization
+# allows more for NORMAL, TANGENT and TEXCOORD_n. Custom attributes (_NAME) take any format.
+_NORMALIZED_8_16 = {(BYTE, True), (UNSIGNED_BYTE, True), (SHORT, True), (UNSIGNED_SHORT, True)}
+_CORE_FORMATS = {"NORMAL": {(FLOAT, False)}, "TANGENT": {(FLOAT, False)},
+                 "TEXCOORD": {(FLOAT, False), (UNSIGNED_BYTE, True), (UNSIGNED_SHORT, True)},
+                 "COLOR": {(FLOAT, False), (UNSIGNED_BYTE, True), (UNSIGNED_SHORT, True)}}
+_QUANTIZED_FORMATS = {"NORMAL": {(BYTE, True), (SHORT, True)}, "TANGENT": {(BYTE, True), (SHORT, True)},
+                      "TEXCOORD": _NORMALIZED_8_16 | {(BYTE, False), (UNSIGNED_BYTE, False), (SHORT, False),
+                                                     (UNSIGNED_SHORT, False)}}
+
+
+def allowed_format(name: str, component_type: int, normalized: bool, quantized: bool) -> bool:
+    """Whether attribute ``name`` may be stored as ``component_type`` / ``normalized`` (``quantized``: the
+    file uses KHR_mesh_quantization)."""
+    semantic = name.split("_")[0] if not name.startswith("_") else "_"
+    if semantic not in _CORE_FORMATS:
+        return component_type != UNSIGNED_INT or semantic == "_"
+    formats = _CORE_FORMATS[semantic] | (_QUANTIZED_FORMATS.get(semantic, set()) if quantized else set())
+    return (component_type, bool(normalized)) in formats
+
+
+def unit_rows(values: np.ndarray, fallback, tolerance: float = 5e-5) -> tuple[np.ndarray, int]:
+    """Rows of ``values`` (n,3+) whose first three components are not of unit length: normalised, or
+    ``fallback()`` (n,3), called only then, where zero or not finite; a fourth component (a tangent's sign) made +1 or -1.
+    Returns (values, rows changed)."""
+    out = np.array(values, dtype=np.float64)
+    xyz = out[:, :3]
+    length = np.linalg.norm(xyz, axis=1)
+    bad = ~(np.abs(length - 1.0) <= tolerance)
+    if out.shape[1] > 3:
+        bad |= ~np.isin(out[:, 3], (1.0, -1.0))
+    if not bad.any():
+        return values, 0
+    usable = bad & np.isfinite(length) & (length > 1e-12)
+    out[usable, :3] = xyz[usable] / length[usable, None]
+    replace = bad & ~usable
+    if replace.any():
+        out[replace, :3] = fallback()[replace]
+    if out.shape[1] > 3:
+        out[bad, 3] = np.where(out[bad, 3] < 0, -1.0, 1.0)
+    return out, int(bad.sum())

@@ -11,7 +11,8 @@ from skinlod.errors import InputError, ResourceLimitError
 from skinlod.rows import first_use_numbering, row_groups
 
 from ._container import GltfSource, check_no_compression, load_source
-from .accessors import FLOAT, UNSIGNED_BYTE, UNSIGNED_INT, UNSIGNED_SHORT, accessor_info, read_accessor, read_float
+from .accessors import (BYTE, FLOAT, SHORT, UNSIGNED_BYTE, UNSIGNED_INT, UNSIGNED_SHORT, accessor_info, read_accessor,
+                        read_float)
 from .animation_reader import read_animation
 from .conformance_data import affine_inverse_binds
 from .model import Asset, Skeleton, SkinnedMesh
@@ -330,7 +331,9 @@ def _read_mesh(source: GltfSource, mesh_index: int, node_indices: list[int],
             attrs[attr_name] = values
             sizes[attr_name] = values.shape[1]
             info = accessor_info(source, accessor, f"{what} {attr_name}")
-            formats[attr_name] = (info.get("componentType"), bool(info.get("normalized")))
+            # normalized means something for 8- and 16-bit integers only (a float marked so reads the same)
+            formats[attr_name] = (info.get("componentType"), bool(info.get("normalized"))
+                                  and info.get("componentType") in (BYTE, UNSIGNED_BYTE, SHORT, UNSIGNED_SHORT))
         targets: list[dict[str, np.ndarray]] = []
         target_names: list[list[str]] = []
         for target_index, target in enumerate(prim.get("targets") or []):
