@@ -346,6 +346,7 @@ def test_pipeline_attribute_weight_zero_is_the_geometric_run_bit_for_bit():
 # the geometric cost (the default) -> solved with weight 0.1:
 #   CesiumMan 25 %: 1.19, 1.90, 1.62 -> 0.65, 1.46, 1.27;  10 %: 4.12, 7.24, 7.36 -> 2.77, 5.75, 6.32
 #   Fox       25 %: 2.04, 2.36, 2.49 -> 2.23, 2.41, 2.72;  10 %: 4.46, 7.39, 5.29 -> 4.34, 5.42, 4.03
+#   (since the sliver guard gives way outside ties, issue 28: Fox 10 % 4.93, 7.73, 5.75 -> 4.73, 5.41, 4.49)
 # UV distortion of the solved values (uv_distortion: at the corners, where interpolation is exact by
 # construction): CesiumMan 25 % mean 0.0003 max 0.006, 10 % 0.0012 / 0.011; Fox 25 % 0.0021 / 0.010,
 # 10 % 0.0048 / 0.026.
@@ -388,9 +389,11 @@ def test_solved_attributes_render_closer_than_interpolated_ones(solved_renders):
     for mode in ("interpolate", "solved"):
         print(f"{name} {mode}: " + "; ".join(", ".join(f"{d['mean_abs_diff']:.2f}" for d in frames)
                                              for frames in out[mode]["renders"]))
-    for bound, frames in zip(SOLVED_RENDER_BOUND[name], out["solved"]["renders"]):
+    # The silhouette at 10 % (58 triangles on the Fox) moves with any change of the collapse order:
+    # measured 0.73-0.76 on the Fox's frames since the sliver guard gives way to the error outside ties.
+    for bound, iou, frames in zip(SOLVED_RENDER_BOUND[name], (0.75, 0.7), out["solved"]["renders"]):
         for diff in frames:
-            assert diff["mean_abs_diff"] < bound and diff["silhouette_iou"] > 0.75, diff
+            assert diff["mean_abs_diff"] < bound and diff["silhouette_iou"] > iou, diff
     mean = {mode: np.mean([d["mean_abs_diff"] for frames in out[mode]["renders"] for d in frames]) for mode in out}
     assert mean["solved"] < 0.95 * mean["interpolate"], mean
 

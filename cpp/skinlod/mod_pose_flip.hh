@@ -26,6 +26,8 @@ class ModPoseFlipT : public OpenMesh::Decimater::ModBaseT<MeshT> {
 
   void initialize() override {
     context_ = &SimplifyContext::of(Base::mesh());
+    const double scale2 = context_->length_scale * context_->length_scale;
+    posed_area_scale2_ = scale2 * scale2;
     // A pose whose bone matrices are all the identity is the rest pose again: checked once.
     const BonePoses& poses = context_->poses;
     checked_poses_.clear();
@@ -87,7 +89,9 @@ class ModPoseFlipT : public OpenMesh::Decimater::ModBaseT<MeshT> {
         // A face that a pose crushes (linear blend skinning folds it at a sharp bend) has no
         // reliable orientation there; only faces keeping a fair share of their rest area count.
         const Vec3 rest_normal = (x[1] - x[0]) % (x[2] - x[0]);
-        const double rest_area2 = rest_normal.sqrnorm();
+        // The rest area in posed units (x length_scale^2): the posed and rest lengths of a file in
+        // centimetres under a 0.01 node scale differ by 100 (without it every face looked crushed).
+        const double rest_area2 = rest_normal.sqrnorm() * posed_area_scale2_;
         const double min_area2 = crushed_area_ratio_ * crushed_area_ratio_ * rest_area2;
         // The face in every checked pose, then the test over all of them at once.
         std::size_t slot[3];
@@ -167,6 +171,7 @@ class ModPoseFlipT : public OpenMesh::Decimater::ModBaseT<MeshT> {
   std::vector<int> checked_poses_;  // example poses that are not the rest pose
   double min_cos_ = 0.0;
   double crushed_area_ratio_ = 0.5;
+  double posed_area_scale2_ = 1.0;  // (rest area -> posed area factor)^2, from the context's length_scale
   bool skip_folded_ = true;
 };
 

@@ -1,7 +1,8 @@
 // Legality: flat and cylindrical regions make many collapses cost (nearly) zero; without a shape
-// guard the greedy order builds fans of slivers there. A collapse is refused when it would leave a
-// triangle (rest pose) of quality below the threshold that is also worse than the worst before, or
-// raise the merged vertex's valence above the limit.
+// guard the greedy order builds fans of slivers there. A collapse that ties (costs at most what moving
+// its faces by 1e-4 of the diagonal would) is refused when it would leave a triangle (rest pose) of
+// quality below the threshold that is also worse than the worst before; any collapse is refused when
+// it would raise the merged vertex's valence above the limit.
 #pragma once
 
 #include "skinlod/simplify_context.hh"
@@ -34,8 +35,9 @@ class ModSliverGuardT : public OpenMesh::Decimater::ModBaseT<MeshT> {
 
   float collapse_priority(const CollapseInfo& ci) override {
     MeshT& mesh = Base::mesh();
-    const Vec3 to = context_->candidate(mesh.edge_handle(ci.v0v1)).fit.position;
-    double worst_before = 1.0, worst_after = 1.0;
+    const CollapseCandidate& cand = context_->candidate(mesh.edge_handle(ci.v0v1));
+    const Vec3 to = cand.fit.position;
+    double worst_before = 1.0, worst_after = 1.0, area = 0.0;
     for (const auto end : {ci.v0, ci.v1}) {
       for (const auto fh : mesh.vf_range(end)) {
         Vec3 x[3];
@@ -48,6 +50,7 @@ class ModSliverGuardT : public OpenMesh::Decimater::ModBaseT<MeshT> {
           }
           ++k;
         }
+        if (on_edge == 1) area += 0.5 * ((x[1] - x[0]) % (x[2] - x[0])).norm();
         const double q = triangle_quality(x[0], x[1], x[2]);
         worst_before = std::min(worst_before, q);
         if (on_edge != 1) continue;
@@ -55,7 +58,14 @@ class ModSliverGuardT : public OpenMesh::Decimater::ModBaseT<MeshT> {
         worst_after = std::min(worst_after, triangle_quality(x[0], x[1], x[2]));
       }
     }
-    if (worst_after < min_quality_ && worst_after < worst_before) return float(Base::ILLEGAL_COLLAPSE);
+    // Slivers are refused only where the collapse is all but free (flat or straight regions, where
+    // the quadric error ties and would pick needles at random). Where it costs something, the error
+    // decides: refusing the sliver there left the collapses that cut thin features short (a claw
+    // tip's ring cannot narrow without a sliver, so the tip itself went). "Worse" by more than
+    // rounding: a face whose quality the collapse leaves as it was must not decide by its last bit
+    // (the same file in other units rounds it otherwise).
+    if (worst_after < min_quality_ && worst_after < worst_before * (1.0 - 1e-9) && cand.fit.error <= tie_error(area))
+      return float(Base::ILLEGAL_COLLAPSE);
 
     const int valence_after = static_cast<int>(mesh.valence(ci.v0) + mesh.valence(ci.v1)) - 2 -
                               (ci.vl.is_valid() ? 1 : 0) - (ci.vr.is_valid() ? 1 : 0);
@@ -64,8 +74,19 @@ class ModSliverGuardT : public OpenMesh::Decimater::ModBaseT<MeshT> {
     return float(Base::LEGAL_COLLAPSE);
   }
 
+  // A collapse "ties" when its error is at most that of moving the faces around it (rest `area`) by
+  // tie_distance_ x the diagonal in every example pose, in posed units (length_scale).
+  void set_tie_distance(double d) { tie_distance_ = d; }
+
  private:
+  double tie_error(double area) const {
+    const double s2 = context_->length_scale * context_->length_scale;
+    const double reach = tie_distance_ * context_->rest_diagonal;
+    return context_->poses.n_poses * area * s2 * reach * reach * s2;
+  }
+
   SimplifyContext* context_ = nullptr;
+  double tie_distance_ = 1e-4;
   double min_quality_ = 0.1;
   int max_valence_ = 12;
 };

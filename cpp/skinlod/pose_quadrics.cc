@@ -78,6 +78,25 @@ void PosedState::scale_quadric(int v, double w) {
   for (int i = 0; i < 10 * n_poses; ++i) q[i] = static_cast<float>(q[i] * w);
 }
 
+double pose_length_scale(const BonePoses& poses, const std::vector<Influences>& weights) {
+  std::vector<double> use(static_cast<std::size_t>(poses.n_bones), 0.0);
+  for (const Influences& w : weights)
+    for (const Influence& inf : w)
+      if (inf.bone >= 0 && inf.bone < poses.n_bones) use[inf.bone] += inf.weight;
+  double log_sum = 0.0, total = 0.0;
+  for (int j = 0; j < poses.n_poses; ++j)
+    for (int b = 0; b < poses.n_bones; ++b) {
+      if (!(use[b] > 0.0)) continue;
+      const double* m = poses.matrix(j, b);
+      const double det = std::abs(m[0] * (m[5] * m[10] - m[6] * m[9]) - m[1] * (m[4] * m[10] - m[6] * m[8]) +
+                                  m[2] * (m[4] * m[9] - m[5] * m[8]));
+      if (!(det > 0.0) || !std::isfinite(det)) continue;
+      log_sum += use[b] * std::log(det) / 3.0;
+      total += use[b];
+    }
+  return total > 0.0 ? std::exp(log_sum / total) : 1.0;
+}
+
 PosedState compute_posed_state(const Mesh& mesh, const std::vector<Influences>& weights,
                                const BonePoses& poses, const PoseQuadricParams& params,
                                const std::vector<char>* seam_edges, WorkerPool* pool) {

@@ -54,6 +54,13 @@ struct PosedState {
   }
 };
 
+// How much the poses scale rest-space lengths: the geometric mean, over the poses and the weighted
+// bones of the vertices, of |det R|^(1/3) of each bone matrix's linear part R (1 for rigid motions;
+// 0.01 for a mesh in centimetres under a 0.01 node scale). Rest-space quantities compared with posed
+// ones (areas, lengths) go through it, so that the levels do not depend on the file's units.
+// Degenerate matrices are left out; 1 when nothing is left. Same formula as skinlod.api.pose_length_scale.
+double pose_length_scale(const BonePoses& poses, const std::vector<Influences>& weights);
+
 // `weights` is indexed by vertex index of `mesh`. `seam_edges` (per edge index, may be null): the
 // inner edges that get seam planes (open borders always get border planes). `pool` (may be null):
 // threads to share the poses among; the result is the same on any number.

@@ -397,6 +397,15 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
   std::vector<Influences> weights(mesh.n_vertices());
   for (const auto vh : mesh.vertices())
     weights[vh.idx()] = read_influences(input, built.source_vertex[vh.idx()], poses.n_bones);
+  context.length_scale = pose_length_scale(poses, weights);
+  {
+    Vec3 lo = mesh.point(*mesh.vertices_begin()), hi = lo;
+    for (const auto vh : mesh.vertices()) {
+      lo.minimize(mesh.point(vh));
+      hi.maximize(mesh.point(vh));
+    }
+    context.rest_diagonal = (hi - lo).norm();
+  }
   context.state = compute_posed_state(mesh, weights, poses, params.quadrics,
                                       context.seams.tracks_corners() && context.seams.active() ? &seam_edges : nullptr,
                                       context.pool.get());

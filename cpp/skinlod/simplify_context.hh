@@ -35,6 +35,8 @@ struct SimplifyContext {
   const BonePoses& poses;
   FitParams fit_params;
   PosedState state;
+  double length_scale = 1.0;   // pose_length_scale of the input: rest lengths x this = posed lengths
+  double rest_diagonal = 0.0;  // bounding-box diagonal of the input's rest positions
   OpenMesh::VPropHandleT<Influences> weights;  // current skin weights of every vertex
   VertexFitter fitter;
   std::vector<CollapseCandidate> candidates;   // per edge index
@@ -145,7 +147,21 @@ struct SimplifyContext {
     const double* attribute = merged_quadrics(h, scratch);
     c.fit = with.fit(scratch.data(), mesh.point(va), mesh.property(weights, va), mesh.point(vb),
                      mesh.property(weights, vb), fixed_end(rule, a), attribute);
+    if (c.fit.error < rounding_floor(scratch.data(), mesh.point(va), mesh.point(vb))) c.fit.error = 0.0;
     c.solved_at = stamp;
+  }
+
+  // Errors below this are rounding, not geometry: those of a collapse in a flat region, which is 0
+  // in exact arithmetic, but whose float quadrics leave a residue of about 1e-7 of (area x squared
+  // edge length). Left as they are, that residue ordered the collapses of flat regions, so the same
+  // file in other units (other rounding) took other collapses. kRoundingFloor x the merged
+  // quadrics' area (their trace, over the poses) x the posed squared edge length: deviations under
+  // a thousandth of the edge count as 0, and ties go to the edge index.
+  static constexpr double kRoundingFloor = 1e-6;
+  double rounding_floor(const double* Q, const Vec3& pa, const Vec3& pb) const {
+    double area = 0.0;
+    for (int j = 0; j < poses.n_poses; ++j) area += Q[10 * j] + Q[10 * j + 4] + Q[10 * j + 7];
+    return kRoundingFloor * area * (pb - pa).sqrnorm() * length_scale * length_scale;
   }
 
   // The first key of each edge in the decimater's heap (EdgeDecimaterT::set_first_keys), on the
@@ -159,8 +175,9 @@ struct SimplifyContext {
     if (!rule.legal) return -1.0f;
     const auto va = mesh.from_vertex_handle(h), vb = mesh.to_vertex_handle(h);
     const double* attribute = merged_quadrics(h, scratch);
-    const double guess = with.first_guess(scratch.data(), mesh.point(va), mesh.property(weights, va), mesh.point(vb),
-                                          mesh.property(weights, vb), fixed_end(rule, va.idx()), attribute);
+    double guess = with.first_guess(scratch.data(), mesh.point(va), mesh.property(weights, va), mesh.point(vb),
+                                    mesh.property(weights, vb), fixed_end(rule, va.idx()), attribute);
+    if (guess < rounding_floor(scratch.data(), mesh.point(va), mesh.point(vb))) guess = 0.0;
     return static_cast<float>(std::min(guess, static_cast<double>(std::numeric_limits<float>::max())));
   }
 

@@ -21,6 +21,7 @@ from skinlod.errors import InputError
 from skinlod.limits import DEFAULT_MAX_MEMORY, MAX_LEVELS, check_core_memory, out_of_memory
 
 __all__ = ["simplify", "SimplifyResult", "Level", "METHODS", "prepare_skin", "prepare_poses", "attribute_scales",
+           "pose_length_scale",
            "DEFAULT_ATTRIBUTE_WEIGHT"]
 
 # Each method is the same decimater with a different cost and placement, so only the method differs.
@@ -193,7 +194,7 @@ def _as_count(x) -> int:
     return int(x)
 
 
-def attribute_scales(vertices, faces, corner_attributes, attribute_weights) -> np.ndarray:
+def attribute_scales(vertices, faces, corner_attributes, attribute_weights, length_scale: float = 1.0) -> np.ndarray:
     """(c,) the factor each attribute channel is multiplied by before it enters the cost (0: left out).
 
     The attribute error is added to the geometric quadric error, which is an area x a squared distance
@@ -205,6 +206,12 @@ def attribute_scales(vertices, faces, corner_attributes, attribute_weights) -> n
     displacement, in u and v alike; colours: 1 % of full intensity. One unit for every channel, not a
     per-channel range: a channel that barely varies (float noise on a white alpha) then costs barely
     anything, and u and v of one chart stay isotropic. Constant channels and weights of 0 give 0.
+
+    ``length_scale`` (:func:`pose_length_scale`): how much the example poses scale rest lengths. The
+    geometric error is measured on the POSED surface and the attribute error on the REST one, so a
+    file whose rest positions are in centimetres under a 0.01 node scale (or inverse bind matrices
+    that absorb one) would otherwise weigh its attributes 10^8 times more than the same file in
+    metres; the factor ``length_scale ** 2`` makes both terms posed area x posed length squared.
     """
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
@@ -213,7 +220,28 @@ def attribute_scales(vertices, faces, corner_attributes, attribute_weights) -> n
     span = _channel_ranges(a)[1]
     weights = np.broadcast_to(np.asarray(attribute_weights, dtype=np.float64), span.shape)
     ok = np.isfinite(span) & (span > 0) & (weights > 0) & (diagonal > 0)
-    return np.where(ok, weights * diagonal, 0.0)
+    return np.where(ok, weights * diagonal * float(length_scale) ** 2, 0.0)
+
+
+def pose_length_scale(poses, joints, weights) -> float:
+    """How much the example poses scale rest-space lengths: the geometric mean, over the poses and the
+    vertices' weighted bones, of ``|det R| ** (1/3)`` of each bone matrix's linear part ``R``.
+
+    ``poses`` (P, B, 3, 4) float64 bone matrices; ``joints`` / ``weights`` (n, k). 1 for rigid motions;
+    0.01 for a mesh in centimetres under a 0.01 scale. Degenerate matrices (det 0) are left out; 1 when
+    nothing is left.
+    """
+    p = np.asarray(poses, dtype=np.float64)
+    j = np.asarray(joints, dtype=np.int64)
+    w = np.asarray(weights, dtype=np.float64)
+    det = np.abs(np.linalg.det(p[:, :, :3, :3]))  # (P, B)
+    bone_use = np.bincount(j.ravel(), weights=w.ravel(), minlength=p.shape[1])[: p.shape[1]]
+    ok = (det > 0) & np.isfinite(det) & (bone_use[None] > 0)
+    if not ok.any():
+        return 1.0
+    use = np.broadcast_to(bone_use[None], det.shape)
+    log_scale = np.sum(np.log(det[ok]) / 3.0 * use[ok]) / np.sum(use[ok])
+    return float(np.exp(log_scale))
 
 
 def bounding_diagonal(vertices, faces) -> float:
@@ -417,7 +445,8 @@ def simplify(
                              f"got {values.shape}")
         if np.isinf(values).any():
             raise InputError("corner_attributes must be finite (NaN for a missing value), not infinite")
-        scales = attribute_scales(v, f, values, _attribute_weights(attribute_weights, values.shape[2]))
+        scales = attribute_scales(v, f, values, _attribute_weights(attribute_weights, values.shape[2]),
+                                  length_scale=pose_length_scale(example_poses, j, w))
         kept = np.flatnonzero(scales > 0)
         # Centred on each channel's minimum: the core's quadrics subtract large products, which an
         # offset (UVs at 1e3 with a range of 1e-3) would cancel to nothing.

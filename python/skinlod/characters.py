@@ -246,13 +246,15 @@ def bent_cylinder(bones: int = 3, length: float = 3.0, radius: float = 0.25, rin
     return _assemble("bent_cylinder", [part], names, np.arange(bones) - 1, heads, axes, amp, np.zeros(bones))
 
 
-def creature(detail: int = 1) -> Character:
+def creature(detail: float = 1, claws: bool = False) -> Character:
     """A procedural quadruped (spine, neck, head, tail, four 3-bone legs); ``detail`` scales density.
 
-    About 5,000 triangles at detail 1, 20,000 at detail 2.
+    About 7,000 triangles at detail 1, 27,000 at detail 2, 1,100 at detail 0.4 (a low-poly game asset).
+    ``claws``: every leg ends in a long thin point (tip radius 0.004 of a 3.2-long body) instead of a
+    blunt foot: the thin tips that greedy decimation tends to cut short.
     """
-    rings = 5 * detail
-    around = 16 * detail
+    rings = max(1, int(round(5 * detail)))
+    around = max(8, int(round(16 * detail)))
     names, parents, heads = [], [], []
     axes, amps, phases = [], [], []
 
@@ -288,7 +290,8 @@ def creature(detail: int = 1) -> Character:
             upper = bone(f"{end}_upper_{side}", parent, (x, 0.95, z), (0, 0, 1), 45, ph)
             lower = bone(f"{end}_lower_{side}", upper, (x + 0.05, 0.55, z), (0, 0, 1), 60, ph + 0.2)
             foot = bone(f"{end}_foot_{side}", lower, (x - 0.05, 0.12, z), (0, 0, 1), 40, ph + 0.35)
-            pts = np.array([heads[upper], heads[lower], heads[foot], (x + 0.12, 0.02, z)])
-            parts.append(_tube(pts, np.array([0.11, 0.08, 0.06, 0.05]), [upper, lower, foot], parent, rings * 2,
-                               around))
+            tip, tip_radius = ((x + 0.37, 0.02, z), 0.004) if claws else ((x + 0.12, 0.02, z), 0.05)
+            pts = np.array([heads[upper], heads[lower], heads[foot], tip])
+            parts.append(_tube(pts, np.array([0.11, 0.08, 0.06, tip_radius]), [upper, lower, foot], parent,
+                               rings * 2, around))
     return _assemble("creature", parts, names, parents, heads, axes, amps, phases)
