@@ -7,6 +7,7 @@ file stops short of the ratio with ONE note giving the triangles of every mesh.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from cli_helpers import run_cli
 from conftest import data_file
 
@@ -60,3 +61,16 @@ def test_the_level_line_says_when_the_floors_hold_it_above_its_budget(tmp_path, 
     code, stdout, stderr = run_cli(capsys, "simplify", str(data_file("threejs/RobotExpressive.glb")), "-o", str(out),
                                    "--ratio", "0.5")
     assert code == 0 and "error floors" not in stdout + stderr
+
+
+@pytest.mark.parametrize("name", ["kaykit/Knight.glb", "kenney/mini_characters/character-female-a.glb",
+                                  "threejs/RobotExpressive.glb"])
+def test_a_smaller_ratio_never_gives_more_triangles(name):
+    """Files of several meshes, where the floors bind: before, each run probed its floors on a grid from
+    its own target up, so the Knight got 1,304 triangles at 5 % and 1,220 at 10 %, the Kenney character's
+    skinned meshes 160 at 5 % and 150 at 10 %. Separate runs and one chain give the same counts."""
+    asset = read_gltf(data_file(name))
+    ratios = [0.25, 0.1, 0.05, 0.02]
+    separate = [simplify_asset(asset, [r]).triangle_counts()[0] for r in ratios]
+    assert all(b <= a for a, b in zip(separate, separate[1:])), separate
+    assert simplify_asset(asset, ratios).triangle_counts() == separate

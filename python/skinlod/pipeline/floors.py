@@ -22,7 +22,7 @@ from skinlod.io import SkinnedMesh
 
 from .budget import MAX_PASSES, rebalance
 
-__all__ = ["ERROR_FLOOR", "TURNED_OVER_SHARE", "FLOOR_SAMPLES", "PROBE_LEVELS", "rest_hausdorff", "turned_over",
+__all__ = ["ERROR_FLOOR", "TURNED_OVER_SHARE", "FLOOR_SAMPLES", "PROBE_LEVELS", "PROBE_LOWEST", "rest_hausdorff", "turned_over",
            "over_floor", "probe_targets", "lowest_within", "apply_floors"]
 
 # Default bound: a mesh's rest-pose Hausdorff distance at most 10 % of its own bounding-box diagonal.
@@ -36,8 +36,12 @@ TURNED_OVER_SHARE = 0.05
 # Area samples per surface for the Hausdorff distance (plus every vertex: exact where the farthest
 # point is a vertex, as it is for shards).
 FLOOR_SAMPLES = 2000
-# Levels of one probe run between a mesh's target and its full face count.
-PROBE_LEVELS = 12
+# The probe run's levels: PROBE_LEVELS face counts, geometric from PROBE_LOWEST x the mesh's faces up to
+# all of them (steps of 22 %). The same grid whatever the level's budget: a mesh's floor is then its
+# own, not the budget's, and a smaller budget never gives the file more triangles (a grid from the
+# target up, as before, put the Knight's floors higher at 5 % than at 10 %: 1,304 triangles for 1,220).
+PROBE_LEVELS = 24
+PROBE_LOWEST = 0.01
 
 
 def _diagonal(vertices: np.ndarray) -> float:
@@ -73,7 +77,8 @@ def over_floor(mesh: SkinnedMesh, level: Level, bound: float) -> bool:
 
 
 def probe_targets(low: int, high: int, count: int = PROBE_LEVELS) -> list[int]:
-    """Face counts from ``high`` down to ``low``, geometric, distinct."""
+    """Face counts from ``high`` down to ``low``, geometric, distinct (the probe grid of a mesh of ``high``
+    faces is ``probe_targets(PROBE_LOWEST * high, high)``)."""
     low, high = max(int(low), 1), max(int(high), 1)
     if high <= low:
         return [low]
@@ -98,7 +103,7 @@ def apply_floors(jobs: Sequence[SkinnedMesh], results: list[SimplifyResult], tar
                  reached_of: Callable[[SkinnedMesh, SimplifyResult], list[int]], bound: float
                  ) -> tuple[np.ndarray, np.ndarray]:
     """Raise the targets of meshes whose levels break their floor to the fewest faces that keep it (one
-    probe run of :data:`PROBE_LEVELS` levels per such mesh), and let the others take over what those
+    probe run of :data:`PROBE_LEVELS` levels per such mesh, on its own grid), and let the others take over what those
     keep (:func:`.budget.rebalance` with the floors), in passes while a mesh newly breaks its floor.
     ``results``, ``runs``, ``floors`` are updated in place; returns the new (targets, reached)."""
     checked = [False] * len(jobs)
@@ -110,7 +115,8 @@ def apply_floors(jobs: Sequence[SkinnedMesh], results: list[SimplifyResult], tar
             checked[k] = True
             if not any(over_floor(mesh, lv, bound) for lv in results[k].levels):
                 continue
-            probe = decimate(k, np.array(probe_targets(int(targets[k].min()), len(mesh.faces))))
+            n = len(mesh.faces)
+            probe = decimate(k, np.array(probe_targets(int(np.ceil(PROBE_LOWEST * n)), n)))
             runs[k] += 1
             floors[k] = max(int(floors[k]), lowest_within(mesh, probe.levels, bound))
             raised = True
