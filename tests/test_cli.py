@@ -282,8 +282,9 @@ def test_budget_moves_to_meshes_that_can_take_it(lod_run):
     meshes = {m["name"]: m for m in timings["meshes"]}
     for shell in ("Sphere.000", "Sphere.006"):
         m = meshes[shell]
-        assert m["stalled"][-1] or timings["floors"].get(str(m["mesh_index"])) == m["reached"][-1] > m["targets"][-1] \
-            or m["reached"][-1] > round(0.1 * m["input_triangles"]) * 1.5
+        share = round(0.1 * m["input_triangles"])
+        assert m["stalled"][-1] or timings["floors"].get(str(m["mesh_index"])) == m["reached"][-1] > share \
+            or m["reached"][-1] > share * 1.5
     body = meshes["Sphere.002"]
     assert body["runs"] >= 2 and body["targets"][-1] < round(0.1 * body["input_triangles"])
     assert within_budget(timings["triangles"][-1], round(0.1 * 12836))
