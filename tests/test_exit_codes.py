@@ -84,10 +84,11 @@ def _raising(exc):
 def test_an_interrupt_a_stop_signal_or_a_bug_is_1_in_one_line(strip, tmp_path, monkeypatch, capsys, cause, words):
     import skinlod.cli.simplify as simplify_command
     monkeypatch.setattr(simplify_command, "simplify_asset", _raising(cause))
+    before = signal.getsignal(signal.SIGTERM)
     assert main(["simplify", str(strip), "-o", str(tmp_path / "o.glb"), "--ratio", "0.5"]) == 1
     assert words in _one_error_line(capsys.readouterr().err)
     assert not (tmp_path / "o.glb").exists()
-    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # the handler does not outlive the command
+    assert signal.getsignal(signal.SIGTERM) == before  # the CLI's handler does not outlive the command
 
 
 # A real bus error: a mapped file truncated under the mapping (what a library rewritten in place does).

@@ -99,3 +99,33 @@ def unit_rows(values: np.ndarray, fallback, tolerance: float = 5e-5) -> tuple[np
     if out.shape[1] > 3:
         out[bad, 3] = np.where(out[bad, 3] < 0, -1.0, 1.0)
     return out, int(bad.sum())
+
+
+def conformed_attribute(name: str, column: np.ndarray, stored_format: tuple[int, bool], quantized: bool, fallback,
+                        repairs: set[str]) -> tuple[np.ndarray, int, bool]:
+    """A copied vertex attribute made valid: (values, componentType, normalized). A format the spec forbids
+    for the attribute becomes float; float NORMAL / TANGENT rows become unit vectors (:func:`unit_rows`,
+    ``fallback()`` the face normals). What was changed is added to ``repairs``
+    (:func:`attribute_repair_lines`)."""
+    component_type, normalized = stored_format
+    if not allowed_format(name, component_type, normalized, quantized):
+        component_type, normalized = FLOAT, False
+        repairs.add(f"format:{name}")
+    if name in ("NORMAL", "TANGENT") and component_type == FLOAT:
+        column, changed = unit_rows(column, fallback)
+        if changed:
+            repairs.add("unit")
+    return column, component_type, normalized
+
+
+def attribute_repair_lines(repairs: set[str]) -> list[str]:
+    """The report lines of :func:`conformed_attribute`'s repairs (the same for every level)."""
+    lines = []
+    if "unit" in repairs:
+        lines.append("repaired copied NORMAL / TANGENT vectors that were not unit length: normalised (zero or "
+                     "invalid ones: their face's normal)")
+    formats = sorted(r.split(":", 1)[1] for r in repairs if r.startswith("format:"))
+    if formats:
+        lines.append(f"repaired vertex attributes {', '.join(formats)} in a format the spec does not allow for them: "
+                     "written as float")
+    return lines

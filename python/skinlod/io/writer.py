@@ -22,7 +22,8 @@ from .accessors import FLOAT, UNSIGNED_INT, UNSIGNED_SHORT
 from .buffers import (ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, BufferBuilder, compact, embed_images, glb_bytes, rebuild_buffer,
                       target_accessors)
 from .conformance import REPAIRED, refusals, repair_bounds, repair_document
-from .encoding import allowed_format, encode_components, encode_skin_sets, quantize_weights, unit_rows  # noqa: F401 (quantize_weights: API)
+from .encoding import (attribute_repair_lines, conformed_attribute, encode_components, encode_skin_sets,
+                       quantize_weights)  # noqa: F401 (quantize_weights: API)
 from .level_skins import reduced_skin
 from .model import Asset, MeshGeometry, SkinnedMesh
 from .lod_scene import bind_rigid_levels, move_lods_to_their_scene
@@ -330,8 +331,8 @@ def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
     report.extend(line for line in lines if line not in report)  # once per mesh, whichever level first
     weight_columns = encode_skin_sets(joints, weights, weights_type, asset.skeletons[mesh.skin_index].bone_count) \
         if mesh.is_skinned else []
-    filled_missing = not_unit = 0
-    other_format: set[str] = set()
+    filled_missing = 0
+    attribute_repairs: set[str] = set()
     quantized = "KHR_mesh_quantization" in (builder.doc.get("extensionsUsed") or [])
     orphans: set[str] = set()
     out: dict[int, dict] = {}
@@ -394,13 +395,9 @@ def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
             if missing.any():  # corner wedges taken from a primitive lacking this attribute
                 filled_missing += int(missing.sum())
                 column = np.where(missing[:, None], 0.0, column)
-            component_type, normalized = mesh.primitive_attribute_formats.get(prim_index, {}).get(name, (FLOAT, False))
-            if not allowed_format(name, component_type, normalized, quantized):
-                component_type, normalized = FLOAT, False  # a format the spec forbids for it: written as float
-                other_format.add(name)
-            if name in ("NORMAL", "TANGENT") and component_type == FLOAT:  # unit vectors (tangents: w = +-1)
-                column, changed = unit_rows(column, lambda: face_corner_normals(vertices, faces)[corners][first_corner])
-                not_unit += changed
+            column, component_type, normalized = conformed_attribute(
+                name, column, mesh.primitive_attribute_formats.get(prim_index, {}).get(name, (FLOAT, False)),
+                quantized, lambda: face_corner_normals(vertices, faces)[corners][first_corner], attribute_repairs)
             attributes[name] = builder.add(encode_components(column, component_type, normalized),
                                            _TYPE_OF_WIDTH[width], component_type, normalized=normalized,
                                            target=ARRAY_BUFFER)
@@ -430,12 +427,7 @@ def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
             primitive["targets"] = targets
         out[prim_index] = primitive
     # ``orphans``: target attributes the primitive lacks, dropped; reported by conformance._morph_targets_without_base
-    for line in ([f"{REPAIRED} copied NORMAL / TANGENT vectors that were not unit length: normalised (zero or "
-                  "invalid ones: their face's normal)"] if not_unit else []) + \
-            ([f"{REPAIRED} vertex attributes {', '.join(sorted(other_format))} in a format the spec does not allow "
-              "for them: written as float"] if other_format else []):
-        if line not in report:
-            report.append(line)
+    report.extend(line for line in attribute_repair_lines(attribute_repairs) if line not in report)
     if filled_missing:
         report.append(f"mesh {mesh.name!r} level {level}: {filled_missing} vertices took attributes from a wedge "
                       "of a primitive without them; filled with zeros")
