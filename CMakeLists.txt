@@ -61,4 +61,31 @@ if(SKINLOD_PYTHON)
   # so a non-default prefix (e.g. /usr/local) also loads without LD_LIBRARY_PATH.
   set_target_properties(_core PROPERTIES INSTALL_RPATH_USE_LINK_PATH ON)
   install(TARGETS _core DESTINATION skinlod)
+
+  # What the commands run besides Python: three.js (view, lod --report) and the Khronos glTF Validator
+  # (--validate), copied from npm's tools/node_modules (or the sdist's copy of those files) into
+  # skinlod/_vendor, so that `pip install skinlod` needs no npm. tools/vendored.txt lists the files.
+  set(SKINLOD_NPM_DIR "${CMAKE_CURRENT_SOURCE_DIR}/tools/node_modules" CACHE PATH
+      "node_modules folder the wheel's three.js and glTF Validator are copied from")
+  option(SKINLOD_REQUIRE_VENDORED "Fail when an npm file the wheel carries is missing (release builds)" OFF)
+  file(STRINGS "${CMAKE_CURRENT_SOURCE_DIR}/tools/vendored.txt" vendored REGEX "^[^#]")
+  set(missing "")
+  foreach(file IN LISTS vendored)
+    if(NOT EXISTS "${SKINLOD_NPM_DIR}/${file}")
+      list(APPEND missing "${file}")
+    endif()
+  endforeach()
+  if(missing)
+    set(why "npm files missing from ${SKINLOD_NPM_DIR} (run 'npm ci' in tools/, as scripts/dev setup does): ${missing}")
+    if(SKINLOD_REQUIRE_VENDORED)
+      message(FATAL_ERROR "${why}")
+    endif()
+    message(WARNING "${why}; this build carries no three.js or glTF Validator: 'skinlod view', 'lod --report' and "
+                    "'--validate' will look for them elsewhere (npm)")
+  else()
+    foreach(file IN LISTS vendored)
+      get_filename_component(folder "${file}" DIRECTORY)
+      install(FILES "${SKINLOD_NPM_DIR}/${file}" DESTINATION "skinlod/_vendor/${folder}")
+    endforeach()
+  endif()
 endif()

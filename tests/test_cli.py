@@ -463,7 +463,8 @@ def test_missing_file_and_no_skin_messages(tmp_path, capsys):
     ["lod", "{src}", "-o", "{out}", "--max-influences", "17"],
     ["lod", "{src}", "-o", "{out}", "--ratios", "0.1,0.5"],  # levels come finest first
     ["lod", "{src}", "-o", "{out}", "--ratios", "0.5,,0.2"],
-    ["lod", "{src}", "-o", "{out}", "--ratio", "0.5"],  # no abbreviation of --ratios
+    ["lod", "{src}", "-o", "{out}", "--rat", "0.5"],  # no abbreviation of --ratios
+    ["simplify", "{src}", "-o", "{out}", "--ratios", "0.5,0.25"],  # simplify writes one level
     ["simplify", "{src}", "-o", "{out}", "--ratio", "0.5", "--poses", "anim:0"],
     ["simplify", "{src}", "-o", "{out}", "--ratio", "0.5", "--poses", "foo:3"],
     ["simplify", "{src}", "-o", "{out}", "--ratio", "0.5", "--poses", "random:4:400"],

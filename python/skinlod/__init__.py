@@ -1,7 +1,14 @@
 """skinlod: levels of detail for skinned characters (Landreneau & Schaefer 2009).
 
     import skinlod
-    lod = skinlod.simplify(vertices, faces, joints, weights, poses, ratio=0.1)
+    chain = skinlod.lod("hero.glb", ratios=[0.5, 0.25, 0.1])   # LOD0 (the input) .. LOD3
+    chain.save("out/hero.glb")                                  # out/hero_LOD0.glb .. _LOD3.glb
+
+    result = skinlod.simplify(vertices, faces, joints, weights, poses, ratio=0.1)   # your own arrays
+
+The options come in four groups, with the command line's names: :class:`Sampling`, :class:`Seams`,
+:class:`Skinning`, :class:`Limits`. Every error skinlod raises on purpose is a :class:`SkinlodError`;
+a wrong argument is an :class:`ArgumentError` naming it.
 
 The compiled core lives in ``skinlod._core``; the pure-Python parts (``skinlod.io``,
 ``skinlod.poses``) import without it, so attributes are resolved on first use.
@@ -9,24 +16,40 @@ The compiled core lives in ``skinlod._core``; the pure-Python parts (``skinlod.i
 from __future__ import annotations
 
 import importlib
+from typing import TYPE_CHECKING, Any
 
 from skinlod._version import __version__
 
+if TYPE_CHECKING:  # what the lazy attributes are, for type checkers and editors
+    from skinlod.api import Level, SimplifyResult
+    from skinlod.arrays import simplify
+    from skinlod.chain import LodChain, lod
+    from skinlod.errors import ArgumentError, InputError, SkinlodError
+    from skinlod.options import Limits, Sampling, Seams, Skinning
+    from skinlod.threads import get_threads, set_threads
+
 _LAZY = {
-    "simplify": "skinlod.api",
+    "lod": "skinlod.chain",
+    "LodChain": "skinlod.chain",
+    "Sampling": "skinlod.options",
+    "Seams": "skinlod.options",
+    "Skinning": "skinlod.options",
+    "Limits": "skinlod.options",
+    "simplify": "skinlod.arrays",
     "SimplifyResult": "skinlod.api",
     "Level": "skinlod.api",
     "SkinlodError": "skinlod.errors",
+    "InputError": "skinlod.errors",
+    "ArgumentError": "skinlod.errors",
     "set_threads": "skinlod.threads",
     "get_threads": "skinlod.threads",
-    "InputError": "skinlod.errors",
 }
 
 
-def __getattr__(name: str):
+def __getattr__(name: str) -> Any:
     if name in _LAZY:
         return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'skinlod' has no attribute {name!r}")
 
 
-__all__ = sorted(_LAZY)
+__all__ = sorted([*_LAZY, "__version__"])

@@ -11,10 +11,11 @@ import numpy as np
 
 from skinlod.error_budget import held_out_errors, simplify_within_error
 from skinlod.errors import InputError
-from skinlod.io import Asset, read_gltf, write_gltf
+from skinlod.io import Asset, read_gltf
 from skinlod.io.conformance import unrepaired_problems
-from skinlod.io.summary import all_triangles
 from skinlod.io.validator import ValidatorUnavailable, validate
+from skinlod.chain import level_list, write_chain
+from skinlod.options import from_settings, pipeline_keywords
 from skinlod.pipeline import LodRun, simplify_asset
 
 
@@ -30,24 +31,8 @@ def output_names(relative: str, settings: dict[str, Any], levels: int) -> list[s
 
 def pipeline_options(settings: dict[str, Any]) -> dict[str, Any]:
     """The keyword arguments of :func:`skinlod.pipeline.simplify_asset` for these settings."""
-    return dict(poses=settings["poses"], method=settings["method"], max_influences=settings["max_influences"],
-                skinned_only=settings["skinned_only"], seams=not settings["ignore_seams"],
-                normal_crease_deg=settings["crease_angle"], importance=settings["importance"],
-                lock_joints=settings["lock_joints"], keep_borders=not settings["free_borders"],
-                relax_seams=not settings["no_relax_seams"], attributes=settings["attributes"],
-                attribute_weights=settings["attribute_weight"], importance_color=settings["importance_color"],
-                hard_seams=settings["hard_seams"], keep_seams=settings["keep_seams"], normals=settings["normals"],
-                error_floor=None if settings["error_floor"] is None else settings["error_floor"] / 100.0)
-
-
-def level_list(asset: Asset, settings: dict[str, Any]) -> list[float | int]:
-    """LOD0 (the input, capped) then the ratios, or the triangle targets of the WHOLE file: a target
-    counts the triangles left as they are (``skinned_only``) too, so they are taken off it."""
-    if settings.get("targets"):
-        simplified = [*asset.meshes, *([] if settings["skinned_only"] else asset.rigid_meshes)]
-        untouched = max(all_triangles(asset.gltf) - sum(len(m.faces) for m in simplified), 0)
-        return [1.0] + [max(1, int(t) - untouched) for t in settings["targets"]]
-    return [1.0] + list(settings["ratios"])
+    return pipeline_keywords(*from_settings(settings), method=settings["method"], skinned_only=settings["skinned_only"],
+                             n_levels=1, first_lod=0)
 
 
 def level_stats(asset: Asset, run: LodRun, settings: dict[str, Any]) -> list[dict[str, Any]]:
@@ -71,17 +56,9 @@ def level_stats(asset: Asset, run: LodRun, settings: dict[str, Any]) -> list[dic
 
 def write_levels(asset: Asset, run: LodRun, paths: list[Path], settings: dict[str, Any]) -> list[str]:
     """The files of the chain: one per level, or one with MSFT_lod (``layout = "single"``)."""
-    options = dict(weights_type=settings["weights_type"], normals=run.writer_normals(), normal_weighting="angle",
-                   naming=settings["naming"])
-    replacements = run.replacements()
-    if settings["layout"] == "single":
-        return write_gltf(asset, paths[0], replacements, layout="lod_siblings",
-                          screen_coverage=settings["screen_coverage"], **options)
-    report = []
-    for i, path in enumerate(paths):
-        report += write_gltf(asset, path, {k: [v[i]] for k, v in replacements.items()}, layout="replace",
-                             level=i, animations=i == 0 or not settings["no_lod_animations"], **options)
-    return report
+    return write_chain(asset, run, paths, settings["layout"], weights_type=settings["weights_type"],
+                       naming=settings["naming"], screen_coverage=settings["screen_coverage"],
+                       no_lod_animations=settings["no_lod_animations"])
 
 
 def make_lods(source: Path, relative: str, staging: Path, settings: dict[str, Any]

@@ -192,7 +192,8 @@ SETTINGS: dict[str, tuple[Callable[[Any], Any], Any]] = {
     "method": (_choice(tuple(METHODS)), "skinlod"),
     "max_influences": (_influences, 4),
     "weights_type": (_choice(("float", "u8", "u16")), "float"),
-    "normals": (_choice(("auto", "smooth", "recompute", "copy")), "auto"),
+    "normals": (lambda v: "smooth" if _choice(("auto", "smooth", "recompute", "copy"))(v) == "recompute" else v,
+                "auto"),  # recompute: the old spelling of smooth
     "ignore_seams": (_flag, False),
     "hard_seams": (_flag, False),
     "keep_seams": (_uv_sets, None),
@@ -252,7 +253,14 @@ def consistent(settings: dict[str, Any]) -> str | None:
     return None
 
 
+# Settings that measure the outputs without changing them: not in the hash, so that adding them to an
+# up-to-date asset measures its files instead of making them again.
+CHECKS = ("evaluate", "validate")
+
+
 def settings_hash(settings: dict[str, Any], version: str) -> str:
-    """A short stable hash of the effective settings and skinlod's version (a new version reruns all)."""
-    text = json.dumps({"skinlod": version, "settings": settings}, sort_keys=True, separators=(",", ":"))
+    """A short stable hash of the settings that make the outputs (all but :data:`CHECKS`) and skinlod's
+    version (a new version reruns all)."""
+    making = {k: v for k, v in settings.items() if k not in CHECKS}
+    text = json.dumps({"skinlod": version, "settings": making}, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]

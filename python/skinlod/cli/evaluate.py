@@ -10,6 +10,7 @@ from skinlod.file_errors import evaluate_files
 from skinlod.files import FileGuard
 from skinlod.plots import chain_rows, plot_evaluation, require_matplotlib
 
+from .fbx import refuse_fbx
 from .inspect import json_default
 from .options import add_allow_path, pose_spec
 from .output import say
@@ -41,6 +42,7 @@ def add_parser(sub) -> None:
 
 
 def run_evaluate(args) -> int:
+    refuse_fbx(args, args.original, *args.simplified)
     for path in (args.original, *args.simplified):
         if not path.exists():
             raise InputError(f"{path}: no such file")

@@ -6,16 +6,21 @@ from pathlib import Path
 
 from skinlod.blender.available import fbx_lods, is_fbx
 from skinlod.errors import InputError
+from skinlod.limits import DEFAULT_MAX_MEMORY
 from skinlod.notes import note_lines
 
 from .output import PROG
 from .paths import check_folder, lod_paths, same_file
 from .progress import ProgressBar
 
-# Options of the glTF path that the FBX path does not take, with their defaults.
+# Options of the glTF path that the FBX path does not take, with their defaults: any of them set on an FBX
+# file is a usage error (exit 2), never silently dropped.
 GLTF_ONLY_OPTIONS = {"weights_type": "float", "attributes": "auto", "attribute_weight": None, "importance_color": None,
                      "lock_joints": None, "skinned_only": False, "free_borders": False, "no_relax_seams": False,
-                     "no_lod_animations": False, "hard_seams": False, "keep_seams": None, "error_floor": 10.0}
+                     "no_lod_animations": False, "hard_seams": False, "keep_seams": None, "error_floor": 10.0,
+                     "report": None, "validate": False, "naming": "plain", "screen_coverage": None, "max_error": None,
+                     "max_joints": None, "remove_joints": None, "keep_joints": None, "joint_removal": "solve",
+                     "strict": False, "allow_path": [], "max_memory": DEFAULT_MAX_MEMORY}
 
 
 def wants_fbx(args) -> bool:
@@ -26,6 +31,15 @@ def unsupported_options(args) -> list[str]:
     """The glTF-only options ``args`` set (``--weights-type``...), for a usage error."""
     return ["--" + name.replace("_", "-") for name, default in GLTF_ONLY_OPTIONS.items()
             if getattr(args, name, default) != default]
+
+
+def refuse_fbx(args, *paths: Path) -> None:
+    """inspect / evaluate / view read glTF only: an FBX file is a usage error in one line (exit 2)."""
+    for path in paths:
+        if is_fbx(path):
+            args.parser.exit(2, f"{PROG} {args.command}: error: {path}: {args.command} reads glTF files (.glb, .gltf), "
+                                f"not FBX; 'skinlod lod {path.name} -o out/{path.name}' makes LODs of an FBX file "
+                                f"(through Blender)\n")
 
 
 def _check_paths(input_path: Path, outputs: list[Path]) -> None:

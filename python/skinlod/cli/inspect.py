@@ -11,6 +11,7 @@ from skinlod.errors import InputError
 from skinlod.io import inspect, read_gltf
 from skinlod.io.summary import format_inspect
 
+from .fbx import refuse_fbx
 from .options import add_allow_path
 from .output import say
 
@@ -27,6 +28,7 @@ def add_parser(sub) -> None:
 
 
 def run_inspect(args) -> int:
+    refuse_fbx(args, args.input)
     if not args.input.exists():
         raise InputError(f"{args.input}: no such file")
     info = inspect(read_gltf(args.input, allowed_roots=args.allow_path))

@@ -52,6 +52,27 @@ def checked_by(check: Callable[[str], object], text: str) -> str:
     return text
 
 
+def normals_mode(text: str) -> str:
+    """--normals: 'recompute' is the old spelling of 'smooth' (the same normals)."""
+    return "smooth" if text == "recompute" else text
+
+
+def one_ratio(text: str) -> float:
+    """simplify's --ratio / --ratios: one level, so one ratio."""
+    if "," in text:
+        raise argparse.ArgumentTypeError(f"simplify writes one level, so one ratio, got {text!r} "
+                                         "('skinlod lod' writes a chain)")
+    return ratio_value(text)
+
+
+def one_target(text: str) -> int:
+    """simplify's --target / --targets / --target-faces: one level, so one triangle count."""
+    if "," in text:
+        raise argparse.ArgumentTypeError(f"simplify writes one level, so one triangle count, got {text!r} "
+                                         "('skinlod lod' writes a chain)")
+    return positive_int(text)
+
+
 def pose_spec(text: str) -> str:
     """The syntax of a pose spec ('auto' or terms); what depends on the file is checked on reading it."""
 
@@ -201,10 +222,11 @@ def add_simplify_options(p: argparse.ArgumentParser) -> None:
                    help="skinlod (default: Landreneau & Schaefer), or a baseline for comparison")
     p.add_argument("--weights-type", choices=["float", "u8", "u16"], default="float",
                    help="storage of WEIGHTS_n: float, or normalized u8/u16 summing exactly to 1")
-    p.add_argument("--normals", choices=["auto", "smooth", "recompute", "copy"], default="auto",
+    p.add_argument("--normals", type=normals_mode, choices=["auto", "smooth", "copy"], default="auto",
                    help="auto (default): flat-shaded meshes stay faceted, the input's hard edges are kept, "
-                        "other normals recomputed smooth; smooth (or recompute): smooth normals recomputed "
-                        "everywhere, hard edges only where --crease-angle says; copy: each corner's source normal")
+                        "other normals recomputed smooth; smooth: smooth normals recomputed everywhere, hard edges "
+                        "only where --crease-angle says ('recompute' is its old spelling); copy: each corner's "
+                        "source normal")
     p.add_argument("--ignore-seams", action="store_true",
                    help="let UV, colour, morph and material seams move (lower geometric error, textures may swim)")
     p.add_argument("--hard-seams", action="store_true",
@@ -280,9 +302,9 @@ def _typed(check: Callable[[Any], Any]) -> Callable[[str], Any]:
 def add_level_options(p: argparse.ArgumentParser) -> None:
     """--ratios | --targets, --max-error, --layout, --naming, --screen-coverage (lod and batch)."""
     budget = p.add_mutually_exclusive_group()
-    budget.add_argument("--ratios", type=_typed(known.check_ratios), default=known.DEFAULT_RATIOS,
+    budget.add_argument("--ratios", "--ratio", type=_typed(known.check_ratios), default=known.DEFAULT_RATIOS,
                         metavar="R1,R2,...", help="triangle ratios of LOD1, LOD2, ... (default 0.5,0.25,0.1,0.05)")
-    budget.add_argument("--targets", type=_typed(known.check_targets), metavar="N1,N2,...",
+    budget.add_argument("--targets", "--target", type=_typed(known.check_targets), metavar="N1,N2,...",
                         help="triangles of the whole file at LOD1, LOD2, ..., e.g. 20000,5000,1500 (each level "
                              "lands within 2 %%; a target above the input keeps the input)")
     p.add_argument("--max-error", type=_typed(lambda t: known.check("max_error", t)), metavar="E",

@@ -6,6 +6,7 @@ import os
 from pathlib import Path
 from typing import Sequence
 
+from skinlod.chain import level_paths
 from skinlod.errors import InputError
 from skinlod.files import FileGuard
 from skinlod.io.buffers import written_files
@@ -41,7 +42,7 @@ def check_folder(path: Path) -> None:
 
 
 def lod_paths(output: Path, count: int) -> list[Path]:
-    return [output.with_name(f"{output.stem}_LOD{i}{output.suffix}") for i in range(count)]
+    return level_paths(output, count)
 
 
 def guard_for(reads: Sequence[Path], outputs: Sequence[Path]) -> FileGuard:

@@ -8,16 +8,18 @@ import time
 from pathlib import Path
 from typing import Sequence
 
-from skinlod.batch.levels import level_list
+from skinlod.chain import chain_levels, level_list, write_chain
 from skinlod.error_budget import simplify_within_error
-from skinlod.errors import InputError
-from skinlod.io import read_gltf, write_gltf
+from skinlod.errors import ArgumentError, InputError
+from skinlod.io import read_gltf
 from skinlod.io.conformance import REPAIRED, unrepaired_problems
+from skinlod.io.validator import check_available, validate
 from skinlod.notes import note_lines
+from skinlod.options import from_settings, joint_keywords, pipeline_keywords
 from skinlod.pipeline import simplify_asset
 
 from . import fbx
-from .options import add_level_options, add_simplify_options, positive_int, ratio_value
+from .options import add_level_options, add_simplify_options, one_ratio, one_target
 from .output import PROG, say, warning
 from .paths import check_io_paths, guard_for, lod_paths
 from .progress import ProgressBar
@@ -99,10 +101,12 @@ def add_parsers(sub) -> None:
     p.add_argument("-o", "--output", type=Path, required=True,
                    help="output .glb or .gltf (.fbx for an FBX input; never the input)")
     target = p.add_mutually_exclusive_group(required=True)
-    target.add_argument("--ratio", type=ratio_value, help="keep this fraction of the triangles, in (0, 1]")
-    target.add_argument("--target-faces", type=positive_int,
+    target.add_argument("--ratio", "--ratios", dest="ratio", type=one_ratio, metavar="R",
+                        help="keep this fraction of the triangles, in (0, 1]")
+    target.add_argument("--target", "--targets", "--target-faces", dest="target_faces", type=one_target, metavar="N",
                         help="keep about this many triangles over the meshes simplified (the whole file, or its "
                              "skinned meshes with --skinned-only)")
+    add_validate_option(p)
     add_simplify_options(p)
     p.set_defaults(run=run_simplify)
 
@@ -117,8 +121,28 @@ def add_parsers(sub) -> None:
                    help="with --layout files: leave the animations out of LOD1..n (LOD0 keeps them), for engines "
                         "that drive every level with one skeleton's clips")
     add_report_option(p)
+    add_validate_option(p)
     add_simplify_options(p)
     p.set_defaults(run=run_lod)
+
+
+def add_validate_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--validate", action="store_true",
+                   help="run the Khronos glTF Validator on every file written (skinlod carries it; it needs Node.js); "
+                        "exit 1 when it reports an error")
+
+
+def validate_outputs(paths: Sequence[Path], quiet: bool) -> int:
+    """--validate: the validator's counts per file (its errors listed); 1 when any file has an error."""
+    errors = 0
+    for path in paths:
+        result = validate(path)
+        errors += result["errors"]
+        if not quiet or result["errors"]:
+            say(f"{path}: validator: {result['errors']} errors, {result['warnings']} warnings")
+        for message in [m for m in result["messages"] if m.startswith("error ")][:10]:
+            say(f"  {message}")
+    return 1 if errors else 0
 
 
 def _check_attribute_options(args) -> None:
@@ -132,25 +156,10 @@ def _check_attribute_options(args) -> None:
 
 def _joint_arguments(args, levels: list, first_lod: int) -> dict:
     """simplify_asset's joint options; ``first_lod``: the LOD number of ``levels[0]``."""
-    simplified = [i for i in range(len(levels)) if not (i == 0 and first_lod == 0)]
-    budgets = None
-    if args.max_joints is not None:
-        if len(args.max_joints) not in (1, len(simplified)):
-            args.parser.error(f"--max-joints needs one value or one per level ({len(simplified)}), "
-                              f"got {len(args.max_joints)}")
-        values = args.max_joints * len(simplified) if len(args.max_joints) == 1 else args.max_joints
-        budgets = [None] * len(levels)
-        for i, value in zip(simplified, values):
-            budgets[i] = value
-    removals = []
-    for lod, pattern in args.remove_joints or []:
-        if lod - first_lod >= len(levels):
-            args.parser.error(f"--remove-joints {lod}:{pattern}: there is no LOD{lod}")
-        removals.append((lod - first_lod, pattern))
-    if args.keep_joints and budgets is None and not removals:
-        args.parser.error("--keep-joints protects joints from --max-joints / --remove-joints; give one of those")
-    return {"joint_budgets": budgets, "remove_joints": removals or None, "keep_joints": args.keep_joints,
-            "joint_removal": args.joint_removal}
+    try:
+        return joint_keywords(from_settings(vars(args))[2], len(levels), first_lod)
+    except ArgumentError as exc:
+        args.parser.error(f"--{str(exc).replace('_', '-', 1)}")
 
 
 def run_simplify(args) -> int:
@@ -158,21 +167,21 @@ def run_simplify(args) -> int:
     level = args.ratio if args.ratio is not None else args.target_faces
     if fbx.wants_fbx(args):
         return fbx.run_command(args, [level])
-    return write_levels(args, [level], [args.output], "files", _joint_arguments(args, [level], 1))
+    _joint_arguments(args, [level], 1)  # a usage error (exit 2) before any work
+    return write_levels(args, [level], [args.output], "files", first_lod=1)
 
 
 def run_lod(args) -> int:
     _check_attribute_options(args)
     if args.screen_coverage is not None and args.layout != "single":
         args.parser.error("--screen-coverage is for --layout single (MSFT_screencoverage)")
-    levels = list(args.targets or args.ratios)  # targets: counted against the whole file on reading it
-    if args.targets or levels[0] != 1.0:
-        levels = [1.0] + levels
+    levels = chain_levels(args.ratios, args.targets)  # targets: counted against the whole file on reading it
     if fbx.wants_fbx(args):
         return fbx.run_command(args, levels)
     paths = [args.output] if args.layout == "single" else lod_paths(args.output, len(levels))
-    check_report_path(args.report)
-    return write_levels(args, levels, paths, args.layout, _joint_arguments(args, levels, 0))
+    check_report_path(args.report, args.input)  # and three.js found: before the work
+    _joint_arguments(args, levels, 0)
+    return write_levels(args, levels, paths, args.layout, first_lod=0)
 
 
 def _levels_text(values: Sequence[int]) -> str:
@@ -229,8 +238,10 @@ def _timings(args, run, paths: Sequence[Path], layout: str) -> dict:
     }
 
 
-def write_levels(args, ratios: list[float | int], paths: list[Path], layout: str, joints: dict | None = None) -> int:
+def write_levels(args, ratios: list[float | int], paths: list[Path], layout: str, first_lod: int = 0) -> int:
     check_io_paths(args.input, paths)
+    if getattr(args, "validate", False):
+        check_available()  # Node.js and the validator: before the work, not after it
     t0 = time.perf_counter()
     asset = read_gltf(args.input, rigid=not args.skinned_only, allowed_roots=args.allow_path)
     t_read = time.perf_counter() - t0
@@ -247,35 +258,18 @@ def write_levels(args, ratios: list[float | int], paths: list[Path], layout: str
     simplify = simplify_asset
     if getattr(args, "max_error", None) is not None:
         simplify = functools.partial(simplify_within_error, max_error=args.max_error)
+    sampling, seams, skinning, limits = from_settings(vars(args))
+    keywords = pipeline_keywords(sampling, seams, skinning, limits, method=args.method,
+                                 skinned_only=args.skinned_only, n_levels=len(ratios), first_lod=first_lod)
     try:
-        run = simplify(asset, ratios, poses=args.poses, method=args.method,
-                             max_influences=args.max_influences, skinned_only=args.skinned_only, progress=bar,
-                             seams=not args.ignore_seams, normal_crease_deg=args.crease_angle,
-                             importance=args.importance, lock_joints=args.lock_joints,
-                             keep_borders=not args.free_borders, relax_seams=not args.no_relax_seams,
-                             attributes=args.attributes, attribute_weights=args.attribute_weight,
-                             importance_color=args.importance_color, hard_seams=args.hard_seams,
-                             keep_seams=args.keep_seams, normals=args.normals,
-                             error_floor=None if args.error_floor is None else args.error_floor / 100.0,
-                             max_memory=args.max_memory, **(joints or {}))
+        run = simplify(asset, ratios, progress=bar, **keywords)
     finally:
         bar.done()
     run.seconds = {"read": t_read, **run.seconds}
     t0 = time.perf_counter()
-    replacements, skins = run.replacements(), run.level_joints()
-    written: list[str] = []
-    naming = getattr(args, "naming", "plain")
-    if layout == "single":
-        written += write_gltf(asset, paths[0], replacements, layout="lod_siblings", weights_type=args.weights_type,
-                              normals=run.writer_normals(), normal_weighting="angle", guard=guard, naming=naming,
-                              screen_coverage=args.screen_coverage, level_joints=skins)
-    else:
-        for i, path in enumerate(paths):
-            written += write_gltf(asset, path, {k: [v[i]] for k, v in replacements.items()}, layout="replace",
-                                  weights_type=args.weights_type, normals=run.writer_normals(),
-                                  normal_weighting="angle", guard=guard,
-                                  animations=i == 0 or not getattr(args, "no_lod_animations", False),
-                                  naming=naming, level=i, level_joints={k: [v[i]] for k, v in skins.items()})
+    written = write_chain(asset, run, paths, layout, weights_type=args.weights_type,
+                          naming=getattr(args, "naming", "plain"), screen_coverage=getattr(args, "screen_coverage", None),
+                          no_lod_animations=getattr(args, "no_lod_animations", False), guard=guard)
     run.seconds["write"] = time.perf_counter() - t0
     # Repairs of the input are the same in every file written: reported once each.
     run.report += list(dict.fromkeys(line for line in written if line.startswith(REPAIRED)))
@@ -287,4 +281,4 @@ def write_levels(args, ratios: list[float | int], paths: list[Path], layout: str
         lod_report(args, asset, run, paths, layout)
     if args.timings_json is not None:
         guard.write_text(args.timings_json, json.dumps(_timings(args, run, paths, layout), indent=2) + "\n")
-    return 0
+    return validate_outputs(paths, args.quiet) if getattr(args, "validate", False) else 0

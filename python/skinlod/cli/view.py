@@ -7,8 +7,10 @@ from pathlib import Path
 
 from skinlod.errors import InputError
 from skinlod.io import read_gltf, write_gltf
-from skinlod.report import write_report
+from skinlod.report import find_three, write_report
 
+from .fbx import refuse_fbx
+from .paths import check_folder, same_file
 from .progress import ProgressBar
 
 EPILOG_VIEW = """\
@@ -25,9 +27,9 @@ the bounding-box diagonal), and shows the levels' table (held-out RMS and max as
 (click a level's worst frame to go there). An original over 100,000 triangles is drawn decimated, and
 the page says so; only the levels named are embedded.
 
-three.js is not part of skinlod; it is looked up in $SKINLOD_THREE (three's npm package folder), a
-skinlod checkout's tools/node_modules/three, node_modules/three above the working folder, then the
-global npm folder ('npm install -g three').
+skinlod carries three.js (npm's three, MIT; its licence is beside it in the installed package).
+$SKINLOD_THREE (or $SKINLOD_TOOLS) may name another copy: three's package folder, a node_modules
+folder holding it, or the folder above that node_modules.
 """
 
 
@@ -46,9 +48,17 @@ def add_report_option(p: argparse.ArgumentParser) -> None:
                    help="also write a self-contained HTML page of the levels animating (see 'skinlod view --help')")
 
 
-def check_report_path(path: Path | None) -> None:
-    if path is not None and path.suffix.lower() not in (".html", ".htm"):
+def check_report_path(path: Path | None, *inputs: Path) -> None:
+    """What writing the page needs, before any work: an .html path whose folder can be made, that is
+    none of the inputs, and three.js (the copy skinlod carries, or the one a variable names)."""
+    if path is None:
+        return
+    if path.suffix.lower() not in (".html", ".htm"):
         raise InputError(f"{path}: the report must end in .html")
+    if any(same_file(path, source) for source in inputs):
+        raise InputError(f"{path}: refusing to overwrite an input file")
+    check_folder(path)
+    find_three()
 
 
 def report(original: Path, levels: list[Path], out: Path, quiet: bool, **options) -> None:
@@ -79,6 +89,8 @@ def lod_report(args, asset, run, paths: list[Path], layout: str) -> None:
 
 
 def run_view(args) -> int:
+    refuse_fbx(args, args.original, *args.levels)
+    check_report_path(args.output, args.original, *args.levels)
     for path in args.levels:  # the page embeds one file per level: an MSFT_lod file would pass as one level
         if path.is_file() and "MSFT_lod" in (read_gltf(path, rigid=False, require_skin=False).gltf.get("extensionsUsed") or []):
             raise InputError(f"{path}: holds an MSFT_lod chain (lod --layout single); view takes one file per level: "

@@ -1,72 +1,56 @@
 """The Khronos glTF Validator (npm ``gltf-validator``), run by Node.js through the bundled ``validate.mjs``.
 
-The validator is optional: skinlod's results and exit codes never depend on it. It is looked for in
-``$SKINLOD_TOOLS/node_modules`` (a folder such as the checkout's ``tools/``), in the ``tools/`` of a
-checkout this package runs from, on ``$NODE_PATH`` and in npm's global folder
-(``npm install -g gltf-validator``). When it is absent, :class:`ValidatorUnavailable` says in one line
-how to get it.
+The wheel carries the validator (``skinlod/_vendor/gltf-validator``, Apache-2.0, its licence beside
+it); ``$SKINLOD_VALIDATOR`` or ``$SKINLOD_TOOLS`` may name another copy (see :mod:`skinlod.npm` for
+the forms they take and the other places looked at). Node.js must be on PATH to run it. When either
+is missing, :class:`ValidatorUnavailable` says in one line how to get it.
 """
 from __future__ import annotations
 
-import functools
 import json
-import os
 import shutil
 import subprocess
 from pathlib import Path
 
 from skinlod.errors import InputError, SkinlodError
+from skinlod.npm import PackageUnavailable, find_package
 
 SEVERITIES = {0: "error", 1: "warning", 2: "info", 3: "hint"}
 PACKAGE = "gltf-validator"
 RUNNER = Path(__file__).with_name("validate.mjs")
-HOW_TO_GET = f"install Node.js and run `npm install -g {PACKAGE}` (or set SKINLOD_TOOLS to a folder whose node_modules has it)"
+VARIABLE = "SKINLOD_VALIDATOR"
+HOW_TO_GET = (f"install Node.js (apt-get install nodejs) and `npm install -g {PACKAGE}`, or set {VARIABLE} to "
+              "its npm package folder")
 
 
-class ValidatorUnavailable(SkinlodError):
+class ValidatorUnavailable(PackageUnavailable):
     """Node.js or the ``gltf-validator`` npm package cannot be found; the message says how to get them."""
 
 
 def _node() -> str:
     node = shutil.which("node")
     if node is None:
-        raise ValidatorUnavailable(f"glTF validator unavailable: node is not on PATH; {HOW_TO_GET}")
+        raise ValidatorUnavailable("glTF validator unavailable: Node.js (node) is not on PATH; install it "
+                                   "(apt-get install nodejs), skinlod carries the validator itself")
     return node
 
 
-@functools.lru_cache(maxsize=None)
-def _npm_global_root() -> Path | None:
-    """npm's global ``node_modules`` (asked once per process; None without npm)."""
-    npm = shutil.which("npm")
-    if npm is None:
-        return None
-    try:
-        done = subprocess.run([npm, "root", "-g"], capture_output=True, text=True, timeout=30, check=False)
-    except (OSError, subprocess.TimeoutExpired):
-        return None
-    return Path(done.stdout.strip()) if done.returncode == 0 and done.stdout.strip() else None
-
-
-def _module_folders() -> list[Path]:
-    """``node_modules`` folders to look in, first match wins."""
-    folders = []
-    if os.environ.get("SKINLOD_TOOLS"):
-        folders.append(Path(os.environ["SKINLOD_TOOLS"]) / "node_modules")
-    # A checkout (editable install, or PYTHONPATH=python): <repo>/tools/node_modules from `npm ci`.
-    folders += [parent / "tools" / "node_modules" for parent in Path(__file__).resolve().parents]
-    folders += [Path(p) for p in os.environ.get("NODE_PATH", "").split(os.pathsep) if p]
-    return folders
+def _is_validator(folder: Path) -> bool:
+    return (folder / "package.json").is_file() and (folder / "index.js").is_file()
 
 
 def find_validator() -> Path:
-    """Folder of the installed ``gltf-validator`` npm package, or :class:`ValidatorUnavailable`."""
-    for folder in _module_folders():
-        if (folder / PACKAGE / "package.json").is_file():
-            return folder / PACKAGE
-    global_root = _npm_global_root()
-    if global_root is not None and (global_root / PACKAGE / "package.json").is_file():
-        return global_root / PACKAGE
-    raise ValidatorUnavailable(f"glTF validator not installed: {HOW_TO_GET}")
+    """Folder of the ``gltf-validator`` npm package (the bundled copy, or see :mod:`skinlod.npm`), or
+    :class:`ValidatorUnavailable`."""
+    return find_package(PACKAGE, _is_validator, VARIABLE, f"glTF validator not installed: {HOW_TO_GET}",
+                        error=ValidatorUnavailable)
+
+
+def check_available() -> None:
+    """Raises :class:`ValidatorUnavailable` unless Node.js and the validator are both there: what a
+    command with ``--validate`` checks before any work."""
+    _node()
+    find_validator()
 
 
 def validate(path: str | Path, max_issues: int = 1000, timeout: float = 120.0) -> dict:

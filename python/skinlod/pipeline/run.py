@@ -8,6 +8,7 @@ their error in every pose.
 """
 from __future__ import annotations
 
+import inspect
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
@@ -21,6 +22,7 @@ from skinlod.io.summary import all_triangles
 from skinlod.normals import CREASE_DEG, normal_style
 from skinlod.poses import parse_pose_spec
 
+from .arguments import check_run_arguments
 from .attribute_cost import (ATTRIBUTE_MODES, DEFAULT_COST_BY_MODE, any_weight, attribute_cost_inputs,
                              unused_weight_notes)
 from .budget import MAX_PASSES, initial_targets, level_budgets, rebalance
@@ -228,6 +230,7 @@ def simplify_asset(
     or "reduced". Each mesh's levels then list their joints
     (``MeshLods.kept_joints``; :meth:`LodRun.level_joints` for the writer).
     """
+    check_run_arguments(asset, ratios, options, OWN_KEYWORDS)
     importance = checked_importance(importance)
     lock_joints = checked_joint_names(lock_joints, "lock_joints")
     if attributes == "auto":
@@ -303,6 +306,10 @@ def simplify_asset(
     run.report = notes + run.report
     run.seconds = {"poses": pose_seconds, "decimate": time.perf_counter() - t0}
     return run
+
+
+OWN_KEYWORDS = [name for name in inspect.signature(simplify_asset).parameters if name not in ("asset", "ratios",
+                                                                                            "options")]
 
 
 class _RigidFailure(Exception):
