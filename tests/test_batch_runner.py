@@ -73,7 +73,7 @@ def test_second_run_skips_everything_and_a_change_reruns_only_its_asset(lib, ref
     capsys.readouterr()
     assert main(["batch", str(root), "-o", str(out), *RATIOS]) == 1
     captured = capsys.readouterr()
-    assert "0 processed, 7 skipped, 2 failed" in captured.out
+    assert "7 assets: 0 processed, 5 skipped (up to date), 2 failed (2 unchanged since the last run)" in captured.out
     assert "broken/truncated.glb" in captured.out  # the summary still lists the failures
     # Same bytes as the reference run: outputs are deterministic.
     assert _outputs(out) == _outputs(reference)
@@ -82,7 +82,7 @@ def test_second_run_skips_everything_and_a_change_reruns_only_its_asset(lib, ref
     config.write_text('[defaults]\nratios = [0.5, 0.2]\n\n[[assets]]\nmatch = "c.glb"\nratios = [0.4]\n')
     assert main(["batch", str(root), "-o", str(out), "--config", str(config)]) == 1
     captured = capsys.readouterr()
-    assert "1 processed, 6 skipped" in captured.out
+    assert "7 assets: 1 processed, 4 skipped (up to date), 2 failed" in captured.out
     record = {r["asset"]: r for r in json.loads((out / "manifest.json").read_text())["assets"]}["chars/c.glb"]
     assert record["settings"]["ratios"] == [0.4] and len(record["levels"]) == 2
     # The level the new settings no longer make is gone (an engine's import folder would pick it up).

@@ -16,7 +16,7 @@ import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Never
 
 from skinlod.api import METHODS
 from skinlod.batch import settings as known
@@ -29,7 +29,7 @@ from skinlod.io.conformance import unrepaired_problems
 from skinlod.io.summary import all_triangles
 from skinlod.pipeline import LodRun, simplify_asset
 
-from .options import Limits, Sampling, Seams, Skinning, option_group, pipeline_keywords
+from .options import Limits, Sampling, Seams, Skinning, option_group, pipeline_keywords, unknown_keyword
 
 __all__ = ["lod", "LodChain", "write_chain", "level_paths", "chain_levels", "level_list", "LAYOUTS", "NAMINGS", "WEIGHTS_TYPES"]
 
@@ -39,6 +39,8 @@ WEIGHTS_TYPES = ("float", "u8", "u16")
 OUTPUT_SUFFIXES = (".glb", ".gltf")
 
 Progress = Callable[[str, int, int], None]
+LOD_KEYWORDS = ("ratios", "targets", "method", "skinned_only", "sampling", "seams", "skinning", "limits", "progress")
+SAVE_KEYWORDS = ("layout", "naming", "weights_type", "screen_coverage", "no_lod_animations")
 
 
 def level_paths(output: str | os.PathLike[str], count: int) -> list[Path]:
@@ -144,7 +146,7 @@ class LodChain:
 
     def save(self, path: str | os.PathLike[str], *, layout: str = "files", naming: str = "plain",
              weights_type: str = "float", screen_coverage: Sequence[float] | None = None,
-             no_lod_animations: bool = False) -> list[Path]:
+             no_lod_animations: bool = False, **unknown: Never) -> list[Path]:
         """Write the chain as ``skinlod lod -o PATH`` does; returns the files written.
 
         layout : ``"files"`` (default): one complete file per level, ``<stem>_LOD<i><suffix>`` beside
@@ -155,6 +157,8 @@ class LodChain:
         screen_coverage : ``layout="single"`` only: the ``MSFT_screencoverage`` values, finest first.
         no_lod_animations : ``layout="files"``: leave the clips out of LOD1..n.
         """
+        for name in unknown:
+            raise unknown_keyword("LodChain.save()", name, SAVE_KEYWORDS)
         output = _path("path", path)
         layout = _choice("layout", layout, LAYOUTS)
         naming = _choice("naming", naming, NAMINGS)
@@ -181,7 +185,7 @@ def lod(source: str | os.PathLike[str], ratios: Sequence[float] | None = None, *
         targets: Sequence[int] | None = None, method: str = "skinlod", skinned_only: bool = False,
         sampling: Sampling | Mapping[str, Any] | None = None, seams: Seams | Mapping[str, Any] | None = None,
         skinning: Skinning | Mapping[str, Any] | None = None, limits: Limits | Mapping[str, Any] | None = None,
-        progress: Progress | None = None) -> LodChain:
+        progress: Progress | None = None, **unknown: Never) -> LodChain:
     """Make the LOD chain of a ``.glb`` / ``.gltf`` file, as ``skinlod lod`` does.
 
     source : the file (never modified).
@@ -197,6 +201,8 @@ def lod(source: str | os.PathLike[str], ratios: Sequence[float] | None = None, *
     Returns a :class:`LodChain` (LOD0 first); ``chain.save(path)`` writes it. Wrong arguments raise
     :class:`skinlod.ArgumentError`, a bad file :class:`skinlod.InputError`, both naming what is wrong.
     """
+    for name in unknown:
+        raise unknown_keyword("skinlod.lod()", name, LOD_KEYWORDS)
     path = _path("source", source)
     if ratios is not None and targets is not None:
         raise ArgumentError("give ratios or targets, not both")

@@ -14,21 +14,53 @@ field and what it takes. :func:`pipeline_keywords` maps the groups onto the keyw
 from __future__ import annotations
 
 import difflib
+import functools
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from os import PathLike
-from typing import Any, TypeVar
+from typing import Any, TypeVar, dataclass_transform
 
 from skinlod.batch import settings as known
 from skinlod.errors import ArgumentError, InputError
 from skinlod.limits import DEFAULT_MAX_MEMORY, parse_size
 
 __all__ = ["Sampling", "Seams", "Skinning", "Limits", "option_group", "pipeline_keywords", "joint_keywords",
-           "from_settings", "unknown_keyword", "NORMALS"]
+           "from_settings", "unknown_keyword", "option_class", "NORMALS"]
 
 NORMALS = ("auto", "smooth", "copy")  # "recompute" is accepted as the old spelling of "smooth"
 JOINT_REMOVALS = ("solve", "reparent")
+
+
+Cls = TypeVar("Cls")
+
+
+def unknown_keyword(where: str, name: str, known_names: Sequence[str]) -> ArgumentError:
+    """The error for a keyword ``where`` does not take, with the nearest known name."""
+    close = difflib.get_close_matches(name, list(known_names), n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    return ArgumentError(f"{where} got an unknown keyword {name!r}{hint}; it takes: {', '.join(known_names)}")
+
+
+@dataclass_transform(field_specifiers=(field,))
+def option_class(cls: type[Cls]) -> type[Cls]:
+    """A frozen dataclass whose constructor names an unknown keyword with an :class:`ArgumentError`
+    (and the nearest field), instead of Python's TypeError."""
+    made = dataclass(frozen=True)(cls)
+    names = [f.name for f in fields(made)]
+    init: Callable[..., None] = made.__init__  # type: ignore[misc]
+
+    @functools.wraps(init)
+    def checked_init(self: Any, *args: Any, **kwargs: Any) -> None:
+        for key in kwargs:
+            if key not in names:
+                raise unknown_keyword(f"skinlod.{made.__name__}()", key, names)
+        if len(args) > len(names):
+            raise ArgumentError(f"skinlod.{made.__name__}() takes at most {len(names)} values, got {len(args)}")
+        init(self, *args, **kwargs)
+
+    made.__init__ = checked_init  # type: ignore[misc]
+    return made
 
 
 def _known(group: str, name: str, value: Any) -> Any:
@@ -61,7 +93,7 @@ def _table(group: str, name: str, value: Any) -> dict[str, float] | None:
     return checked
 
 
-@dataclass(frozen=True)
+@option_class
 class Sampling:
     """Pose sampling: the example poses whose deformed surfaces the collapse cost sums over.
 
@@ -76,7 +108,7 @@ class Sampling:
         _known("Sampling", "poses", self.poses)
 
 
-@dataclass(frozen=True)
+@option_class
 class Seams:
     """Seams, attributes and normals: what the levels keep of the surface's texture and shading.
 
@@ -104,8 +136,9 @@ class Seams:
 
     def __post_init__(self) -> None:
         group = "Seams"
-        normals = _known(group, "normals", self.normals)
-        object.__setattr__(self, "normals", "smooth" if normals == "recompute" else normals)
+        if self.normals not in (*NORMALS, "recompute"):
+            raise ArgumentError(f"Seams.normals must be one of {', '.join(map(repr, NORMALS))}, got {self.normals!r}")
+        object.__setattr__(self, "normals", "smooth" if self.normals == "recompute" else self.normals)
         _known(group, "attributes", self.attributes)
         object.__setattr__(self, "attribute_weight", _table(group, "attribute_weight", self.attribute_weight))
         for name in ("ignore_seams", "hard_seams", "free_borders", "no_relax_seams"):
@@ -162,7 +195,7 @@ def _removals(value: Any) -> tuple[tuple[int, str], ...] | None:
     return tuple(out)
 
 
-@dataclass(frozen=True)
+@option_class
 class Skinning:
     """Influences and joints: the skin of every level, and where it spends its triangles.
 
@@ -184,11 +217,10 @@ class Skinning:
 
     def __post_init__(self) -> None:
         group = "Skinning"
-        if self.max_influences is not None and (isinstance(self.max_influences, bool)
-                                                or not isinstance(self.max_influences, int)):
-            raise ArgumentError(f"Skinning.max_influences must be an integer from 1 to 16 or None, "
-                                f"got {self.max_influences!r}")
-        _known(group, "max_influences", self.max_influences)
+        cap = self.max_influences
+        if cap is not None and (isinstance(cap, bool) or not isinstance(cap, int) or not 1 <= cap <= 16):
+            raise ArgumentError(f"Skinning.max_influences must be an integer from 1 to 16 or None (no cap), "
+                                f"got {cap!r}")
         object.__setattr__(self, "importance", _table(group, "importance", self.importance))
         object.__setattr__(self, "lock_joints", _names(group, "lock_joints", self.lock_joints, "joint names"))
         object.__setattr__(self, "max_joints", _joint_budgets(self.max_joints))
@@ -202,7 +234,7 @@ class Skinning:
                                 "of those")
 
 
-@dataclass(frozen=True)
+@option_class
 class Limits:
     """Bounds of the run.
 
@@ -248,13 +280,6 @@ class Limits:
 
 
 Group = TypeVar("Group", Sampling, Seams, Skinning, Limits)
-
-
-def unknown_keyword(where: str, name: str, known_names: Sequence[str]) -> ArgumentError:
-    """The error for a keyword ``where`` does not take, with the nearest known name."""
-    close = difflib.get_close_matches(name, list(known_names), n=1)
-    hint = f" (did you mean {close[0]!r}?)" if close else ""
-    return ArgumentError(f"{where} got an unknown keyword {name!r}{hint}; it takes: {', '.join(known_names)}")
 
 
 def option_group(argument: str, value: Group | Mapping[str, Any] | None, kind: type[Group]) -> Group:

@@ -5,6 +5,7 @@ Used by every batch worker; the settings are those of :mod:`skinlod.batch.settin
 from __future__ import annotations
 
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -84,15 +85,56 @@ def make_lods(source: Path, relative: str, staging: Path, settings: dict[str, An
     if settings["evaluate"]:
         for row, error in zip(rows, held_out_errors(asset, run)):
             row["held_out_rms_percent"] = error
-    validator = None
-    if settings["validate"]:
-        counts = {"errors": 0, "warnings": 0}
-        try:
-            for path in paths:
-                result = validate(path)
-                counts["errors"] += result["errors"]
-                counts["warnings"] += result["warnings"]
-        except ValidatorUnavailable as exc:
-            counts = {"unavailable": str(exc)}
-        validator = counts
+    validator = validator_counts(paths) if settings["validate"] else None
     return names, rows, list(run.report), validator
+
+
+def validator_counts(paths: list[Path]) -> dict[str, Any]:
+    """The validator's errors and warnings summed over ``paths`` (or why it could not run)."""
+    counts: dict[str, Any] = {"errors": 0, "warnings": 0}
+    try:
+        for path in paths:
+            result = validate(path)
+            counts["errors"] += result["errors"]
+            counts["warnings"] += result["warnings"]
+    except ValidatorUnavailable as exc:
+        counts = {"unavailable": str(exc)}
+    return counts
+
+
+class NeedsRun(Exception):
+    """The outputs cannot be measured as they are (e.g. one MSFT_lod file): make them again."""
+
+
+def _run_from_files(asset: Asset, paths: list[Path]) -> SimpleNamespace:
+    """What :func:`held_out_errors` reads of a LodRun, from the level files written (layout files)."""
+    levels = [read_gltf(path, rigid=False, require_skin=False) for path in paths]
+    meshes = []
+    for mesh in asset.meshes:
+        geometries = []
+        for level in levels:
+            match = [m for m in level.meshes if m.mesh_index == mesh.mesh_index]
+            if len(match) != 1 or match[0].joints.max(initial=0) >= asset.skeletons[mesh.skin_index].bone_count:
+                raise NeedsRun(f"mesh {mesh.mesh_index} not found as it was written")
+            geometries.append(match[0])
+        meshes.append(SimpleNamespace(mesh=mesh, geometries=geometries))
+    return SimpleNamespace(meshes=meshes, ratios=[None] * len(paths))
+
+
+def measure_outputs(source: Path, outdir: Path, record: dict[str, Any], settings: dict[str, Any]
+                    ) -> tuple[list[dict], dict | None]:
+    """An up-to-date asset's level rows and validator counts with what ``settings`` now ask for measured on
+    its files (``--evaluate``: held-out error of every level; ``--validate``); :class:`NeedsRun` when
+    they cannot be (one MSFT_lod file is measured by making it again)."""
+    rows = [dict(row) for row in record["levels"]]
+    paths = [outdir / name for name in record["outputs"]]
+    if settings["evaluate"] and any("held_out_rms_percent" not in row for row in rows):
+        if settings["layout"] != "files" or len(paths) != len(rows):
+            raise NeedsRun("one MSFT_lod file")
+        asset = read_gltf(source, rigid=not settings["skinned_only"], require_skin=False)
+        for row, error in zip(rows, held_out_errors(asset, _run_from_files(asset, paths))):
+            row["held_out_rms_percent"] = error
+    validator = record.get("validator")
+    if settings["validate"] and (validator or {}).get("errors") is None:
+        validator = validator_counts(paths)
+    return rows, validator

@@ -38,7 +38,18 @@ class BatchSummary:
     processed: list[str] = field(default_factory=list)
     skipped: list[str] = field(default_factory=list)
     failed: dict[str, str] = field(default_factory=dict)  # asset -> error
+    checked: list[str] = field(default_factory=list)  # up to date, only measured (--evaluate / --validate)
     seconds: float = 0.0
+
+    @property
+    def up_to_date(self) -> list[str]:
+        """Skipped assets that succeeded before (the others are in ``failed``): processed + up_to_date
+        + failed count every asset once."""
+        return [a for a in self.skipped if a not in self.failed]
+
+    @property
+    def unchanged_failures(self) -> int:
+        return sum(a in self.failed for a in self.skipped)
 
     @property
     def exit_code(self) -> int:
@@ -84,17 +95,30 @@ def _lock(outdir: Path):
 
 def _remove_stale(outdir: Path, previous: dict[str, Any] | None, record: dict[str, Any]) -> list[str]:
     """Delete the files the manifest's previous record of this asset lists and the new one does not
-    (only those: never a file the batch did not write); the notes say which."""
+    (only those: never a file the batch did not write): levels the settings no longer make, or every
+    output of an asset that now fails (they were made from other bytes or settings); the notes say which."""
     if not previous:
         return []
     notes = []
     root = outdir.resolve()
+    why = ("a level the current settings no longer make" if record.get("status") == "ok" else
+           "made by an earlier run; the asset now fails")
     for name in sorted(set(previous.get("outputs", [])) - set(record.get("outputs", []))):
         stale = outdir / name
         if stale.is_file() and not stale.is_symlink() and root in stale.resolve().parents:
             stale.unlink()
-            notes.append(f"removed {name}: a level the current settings no longer make")
+            notes.append(f"removed {name}: {why}")
     return notes
+
+
+def _missing_checks(record: dict[str, Any], settings: dict[str, Any]) -> bool:
+    """Whether an up-to-date asset lacks a measurement its settings now ask for (--evaluate, --validate)."""
+    if record.get("status") != "ok":
+        return False
+    evaluate = settings.get("evaluate") and any("held_out_rms_percent" not in level
+                                                for level in record.get("levels") or [{}])
+    validate = settings.get("validate") and (record.get("validator") or {}).get("errors") is None
+    return bool(evaluate or validate)
 
 
 def run_batch(sources: list[str | Path], outdir: Path, *, config: BatchConfig | None = None,
@@ -120,7 +144,11 @@ def run_batch(sources: list[str | Path], outdir: Path, *, config: BatchConfig | 
         summary = BatchSummary(total=len(tasks))
         todo = []
         for task in tasks:
-            if not force and manifest.is_current(task["relative"], task["input_hash"], task["settings_hash"]):
+            current = not force and manifest.is_current(task["relative"], task["input_hash"], task["settings_hash"])
+            if current and _missing_checks(manifest.records[task["relative"]], task["settings"]):
+                # Up to date but not measured as now asked: measure its files, do not make them again.
+                todo.append({**task, "check_only": manifest.records[task["relative"]]})
+            elif current:
                 summary.skipped.append(task["relative"])
                 previous = manifest.records[task["relative"]]
                 if previous["status"] != "ok":
@@ -135,22 +163,27 @@ def run_batch(sources: list[str | Path], outdir: Path, *, config: BatchConfig | 
         last_save = [0.0]
 
         def on_record(record: dict[str, Any]) -> None:
-            if record["status"] == "ok":  # levels the new settings no longer make: not left for an importer
-                record.setdefault("notes", [])
-                record["notes"] += _remove_stale(outdir, manifest.records.get(record["asset"]), record)
+            # Levels the new settings no longer make, or the old files of an asset that now fails: not
+            # left for an importer to pick up.
+            checked = record.pop("checked_only", False)
+            record.setdefault("notes", [])
+            record["notes"] += _remove_stale(outdir, manifest.records.get(record["asset"]), record)
             manifest.put(record)
             # Rewriting the whole manifest per asset is quadratic in a big library: at most once a
             # second (a killed run reruns the few assets finished since, to the same bytes).
             if time.monotonic() - last_save[0] >= SAVE_INTERVAL:
                 manifest.save(__version__)
                 last_save[0] = time.monotonic()
-            if record["status"] == "ok":
+            if record["status"] == "ok" and checked:
+                summary.checked.append(record["asset"])
+            elif record["status"] == "ok":
                 summary.processed.append(record["asset"])
             else:
                 summary.failed[record["asset"]] = record.get("error") or "failed"
                 todo_failed.append(record["asset"])
             if progress:
-                progress(record, len(summary.skipped) + len(summary.processed) + len(todo_failed), len(tasks))
+                done = len(summary.skipped) + len(summary.processed) + len(summary.checked) + len(todo_failed)
+                progress(record, done, len(tasks))
 
         # Largest first (by bytes, a proxy for work): the last asset to start is a small one, so the
         # workers finish together instead of one waiting on a big file at the end.

@@ -19,7 +19,7 @@ from typing import Any
 from skinlod.errors import InputError, SkinlodError
 from skinlod.threads import set_threads
 
-from .levels import make_lods, output_names  # noqa: F401 (output_names: the runner)
+from .levels import NeedsRun, make_lods, measure_outputs, output_names  # noqa: F401 (output_names: the runner)
 
 STAGING = ".skinlod-staging"
 
@@ -66,6 +66,16 @@ def process_asset(task: dict[str, Any]) -> dict[str, Any]:
                               "notes": [], "worker": os.getpid()}
     set_threads(task.get("threads"))
     outdir = Path(task["outdir"])
+    previous = task.get("check_only")
+    if previous:  # up to date: measure its files (--evaluate / --validate) instead of making them again
+        try:
+            levels, validator = measure_outputs(Path(task["source"]), outdir, previous, task["settings"])
+            return {**previous, "settings": task["settings"], "levels": levels, "validator": validator,
+                    "checked_only": True, "check_seconds": round(time.perf_counter() - start, 3)}
+        except NeedsRun:
+            pass
+        except (InputError, SkinlodError, ValueError, OSError):
+            pass  # the files cannot be measured as they are: make them again
     staging = outdir / STAGING / uuid.uuid4().hex
     try:
         staged, levels, notes, validator = make_lods(Path(task["source"]), task["relative"], staging,

@@ -118,9 +118,11 @@ def run(args: argparse.Namespace) -> int:
     summary = run_batch(args.sources, args.output, config=config, command_line=command_line, jobs=args.jobs,
                         use_ray=args.ray is not None, ray_address=args.ray or None, retries=args.retries,
                         timeout=args.timeout, force=args.force, progress=_Progress(getattr(args, "quiet", False)))
-    done = len(summary.processed)
-    print(f"{summary.total} assets: {done} processed, {len(summary.skipped)} skipped, {len(summary.failed)} failed "
-          f"({summary.seconds:.1f} s); manifest: {args.output / 'manifest.json'}")
+    checked = f", {len(summary.checked)} up to date and measured" if summary.checked else ""
+    unchanged = f" ({summary.unchanged_failures} unchanged since the last run)" if summary.unchanged_failures else ""
+    print(f"{summary.total} assets: {len(summary.processed)} processed, {len(summary.up_to_date)} skipped (up to "
+          f"date){checked}, {len(summary.failed)} failed{unchanged} ({summary.seconds:.1f} s); "
+          f"manifest: {args.output / 'manifest.json'}")
     for asset, error in summary.failed.items():
         print(f"failed: {asset}: {error}")
     return summary.exit_code
