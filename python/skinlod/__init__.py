@@ -21,12 +21,12 @@ from typing import TYPE_CHECKING, Any
 from skinlod._version import __version__
 
 if TYPE_CHECKING:  # what the lazy attributes are, for type checkers and editors
-    from skinlod.api import Level, SimplifyResult
-    from skinlod.arrays import simplify
-    from skinlod.chain import LodChain, lod
-    from skinlod.errors import ArgumentError, InputError, SkinlodError
-    from skinlod.options import Limits, Sampling, Seams, Skinning
-    from skinlod.threads import get_threads, set_threads
+    from skinlod.api import Level as Level, SimplifyResult as SimplifyResult
+    from skinlod.arrays import simplify as simplify
+    from skinlod.chain import LodChain as LodChain, lod as lod
+    from skinlod.errors import ArgumentError as ArgumentError, InputError as InputError, SkinlodError as SkinlodError
+    from skinlod.options import Limits as Limits, Sampling as Sampling, Seams as Seams, Skinning as Skinning
+    from skinlod.threads import get_threads as get_threads, set_threads as set_threads
 
 _LAZY = {
     "lod": "skinlod.chain",

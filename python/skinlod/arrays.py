@@ -79,20 +79,33 @@ def simplify(vertices: Any, faces: Any, joints: Any, weights: Any, poses: Any, *
              progress: Callable[[int, int], None] | None = None, **keywords: Any) -> SimplifyResult:
     """Simplify a skinned mesh given as arrays so that it stays close to the original in the example poses.
 
-    vertices : (n, 3) float rest positions. faces : (m, 3) int triangles.
-    joints, weights : (n, k) bone indices and skin weights of each vertex.
-    poses : (P, B, 4, 4) or (P, B, 3, 4) bone matrices of P example poses (glTF: a joint's global
-        matrix times its inverse bind matrix).
-    ratio, target_faces, levels : exactly one; ``levels`` (ratios in (0, 1] or face counts) gives
-        every level from ONE decimation run.
-    method : ``"skinlod"`` or a baseline (``"static"``, ``"static-optimal"``, ``"mohr-gleicher"``, ``"decoro"``).
-    skinning, seams, limits : option groups (see the module docstring for the fields that apply).
-    progress : ``progress(done, expected)`` collapses, every few thousand.
-    keywords : the arrays and expert options of :func:`skinlod.api.simplify` (``corner_groups``,
+    Parameters
+    ----------
+    vertices, faces
+        (n, 3) float rest positions; (m, 3) int triangles.
+    joints, weights
+        (n, k) bone indices and skin weights of each vertex.
+    poses
+        (P, B, 4, 4) or (P, B, 3, 4) bone matrices of P example poses (glTF: a joint's global matrix
+        times its inverse bind matrix).
+    ratio, target_faces, levels
+        Exactly one; ``levels`` (ratios in (0, 1] or face counts) gives every level from ONE
+        decimation run.
+    method
+        ``"skinlod"`` or a baseline (``"static"``, ``"static-optimal"``, ``"mohr-gleicher"``, ``"decoro"``).
+    skinning, seams, limits
+        Option groups (see the module docstring for the fields that apply to arrays).
+    progress
+        ``progress(done, expected)`` collapses, every few thousand.
+    **keywords
+        The arrays and expert options of :func:`skinlod.api.simplify` (``corner_groups``,
         ``corner_attributes``, ``vertex_importance``, ``locked``, ``joint_parents``...), as they are.
 
-    Returns a :class:`skinlod.SimplifyResult` (``.levels``, largest first). Wrong arguments raise
-    :class:`skinlod.ArgumentError`, malformed arrays :class:`skinlod.InputError`, naming them.
+    Returns
+    -------
+    SimplifyResult
+        ``.levels``, largest first. Wrong arguments raise :class:`skinlod.errors.ArgumentError`,
+        malformed arrays :class:`skinlod.errors.InputError`, naming them.
     """
     for name in keywords:
         if name not in ARRAY_KEYWORDS:
@@ -101,11 +114,15 @@ def simplify(vertices: Any, faces: Any, joints: Any, weights: Any, poses: Any, *
                                    "progress", *ARRAY_KEYWORDS])
     n_levels = len(levels) if isinstance(levels, Sequence) and not isinstance(levels, str) else 1
     grouped: dict[str, Any] = {}
-    for argument, value, kind in (("skinning", skinning, Skinning), ("seams", seams, Seams),
-                                  ("limits", limits, Limits)):
-        if value is None:
-            continue
-        given = _group_keywords(option_group(argument, value, kind), n_levels)  # type: ignore[type-var]
+    groups: list[tuple[str, Skinning | Seams | Limits]] = []
+    if skinning is not None:
+        groups.append(("skinning", option_group("skinning", skinning, Skinning)))
+    if seams is not None:
+        groups.append(("seams", option_group("seams", seams, Seams)))
+    if limits is not None:
+        groups.append(("limits", option_group("limits", limits, Limits)))
+    for argument, group in groups:
+        given = _group_keywords(group, n_levels)
         for key in given:
             if key in keywords:
                 raise ArgumentError(f"{key} is given twice: as a keyword and through {argument}=")

@@ -149,13 +149,22 @@ class LodChain:
              no_lod_animations: bool = False, **unknown: Never) -> list[Path]:
         """Write the chain as ``skinlod lod -o PATH`` does; returns the files written.
 
-        layout : ``"files"`` (default): one complete file per level, ``<stem>_LOD<i><suffix>`` beside
+        Parameters
+        ----------
+        path
+            A ``.glb`` or ``.gltf`` path (never the input).
+        layout
+            ``"files"`` (default): one complete file per level, ``<stem>_LOD<i><suffix>`` beside
             ``path``; ``"single"``: ``path`` itself, every mesh node listing its coarser levels in
             ``MSFT_lod``.
-        naming : ``"plain"``, ``"unity"``, ``"unreal"`` or ``"godot"`` (see ``--naming``).
-        weights_type : ``"float"``, ``"u8"`` or ``"u16"`` storage of the skin weights.
-        screen_coverage : ``layout="single"`` only: the ``MSFT_screencoverage`` values, finest first.
-        no_lod_animations : ``layout="files"``: leave the clips out of LOD1..n.
+        naming
+            ``"plain"``, ``"unity"``, ``"unreal"`` or ``"godot"`` (see ``--naming``).
+        weights_type
+            ``"float"``, ``"u8"`` or ``"u16"`` storage of the skin weights.
+        screen_coverage
+            ``layout="single"`` only: the ``MSFT_screencoverage`` values, finest first.
+        no_lod_animations
+            ``layout="files"``: leave the clips out of LOD1..n.
         """
         for name in unknown:
             raise unknown_keyword("LodChain.save()", name, SAVE_KEYWORDS)
@@ -188,18 +197,32 @@ def lod(source: str | os.PathLike[str], ratios: Sequence[float] | None = None, *
         progress: Progress | None = None, **unknown: Never) -> LodChain:
     """Make the LOD chain of a ``.glb`` / ``.gltf`` file, as ``skinlod lod`` does.
 
-    source : the file (never modified).
-    ratios : triangle ratios of LOD1, LOD2, ... decreasing, in (0, 1] (default 0.5, 0.25, 0.1, 0.05);
-        or ``targets``: triangles of the whole file per level, e.g. ``[20000, 5000, 1500]``.
-    method : ``"skinlod"`` (Landreneau & Schaefer), or a baseline: ``"static"``, ``"static-optimal"``,
+    Parameters
+    ----------
+    source
+        The file (never modified).
+    ratios
+        Triangle ratios of LOD1, LOD2, ..., decreasing, in (0, 1] (default 0.5, 0.25, 0.1, 0.05).
+    targets
+        Instead of ``ratios``: triangles of the whole file per level, e.g. ``[20000, 5000, 1500]``.
+    method
+        ``"skinlod"`` (Landreneau & Schaefer), or a baseline: ``"static"``, ``"static-optimal"``,
         ``"mohr-gleicher"``, ``"decoro"``.
-    skinned_only : simplify only the skinned meshes (rigid parts are copied unchanged).
-    sampling, seams, skinning, limits : :class:`~skinlod.Sampling`, :class:`~skinlod.Seams`,
-        :class:`~skinlod.Skinning`, :class:`~skinlod.Limits` (or dicts of their fields); None: defaults.
-    progress : called as ``progress(mesh_name, done, expected)`` during the decimation.
+    skinned_only
+        Simplify only the skinned meshes (rigid parts are copied unchanged).
+    sampling, seams, skinning, limits
+        The option groups :class:`~skinlod.options.Sampling`, :class:`~skinlod.options.Seams`,
+        :class:`~skinlod.options.Skinning`, :class:`~skinlod.options.Limits` (or dicts of their
+        fields); None takes the defaults.
+    progress
+        Called as ``progress(mesh_name, done, expected)`` during the decimation.
 
-    Returns a :class:`LodChain` (LOD0 first); ``chain.save(path)`` writes it. Wrong arguments raise
-    :class:`skinlod.ArgumentError`, a bad file :class:`skinlod.InputError`, both naming what is wrong.
+    Returns
+    -------
+    LodChain
+        LOD0 first; ``chain.save(path)`` writes it. Wrong arguments raise
+        :class:`skinlod.errors.ArgumentError`, a bad file :class:`skinlod.errors.InputError`, both
+        naming what is wrong.
     """
     for name in unknown:
         raise unknown_keyword("skinlod.lod()", name, LOD_KEYWORDS)
@@ -218,7 +241,7 @@ def lod(source: str | os.PathLike[str], ratios: Sequence[float] | None = None, *
     limit = groups[3]
     if not path.exists():
         raise InputError(f"{path}: no such file")
-    asset = read_gltf(path, rigid=not skinned_only, allowed_roots=limit.allow_path)
+    asset = read_gltf(path, rigid=not skinned_only, allowed_roots=[Path(p) for p in limit.allow_path])
     problems = unrepaired_problems(asset.gltf)
     if problems and limit.strict:
         more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""

@@ -46,9 +46,9 @@ def unknown_keyword(where: str, name: str, known_names: Sequence[str]) -> Argume
 def option_class(cls: type[Cls]) -> type[Cls]:
     """A frozen dataclass whose constructor names an unknown keyword with an :class:`ArgumentError`
     (and the nearest field), instead of Python's TypeError."""
-    made = dataclass(frozen=True)(cls)
+    made: Any = dataclass(frozen=True)(cls)
     names = [f.name for f in fields(made)]
-    init: Callable[..., None] = made.__init__  # type: ignore[misc]
+    init: Callable[..., None] = made.__init__
 
     @functools.wraps(init)
     def checked_init(self: Any, *args: Any, **kwargs: Any) -> None:
@@ -59,8 +59,9 @@ def option_class(cls: type[Cls]) -> type[Cls]:
             raise ArgumentError(f"skinlod.{made.__name__}() takes at most {len(names)} values, got {len(args)}")
         init(self, *args, **kwargs)
 
-    made.__init__ = checked_init  # type: ignore[misc]
-    return made
+    made.__init__ = checked_init
+    result: type[Cls] = made
+    return result
 
 
 def _known(group: str, name: str, value: Any) -> Any:
@@ -112,15 +113,25 @@ class Sampling:
 class Seams:
     """Seams, attributes and normals: what the levels keep of the surface's texture and shading.
 
-    normals : ``"auto"`` (flat-shaded meshes stay faceted, the input's hard edges are kept), ``"smooth"``
+    Attributes
+    ----------
+    normals
+        ``"auto"`` (flat-shaded meshes stay faceted, the input's hard edges are kept), ``"smooth"``
         (recomputed everywhere; ``"recompute"`` is the old spelling) or ``"copy"``.
-    attributes : ``"auto"``, ``"solved"``, ``"interpolate"`` or ``"copy"`` (``--attributes``).
-    attribute_weight : ``{"TEXCOORD_0": w, "COLOR_0": w, "MORPH": w}`` (``--attribute-weight``).
-    ignore_seams, hard_seams : drop every seam, or make UV and colour seams walls (default: priced).
-    keep_seams : TEXCOORD_n sets that count as seams even where no texture reads them.
-    crease_angle : also keep normal edges sharper than this many degrees.
-    free_borders : let open borders erode. no_relax_seams : stop where the seam rules stall.
-    importance_color : a painted mask ``"COLOR_0:r=10"`` scaling the cost (``--importance-color``).
+    attributes
+        ``"auto"``, ``"solved"``, ``"interpolate"`` or ``"copy"`` (``--attributes``).
+    attribute_weight
+        ``{"TEXCOORD_0": w, "COLOR_0": w, "MORPH": w}`` (``--attribute-weight``).
+    ignore_seams, hard_seams
+        Drop every seam, or make UV and colour seams walls (default: priced in the cost).
+    keep_seams
+        TEXCOORD_n sets that count as seams even where no texture reads them.
+    crease_angle
+        Also keep normal edges sharper than this many degrees.
+    free_borders, no_relax_seams
+        Let open borders erode; stop where the seam rules stall instead of relaxing them.
+    importance_color
+        A painted mask ``"COLOR_0:r=10"`` scaling the cost (``--importance-color``).
     """
 
     normals: str = "auto"
@@ -199,12 +210,22 @@ def _removals(value: Any) -> tuple[tuple[int, str], ...] | None:
 class Skinning:
     """Influences and joints: the skin of every level, and where it spends its triangles.
 
-    max_influences : at most this many bones per vertex on every level, 1..16 (None lifts the cap).
-    importance : ``{"head": 4}`` scales the cost around these joints and their children.
-    lock_joints : vertices weighted mostly to these joints (or their children) never move.
-    max_joints : joints kept in LOD1, LOD2, ... (counts or fractions such as 0.5; one value: every level).
-    remove_joints : ``["*Finger*", "2:*Twist*"]`` joints gone from LOD (default 1) on.
-    keep_joints : joints never removed, with their ancestors. joint_removal : ``"solve"`` or ``"reparent"``.
+    Attributes
+    ----------
+    max_influences
+        At most this many bones per vertex on every level, 1..16 (None lifts the cap).
+    importance
+        ``{"head": 4}`` scales the cost around these joints and their children.
+    lock_joints
+        Vertices weighted mostly to these joints (or their children) never move.
+    max_joints
+        Joints kept in LOD1, LOD2, ... (counts or fractions such as 0.5; one value: every level).
+    remove_joints
+        ``["*Finger*", "2:*Twist*"]``: joints gone from LOD (default 1) on, with those below them.
+    keep_joints
+        Joints never removed, with their ancestors.
+    joint_removal
+        ``"solve"`` (weights re-solved over the remaining joints) or ``"reparent"``.
     """
 
     max_influences: int | None = 4
@@ -230,22 +251,28 @@ class Skinning:
             raise ArgumentError(f"Skinning.joint_removal must be one of {', '.join(JOINT_REMOVALS)}, "
                                 f"got {self.joint_removal!r}")
         if self.keep_joints and self.max_joints is None and not self.remove_joints:
-            raise ArgumentError("Skinning.keep_joints protects joints from max_joints / remove_joints; give one "
-                                "of those")
+            raise ArgumentError("Skinning.keep_joints protects joints from the removals of max_joints or "
+                                "remove_joints; give one of those")
 
 
 @option_class
 class Limits:
     """Bounds of the run.
 
-    max_error : stop a level early (more triangles) where it would be more than this % of the
-        bounding-box diagonal off the original (None: the ratios decide).
-    error_floor : in files of several meshes, none past a rest-pose Hausdorff distance of this % of its
-        own diagonal (default 10; None lifts the floor).
-    max_memory : refuse a decimation estimated to need more bytes than this (an int, or ``"8G"``; None:
-        no limit).
-    strict : refuse an input with spec violations skinlod cannot repair.
-    allow_path : folders besides the input's own that its buffer and image URIs may name.
+    Attributes
+    ----------
+    max_error
+        Stop a level early (more triangles) where it would be more than this % of the bounding-box
+        diagonal off the original (None: the ratios decide).
+    error_floor
+        In files of several meshes, none past a rest-pose Hausdorff distance of this % of its own
+        diagonal (default 10; None lifts the floor).
+    max_memory
+        Refuse a decimation estimated to need more bytes than this (an int, or ``"8G"``; None: no limit).
+    strict
+        Refuse an input with spec violations skinlod cannot repair.
+    allow_path
+        Folders besides the input's own that its buffer and image URIs may name.
     """
 
     max_error: float | None = None
@@ -313,8 +340,9 @@ def joint_keywords(skinning: Skinning, n_levels: int, first_lod: int) -> dict[st
         for i, value in zip(simplified, values):
             budgets[i] = value
     removals = []
-    for lod, pattern in skinning.remove_joints or ():
-        if not isinstance(lod, int) or lod - first_lod >= n_levels:
+    for item in skinning.remove_joints or ():
+        lod, pattern = (1, item) if isinstance(item, str) else item  # checked: (lod, pattern) pairs
+        if lod - first_lod >= n_levels:
             raise ArgumentError(f"remove_joints {lod}:{pattern}: there is no LOD{lod}")
         removals.append((lod - first_lod, pattern))
     return {"joint_budgets": budgets, "remove_joints": removals or None,

@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import functools
 import json
+import re
 import time
 from pathlib import Path
 from typing import Sequence
@@ -158,8 +159,9 @@ def _joint_arguments(args, levels: list, first_lod: int) -> dict:
     """simplify_asset's joint options; ``first_lod``: the LOD number of ``levels[0]``."""
     try:
         return joint_keywords(from_settings(vars(args))[2], len(levels), first_lod)
-    except ArgumentError as exc:
-        args.parser.error(f"--{str(exc).replace('_', '-', 1)}")
+    except ArgumentError as exc:  # "Skinning.keep_joints protects ..." -> "--keep-joints protects ..."
+        name, rest = re.match(r"(?:[A-Z][a-z]+\.)?([a-z_]+)(.*)", str(exc), re.S).groups()
+        args.parser.error(f"--{name.replace('_', '-')}{rest}")
 
 
 def run_simplify(args) -> int:

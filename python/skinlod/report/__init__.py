@@ -207,8 +207,11 @@ def write_report(original_path, level_paths, out_path, *, labels: Sequence[str] 
     notes : extra lines for the page's notes (e.g. how the levels were made).
     progress : ``progress(step, done, total)`` after each step.
 
-    Returns a :class:`ReportInfo`. InputError (one line) for a missing file, a level rigged to
-    another skeleton, an output that is not .html, or three.js not found.
+    Returns
+    -------
+    ReportInfo
+        Sizes and seconds of the page. InputError (one line) for a missing file, a level rigged to
+        another skeleton, an output that is not .html, or three.js not found.
     """
     t0 = time.perf_counter()
     original_path, out_path = Path(original_path), Path(out_path)
