@@ -28,7 +28,8 @@ def tree(tmp_path) -> Path:
     copy = tmp_path / "skinlod"
     for part in ("cpp", "python", "scripts", "requirements"):
         shutil.copytree(REPO / part, copy / part, ignore=shutil.ignore_patterns("__pycache__"))
-    for part in ("CMakeLists.txt", "pyproject.toml"):
+    (copy / "tools").mkdir()
+    for part in ("CMakeLists.txt", "pyproject.toml", "tools/vendored.txt", "tools/package-lock.json"):
         shutil.copy2(REPO / part, copy / part)
     return copy
 
@@ -42,7 +43,7 @@ def test_the_stamp_follows_what_the_build_is_made_of(tree):
     assert stamp(tree) == base
 
     for changed in ("cpp/skinlod/simplify.cc", "CMakeLists.txt", "pyproject.toml", "requirements/ci.txt",
-                    "python/skinlod/_version.py"):
+                    "python/skinlod/_version.py", "tools/vendored.txt", "tools/package-lock.json"):
         path = tree / changed
         original = path.read_bytes()
         path.write_bytes(original + b"\n")

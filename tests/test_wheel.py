@@ -15,11 +15,13 @@ import tarfile
 import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 from elftools.elf.elffile import ELFFile
 
 import skinlod._core
-from conftest import REPO, data_file
+
+from conftest import KEPT_SCREENSHOTS, REPO, data_file, unavailable
 from skinlod import __version__
 from skinlod.io import read_gltf
 
@@ -106,7 +108,8 @@ def test_the_wheel_is_built_from_the_sdist_and_holds_the_tree_package(built):
             for p in (REPO / "python" / "skinlod").rglob("*") if p.is_file() and "__pycache__" not in p.parts}
     with zipfile.ZipFile(built["wheel"]) as wheel:
         package = {n: wheel.read(n) for n in wheel.namelist()
-                   if n.startswith("skinlod/") and not n.endswith("/") and not re.search(r"/_core\.[^/]*\.so$", n)}
+                   if n.startswith("skinlod/") and not n.endswith("/") and not re.search(r"/_core\.[^/]*\.so$", n)
+                   and not n.startswith("skinlod/_vendor/")}  # the npm files: test_the_wheel_carries_...
         metadata = wheel.read(next(n for n in wheel.namelist() if n.endswith(".dist-info/METADATA"))).decode()
         extension = wheel.read(next(n for n in wheel.namelist() if re.search(r"^skinlod/_core\.[^/]*\.so$", n)))
         licenses = [n for n in wheel.namelist() if ".dist-info/licenses/" in n]
@@ -163,20 +166,89 @@ def test_the_installed_wheel_simplifies_real_files(installed, tmp_path):
     assert abs(mine.vertices - theirs.vertices).max() < 1e-5 * abs(theirs.vertices).max()
 
 
-def test_the_installed_wheel_validates_with_npm_or_says_how_in_one_line(installed, tmp_path):
-    """No checkout around: with the validator on NODE_PATH it validates; without it the demo says once
-    how to get it and still exits 0."""
-    python = installed / "bin" / "python"
-    data = data_file("khronos/Fox.glb")
-    code = "import sys; from skinlod.io.validator import validate; print(validate(sys.argv[1])['errors'])"
-    with_npm = run([python, "-c", code, data], env=clean_env(NODE_PATH=str(REPO / "tools" / "node_modules")), cwd=tmp_path)
-    assert with_npm.returncode == 0 and with_npm.stdout.strip() == "0", with_npm.stderr
+def test_the_wheel_carries_three_and_the_validator_with_their_licences(built):
+    """tools/vendored.txt's files, byte for byte those of tools/node_modules, in the wheel and the sdist."""
+    listed = [l for l in (REPO / "tools" / "vendored.txt").read_text().splitlines() if l and not l.startswith("#")]
+    with zipfile.ZipFile(built["wheel"]) as wheel:
+        names = set(wheel.namelist())
+        for entry in listed:
+            assert f"skinlod/_vendor/{entry}" in names, entry
+            assert wheel.read(f"skinlod/_vendor/{entry}") == (REPO / "tools" / "node_modules" / entry).read_bytes()
+        assert "skinlod/py.typed" in names
+        assert "MIT" in wheel.read("skinlod/_vendor/three/LICENSE").decode()
+        assert "Apache" in wheel.read("skinlod/_vendor/gltf-validator/LICENSE").decode()
+    with tarfile.open(built["sdist"]) as sdist:
+        members = {m.name.split("/", 1)[1] for m in sdist.getmembers() if "/" in m.name}
+    assert {f"tools/node_modules/{entry}" for entry in listed} <= members
+    assert not any(m.startswith("tools/node_modules/") and m[len("tools/node_modules/"):] not in listed
+                   for m in members if not m.endswith("/"))
 
-    # an empty npm prefix: npm's global folder has no validator, whatever this machine has installed
-    no_npm = clean_env(npm_config_prefix=str(tmp_path / "npm"))
-    demo = run([installed / "bin" / "skinlod", "demo", "-o", tmp_path / "demo"], env=no_npm, cwd=tmp_path)
+
+def user_env(tmp_path: Path) -> dict:
+    """A user with nothing but the wheel: no checkout variables, an empty npm prefix (npm's global folder
+    has nothing, whatever this machine has installed), node on PATH as Debian's nodejs puts it."""
+    return clean_env(npm_config_prefix=str(tmp_path / "npm"), SKINLOD_THREE="", SKINLOD_VALIDATOR="")
+
+
+# What Chromium needs to draw WebGL without a GPU; the page itself needs no flag (README's CI command).
+CHROMIUM = ["chromium", "--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+            "--window-size=1400,1000", "--virtual-time-budget=8000"]
+
+
+def coloured_pixels(png: Path, box: tuple[int, int, int, int]) -> int:
+    """Pixels of clear colour (not the page's greys and whites) inside ``box`` of the screenshot."""
+    from PIL import Image
+    image = np.asarray(Image.open(png).convert("RGB").crop(box)).astype(int)
+    return int(((image.max(axis=2) - image.min(axis=2)) > 60).sum())
+
+
+def test_view_and_report_work_from_the_wheel_alone(installed, tmp_path):
+    """view and lod --report write a page Chromium renders with the models and figures drawn; no npm, no
+    variable: three.js comes from the wheel."""
+    import shutil
+    if shutil.which("chromium") is None:
+        unavailable("chromium is not installed (scripts/dev setup installs it)")
+    fox = data_file("khronos/Fox.glb")
+    skinlod = installed / "bin" / "skinlod"
+    env = user_env(tmp_path)
+    report = run([skinlod, "lod", fox, "-o", tmp_path / "out" / "fox.glb", "--ratios", "0.5,0.25", "--report",
+                  tmp_path / "fox.html", "-q"], env=env, cwd=tmp_path)
+    assert report.returncode == 0, report.stderr
+    view = run([skinlod, "view", fox, tmp_path / "out" / "fox_LOD1.glb", "-o", tmp_path / "view.html", "-q"],
+               env=env, cwd=tmp_path)
+    assert view.returncode == 0, view.stderr
+    for page in ("fox.html", "view.html"):
+        text = (tmp_path / page).read_text()
+        assert "REVISION" in text and "three.js not found" not in text  # three's module is inside
+        shot = tmp_path / f"{page}.png"
+        done = run([*CHROMIUM, f"--screenshot={shot}", tmp_path / page], cwd=tmp_path, timeout=300)
+        assert shot.is_file(), done.stderr[-2000:]
+        KEPT_SCREENSHOTS.append(shot)
+        assert coloured_pixels(shot, (0, 140, 1400, 500)) > 2000, page  # the models (an orange fox) in the views
+        assert coloured_pixels(shot, (0, 500, 1400, 1000)) > 200, page  # the figures' coloured curves
+
+
+def test_lod_validate_passes_on_every_data_file_from_the_wheel(installed, shared_data, tmp_path):
+    """lod --validate from the wheel alone (its own validator; node from PATH) exits 0 on every glTF file."""
+    files = sorted(p for p in shared_data.rglob("*.glb"))
+    assert len(files) >= 10
+    skinlod = installed / "bin" / "skinlod"
+    for path in files:
+        out = tmp_path / path.stem / f"{path.stem}.glb"
+        done = run([skinlod, "lod", path, "-o", out, "--ratios", "0.5,0.1", "--validate"], env=user_env(tmp_path),
+                   cwd=tmp_path)
+        assert done.returncode == 0, (path.name, done.stdout[-2000:], done.stderr[-2000:])
+        assert done.stdout.count("validator: 0 errors") == 3, (path.name, done.stdout[-2000:])
+
+
+def test_without_node_validate_says_so_before_any_work(installed, tmp_path):
+    fox = data_file("khronos/Fox.glb")
+    env = {**user_env(tmp_path), "PATH": str(installed / "bin")}  # no node
+    done = run([installed / "bin" / "skinlod", "lod", fox, "-o", tmp_path / "out" / "fox.glb", "--validate"],
+               env=env, cwd=tmp_path)
+    assert done.returncode == 1 and not (tmp_path / "out").exists()
+    assert len(done.stderr.strip().splitlines()) == 1 and "Node.js" in done.stderr, done.stderr
+    demo = run([installed / "bin" / "skinlod", "demo", "-o", tmp_path / "demo"], env=env, cwd=tmp_path)
     assert demo.returncode == 0, demo.stderr
-    lines = [l for l in (demo.stdout + demo.stderr).splitlines() if "gltf-validator" in l]
-    assert len(lines) == 1 and "npm install -g gltf-validator" in lines[0], demo.stdout
-    assert "Files (not validated):" in demo.stdout
-    assert "validate.mjs" not in demo.stdout + demo.stderr
+    lines = [l for l in (demo.stdout + demo.stderr).splitlines() if "not validated" in l]
+    assert len(lines) == 1 and "Node.js" in lines[0], demo.stdout

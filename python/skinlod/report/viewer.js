@@ -466,6 +466,10 @@ function loop() {
 
 async function main() {
   buildControls();
+  // The figures and the table need only the page's data: drawn before any model is decoded, so that the
+  // first frame shows them whatever a screenshot waits for (no timer, no promise in between).
+  setClip(0);
+  chainPlot();
   const labels = $('viewports');
   for (let i = 0; i < data.models.length; i++) {
     $('status').textContent = `loading ${data.models[i].label} (${i + 1} of ${data.models.length})\u2026`;
