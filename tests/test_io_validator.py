@@ -24,14 +24,22 @@ def test_validates_a_real_file():
     assert result["errors"] == 0 and isinstance(result["report"], dict)
 
 
-def test_node_path_and_skinlod_tools_are_searched(monkeypatch, tmp_path):
+def test_the_variables_take_the_same_forms_as_skinlod_three(monkeypatch, tmp_path):
+    """SKINLOD_VALIDATOR / SKINLOD_TOOLS: the package folder, a node_modules holding it, or its parent."""
     fake = tmp_path / "elsewhere" / "node_modules" / "gltf-validator"
     fake.mkdir(parents=True)
     (fake / "package.json").write_text("{}")
-    monkeypatch.setenv("SKINLOD_TOOLS", str(tmp_path / "elsewhere"))
-    assert find_validator() == fake
+    (fake / "index.js").write_text("")
+    for variable in ("SKINLOD_VALIDATOR", "SKINLOD_TOOLS"):
+        for value in (fake, fake.parent, fake.parent.parent):
+            monkeypatch.setenv(variable, str(value))
+            assert find_validator() == fake
+        monkeypatch.delenv(variable)
+    monkeypatch.setenv("SKINLOD_TOOLS", str(tmp_path))
+    with pytest.raises(ValidatorUnavailable, match="SKINLOD_TOOLS=.* holds no gltf-validator"):
+        find_validator()
     monkeypatch.delenv("SKINLOD_TOOLS")
-    monkeypatch.setenv("NODE_PATH", str(tmp_path / "elsewhere" / "node_modules"))
+    monkeypatch.setenv("NODE_PATH", str(fake.parent))
     assert find_validator() == REPO / "tools" / "node_modules" / "gltf-validator"  # the checkout comes first
 
 
@@ -42,7 +50,7 @@ def test_without_node_one_line_says_how_to_get_it(monkeypatch, tmp_path):
     with pytest.raises(ValidatorUnavailable) as info:
         validate(glb)
     message = str(info.value)
-    assert "\n" not in message and "npm install -g gltf-validator" in message and "node" in message
+    assert "\n" not in message and "Node.js" in message and "apt-get install nodejs" in message
 
 
 def test_a_missing_file_is_an_input_error(tmp_path):

@@ -1,4 +1,4 @@
-"""The README's Python snippets run as written (on the data files they name; the outputs go to a
+"""The README's Python snippets run as written (and print what their comments say they print) (on the data files they name; the outputs go to a
 temporary folder), so the documentation cannot drift from the API."""
 from __future__ import annotations
 
@@ -23,9 +23,16 @@ def test_readme_snippet_runs(index, tmp_path, monkeypatch):
     if not data.exists():
         unavailable(f"{DATA_MISSING} folder not found at {data} (set SKINLOD_DATA)")
     code = BLOCKS[index]
-    for name in set(re.findall(r'read_gltf\("([^"/]+\.glb)"\)', code)):
+    for name in set(re.findall(r'"([^"/]+\.glb)"', code)):  # inputs (outputs are in a folder: out/...)
         matches = sorted(data.rglob(name))
         assert matches, f"the README reads {name}, which is not in {data}"
-        code = code.replace(f'read_gltf("{name}")', f'read_gltf({str(matches[0])!r})')
+        code = code.replace(f'"{name}"', repr(str(matches[0])))
     monkeypatch.chdir(tmp_path)
     exec(compile(code, f"README.md python block {index}", "exec"), {"__name__": "readme"})
+
+
+def test_the_printed_triangles_are_the_ones_shown(tmp_path, monkeypatch, capsys):
+    block = next(b for b in BLOCKS if "print(chain.triangles)" in b)
+    shown = re.search(r"print\(chain\.triangles\)\s+# (\[.*?\])", block).group(1)
+    test_readme_snippet_runs(BLOCKS.index(block), tmp_path, monkeypatch)
+    assert capsys.readouterr().out.strip().splitlines()[-1] == shown

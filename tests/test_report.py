@@ -17,6 +17,8 @@ from skinlod.cli import main
 from skinlod.errors import InputError
 from skinlod.io import read_gltf
 from skinlod.io.character_export import write_character_glb
+from skinlod import npm
+from skinlod.npm import PackageUnavailable
 from skinlod.report import three_source, write_report
 from skinlod.io.posing import bone_matrices, skin_matrices_with_joint_rotations
 from skinlod.report.measure import (MAX_FRAMES, clip_frames, file_diagonal, frame_errors, frame_matrices, level_row,
@@ -60,16 +62,33 @@ def test_three_modules_resolve_every_relative_import():
 
 
 def test_find_three_lookup_and_missing_hint(monkeypatch, tmp_path):
-    monkeypatch.setenv("SKINLOD_THREE", str(THREE))
-    assert three_source.find_three() == THREE
+    # a variable takes three's folder, the node_modules holding it, or the folder above that node_modules
+    for value in (THREE, THREE.parent, THREE.parent.parent):
+        monkeypatch.setenv("SKINLOD_THREE", str(value))
+        assert three_source.find_three() == THREE
     monkeypatch.setenv("SKINLOD_THREE", str(tmp_path))
-    with pytest.raises(InputError, match="SKINLOD_THREE"):
-        three_source.find_three()
+    with pytest.raises(PackageUnavailable, match="SKINLOD_THREE=.* holds no three package"):
+        three_source.find_three()  # a variable that names nothing is an error, never passed over
     monkeypatch.delenv("SKINLOD_THREE")
-    monkeypatch.setattr(three_source, "_checkout_candidates", lambda: [tmp_path / "none"])
-    monkeypatch.setattr(three_source, "_global_candidates", lambda: [])
-    with pytest.raises(InputError, match="npm install -g three"):
+    monkeypatch.setenv("SKINLOD_TOOLS", str(THREE.parent.parent))  # one folder for all of skinlod's npm tools
+    assert three_source.find_three() == THREE
+    monkeypatch.delenv("SKINLOD_TOOLS")
+    monkeypatch.setattr(npm, "VENDORED", tmp_path / "none")
+    monkeypatch.setattr(npm, "_checkout_candidates", lambda name: [])
+    monkeypatch.setattr(npm, "_project_candidates", lambda name: [])
+    monkeypatch.setattr(npm, "_global_candidates", lambda name: [])
+    with pytest.raises(PackageUnavailable, match="npm install -g three"):
         three_source.find_three()
+
+
+def test_the_installed_package_prefers_its_own_copy(monkeypatch, tmp_path):
+    """The wheel's skinlod/_vendor/three comes before a checkout's or npm's copy."""
+    copy = tmp_path / "_vendor" / "three"
+    for relative in ("build/three.module.js", *three_source.ADDONS):
+        (copy / relative).parent.mkdir(parents=True, exist_ok=True)
+        (copy / relative).write_text("")
+    monkeypatch.setattr(npm, "VENDORED", tmp_path / "_vendor")
+    assert three_source.find_three() == copy
 
 
 def test_measured_frames_and_rows(chain):

@@ -101,7 +101,7 @@ def test_the_wheel_is_built_from_the_sdist_and_holds_the_tree_package(built):
     for needed in ("CMakeLists.txt", "pyproject.toml", "README.md", "LICENSE", "CHANGELOG.md",
                    "cpp/bindings.cpp", "cpp/skinlod/simplify.cc", "python/skinlod/_version.py"):
         assert needed in members, needed
-    assert not any(m.startswith((".venv/", "build/", "tools/node_modules/", "bench/results/")) for m in members)
+    assert not any(m.startswith((".venv/", "build/", "bench/results/")) for m in members)  # node_modules: below
     assert "python -m build (sdist, then the wheel from it)" in built["stderr"]
 
     tree = {p.relative_to(REPO / "python").as_posix(): p.read_bytes()
@@ -192,7 +192,7 @@ def user_env(tmp_path: Path) -> dict:
 
 # What Chromium needs to draw WebGL without a GPU; the page itself needs no flag (README's CI command).
 CHROMIUM = ["chromium", "--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-            "--window-size=1400,1000", "--virtual-time-budget=8000"]
+            "--window-size=1400,1600", "--virtual-time-budget=8000"]
 
 
 def coloured_pixels(png: Path, box: tuple[int, int, int, int]) -> int:
@@ -219,18 +219,20 @@ def test_view_and_report_work_from_the_wheel_alone(installed, tmp_path):
     assert view.returncode == 0, view.stderr
     for page in ("fox.html", "view.html"):
         text = (tmp_path / page).read_text()
-        assert "REVISION" in text and "three.js not found" not in text  # three's module is inside
+        assert "three.js not found" not in text and len(text) > 600_000  # three's modules are inside (gzipped)
         shot = tmp_path / f"{page}.png"
         done = run([*CHROMIUM, f"--screenshot={shot}", tmp_path / page], cwd=tmp_path, timeout=300)
         assert shot.is_file(), done.stderr[-2000:]
         KEPT_SCREENSHOTS.append(shot)
-        assert coloured_pixels(shot, (0, 140, 1400, 500)) > 2000, page  # the models (an orange fox) in the views
-        assert coloured_pixels(shot, (0, 500, 1400, 1000)) > 200, page  # the figures' coloured curves
+        assert coloured_pixels(shot, (0, 140, 1400, 600)) > 2000, page  # the models (an orange fox) in the views
+        assert coloured_pixels(shot, (0, 850, 1400, 1600)) > 200, page  # the figures' coloured curves
 
 
 def test_lod_validate_passes_on_every_data_file_from_the_wheel(installed, shared_data, tmp_path):
-    """lod --validate from the wheel alone (its own validator; node from PATH) exits 0 on every glTF file."""
-    files = sorted(p for p in shared_data.rglob("*.glb"))
+    """lod --validate from the wheel alone (its own validator; node from PATH) exits 0 on every glTF file
+    (but MakeHuman's two subdivisions of the base mesh, 107k and 428k triangles: minutes on a shared machine;
+    the report of issue 29 has them by hand)."""
+    files = sorted(p for p in shared_data.rglob("*.glb") if "subdiv" not in p.name)
     assert len(files) >= 10
     skinlod = installed / "bin" / "skinlod"
     for path in files:
@@ -250,5 +252,6 @@ def test_without_node_validate_says_so_before_any_work(installed, tmp_path):
     assert len(done.stderr.strip().splitlines()) == 1 and "Node.js" in done.stderr, done.stderr
     demo = run([installed / "bin" / "skinlod", "demo", "-o", tmp_path / "demo"], env=env, cwd=tmp_path)
     assert demo.returncode == 0, demo.stderr
-    lines = [l for l in (demo.stdout + demo.stderr).splitlines() if "not validated" in l]
-    assert len(lines) == 1 and "Node.js" in lines[0], demo.stdout
+    lines = [l for l in (demo.stdout + demo.stderr).splitlines() if "Node.js" in l]
+    assert len(lines) == 1 and "files not validated" in lines[0], demo.stdout
+    assert "Files (not validated):" in demo.stdout

@@ -29,7 +29,7 @@ from .view import add_report_option, check_report_path, lod_report
 EPILOG_SIMPLIFY = """\
 examples:
   skinlod simplify CesiumMan.glb -o CesiumMan_10.glb --ratio 0.1
-  skinlod simplify Fox.glb -o fox_lo.glb --target-faces 200 --poses distinct:24
+  skinlod simplify Fox.glb -o fox_lo.glb --target 200 --poses distinct:24
   skinlod simplify body.glb -o body_lo.glb --ratio 0.05 --poses random:32:40 --weights-type u8
   skinlod simplify robot.glb -o robot_lo.glb --ratio 0.25 --skinned-only --timings-json t.json
 
@@ -181,8 +181,8 @@ def run_lod(args) -> int:
     if fbx.wants_fbx(args):
         return fbx.run_command(args, levels)
     paths = [args.output] if args.layout == "single" else lod_paths(args.output, len(levels))
-    check_report_path(args.report, args.input)  # and three.js found: before the work
     _joint_arguments(args, levels, 0)
+    check_report_path(args.report, args.input)  # and three.js found: before the work
     return write_levels(args, levels, paths, args.layout, first_lod=0)
 
 
