@@ -110,7 +110,9 @@ def _levels(argument: str, value: Any, check: Callable[[Any], Any], what: str) -
     try:
         return check(list(value))
     except ValueError as exc:
-        raise ArgumentError(f"{argument}: {exc}") from None
+        hint = ("; for triangle counts give targets=[...]" if argument == "ratios" and any(v > 1 for v in value)
+                else "")
+        raise ArgumentError(f"{argument}: {exc}{hint}") from None
 
 
 @dataclass

@@ -35,8 +35,19 @@ JOINT_REMOVALS = ("solve", "reparent")
 Cls = TypeVar("Cls")
 
 
+# The option groups' fields, by group name (filled in below, once the classes exist): an unknown keyword
+# that is a group's field says which group takes it.
+GROUP_FIELDS: dict[str, tuple[str, str]] = {}
+
+
 def unknown_keyword(where: str, name: str, known_names: Sequence[str]) -> ArgumentError:
-    """The error for a keyword ``where`` does not take, with the nearest known name."""
+    """The error for a keyword ``where`` does not take, with the nearest known name, or the option group
+    it belongs to (``max_influences`` -> ``skinning=skinlod.Skinning(max_influences=...)``)."""
+    if name in GROUP_FIELDS and name not in known_names:
+        group, keyword = GROUP_FIELDS[name]
+        if keyword in known_names:
+            return ArgumentError(f"{where} got an unknown keyword {name!r}: it is an option of skinlod.{group}, "
+                                 f"give it as {keyword}=skinlod.{group}({name}=...)")
     close = difflib.get_close_matches(name, list(known_names), n=1)
     hint = f" (did you mean {close[0]!r}?)" if close else ""
     return ArgumentError(f"{where} got an unknown keyword {name!r}{hint}; it takes: {', '.join(known_names)}")
@@ -307,6 +318,9 @@ class Limits:
 
 
 Group = TypeVar("Group", Sampling, Seams, Skinning, Limits)
+GROUP_FIELDS.update({f.name: (kind.__name__, keyword) for kind, keyword in
+                     ((Sampling, "sampling"), (Seams, "seams"), (Skinning, "skinning"), (Limits, "limits"))
+                     for f in fields(kind)})
 
 
 def option_group(argument: str, value: Group | Mapping[str, Any] | None, kind: type[Group]) -> Group:

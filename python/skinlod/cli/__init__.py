@@ -28,7 +28,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Levels of detail for skinned glTF characters that still look right when they animate "
         "(Landreneau & Schaefer 2009: per-pose quadrics, new rest positions AND new skin weights).",
         formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog=simplify.RECIPES + "\nrun 'skinlod COMMAND --help' for a command's options and examples",
+        epilog=simplify.RECIPES + "\nrun 'skinlod COMMAND --help' for a command's options and examples\n"
+        "from Python: chain = skinlod.lod('hero.glb', ratios=[0.5, 0.25]); chain.save('out/hero.glb') "
+        "(help(skinlod.lod); the reference docs: scripts/dev docs in a checkout)",
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
