@@ -190,24 +190,27 @@ def user_env(tmp_path: Path) -> dict:
     return clean_env(npm_config_prefix=str(tmp_path / "npm"), SKINLOD_THREE="", SKINLOD_VALIDATOR="")
 
 
-# What Chromium needs to draw WebGL without a GPU; the page itself needs no flag (README's CI command).
-CHROMIUM = ["chromium", "--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-            "--window-size=1400,1600", "--virtual-time-budget=8000"]
+# The issue's plain screenshot command (as root Chromium needs --no-sandbox), at a fixed window size.
+PLAIN_SCREENSHOT = ["chromium", "--headless", "--no-sandbox", "--window-size=1400,1000", "--virtual-time-budget=8000"]
+DRIVER = REPO / "tools" / "report_browser.mjs"  # playwright-core on Debian's chromium, in real time
 
 
-def coloured_pixels(png: Path, box: tuple[int, int, int, int]) -> int:
-    """Pixels of clear colour (not the page's greys and whites) inside ``box`` of the screenshot."""
+def coloured_pixels(png: Path, box: tuple[int, int, int, int] | None = None) -> int:
+    """Pixels of clear colour (not the page's greys, whites and black text) in ``box`` of the screenshot."""
     from PIL import Image
-    image = np.asarray(Image.open(png).convert("RGB").crop(box)).astype(int)
+    picture = Image.open(png).convert("RGB")
+    image = np.asarray(picture.crop(box) if box else picture).astype(int)
     return int(((image.max(axis=2) - image.min(axis=2)) > 60).sum())
 
 
 def test_view_and_report_work_from_the_wheel_alone(installed, tmp_path):
-    """view and lod --report write a page Chromium renders with the models and figures drawn; no npm, no
-    variable: three.js comes from the wheel."""
+    """view and lod --report from the wheel alone (no npm, no variable: three.js is the wheel's) write pages
+    whose figures a plain headless screenshot shows, and whose models Chromium draws."""
+    import json
     import shutil
-    if shutil.which("chromium") is None:
-        unavailable("chromium is not installed (scripts/dev setup installs it)")
+    if shutil.which("chromium") is None or shutil.which("node") is None \
+            or not (REPO / "tools" / "node_modules" / "playwright-core").is_dir():
+        unavailable("chromium, node or tools/node_modules/playwright-core missing (scripts/dev setup installs them)")
     fox = data_file("khronos/Fox.glb")
     skinlod = installed / "bin" / "skinlod"
     env = user_env(tmp_path)
@@ -221,11 +224,18 @@ def test_view_and_report_work_from_the_wheel_alone(installed, tmp_path):
         text = (tmp_path / page).read_text()
         assert "three.js not found" not in text and len(text) > 600_000  # three's modules are inside (gzipped)
         shot = tmp_path / f"{page}.png"
-        done = run([*CHROMIUM, f"--screenshot={shot}", tmp_path / page], cwd=tmp_path, timeout=300)
+        done = run([*PLAIN_SCREENSHOT, f"--screenshot={shot}", tmp_path / page], cwd=tmp_path, timeout=300)
         assert shot.is_file(), done.stderr[-2000:]
         KEPT_SCREENSHOTS.append(shot)
-        assert coloured_pixels(shot, (0, 140, 1400, 600)) > 2000, page  # the models (an orange fox) in the views
-        assert coloured_pixels(shot, (0, 850, 1400, 1600)) > 200, page  # the figures' coloured curves
+        # the table and the figures are drawn before any model is decoded: in the first frame, whatever
+        # the machine's load (their curves and markers are the coloured pixels below the views)
+        assert coloured_pixels(shot, (0, 520, 1400, 1000)) > 200, page
+        frames = tmp_path / f"{page}-frames"
+        driven = run(["node", DRIVER, tmp_path / page, frames, "300"], cwd=tmp_path, timeout=600)
+        assert driven.returncode == 0, driven.stderr[-2000:]
+        result = json.loads(driven.stdout)
+        assert not result["consoleErrors"] and not result["requests"], result
+        assert coloured_pixels(frames / "playing_a.png") > 2000, page  # the models (an orange fox) drawn
 
 
 def test_lod_validate_passes_on_every_data_file_from_the_wheel(installed, shared_data, tmp_path):
