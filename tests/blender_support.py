@@ -1,4 +1,4 @@
-"""What the Blender tests share: the data files and bpy, both required in CI (``CI=true``), and the driver."""
+"""What the Blender tests share: the data files and bpy (conftest's rule: required in CI), and the driver."""
 from __future__ import annotations
 
 import importlib.util
@@ -8,30 +8,10 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
-from conftest import REPO, shared_data_dir
+from conftest import REPO, data_file, require_bpy  # noqa: F401 (require_bpy: the Blender tests' import)
 
 DRIVER = Path(__file__).with_name("blender_driver.py")
-IN_CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
-
-
-def _missing(reason: str):
-    if IN_CI:
-        pytest.fail(f"{reason} (CI=true: required)")
-    pytest.skip(reason)
-
-
-def require_bpy() -> None:
-    if importlib.util.find_spec("bpy") is None:
-        _missing("Blender's Python module (bpy) is not installed: scripts/dev setup installs it")
-
-
-def data_path(relative: str) -> Path:
-    path = shared_data_dir() / relative
-    if not path.is_file():
-        _missing(f"third-party data file not available: {path} (set SKINLOD_DATA to its folder)")
-    return path
+data_path = data_file
 
 
 def build_extension_module():

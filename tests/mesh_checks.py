@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from conftest import unavailable
+from conftest import validator_report
 
 
 def edge_use_counts(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -53,13 +53,8 @@ def face_normals(points, faces):
 
 
 def assert_valid_gltf(path) -> dict:
-    """Zero Khronos validator errors for the file (skips when node / the validator package is absent; CI fails)."""
-    from skinlod.io.validator import ValidatorUnavailable, validate
-
-    try:
-        result = validate(path)
-    except ValidatorUnavailable as exc:
-        unavailable(str(exc))
+    """Zero Khronos validator errors for the file (conftest's rule when the validator is missing)."""
+    result = validator_report(path)
     errors = [m for m in result["messages"] if m.startswith("error")]
     assert result["errors"] == 0, f"{path}: {errors[:10]}"
     return result

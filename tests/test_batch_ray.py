@@ -3,15 +3,10 @@ outputs byte-identical to a local run."""
 from __future__ import annotations
 
 import json
-import os
 
-os.environ["RAY_USAGE_STATS_ENABLED"] = "0"  # before Ray is imported: no network beyond loopback
-
-import ray  # noqa: E402
-
-from batch_assets import library  # noqa: E402
-from skinlod.batch.runner import run_batch  # noqa: E402
-
+from batch_assets import library
+from conftest import require_ray
+from skinlod.batch.runner import run_batch
 
 
 def _outputs(folder):
@@ -22,6 +17,7 @@ def test_ray_and_local_runs_give_the_same_files(tmp_path):
     root = tmp_path / "lib"
     names = library(root)
     settings = {"ratios": [0.5, 0.2]}
+    ray = require_ray()  # with usage stats off: no network beyond loopback
     local = run_batch([root], tmp_path / "local", jobs=2, command_line=settings)
     ray.init(num_cpus=2, include_dashboard=False, _node_ip_address="127.0.0.1", log_to_driver=False,
              configure_logging=False)

@@ -2,12 +2,10 @@
 level, each with its own reduced skin, to ONE armature of the whole skeleton, in the per-file and the
 MSFT_lod layouts. Blender runs in a subprocess (its own interpreter state), on the levels the CLI wrote.
 
-bpy comes with the development lock (engineer "blender", issue 14); until it is there this skips, and
-once the lock lists it a missing bpy is a failure, not a skip.
+bpy comes with the development lock (requirements/ci.txt); a missing one is conftest's missing component.
 """
 from __future__ import annotations
 
-import importlib.util
 import json
 import subprocess
 import sys
@@ -15,10 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from conftest import data_file
+from conftest import data_file, require_bpy
 
 REPO = Path(__file__).resolve().parents[1]
-LOCKS = [REPO / "requirements" / "ci.txt", REPO / "requirements" / "dev.txt"]
 
 SCRIPT = r"""
 import json, sys
@@ -37,17 +34,9 @@ print("RESULT" + json.dumps(out))
 """
 
 
-def _require_bpy() -> None:
-    if importlib.util.find_spec("bpy") is not None:
-        return
-    if any(lock.is_file() and "bpy" in lock.read_text() for lock in LOCKS):
-        pytest.fail("bpy is in the development lock but not installed: run scripts/dev setup")
-    pytest.skip("bpy not installed (it joins the development lock with issue 14)")
-
-
 @pytest.fixture(scope="module")
 def imported(tmp_path_factory):
-    _require_bpy()
+    require_bpy()
     from skinlod.cli import main
 
     source = data_file("rocketbox/Male_Adult_08.glb")

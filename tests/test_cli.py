@@ -11,8 +11,6 @@ from __future__ import annotations
 import hashlib
 import json
 import re
-import os
-import shutil
 import struct
 import subprocess
 import sys
@@ -21,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cli_helpers import run_cli
-from conftest import data_file
+from conftest import SLOW, data_file, require_program, slow_cases
 from mesh_checks import assert_valid_gltf
 from synthetic_gltf import Builder, skinned_strip, strip_geometry
 
@@ -30,7 +28,6 @@ from skinlod.io._container import load_source
 from skinlod.io.accessors import read_accessor
 
 RATIOS = [0.5, 0.25, 0.1]
-SLOW = bool(os.environ.get("SKINLOD_SLOW"))
 # (file, ratios): subdiv1 (107k triangles) at one ratio only; subdiv2 (428k) only with SKINLOD_SLOW=1.
 LOD_CASES = [
     ("khronos/RiggedSimple.glb", RATIOS),
@@ -43,8 +40,7 @@ LOD_CASES = [
     ("godot_tps_demo/red_robot.glb", RATIOS),
     ("makehuman/MakeHuman_default_body.glb", RATIOS),
     ("makehuman/derived/MakeHuman_default_body_subdiv1.glb", RATIOS if SLOW else [0.1]),
-    pytest.param("makehuman/derived/MakeHuman_default_body_subdiv2.glb", RATIOS, marks=pytest.mark.skipif(
-        not SLOW, reason="428k triangles: set SKINLOD_SLOW=1 to run it")),
+    *slow_cases(("makehuman/derived/MakeHuman_default_body_subdiv2.glb", RATIOS)),  # 428k triangles
 ]
 CASE_IDS = [Path(getattr(c, "values", c)[0]).stem for c in LOD_CASES]
 
@@ -210,10 +206,7 @@ def console_script() -> str:
     script = Path(sys.executable).parent / "skinlod"
     if script.is_file():
         return str(script)
-    found = shutil.which("skinlod")
-    if found is None:
-        pytest.skip("the skinlod console script is not installed")
-    return found
+    return require_program("skinlod", "the console script: pip install -e . (scripts/dev setup) installs it")
 
 
 def test_console_script_exit_codes(tmp_path):
@@ -520,7 +513,7 @@ def test_output_inside_a_file_is_a_clear_error(tmp_path, capsys):
 def test_budget_notes_only_when_a_level_is_really_off(capsys):
     """RiggedSimple at 10 %: 18 triangles for 19 (a closed mesh loses two per collapse) is on budget;
     a weight on an attribute the file lacks is reported, not silently dropped."""
-    from conftest import data_file
+    from conftest import SLOW, data_file, require_program, slow_cases
 
     source = data_file("khronos/RiggedSimple.glb")
     code, out, _ = run_cli(capsys, "lod", source, "-o", "/dev/null/unused.glb", "--ratios", "0.5,0.1")

@@ -3,11 +3,7 @@
 file touched outside the output folder, leaked secret or accepted attack. A long run: bench/fuzz.py."""
 from __future__ import annotations
 
-import os
-
-import pytest
-
-from conftest import shared_data_dir
+from conftest import data_folder, require_validator
 from fuzz_engine import FAILURES, SEED_FILES, generate_cases, run_cases
 
 CI_SEED = 20261217
@@ -15,19 +11,10 @@ CI_RANDOM_CASES = 300     # plus the fixed URI / link / argument families: about
 CI_VALIDATED_OUTPUTS = 6  # outputs also checked by the Khronos validator (no error the input lacks)
 
 
-def _data_dir():
-    folder = shared_data_dir()
-    missing = [f for f in SEED_FILES if not (folder / f).is_file()]
-    if missing:
-        message = f"fuzz seed files missing under {folder}: {', '.join(missing)} (set SKINLOD_DATA)"
-        if os.environ.get("CI") == "true":
-            pytest.fail(message)
-        pytest.skip(message)
-    return folder
-
-
 def test_fuzz_fixed_seed():
-    cases = generate_cases(CI_SEED, CI_RANDOM_CASES, _data_dir())
+    folder = data_folder(*SEED_FILES)
+    require_validator()  # CI_VALIDATED_OUTPUTS go through it
+    cases = generate_cases(CI_SEED, CI_RANDOM_CASES, folder)
     result = run_cases(cases, timeout=60.0, validate_outputs=CI_VALIDATED_OUTPUTS)
     counts = result["counts"]
     print(f"\nfuzz seed {CI_SEED}: {result['cases']} cases in {result['seconds']:.1f} s: "

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from skinlod.cli import main
-from skinlod.io.validator import ValidatorUnavailable, validate
+from conftest import validator_report
 
 from synthetic_gltf import Builder, add_two_bone_rig, strip_geometry
 
@@ -71,10 +71,7 @@ def test_repaired_and_reported(tmp_path, capsys, code):
     out = tmp_path / "out.glb"
     assert main(["simplify", str(source), "-o", str(out), "--ratio", "0.5"]) == 0
     assert words in capsys.readouterr().out
-    try:
-        before, after = validate(source), validate(out)
-    except ValidatorUnavailable as exc:
-        pytest.skip(str(exc))
+    before, after = validator_report(source), validator_report(out)
     assert code in before["codes"]
     assert after["errors"] == 0, after["messages"]
 

@@ -6,9 +6,7 @@ puts them once the clip poses them (its bone-parent import with the armature's x
 follow the glTF, so they are compared with the glTF's level-0 place, computed here."""
 from __future__ import annotations
 
-import importlib.util
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -16,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import shared_data_dir
+from conftest import data_file, require_bpy
 from skinlod.cli import main
 from skinlod.io import read_gltf
 from skinlod.io.lod_scene import local_matrix
@@ -61,24 +59,12 @@ print("FACTS" + json.dumps(facts))
 
 
 def _robot() -> Path:
-    path = shared_data_dir() / "threejs" / "RobotExpressive.glb"
-    if not path.is_file():
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"{path} is missing (CI needs the shared data)")
-        pytest.skip(f"third-party data file not available: {path}")
-    return path
-
-
-def _need_bpy() -> None:
-    if importlib.util.find_spec("bpy") is None:
-        if os.environ.get("CI") == "true":
-            pytest.fail("bpy (Blender as a Python module, PyPI) is not installed")
-        pytest.skip("bpy is not installed")
+    return data_file("threejs/RobotExpressive.glb")
 
 
 @pytest.fixture(scope="module")
 def blender_facts(tmp_path_factory):
-    _need_bpy()
+    require_bpy()
     out = tmp_path_factory.mktemp("single") / "robot.glb"
     assert main(["lod", str(_robot()), "-o", str(out), "--ratios", "0.5,0.25", "--layout", "single", "-q"]) == 0
     done = subprocess.run([sys.executable, "-c", BLENDER_SCRIPT, str(out)], capture_output=True, text=True, timeout=300)

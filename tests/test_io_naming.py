@@ -1,13 +1,12 @@
 """--naming: every scheme's node and mesh names, re-read from the written files; MSFT_screencoverage."""
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
 
 from batch_assets import glb_json
-from conftest import shared_data_dir
+from conftest import data_file
 from skinlod.characters import bent_cylinder
 from skinlod.cli import main
 from skinlod.io.character_export import write_character_glb
@@ -15,12 +14,7 @@ from skinlod.io.naming import default_coverage
 
 
 def _robot() -> Path:
-    path = shared_data_dir() / "threejs" / "RobotExpressive.glb"
-    if not path.is_file():
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"{path} is missing (CI needs the shared data)")
-        pytest.skip(f"third-party data file not available: {path}")
-    return path
+    return data_file("threejs/RobotExpressive.glb")
 
 
 @pytest.fixture(scope="module")

@@ -78,7 +78,8 @@ class Reference:
         times = self.array(sampler.input)[:, 0]
         values = self.array(sampler.output)
         if sampler.interpolation == "CUBICSPLINE":
-            pytest.skip("the reference does not implement CUBICSPLINE (no data file uses it)")
+            pytest.fail("the reference sampler does not implement CUBICSPLINE (no data file uses it): add it "
+                        "before testing a file that does")
         if t <= times[0]:
             return values[0]
         if t >= times[-1]:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from conftest import REPO, data_file
+from conftest import REPO, data_file, require_validator
 from skinlod.errors import InputError
 from skinlod.io import validator
 from skinlod.io.validator import ValidatorUnavailable, find_validator, validate
@@ -16,15 +16,18 @@ def test_the_runner_ships_inside_the_package():
 
 
 def test_a_checkout_finds_its_tools_folder():
+    require_validator()
     assert find_validator() == REPO / "tools" / "node_modules" / "gltf-validator"
 
 
 def test_validates_a_real_file():
+    require_validator()
     result = validate(data_file("khronos/Fox.glb"))
     assert result["errors"] == 0 and isinstance(result["report"], dict)
 
 
 def test_node_path_and_skinlod_tools_are_searched(monkeypatch, tmp_path):
+    require_validator()
     fake = tmp_path / "elsewhere" / "node_modules" / "gltf-validator"
     fake.mkdir(parents=True)
     (fake / "package.json").write_text("{}")

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import data_file
+from conftest import data_file, slow_cases
 from mesh_checks import assert_valid_gltf
 from synthetic_gltf import run_gltfpack, skinned_chain, skinned_cube, skinned_strip
 
@@ -23,8 +22,7 @@ ROUND_TRIP_FILES = [
     "orange_juice_games/male_base_mesh.glb", "threejs/RobotExpressive.glb", "rocketbox/Male_Adult_08.glb",
     "godot_tps_demo/red_robot.glb", "makehuman/MakeHuman_default_body.glb",
     "makehuman/derived/MakeHuman_default_body_subdiv1.glb",
-    pytest.param("makehuman/derived/MakeHuman_default_body_subdiv2.glb", marks=pytest.mark.skipif(
-        not os.environ.get("SKINLOD_SLOW"), reason="428k triangles: set SKINLOD_SLOW=1 to round-trip it")),
+    *slow_cases("makehuman/derived/MakeHuman_default_body_subdiv2.glb"),  # 428k triangles
 ]
 
 

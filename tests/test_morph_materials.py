@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import data_file, unavailable
+from conftest import data_file, validator_report
 
 
 def morphed_soup(mesh, target: int | None):
@@ -40,8 +40,6 @@ def robot_lods(tmp_path_factory):
 
 def test_robot_morph_targets_keep_count_order_and_validate(robot_lods):
     from skinlod.io import read_gltf
-    from skinlod.io.validator import ValidatorUnavailable, validate
-
     original, paths = robot_lods
     with_targets = [i for i, m in enumerate(original.gltf["meshes"]) if any("targets" in p for p in m["primitives"])]
     assert with_targets
@@ -56,10 +54,7 @@ def test_robot_morph_targets_keep_count_order_and_validate(robot_lods):
             # each target keeps which attributes it moves, per primitive, in order
             names = [sorted(t) for p in after["primitives"] for t in p["targets"]]
             assert names == [sorted(t) for p in before["primitives"][:1] for t in p["targets"]] * len(after["primitives"])
-        try:
-            result = validate(path)
-        except ValidatorUnavailable as exc:
-            unavailable(str(exc))
+        result = validator_report(path)
         assert result["errors"] == 0, [m for m in result["messages"] if m.startswith("error")][:5]
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import DATA_MISSING, shared_data_dir, unavailable
+from conftest import data_folder
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 BLOCKS = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
@@ -19,9 +19,7 @@ def test_the_readme_has_python_snippets():
 
 @pytest.mark.parametrize("index", range(len(BLOCKS)))
 def test_readme_snippet_runs(index, tmp_path, monkeypatch):
-    data = shared_data_dir()
-    if not data.exists():
-        unavailable(f"{DATA_MISSING} folder not found at {data} (set SKINLOD_DATA)")
+    data = data_folder()
     code = BLOCKS[index]
     for name in set(re.findall(r'read_gltf\("([^"/]+\.glb)"\)', code)):
         matches = sorted(data.rglob(name))

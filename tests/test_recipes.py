@@ -14,7 +14,7 @@ import shutil
 from pathlib import Path
 
 import pytest
-from conftest import REPO, shared_data_dir
+from conftest import REPO, data_file
 
 from skinlod.cli import build_parser, main
 
@@ -77,20 +77,18 @@ def test_the_help_and_the_readme_show_recipes():
 
 @pytest.mark.parametrize("where,recipe", all_recipes(), ids=lambda x: x if len(x) < 60 else x[:60])
 def test_recipe_runs_as_written(where, recipe, tmp_path, monkeypatch, capsys):
-    data = shared_data_dir()
     args = shlex.split(recipe)[1:]
     for i, arg in enumerate(args):
         name = Path(arg).name
         if name in KNOWN_INPUTS and not arg.startswith("out"):
-            source = data / KNOWN_INPUTS[name]
-            assert source.is_file(), f"{where}: {recipe}: needs {source}"
+            source = data_file(KNOWN_INPUTS[name])
             local = tmp_path / arg
             local.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(source, local)  # the recipe names it relative to where it runs
         if arg in KNOWN_FOLDERS:
             (tmp_path / arg).mkdir(exist_ok=True)
             for name in KNOWN_FOLDERS[arg]:
-                shutil.copyfile(data / KNOWN_INPUTS[name], tmp_path / arg / name)
+                shutil.copyfile(data_file(KNOWN_INPUTS[name]), tmp_path / arg / name)
     monkeypatch.chdir(tmp_path)
     if args[0] == "evaluate":  # evaluate measures levels: made first, as the Fox recipe makes them
         assert main(["lod", "Fox.glb", "-o", "fox/fox.glb", "--ratios", "0.5,0.25", "--layout", "single", "-q"]) == 0

@@ -3,8 +3,8 @@
 (two moments of playback differ inside the models' silhouettes), turn the error colours on, and jump
 to the worst frame when its marker is clicked. One screenshot is kept and listed at the end of the run.
 
-Chromium comes from `scripts/dev setup` (apt-get install chromium); without it these tests FAIL with
-the command that installs it.
+Chromium comes from `scripts/dev setup` (apt-get install chromium); without it (or node, or
+playwright-core) conftest's rule applies: in CI these tests fail with one line naming what is missing.
 """
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import KEPT_SCREENSHOTS
+from conftest import KEPT_SCREENSHOTS, require_chromium, require_node_package
 from skinlod import characters
 from skinlod.cli import main
 from skinlod.io.character_export import write_character_glb
@@ -27,15 +27,8 @@ BACKGROUND = np.array([0xEE, 0xF0, 0xF3])  # the views' clear colour (viewer.js)
 
 
 def require_browser() -> None:
-    missing = []
-    if shutil.which("node") is None:
-        missing.append("node (apt-get install nodejs)")
-    if not (REPO / "tools" / "node_modules" / "playwright-core").is_dir():
-        missing.append("tools/node_modules/playwright-core (npm ci in tools/)")
-    if not Path("/usr/bin/chromium").exists() and shutil.which("chromium") is None:
-        missing.append("chromium (apt-get install chromium)")
-    if missing:
-        pytest.fail("the report's browser test needs " + ", ".join(missing) + ": run scripts/dev setup")
+    require_node_package("playwright-core")
+    require_chromium()
 
 
 def image(path: str) -> np.ndarray:

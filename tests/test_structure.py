@@ -11,8 +11,8 @@ MAX_LINES = 500
 OPTIONAL = ("matplotlib", "bpy", "ray")
 
 
-def _module_name(path: Path) -> str:
-    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+def _module_name(path: Path, package: Path = PACKAGE) -> str:
+    parts = path.relative_to(package.parent).with_suffix("").parts
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
@@ -30,11 +30,11 @@ def _in_type_checking(node: ast.If) -> bool:
         (isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
 
 
-def _imports(path: Path) -> tuple[set[str], list[tuple[int, str]]]:
-    """(skinlod modules imported at module level, (line, module) of imports inside functions)."""
-    module = _module_name(path)
+def _imports(path: Path, package: Path = PACKAGE) -> tuple[set[str], list[tuple[int, str]]]:
+    """(the package's modules imported at module level, (line, module) of imports inside functions)."""
+    module = _module_name(path, package)
     tree = ast.parse(path.read_text())
-    known = {_module_name(p) for p in PACKAGE.rglob("*.py")}
+    known = {_module_name(p, package) for p in package.rglob("*.py")}
     top: set[str] = set()
     nested: list[tuple[int, str]] = []
 
@@ -61,11 +61,11 @@ def _imports(path: Path) -> tuple[set[str], list[tuple[int, str]]]:
     return top, nested
 
 
-def _graph() -> dict[str, set[str]]:
+def _graph(package: Path = PACKAGE) -> dict[str, set[str]]:
     graph = {}
-    for path in PACKAGE.rglob("*.py"):
-        top, _ = _imports(path)
-        name = _module_name(path)
+    for path in package.rglob("*.py"):
+        top, _ = _imports(path, package)
+        name = _module_name(path, package)
         # Importing a submodule runs its package's __init__ first: edges to the parents too, except one's own.
         edges = set()
         for target in top:
@@ -75,8 +75,8 @@ def _graph() -> dict[str, set[str]]:
     return graph
 
 
-def test_the_import_graph_has_no_cycle():
-    graph = _graph()
+def find_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The import cycles of ``graph`` (module -> modules it imports), each as a path back to its start."""
     state: dict[str, int] = {}
     cycles: list[list[str]] = []
 
@@ -92,24 +92,30 @@ def test_the_import_graph_has_no_cycle():
     for node in sorted(graph):
         if node not in state:
             walk(node, [node])
+    return cycles
+
+
+def test_the_import_graph_has_no_cycle():
+    cycles = find_cycles(_graph())
     assert not cycles, "import cycles: " + "; ".join(" -> ".join(c) for c in cycles)
 
 
 def test_the_cycle_check_sees_a_cycle(tmp_path):
-    """The walk above would report a real cycle (guards against a test that can never fail)."""
-    graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}}
-    seen, found = set(), []
-
-    def walk(node, stack):
-        seen.add(node)
-        for nxt in graph[node]:
-            if nxt in stack:
-                found.append(stack + [nxt])
-            elif nxt not in seen:
-                walk(nxt, stack + [nxt])
-
-    walk("a", ["a"])
-    assert found == [["a", "b", "c", "a"]]
+    """The check above (the same _graph and find_cycles) on a package that has cycles: it reports them
+    (guards against a check that can never fail)."""
+    package = tmp_path / "pkg"
+    (package / "sub").mkdir(parents=True)
+    sources = {"__init__.py": "", "a.py": "from pkg import b\n", "b.py": "from .sub import c\n",
+               "sub/__init__.py": "", "sub/c.py": "import pkg.a\n",  # a -> b -> sub.c -> a
+               "d.py": "from pkg import e\n", "e.py": "from . import d\n",  # d <-> e
+               "f.py": "def late():\n    from pkg import a\n"}  # inside a function: not an edge
+    for name, text in sources.items():
+        (package / name).write_text(text)
+    graph = _graph(package)
+    assert graph["pkg.a"] == {"pkg.b"} and graph["pkg.b"] == {"pkg.sub", "pkg.sub.c"} and graph["pkg.f"] == set()
+    cycles = find_cycles(graph)
+    assert cycles == [["pkg.a", "pkg.b", "pkg.sub.c", "pkg.a"], ["pkg.d", "pkg.e", "pkg.d"]], cycles
+    assert find_cycles({"a": {"b"}, "b": {"c"}, "c": set()}) == []
 
 
 def test_no_package_import_inside_a_function():

@@ -8,7 +8,6 @@ RMS of skinlod.evaluate.surface_distance between triangle soups (corners at thre
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -16,14 +15,16 @@ import numpy as np
 import pytest
 
 from skinlod.io import posing
-from conftest import IN_CI, data_file
+from conftest import data_file, require_node_package
 
 REPO = Path(__file__).resolve().parents[1]
 SCRIPT = REPO / "tools" / "three_pose.mjs"
 
-pytestmark = pytest.mark.skipif(
-    not IN_CI and (shutil.which("node") is None or not (REPO / "tools" / "node_modules" / "three").exists()),
-    reason="node or tools/node_modules/three missing (scripts/dev setup runs npm ci in tools/)")
+
+@pytest.fixture(autouse=True, scope="module")
+def _three():
+    """node and three from tools/ (conftest's rule when missing)."""
+    require_node_package("three")
 
 
 def three_pose(path: Path, clip: int, time: float) -> dict[int, np.ndarray]:

@@ -19,7 +19,7 @@ import pytest
 from elftools.elf.elffile import ELFFile
 
 import skinlod._core
-from conftest import REPO, data_file
+from conftest import REPO, data_file, require_validator
 from skinlod import __version__
 from skinlod.io import read_gltf
 
@@ -168,6 +168,7 @@ def test_the_installed_wheel_validates_with_npm_or_says_how_in_one_line(installe
     how to get it and still exits 0."""
     python = installed / "bin" / "python"
     data = data_file("khronos/Fox.glb")
+    require_validator()
     code = "import sys; from skinlod.io.validator import validate; print(validate(sys.argv[1])['errors'])"
     with_npm = run([python, "-c", code, data], env=clean_env(NODE_PATH=str(REPO / "tools" / "node_modules")), cwd=tmp_path)
     assert with_npm.returncode == 0 and with_npm.stdout.strip() == "0", with_npm.stderr
