@@ -41,14 +41,21 @@ def test_every_level_is_a_valid_skinned_manifold(creature, creature_chain):
         assert np.isfinite(lv.vertices).all()
 
 
+# Flipped (face, example pose) pairs at 50 / 25 / 10 %, measured: 0 / 3 / 23 of 55,552 / 27,776 / 11,104;
+# with the flip module off (check_flips=False) 0 / 32 / 33. Bounds: 1.5x the measured counts.
+FLIPPED_PAIRS_BOUND = (0, 5, 35)
+
+
 def test_no_triangle_flips_in_the_example_poses(creature, creature_poses, creature_chain):
     c = creature
     original = face_normals(posed(c.vertices, c.joints, c.weights, creature_poses), c.faces)
+    flipped = []
     for lv in creature_chain.levels[:3]:
         normals = face_normals(posed(lv.vertices, lv.joints, lv.weights, creature_poses), lv.faces)
         # Each output face is an input face whose corners moved; it must still face the same way.
         dots = np.einsum("pmi,pmi->pm", normals, original[:, lv.source_face])
-        assert (dots > 0).mean() > 0.99, f"{(dots <= 0).sum()} flipped faces at {lv.n_faces} faces"
+        flipped.append(int((dots <= 0).sum()))
+    assert all(n <= bound for n, bound in zip(flipped, FLIPPED_PAIRS_BOUND)), (flipped, FLIPPED_PAIRS_BOUND)
 
 
 def test_vertex_map_points_each_input_vertex_to_its_survivor(creature, creature_chain):
