@@ -3,8 +3,10 @@ from __future__ import annotations
 
 import json
 import struct
+import time
 from pathlib import Path
 
+from skinlod.batch.worker import process_asset
 from skinlod.characters import bent_cylinder
 from skinlod.io.character_export import write_character_glb
 
@@ -58,3 +60,15 @@ def library(root: Path) -> dict[str, list[str]]:
     (root / "broken" / "not_json.gltf").write_text("{ nope")
     good = ["a.glb", "chars/a_renamed.glb", "chars/c.glb", "chars/deep/b.glb", "props/a_rigid.glb"]
     return {"good": good, "broken": ["broken/not_json.gltf", "broken/truncated.glb"]}
+
+
+SLOW_ASSET_SECONDS = 0.1
+
+
+def slow_process_asset(task: dict) -> dict:
+    """process_asset with a pause before and after it: a batch of these is still running for a second
+    or more after its first record, so a kill in that time lands mid-run (the records are the same)."""
+    time.sleep(SLOW_ASSET_SECONDS)
+    record = process_asset(task)
+    time.sleep(SLOW_ASSET_SECONDS)
+    return record

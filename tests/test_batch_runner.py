@@ -6,6 +6,8 @@ import csv
 import json
 import os
 import random
+import re
+import signal
 import subprocess
 import sys
 import time
@@ -90,19 +92,48 @@ def test_second_run_skips_everything_and_a_change_reruns_only_its_asset(lib, ref
     assert "removed chars/c_LOD2.glb: a level the current settings no longer make" in record["notes"]
 
 
+# The killed run: the CLI with every asset taking 0.2 s longer (batch_assets.slow_process_asset), so
+# that the kill, at a random moment of the 0.6 s after the first manifest, always lands mid-run.
+SLOW_BATCH = """
+import sys
+sys.path.insert(0, {tests!r})
+import batch_assets
+from skinlod.batch import runner
+runner.run_batch.__kwdefaults__["function"] = batch_assets.slow_process_asset
+from skinlod.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
 def test_killed_batch_resumes_to_the_same_bytes(lib, reference, tmp_path):
-    root, _ = lib
+    root, names = lib
     out = tmp_path / "out"
-    command = [sys.executable, "-m", "skinlod.cli", "batch", str(root), "-o", str(out), *RATIOS, "-q"]
-    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    arguments = ["batch", str(root), "-o", str(out), *RATIOS]
+    code = SLOW_BATCH.format(tests=str(Path(__file__).parent))
+    # Its own process group: the kill takes the workers too, as a machine going down would.
+    process = subprocess.Popen([sys.executable, "-c", code, *arguments, "-q"], stdout=subprocess.DEVNULL,
+                               stderr=subprocess.PIPE, start_new_session=True)
     deadline = time.monotonic() + 120
     while not (out / "manifest.json").exists() and time.monotonic() < deadline:  # the first asset is done
-        time.sleep(0.02)
-    time.sleep(random.uniform(0.0, 0.5))
-    process.kill()
-    process.wait()
-    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+        assert process.poll() is None, process.stderr.read().decode()[-2000:]
+        time.sleep(0.01)
+    time.sleep(random.uniform(0.0, 0.6))
+    try:
+        os.killpg(process.pid, signal.SIGKILL)
+    except ProcessLookupError:  # nothing left to kill: the assertion below says so
+        pass
+    assert process.wait() == -signal.SIGKILL, "the batch ended before the kill: the test killed nothing"
+    before = {r["asset"] for r in json.loads((out / "manifest.json").read_text())["assets"]}
+    total = len(names["good"]) + len(names["broken"])
+    assert 1 <= len(before) < total, before
+    done = subprocess.run([sys.executable, "-m", "skinlod.cli", *arguments], capture_output=True, text=True,
+                          timeout=300)
     assert done.returncode == 1, done.stderr
+    # The resumed run kept what the manifest had and did the rest.
+    summary = re.search(r"(\d+) processed, (\d+) skipped, (\d+) failed", done.stdout)
+    assert summary, done.stdout
+    processed, skipped, _ = map(int, summary.groups())
+    assert skipped == len(before) and processed >= 1, done.stdout
     assert _outputs(out) == _outputs(reference)
     assert not (out / ".skinlod-staging").exists()
     assert not [p for p in out.rglob("*") if p.name.endswith(".tmp")]
