@@ -94,10 +94,15 @@ def test_round_trip_preserves_everything(relative, tmp_path):
     for skin_index, skeleton in original.skeletons.items():
         np.testing.assert_array_equal(again.skeletons[skin_index].inverse_bind, skeleton.inverse_bind)
         np.testing.assert_array_equal(again.skeletons[skin_index].joint_nodes, skeleton.joint_nodes)
-    # Animations: every sampler's decoded keys and values, and the channels.
-    for anim_a, anim_b in zip(a_json.get("animations", []), b_json.get("animations", [])):
+    # Animations: as many, every sampler's decoded keys and values, and the channels. (zip(strict=True)
+    # throughout: a writer that drops or adds an element fails, it does not shorten the comparison.)
+    assert len(a_json.get("animations", [])) == len(b_json.get("animations", []))
+    assert len(a_json.get("images", [])) == len(b_json.get("images", []))
+    assert len(a_json["meshes"]) == len(b_json["meshes"]) and len(a_json.get("skins", [])) == len(b_json.get("skins", []))
+    for anim_a, anim_b in zip(a_json.get("animations", []), b_json.get("animations", []), strict=True):
+        assert anim_a.get("name") == anim_b.get("name")
         assert anim_a["channels"] == anim_b["channels"]
-        for s_a, s_b in zip(anim_a["samplers"], anim_b["samplers"]):
+        for s_a, s_b in zip(anim_a["samplers"], anim_b["samplers"], strict=True):
             assert s_a.get("interpolation") == s_b.get("interpolation")
             for key in ("input", "output"):
                 np.testing.assert_array_equal(read_accessor(original.source, s_a[key], key),
@@ -105,7 +110,7 @@ def test_round_trip_preserves_everything(relative, tmp_path):
     for key in ("materials", "textures", "samplers", "nodes", "scenes", "scene", "cameras", "extensionsUsed",
                 "asset"):
         assert a_json.get(key) == b_json.get(key), key
-    for image_a, image_b in zip(a_json.get("images", []), b_json.get("images", [])):
+    for image_a, image_b in zip(a_json.get("images", []), b_json.get("images", []), strict=True):
         assert again.source.buffer_view_bytes(image_b["bufferView"], "image").tobytes() == \
             original.source.buffer_view_bytes(image_a["bufferView"], "image").tobytes()
     # Meshes nobody skins pass through with the same data.
@@ -113,7 +118,8 @@ def test_round_trip_preserves_everything(relative, tmp_path):
     for mesh_index, mesh in enumerate(a_json["meshes"]):
         if mesh_index in skinned:
             continue
-        for p_a, p_b in zip(mesh["primitives"], b_json["meshes"][mesh_index]["primitives"]):
+        for p_a, p_b in zip(mesh["primitives"], b_json["meshes"][mesh_index]["primitives"], strict=True):
+            assert sorted(p_a["attributes"]) == sorted(p_b["attributes"])
             for name in p_a["attributes"]:
                 np.testing.assert_array_equal(read_float(original.source, p_a["attributes"][name], name),
                                               read_float(again.source, p_b["attributes"][name], name))
