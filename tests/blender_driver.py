@@ -145,12 +145,43 @@ def make_fbx(args) -> dict:
     return {}
 
 
+def set_test_pose(armature) -> str:
+    """The pose the geometry is compared in: the middle frame of the armature's action, or (no action)
+    a fixed rotation of every bone by its name, the same in every file with those bones."""
+    data = armature.animation_data
+    if data is not None and data.action is not None:
+        start, end = data.action.frame_range
+        frame = int(round((start + end) / 2))
+        bpy.context.scene.frame_set(frame)
+        return f"frame {frame} of {data.action.name}"
+    for i, bone in enumerate(sorted(armature.pose.bones, key=lambda b: b.name)):
+        bone.rotation_mode = "XYZ"
+        bone.rotation_euler = (0.3 * np.sin(i), 0.3 * np.cos(1.7 * i), 0.0)
+    bpy.context.view_layer.update()
+    return "bone rotations by name"
+
+
+def world_positions(obj) -> np.ndarray:
+    """(n, 3) the object's vertices as the scene deforms them now (modifiers applied), in world space."""
+    evaluated = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    mesh = evaluated.to_mesh()
+    co = np.empty(3 * len(mesh.vertices), dtype=np.float32)
+    mesh.vertices.foreach_get("co", co)
+    evaluated.to_mesh_clear()
+    matrix = np.array(obj.matrix_world)
+    co = co.reshape(-1, 3).astype(np.float64)
+    return co @ matrix[:3, :3].T + matrix[:3, 3]
+
+
 def inspect_fbx(args) -> dict:
-    out = {}
+    """Per file: objects, bones, actions, and per deformed mesh its counts and groups; its triangles and
+    world-space vertices at rest and in the test pose go to ``OUT.npz`` (keys ``file|mesh|what``)."""
+    out, geometry = {}, {}
     for path in args.files:
         clear_scene()
         bpy.ops.import_scene.fbx(filepath=path)
         scene = bpy.context.scene
+        name = Path(path).name
         armatures = [o for o in scene.objects if o.type == "ARMATURE"]
         meshes = {}
         for obj in deformed_meshes(list(scene.objects)):
@@ -159,10 +190,23 @@ def inspect_fbx(args) -> dict:
             meshes[obj.name] = {"triangles": len(arrays["faces"]), "max_groups": int(arrays["counts"].max()),
                                 "weight_sum_min": float(arrays["weights"].sum(1).min()),
                                 "armature": armature_modifier(obj).object.name}
-        out[Path(path).name] = {
+            geometry[f"{name}|{obj.name}|faces"] = arrays["faces"]
+        for armature in armatures:
+            armature.data.pose_position = "REST"
+        bpy.context.view_layer.update()
+        for obj in deformed_meshes(list(scene.objects)):
+            geometry[f"{name}|{obj.name}|rest"] = world_positions(obj)
+        poses = []
+        for armature in armatures:
+            armature.data.pose_position = "POSE"
+            poses.append(set_test_pose(armature))
+        for obj in deformed_meshes(list(scene.objects)):
+            geometry[f"{name}|{obj.name}|posed"] = world_positions(obj)
+        out[name] = {
             "objects": sorted(o.name for o in scene.objects),
             "bones": sorted(b.name for a in armatures for b in a.data.bones),
-            "actions": {a.name: list(a.frame_range) for a in bpy.data.actions}, "meshes": meshes}
+            "actions": {a.name: list(a.frame_range) for a in bpy.data.actions}, "meshes": meshes, "pose": poses}
+    np.savez(Path(args.out).with_suffix(".npz"), **geometry)
     return out
 
 

@@ -58,3 +58,64 @@ def assert_valid_gltf(path) -> dict:
     errors = [m for m in result["messages"] if m.startswith("error")]
     assert result["errors"] == 0, f"{path}: {errors[:10]}"
     return result
+
+
+def _segment_sq(p, a, b):
+    """Squared distance of points p (..., 3) to segments a-b (..., 3)."""
+    ab = b - a
+    t = np.clip(np.einsum("...i,...i", p - a, ab) / np.maximum(np.einsum("...i,...i", ab, ab), 1e-300), 0.0, 1.0)
+    d = p - a - t[..., None] * ab
+    return np.einsum("...i,...i", d, d)
+
+
+def _pair_distance_sq(p, a, b, c):
+    """Squared distance of points p (k, 3) to triangles (a, b, c) (k, 3 each), pair by pair: the plane
+    where the projection falls inside the triangle, else the nearest edge."""
+    n = np.cross(b - a, c - a)
+    nn = np.einsum("ij,ij->i", n, n)
+    h = np.einsum("ij,ij->i", p - a, n)
+    q = p - (h / np.maximum(nn, 1e-300))[:, None] * n
+    inside = nn > 0
+    for u, v in ((a, b), (b, c), (c, a)):
+        inside &= np.einsum("ij,ij->i", np.cross(v - u, q - u), n) >= 0
+    plane = np.where(inside, h * h / np.maximum(nn, 1e-300), np.inf)
+    return np.minimum(plane, np.minimum(np.minimum(_segment_sq(p, a, b), _segment_sq(p, b, c)), _segment_sq(p, c, a)))
+
+
+def point_triangle_distance(points: np.ndarray, corners: np.ndarray, chunk: int = 4_000_000) -> np.ndarray:
+    """(k,) exact distance of each point (k, 3) to the nearest of the triangles (t, 3, 3), by brute force
+    over the triangles whose bounding sphere could hold the nearest point. Written apart from the
+    library's closest-point code (a second opinion for tests, not a fast path)."""
+    centre = corners.mean(axis=1)
+    radius = np.linalg.norm(corners - centre[:, None], axis=2).max(axis=1)
+    out = np.empty(len(points))
+    slack = 1e-6 * (np.abs(corners).max() + np.abs(points).max())  # the expansion below rounds
+    step = max(1, chunk // max(1, len(corners)))
+    for start in range(0, len(points), step):
+        p = points[start:start + step]
+        to_centre = np.sqrt(np.maximum((p * p).sum(1)[:, None] + (centre * centre).sum(1)[None] - 2 * p @ centre.T, 0))
+        nearest = to_centre.argmin(axis=1)  # a corner of the nearest centre's triangle bounds the distance
+        upper = np.linalg.norm(p[:, None, :] - corners[nearest], axis=2).min(axis=1)
+        pi, ti = np.nonzero(to_centre - radius <= upper[:, None] + slack)
+        d = _pair_distance_sq(p[pi], corners[ti, 0], corners[ti, 1], corners[ti, 2])
+        best = np.full(len(p), np.inf)
+        np.minimum.at(best, pi, d)
+        out[start:start + step] = np.sqrt(best)
+    return out
+
+
+def area_samples(corners: np.ndarray, count: int, rng: np.random.Generator) -> np.ndarray:
+    """(count, 3) points uniform by area on the triangles (t, 3, 3)."""
+    area = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1)
+    face = rng.choice(len(corners), size=count, p=area / area.sum())
+    r1, r2 = np.sqrt(rng.random(count)), rng.random(count)
+    w = np.stack([1 - r1, r1 * (1 - r2), r1 * r2], axis=1)
+    return np.einsum("kc,kcj->kj", w, corners[face])
+
+
+def two_sided_rms(corners_a: np.ndarray, corners_b: np.ndarray, samples: int = 1000, seed: int = 0) -> float:
+    """RMS over both surfaces (``samples`` area points on each) of the distance to the other one."""
+    rng = np.random.default_rng(seed)
+    ab = point_triangle_distance(area_samples(corners_a, samples, rng), corners_b)
+    ba = point_triangle_distance(area_samples(corners_b, samples, rng), corners_a)
+    return float(np.sqrt(0.5 * (np.mean(ab ** 2) + np.mean(ba ** 2))))

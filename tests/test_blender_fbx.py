@@ -1,13 +1,17 @@
 """FBX in the command line through Blender's Python module: ``skinlod lod`` on an FBX with actions (CesiumMan,
 exported by Blender) and ``skinlod simplify`` on a third-party FBX (Rocketbox Male_Adult_08), each output
-re-imported into Blender: bones, actions, the influence cap and the triangle counts survive the round trip."""
+re-imported into Blender: bones, actions, the influence cap and the triangle counts survive the round trip,
+and so does the geometry: each level, as Blender deforms it at rest and in a pose, stays where the source
+mesh is (two-sided surface RMS in % of the source's rest diagonal)."""
 from __future__ import annotations
 
 import re
 
+import numpy as np
 import pytest
 
 from blender_support import data_path, read_json, require_bpy, run_cli, run_driver
+from skinlod.evaluate import surface_distance
 
 LOD_RATIOS = [0.5, 0.1]
 SIMPLIFY_RATIO = 0.25
@@ -25,7 +29,9 @@ def round_trip(tmp_path_factory):
                        tmp)
     files = [tmp / "cesium.fbx", tmp / "out" / "cesium_lods.fbx", male, tmp / "out" / "male.fbx"]
     run_driver(["inspect-fbx", str(tmp / "fbx.json"), *map(str, files)], tmp)
-    return {"lod": lod, "simplify": simplify, "scenes": read_json(tmp / "fbx.json")}
+    with np.load(tmp / "fbx.npz") as geometry:
+        arrays = {key: geometry[key] for key in geometry.files}
+    return {"lod": lod, "simplify": simplify, "scenes": read_json(tmp / "fbx.json"), "geometry": arrays}
 
 
 def _reported(stdout: str) -> list[tuple[int, int]]:
@@ -70,3 +76,34 @@ def test_simplify_third_party_fbx(round_trip):
     assert abs(out["meshes"][name]["triangles"] - target) <= 0.02 * target
     assert out["meshes"][name]["max_groups"] <= 4
     assert _reported(round_trip["simplify"].stdout) == [(out["meshes"][name]["triangles"], target)]
+
+
+def _distance_percent(geometry, source: tuple[str, str], level: tuple[str, str], what: str) -> float:
+    """Two-sided surface RMS between two meshes of the re-imported files (``(file, mesh)``) as Blender
+    deformed them (``what``: "rest" or "posed"), in % of the source's rest bounding-box diagonal."""
+    def surface(key):
+        return geometry["|".join((*key, what))], geometry["|".join((*key, "faces"))]
+    rest = geometry["|".join((*source, "rest"))]
+    diagonal = float(np.linalg.norm(rest.max(axis=0) - rest.min(axis=0)))
+    return 100 * surface_distance(surface(source), surface(level), samples=20000, rng=1)["rms"] / diagonal
+
+
+# Measured (rest / posed): CesiumMan LOD0 0 / 0, LOD1 (50 %) ? / ?, LOD2 (10 %) ? / ?;
+# Male_Adult_08 at 25 % ? / ?. A scrambled mesh (right counts, vertices in the wrong places) is off by
+# tens of percent.
+FBX_GEOMETRY_BOUND = {"cesium_lods.fbx": [1e-4, 0.0, 0.0], "male.fbx": [0.0]}
+
+
+def test_the_geometry_survives_the_round_trip_at_rest_and_posed(round_trip):
+    geometry, scenes = round_trip["geometry"], round_trip["scenes"]
+    assert scenes["cesium.fbx"]["pose"] and scenes["male.fbx"]["pose"] == scenes["Male_Adult_08.fbx"]["pose"]
+    (cesium,) = scenes["cesium.fbx"]["meshes"]
+    (male,) = scenes["Male_Adult_08.fbx"]["meshes"]
+    cases = {"cesium_lods.fbx": [(("cesium.fbx", cesium), ("cesium_lods.fbx", f"{cesium}_LOD{i}")) for i in range(3)],
+             "male.fbx": [(("Male_Adult_08.fbx", male), ("male.fbx", male))]}
+    for name, pairs in cases.items():
+        for (source, level), bound in zip(pairs, FBX_GEOMETRY_BOUND[name], strict=True):
+            for what in ("rest", "posed"):
+                percent = _distance_percent(geometry, source, level, what)
+                print(f"{level[0]} {level[1]} {what}: {percent:.5f} %")
+                assert percent <= bound, (level, what, percent, bound)

@@ -204,3 +204,95 @@ def test_a_cached_removal_never_hands_weight_to_a_joint_removed_since(lag):
     column0 = np.isin(level.source_vertex, np.arange(6))
     on_d = np.where(level.joints[column0] == 2, level.weights[column0], 0.0).sum(axis=1)
     assert (abs(on_d - lag) < 0.15).all()  # re-solved over the bones left: d's motion, as c's was
+
+
+# --------------------------------------------------------------------------------- quality and the order
+
+def test_joints_go_cheapest_first_by_the_measured_cost(rig):
+    """README: leaves go first, cheapest first by the measured cost (the increase of the pose-summed
+    error when the joint's vertices are re-solved without it). Each budget one below the last takes the
+    removable leaf whose removal the core's whole-mesh entry point (_core.resolve_weights, not the budget
+    loop's cached measures) prices lowest, given the joints already gone."""
+    from skinlod import _core
+
+    c, poses = rig
+    B = len(c.parents)
+    p = np.ascontiguousarray(poses[:, :, :3, :])
+    allowed = np.ones(B, dtype=np.uint8)
+    previous: set[int] = set()
+    for budget in range(B - 1, B - 5, -1):
+        result = simplify(c.vertices, c.faces, c.joints, c.weights, poses, levels=[1.0], joint_parents=c.parents,
+                          joint_budgets=[budget])
+        removed = set(range(B)) - set(result.levels[0].kept_joints.tolist())
+        assert previous < removed and len(removed) == B - budget  # one more joint, the others stay gone
+        (chosen,) = removed - previous
+        leaves = [b for b in range(B) if allowed[b] and c.parents[b] >= 0
+                  and not any(allowed[k] and c.parents[k] == b for k in range(B))]
+        costs = {}
+        for leaf in leaves:
+            without = allowed.copy()
+            without[leaf] = 0
+            costs[leaf] = _core.resolve_weights(c.vertices, c.faces, c.joints.astype(np.int64), c.weights, p,
+                                                c.parents, without, removal="solve")[2].sum()
+        ranked = sorted(costs, key=costs.get)
+        assert chosen == ranked[0], (budget, chosen, {k: round(v, 6) for k, v in costs.items()})
+        assert costs[ranked[1]] > costs[ranked[0]]  # a real choice, not a tie
+        allowed[chosen] = 0
+        previous = removed
+
+
+def engines_weights(joints: np.ndarray, weights: np.ndarray, parents: np.ndarray, kept) -> np.ndarray:
+    """(n, B) dense weights of the engines' rule: each removed joint's weight on its nearest kept ancestor."""
+    keep = np.zeros(len(parents), dtype=bool)
+    keep[np.asarray(kept)] = True
+    target = np.arange(len(parents))
+    for b in range(len(parents)):
+        while not keep[target[b]]:
+            target[b] = parents[target[b]]
+    dense = np.zeros((len(joints), len(parents)))
+    np.add.at(dense, (np.repeat(np.arange(len(joints)), joints.shape[1]), target[joints].ravel()), weights.ravel())
+    return dense
+
+
+@pytest.fixture(scope="module")
+def male_bone_lod():
+    """Male_Adult_08 (clip, 80 joints) at 25 % of its triangles: every joint, and 20 of 80 (bench/bone_lod.py's case)."""
+    from conftest import data_file
+    from skinlod.io import read_gltf
+    from skinlod.poses import held_out_split
+    from skinlod.skeleton import joint_parents
+
+    asset = read_gltf(data_file("rocketbox/Male_Adult_08.glb"))
+    mesh = asset.meshes[0]
+    examples, held_out = held_out_split(asset, mesh.skin_index, 16, 8)
+    parents = joint_parents(asset, mesh.skin_index)
+    original = (mesh.vertices, mesh.faces, mesh.joints, mesh.weights)
+    every = simplify(*original, examples.matrices, ratio=0.25)
+    reduced = simplify(*original, examples.matrices, ratio=0.25, joint_parents=parents, joint_budgets=[20])
+    return original, parents, held_out.matrices, every.final, reduced.final
+
+
+# Measured (mean held-out RMS over 8 frames, % of the diagonal): every joint 0.0487, 20 of 80 joints 0.0573
+# (+17.7 %), the engines' rule on the same 20 joints 0.0565 (the solve is 1.4 % above it on these frames,
+# 1 % below on bench/bone_lod.py's 32). Bounds: 1.5x the measured increase (+26.5 %), and 1.5x the
+# measured excess over the engines' rule (+2.1 %).
+BONE_LOD_INCREASE_BOUND = 1.265
+ENGINES_BOUND = 1.021
+
+
+def test_a_reduced_level_stays_near_the_same_level_with_every_joint(male_bone_lod):
+    from skinlod.evaluate import pose_errors
+
+    original, parents, held_out, every, reduced = male_bone_lod
+    assert len(reduced.kept_joints) == 20 and abs(len(reduced.faces) - len(every.faces)) <= 2
+    dense = engines_weights(every.joints, every.weights, parents, reduced.kept_joints)
+    order = np.argsort(-dense, axis=1)[:, :4]
+    engines = (every.vertices, every.faces, order, np.take_along_axis(dense, order, axis=1))
+
+    def rms(level):
+        return pose_errors(original, level, held_out, samples_per_pose=5000, seed=1).mean_rms
+
+    e_every, e_reduced, e_engines = rms(every), rms(reduced), rms(engines)
+    print(f"Male_Adult_08 25 %: every joint {e_every:.4f}, 20 joints {e_reduced:.4f}, engines {e_engines:.4f}")
+    assert e_every < e_reduced <= BONE_LOD_INCREASE_BOUND * e_every, (e_every, e_reduced)
+    assert e_reduced <= ENGINES_BOUND * e_engines, (e_reduced, e_engines)
