@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
+import sys
 
 import pytest
 
@@ -68,3 +70,34 @@ def test_data_uris_are_bounded_and_names_encoded():
     with pytest.raises(ResourceLimitError, match="limit"):
         decode_data_uri("data:;base64," + "A" * 4000, "b", limit=1000)
     assert encode_uri("a #%?.bin") == "a%20%23%25%3F.bin"
+
+
+@pytest.mark.parametrize("which", ["buffer", "image", "input"])
+def test_a_fifo_is_refused_in_one_line_without_blocking(tmp_path, which):
+    """README: FIFOs are refused with a line naming the URI. Opening one to read would block until a
+    writer comes (none does here): the command runs in a subprocess with a timeout, so a hang fails."""
+    path = skinned_strip(tmp_path / "strip.gltf")
+    document = json.loads(path.read_text())
+    if which == "buffer":
+        (tmp_path / "strip data.bin").unlink()
+        os.mkfifo(tmp_path / "strip data.bin")
+        named = "strip%20data.bin"
+    elif which == "image":
+        document["images"] = [{"uri": "skin.png", "mimeType": "image/png"}]
+        document["textures"] = [{"source": 0}]
+        document["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"] = {"index": 0}
+        path.write_text(json.dumps(document))
+        os.mkfifo(tmp_path / "skin.png")
+        named = "skin.png"
+    else:
+        path = tmp_path / "pipe.glb"
+        os.mkfifo(path)
+        named = "pipe.glb"
+    out = tmp_path / "out" / "lod.glb"
+    done = subprocess.run([sys.executable, "-m", "skinlod.cli", "simplify", str(path), "-o", str(out), "--ratio", "0.5"],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 1, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("skinlod: error:") and named in lines[0], done.stderr
+    assert "not a regular file" in lines[0] or (which == "input" and "not a file" in lines[0]), lines[0]
+    assert not out.parent.exists() or not any(out.parent.iterdir())

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable
 
-from skinlod.errors import InputError
+from skinlod.errors import InputError, UnsafePathError
 from skinlod.limits import MAX_JSON_DEPTH
 
 from ._structure import check_structure
@@ -207,7 +207,7 @@ def load_source(path: str | Path, allowed_roots: Iterable[str | Path] = ()) -> G
             content, _ = decode_data_uri(uri, what)
         else:
             file = policy.resolve(uri, what)
-            if not file.is_file():
+            if not file.exists():  # a FIFO or device exists: policy.read refuses it by name
                 raise InputError(f"{what}: external file {uri!r} not found next to {path.name}")
             content = policy.read(file, what, uri)
             resources.append(file)
@@ -224,6 +224,9 @@ def load_source(path: str | Path, allowed_roots: Iterable[str | Path] = ()) -> G
             image_files[index] = file
             if file.is_file():
                 resources.append(file)
+            elif file.exists():  # the writer would block on a FIFO or read a device forever
+                raise UnsafePathError(f"{path.name}: image {index}: external file {uri!r} is not a regular file "
+                                      "(a device, FIFO or socket); refused")
     return GltfSource(path=path, gltf=document, buffers=buffers, base_dir=base_dir, is_glb=is_glb,
                       resources=resources, image_files=image_files)
 
