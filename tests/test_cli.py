@@ -573,9 +573,23 @@ def test_seam_importance_and_lock_options(tmp_path, capsys):
                          "--lock-joints", "b_Tail01_012", "--crease-angle", "60", "-q")
     assert code == 0
     assert_valid_gltf(tmp_path / "fox_LOD1.glb")
-    code, _, _ = run_cli(capsys, "lod", source, "-o", out, "--ratios", "0.25", "--ignore-seams", "--free-borders",
-                         "--no-relax-seams", "-q")
-    assert code == 0
+
+    def level(name, *options, source=source, ratio="0.25"):
+        """LOD1's bytes and the run's stdout, written to tmp_path/name."""
+        code, stdout, err = run_cli(capsys, "lod", source, "-o", tmp_path / name / "x.glb", "--ratios", ratio, *options)
+        assert code == 0, err
+        return (tmp_path / name / "x_LOD1.glb").read_bytes(), stdout
+
+    # Each option reaches the core: on a file where it applies, it changes the level.
+    assert level("ignore", "--ignore-seams")[0] != level("default")[0]  # the Fox's UV seams
+    male = data_file("rocketbox/Male_Adult_08.glb")  # 36 open border edges (the Fox has none)
+    assert level("free", "--free-borders", source=male)[0] != level("male", source=male)[0]
+    # With the seams as walls the Fox stalls at 88 triangles on the way to 6: released by default, not with
+    # --no-relax-seams (which stops there and says so).
+    _, relaxed = level("relaxed", "--hard-seams", "-v", ratio="0.01")
+    _, stalled = level("stalled", "--hard-seams", "--no-relax-seams", ratio="0.01")
+    assert "x_LOD1.glb: 6 triangles" in relaxed and "seam corners released at 88 faces" in relaxed, relaxed
+    assert "x_LOD1.glb: 88 triangles" in stalled and "stalled" in stalled, stalled
     code, _, err = run_cli(capsys, "lod", source, "-o", out, "--lock-joints", "nosuchjoint", "-q")
     assert code == 1 and "no joint named 'nosuchjoint'" in err
     code, _, err = run_cli(capsys, "lod", source, "-o", out, "--importance", "head")

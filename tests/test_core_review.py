@@ -137,9 +137,28 @@ def test_bad_options_raise_instead_of_a_silent_no_op(option, message):
         skinlod.simplify(v, f, j, w, poses, ratio=0.5, **option)
 
 
-def test_good_edge_options_are_accepted():
+def test_good_edge_options_are_accepted_and_do_what_they_say():
+    """The edge values of each option, each with its effect on a curved 5 x 5 grid (every collapse costs
+    something; open borders; interior valence 6) against the default run (16 of 32 faces, valence 7)."""
     v, f = grid(5)
+    v[:, 2] = 0.3 * np.sin(3 * v[:, 0]) * np.cos(2 * v[:, 1])
     j, w, poses = one_bone(len(v))
-    for option in ({"max_error": float("inf")}, {"max_error": 0.0}, {"boundary_weight": 0.0}, {"seam_weight": 0},
-                   {"max_valence": np.int64(3)}, {"min_quality": 0}):
-        skinlod.simplify(v, f, j, w, poses, ratio=0.5, **option)
+
+    def run(**option):
+        return skinlod.simplify(v, f, j, w, poses, ratio=0.5, **option)
+
+    def same(a, b):
+        return np.array_equal(a.faces, b.faces) and np.array_equal(a.vertices, b.vertices)
+
+    def valence(result):
+        return np.bincount(result.faces.ravel()).max()
+
+    default = run()
+    assert len(default.faces) == 16 and valence(default) == 7
+    assert same(run(max_error=float("inf")), default)  # no bound
+    assert len(run(max_error=0.0).faces) == len(f)  # no collapse is free here
+    assert not same(run(boundary_weight=0.0), default)  # the borders are no longer held
+    assert same(run(seam_weight=0), default)  # no seams in this input: nothing to weigh
+    capped = run(max_valence=np.int64(3))  # no collapse may raise a valence above the larger endpoint's
+    assert valence(capped) <= np.bincount(f.ravel()).max() < valence(default) and abs(len(capped.faces) - 16) <= 2
+    assert abs(len(run(min_quality=0).faces) - 16) <= 2  # the sliver guard off: still a valid level
