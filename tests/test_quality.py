@@ -1,9 +1,13 @@
-"""Quality under deformation: the method against the static mode on poses that were not examples.
+"""Quality under deformation: the method against the static mode on poses that were not examples, and
+against a real peer (gltfpack, tools/node_modules) at its own triangle count with a scorer written here.
 
-Errors are two-sided surface distances (skinlod.evaluate) in % of the rest bounding-box diagonal,
-averaged over the test poses. "static mode" is plain rest-pose QEM with optimal placement
-(method="static-optimal"); the baseline of the CesiumMan target also transfers the weights from the
-original surface (closest point, barycentric blend, 4 largest).
+Errors are two-sided surface distances (skinlod.evaluate, or tests/mesh_checks.two_sided_rms for the
+peer) in % of the rest bounding-box diagonal, averaged over the test poses. "static mode" is plain
+rest-pose QEM with optimal placement (method="static-optimal"); the baseline of the CesiumMan target also
+transfers the weights from the original surface (closest point, barycentric blend, 4 largest).
+
+Bounds (issue 27): each error at most 1.5x its measured value, and each ratio to static at most halfway
+from the measured ratio to 1 (a margin the method has to keep, not just "ours < static").
 """
 from __future__ import annotations
 
@@ -15,6 +19,22 @@ from skinlod import characters
 from skinlod.baselines import transfer_weights
 from skinlod.evaluate import pose_errors
 from conftest import data_file
+from mesh_checks import point_triangle_distance, posed, two_sided_rms
+from synthetic_gltf import run_gltfpack
+
+
+def check(case: str, ours: float, static: float) -> None:
+    """``ours`` within 1.5x of MEASURED[case][0]; ours / static at most halfway from the measured ratio to 1."""
+    measured, ratio = MEASURED[case]
+    print(f"{case}: ours {ours:.4f} static {static:.4f} ratio {ours / static:.3f} (measured {measured:.4f}, {ratio:.3f})")
+    assert ours <= 1.5 * measured, (case, ours, measured)
+    assert ours / static <= (1 + ratio) / 2, (case, ours, static, ratio)
+
+
+# Measured (ours, ours / static), held-out mean RMS in % of the diagonal, on the merged main of issue 27.
+MEASURED = {"creature 25 %": (0.0288, 0.421), "creature 10 %": (0.0798, 0.736), "bent cylinder": (0.152, 0.172),
+            "CesiumMan frames": (0.0983, 0.367), "CesiumMan random": (0.125, 0.783),
+            "Fox 25 % frames": (0.388, 0.858), "Fox 10 % frames": (0.920, 0.908), "Fox 10 % random": (1.008, 0.971)}
 
 
 def held_out_rms(original, level, poses) -> float:
@@ -36,14 +56,14 @@ def test_creature_beats_static_on_held_out_frames(ratio):
     examples = c.pose_matrices(c.swing_rotations(np.arange(16) / 16))
     held_out = c.pose_matrices(c.swing_rotations((np.arange(16) + 0.5) / 16))  # between the examples
     ours, static = compare(original, examples, held_out, ratio)
-    assert ours < 0.9 * static, (ours, static)
+    check(f"creature {round(100 * ratio)} %", ours, static)
 
 
 def test_bent_cylinder_beats_static_on_other_random_poses():
     c = characters.bent_cylinder(bones=3, rings_per_bone=16)
     original = (c.vertices, c.faces, c.joints, c.weights)
     ours, static = compare(original, c.random_poses(12, 50.0, seed=1), c.random_poses(24, 50.0, seed=2), 0.1)
-    assert ours < 0.8 * static, (ours, static)
+    check("bent cylinder", ours, static)
 
 
 def file_case(relative: str):
@@ -72,23 +92,35 @@ def fox():
 def test_cesium_man_beats_static_at_10_percent(cesium_man, which):
     original, examples, frames, rnd = cesium_man
     ours, static = compare(original, examples, frames if which == "frames" else rnd, 0.1)
-    assert ours < static, (ours, static)
+    check(f"CesiumMan {which}", ours, static)
 
 
 FOX_MISS = ("known miss, see the closing note of issue 2: on random poses (every joint, also those the Fox's "
-            "three clips leave still) the example-driven budget loses 2-3 % to static QEM (0.478 vs 0.465 at 25 %, "
-            "1.008 vs 0.983 at 10 %); at 58 triangles that is within the greedy's seed-to-seed noise")
+            "three clips leave still) the example-driven budget loses 3 % to static QEM at 25 % (0.478 vs 0.462); "
+            "at 144 triangles that is within the greedy's seed-to-seed noise")
 
 
-@pytest.mark.parametrize("ratio, which", [
-    (0.25, "frames"),
-    pytest.param(0.25, "random", marks=pytest.mark.xfail(reason=FOX_MISS)),
-    (0.1, "frames"),
-    pytest.param(0.1, "random", marks=pytest.mark.xfail(reason=FOX_MISS)),
-])
-def test_fox_against_static(fox, ratio, which):
+@pytest.fixture(scope="module")
+def fox_scores(fox):
+    """(ratio, which) -> (ours, static) for the Fox, each pair measured once for the tests below."""
     original, examples, frames, rnd = fox
-    ours, static = compare(original, examples, frames if which == "frames" else rnd, ratio)
+    return {(ratio, which): compare(original, examples, frames if which == "frames" else rnd, ratio)
+            for ratio in (0.25, 0.1) for which in ("frames", "random")}
+
+
+@pytest.mark.parametrize("ratio, which", [(0.25, "frames"), (0.1, "frames"), (0.1, "random")])
+def test_fox_against_static(fox_scores, ratio, which):
+    check(f"Fox {round(100 * ratio)} % {which}", *fox_scores[ratio, which])
+
+
+def test_fox_random_poses_at_25_percent_miss_by_at_most_5_percent(fox_scores):
+    ours, static = fox_scores[0.25, "random"]
+    assert ours <= 1.05 * static, (ours, static)  # measured 1.032 x
+
+
+@pytest.mark.xfail(reason=FOX_MISS, strict=True, raises=AssertionError)
+def test_fox_random_poses_at_25_percent_beat_static(fox_scores):
+    ours, static = fox_scores[0.25, "random"]
     assert ours < static, (ours, static)
 
 
@@ -102,3 +134,53 @@ def test_cesium_man_target_against_static_with_transferred_weights(cesium_man):
                            samples_per_pose=5000, seed=1).mean_rms
     assert abs(len(ours.faces) - len(static.faces)) <= 2
     assert held_out_rms(original, ours.final, frames) <= 0.6 * baseline
+
+
+def test_the_peer_scorer_is_exact():
+    """mesh_checks.point_triangle_distance against dense sampling of the triangles (never below it, and
+    close to it), so the gltfpack comparison does not rest on skinlod's own closest-point code."""
+    rng = np.random.default_rng(3)
+    corners = rng.random((40, 3, 3))
+    points = rng.random((200, 3)) * 2 - 0.5
+    exact = point_triangle_distance(points, corners)
+    u = rng.random((4000, 2))
+    u[u.sum(axis=1) > 1] = 1 - u[u.sum(axis=1) > 1]
+    dense = (corners[:, None, 0] + u[None, :, :1] * (corners[:, None, 1] - corners[:, None, 0])
+             + u[None, :, 1:] * (corners[:, None, 2] - corners[:, None, 0])).reshape(-1, 3)
+    sampled = np.sqrt(((points[:, None] - dense[None]) ** 2).sum(axis=2)).min(axis=1)
+    assert (sampled >= exact - 1e-12).all() and (sampled - exact).max() < 0.03
+
+
+# Measured on 4 held-out frames (500 area samples per surface and frame): at gltfpack's 417 triangles
+# (-si 0.1 -sa), ours 0.112 %, gltfpack 0.436 % (0.258 x).
+PEER_MEASURED = (0.112, 0.258)
+
+
+def test_cesium_man_against_gltfpack_at_its_triangle_count(cesium_man, tmp_path):
+    """A real peer at the same triangle count: gltfpack -si 0.1 -sa (rest-pose QEM keeping the surviving
+    vertices' weights), posed and scored here, not by skinlod."""
+    from skinlod.io import read_gltf
+
+    source = data_file("khronos/CesiumMan.glb")
+    original, examples, frames, _ = cesium_man
+    asset = read_gltf(source)
+    names = asset.skeletons[asset.meshes[0].skin_index].joint_names
+    packed = read_gltf(run_gltfpack(source, tmp_path / "gltfpack.glb", "-si", "0.1", "-sa", "-noq"))
+    (theirs,) = packed.meshes
+    remap = np.array([names.index(n) for n in packed.skeletons[theirs.skin_index].joint_names])
+    peer = (theirs.vertices, theirs.faces, remap[theirs.joints], theirs.weights)
+    level = skinlod.simplify(*original, examples, target_faces=len(theirs.faces)).final
+    assert abs(len(level.faces) - len(theirs.faces)) <= 2
+    poses = frames[::8]
+    rest = original[0]
+    diagonal = float(np.linalg.norm(rest.max(axis=0) - rest.min(axis=0)))
+    reference = posed(original[0], original[2], original[3], poses)
+
+    def score(vertices, faces, joints, weights) -> float:
+        moved = posed(vertices, joints, weights, poses)
+        return float(np.mean([100 * two_sided_rms(reference[k][original[1]], moved[k][faces], 500, seed=k) / diagonal
+                              for k in range(len(poses))]))
+
+    ours, gltfpack = score(level.vertices, level.faces, level.joints, level.weights), score(*peer)
+    print(f"CesiumMan at {len(theirs.faces)} triangles: ours {ours:.4f} %, gltfpack {gltfpack:.4f} %")
+    assert ours <= 1.5 * PEER_MEASURED[0] and ours <= 1.5 * PEER_MEASURED[1] * gltfpack, (ours, gltfpack)
