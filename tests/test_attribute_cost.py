@@ -344,12 +344,15 @@ def test_pipeline_attribute_weight_zero_is_the_geometric_run_bit_for_bit():
 
 # Measured (rest pose, 30 % and 70 % of clip 0; mean |diff| in 8-bit levels, 320 px), interpolated with
 # the geometric cost (the default) -> solved with weight 0.1:
-#   CesiumMan 25 %: 1.19, 1.90, 1.62 -> 0.65, 1.46, 1.27;  10 %: 4.12, 7.24, 7.36 -> 2.77, 5.75, 6.32
+#   CesiumMan 25 %: 1.21, 2.02, 1.72 -> 0.67, 1.53, 1.32;  10 %: 4.49, 7.79, 7.95 -> 3.03, 6.19, 6.61
 #   Fox       25 %: 2.04, 2.36, 2.49 -> 2.23, 2.41, 2.72;  10 %: 4.46, 7.39, 5.29 -> 4.34, 5.42, 4.03
 # UV distortion of the solved values (uv_distortion: at the corners, where interpolation is exact by
 # construction): CesiumMan 25 % mean 0.0003 max 0.006, 10 % 0.0012 / 0.011; Fox 25 % 0.0021 / 0.010,
 # 10 % 0.0048 / 0.026.
-SOLVED_RENDER_BOUND = {"CesiumMan": (3.0, 8.0), "Fox": (4.0, 7.0)}  # (25 %, 10 %) per frame
+# Bounds: 1.5x each measured solved value (25 %, 10 %; rest, 30 %, 70 %), and the solved mean under 0.95x
+# the interpolated one (a baseline run in the same test).
+SOLVED_RENDER_MEASURED = {"CesiumMan": ((0.67, 1.53, 1.32), (3.03, 6.19, 6.61)),
+                          "Fox": ((2.23, 2.41, 2.72), (4.34, 5.42, 4.03))}
 SOLVED_UV_BOUND = {"CesiumMan": (0.002, 0.02), "Fox": (0.008, 0.05)}  # (mean, max) at 25 % and 10 %
 
 
@@ -388,9 +391,9 @@ def test_solved_attributes_render_closer_than_interpolated_ones(solved_renders):
     for mode in ("interpolate", "solved"):
         print(f"{name} {mode}: " + "; ".join(", ".join(f"{d['mean_abs_diff']:.2f}" for d in frames)
                                              for frames in out[mode]["renders"]))
-    for bound, frames in zip(SOLVED_RENDER_BOUND[name], out["solved"]["renders"]):
-        for diff in frames:
-            assert diff["mean_abs_diff"] < bound and diff["silhouette_iou"] > 0.75, diff
+    for measured, frames in zip(SOLVED_RENDER_MEASURED[name], out["solved"]["renders"], strict=True):
+        for diff, value in zip(frames, measured, strict=True):
+            assert diff["mean_abs_diff"] <= 1.5 * value and diff["silhouette_iou"] > 0.75, (diff, value)
     mean = {mode: np.mean([d["mean_abs_diff"] for frames in out[mode]["renders"] for d in frames]) for mode in out}
     assert mean["solved"] < 0.95 * mean["interpolate"], mean
 

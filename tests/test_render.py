@@ -1,6 +1,7 @@
 """skinlod.render (a numpy rasteriser) and the rendered check of issue 5: the simplified, textured
 CesiumMan and Fox (25 %, written to .glb and read back) look like the originals in the rest pose and
-two animation frames; the attribute-blind run (seams=False) is shown alongside and looks worse.
+two animation frames; the attribute-blind run (seams=False) is shown alongside and looks worse, and
+gltfpack at the same triangle count (CesiumMan) looks worse still.
 
 Differences are mean |difference| of the unlit base colour over the pixels both renders cover, in
 8-bit levels (0-255), at 320 pixels on the longer side, with one orthographic camera per file.
@@ -13,6 +14,7 @@ import pytest
 from skinlod.io import posing
 from skinlod.render import Camera, Material, _decode_png, compare_renders, fit_camera, rasterize, write_png
 from conftest import data_file
+from synthetic_gltf import run_gltfpack
 
 
 def test_rasterize_textured_quad_samples_the_texture_where_it_should():
@@ -62,9 +64,16 @@ def test_png_round_trip_without_matplotlib(tmp_path):
 
 # ------------------------------------------------------------------------------------------ real files
 
-# Measured at 25 % (seams on / blind), mean |diff| in 8-bit levels: rest, 30 % and 70 % of clip 0
-#   CesiumMan 4.2 / 4.6, 4.9 / 5.0, 4.6 / 4.7;  Fox 3.3 / 4.2, 3.7 / 5.6, 3.6 / 4.4
-RENDER_BOUND = {"CesiumMan": 6.0, "Fox": 5.0}
+# Measured at 25 % (default / blind / rest-pose static-optimal), mean |diff| in 8-bit levels: rest, 30 % and
+# 70 % of clip 0
+#   CesiumMan 0.90 / 1.49 / 0.95, 1.90 / 2.02 / 3.38, 1.80 / 1.86 / 3.79
+#   Fox       2.05 / 2.32 / 2.07, 2.44 / 3.91 / 3.86, 1.99 / 2.67 / 2.74
+# gltfpack -si 0.25 -sa lands on CesiumMan's 1,168 triangles too: 4.21, 5.60, 5.12 (its -si alone stops at
+# 1,184: 1.17, 2.54, 2.25; on the Fox -sa stops at 104 triangles, so no peer there). Bounds: 1.5x each
+# measured value (the rest-pose baseline fails them in the posed frames), and against gltfpack at most
+# halfway from the measured ratio of the means (0.31) to 1.
+RENDER_MEASURED = {"CesiumMan": (0.90, 1.90, 1.80), "Fox": (2.05, 2.44, 1.99)}
+GLTFPACK_RATIO = 0.31
 
 
 @pytest.fixture(scope="module", params=["CesiumMan", "Fox"])
@@ -86,6 +95,11 @@ def rendered(request, tmp_path_factory):
         lod = read_gltf(path)
         lod_mesh = lod.meshes[0]
         out[label] = views.compare(lod, lod_mesh)
+    if name == "CesiumMan":
+        packed = read_gltf(run_gltfpack(data_file(f"khronos/{name}.glb"), folder / "gltfpack.glb", "-si", "0.25", "-sa",
+                                        "-noq"))
+        assert len(packed.meshes[0].faces) == len(read_gltf(folder / f"{name}_seams.glb").meshes[0].faces)
+        out["gltfpack"] = views.compare(packed, packed.meshes[0])
     return name, out
 
 
@@ -94,12 +108,15 @@ def test_rendered_lod_looks_like_the_original(rendered):
     for label in ("seams", "blind"):
         print(f"{name} {label}: " + ", ".join(f"{d['mean_abs_diff']:.2f} (IoU {d['silhouette_iou']:.3f})"
                                               for d in out[label]))
-    for diff in out["seams"]:
-        assert diff["mean_abs_diff"] < RENDER_BOUND[name], diff
+    for diff, measured in zip(out["seams"], RENDER_MEASURED[name], strict=True):
+        assert diff["mean_abs_diff"] <= 1.5 * measured, (diff, measured)
         assert diff["silhouette_iou"] > 0.9, diff
     ours = np.mean([d["mean_abs_diff"] for d in out["seams"]])
     blind = np.mean([d["mean_abs_diff"] for d in out["blind"]])
     assert ours < blind, (ours, blind)
+    if "gltfpack" in out:
+        peer = np.mean([d["mean_abs_diff"] for d in out["gltfpack"]])
+        assert ours <= (1 + GLTFPACK_RATIO) / 2 * peer, (ours, peer)
 
 
 def test_full_detail_round_trip_renders_identically(tmp_path):

@@ -57,10 +57,12 @@ def lod_file(request, tmp_path_factory):
     from skinlod.cli import main
 
     source = data_file(request.param[0])
-    out = tmp_path_factory.mktemp("three") / "lod.glb"
-    assert main(["lod", str(source), "-o", str(out), "--ratios", request.param[1], "--weights-type",
-                 request.param[2], "-q"]) == 0
-    return source, out.with_name("lod_LOD1.glb")
+    folder = tmp_path_factory.mktemp("three")
+    common = ["--ratios", request.param[1], "--weights-type", request.param[2], "-q"]
+    assert main(["lod", str(source), "-o", str(folder / "lod.glb"), *common]) == 0
+    # the rest-pose baseline at the same triangle count (the engines' rule: surviving vertices' weights)
+    assert main(["lod", str(source), "-o", str(folder / "static.glb"), "--method", "static", *common]) == 0
+    return source, folder / "lod_LOD1.glb", folder / "static_LOD1.glb"
 
 
 # Measured (max over vertices, per frame): CesiumMan 0.6-1.3e-5 %, Male_Adult_08 (u8 weights) 0.2-0.8e-5 %.
@@ -68,7 +70,7 @@ def test_three_js_poses_the_lod_as_skinlod_does(lod_file):
     from skinlod.io import read_gltf
     from skinlod.render import posed_positions
 
-    _, path = lod_file
+    _, path, _ = lod_file
     asset = read_gltf(path)
     clip = asset.animations[0]
     for index, t in FRAMES:
@@ -83,24 +85,37 @@ def test_three_js_poses_the_lod_as_skinlod_does(lod_file):
             assert gap < 1e-4, (mesh.name, index, time, gap)
 
 
-# Measured at 25 % (rest, 30 %, 70 % of clip 0): CesiumMan 0.023 / 0.026 / 0.026 %, Male_Adult_08 0.044 /
-# 0.039 / 0.039 %.
+# Measured at 25 % (rest, 30 %, 70 % of clip 0), in %: skinlod / --method static (rest-pose QEM, same count)
+#   CesiumMan      0.0214 / 0.0267, 0.0260 / 0.1526, 0.0258 / 0.1545
+#   Male_Adult_08  0.0519 / 0.0519, 0.0450 / 0.0609, 0.0444 / 0.0591
+# Bounds: 1.5x each measured value; in the posed frames at most halfway from the measured ratio to static
+# (0.17 / 0.74) to 1.
+THREE_MEASURED = {"CesiumMan": ([0.0214, 0.0260, 0.0258], 0.17), "Male_Adult_08": ([0.0519, 0.0450, 0.0444], 0.74)}
+
+
 def test_lod_stays_close_to_the_original_as_three_js_draws_both(lod_file):
     from skinlod.evaluate import surface_distance
     from skinlod.io import read_gltf
 
-    source, path = lod_file
-    original, lod = read_gltf(source), read_gltf(path)
+    source, path, static_path = lod_file
+    original, lod, static = read_gltf(source), read_gltf(path), read_gltf(static_path)
+    measured, ratio = THREE_MEASURED[source.stem]
     clip = original.animations[0]
-    for index, t in FRAMES:
+    for (index, t), bound in zip(FRAMES, measured, strict=True):
         time = 0.0 if index < 0 else clip.start + t * clip.duration
-        a, b = three_pose(source, index, time), three_pose(path, index, time)
-        for mesh, simplified in zip(original.meshes, lod.meshes):
-            rms = surface_distance(soup(a[mesh.mesh_index], mesh), soup(b[simplified.mesh_index], simplified),
-                                   samples=20000, rng=1)["rms"]
-            percent = 100 * rms / diagonal(mesh)
-            print(f"{source.name} frame {index}:{t}: {percent:.4f} %")
-            assert percent < 0.15, (source.name, index, t, percent)
+        a = three_pose(source, index, time)
+        for name, level, level_path in (("skinlod", lod, path), ("static", static, static_path)):
+            b = three_pose(level_path, index, time)
+            for mesh, simplified in zip(original.meshes, level.meshes, strict=True):
+                rms = surface_distance(soup(a[mesh.mesh_index], mesh), soup(b[simplified.mesh_index], simplified),
+                                       samples=20000, rng=1)["rms"]
+                percent = 100 * rms / diagonal(mesh)
+                print(f"{source.name} {name} frame {index}:{t}: {percent:.4f} %")
+                if name == "skinlod":
+                    ours = percent
+                    assert percent <= 1.5 * bound, (source.name, index, t, percent, bound)
+                elif index >= 0:
+                    assert ours <= (1 + ratio) / 2 * percent, (source.name, index, t, ours, percent)
 
 
 def test_three_js_draws_level_0_of_an_msft_lod_file(tmp_path):
