@@ -153,7 +153,7 @@ def set_test_pose(armature) -> str:
         start, end = data.action.frame_range
         frame = int(round((start + end) / 2))
         bpy.context.scene.frame_set(frame)
-        return f"frame {frame} of {data.action.name}"
+        return f"frame {frame}"
     for i, bone in enumerate(sorted(armature.pose.bones, key=lambda b: b.name)):
         bone.rotation_mode = "XYZ"
         bone.rotation_euler = (0.3 * np.sin(i), 0.3 * np.cos(1.7 * i), 0.0)
