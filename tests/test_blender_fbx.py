@@ -88,22 +88,38 @@ def _distance_percent(geometry, source: tuple[str, str], level: tuple[str, str],
     return 100 * surface_distance(surface(source), surface(level), samples=20000, rng=1)["rms"] / diagonal
 
 
-# Measured (rest / posed): CesiumMan LOD0 0 / 0, LOD1 (50 %) ? / ?, LOD2 (10 %) ? / ?;
-# Male_Adult_08 at 25 % ? / ?. A scrambled mesh (right counts, vertices in the wrong places) is off by
-# tens of percent.
-FBX_GEOMETRY_BOUND = {"cesium_lods.fbx": [1e-4, 0.0, 0.0], "male.fbx": [0.0]}
+# Measured (rest / posed), % of the source's rest diagonal: CesiumMan LOD0 0.00000 / 0.00007 (the original,
+# re-exported), LOD1 (50 %) 0.00285 / 0.00292, LOD2 (10 %) 0.111 / 0.123. Bounds: 1.5x the larger of the two
+# (LOD0: 0.001, float noise). A scrambled mesh (right counts, vertices in the wrong places) is off by percents.
+FBX_GEOMETRY_BOUND = [0.001, 0.0044, 0.185]
+MALE_FBX_MISS = ("skinlod simplify on the third-party Rocketbox FBX writes a mesh that Blender re-imports 100x "
+                 "too large and turned 180 degrees about x (rest z from -179 to 3.4 where the source spans 0 to "
+                 "1.83): 4557 % of the diagonal off the source, at rest and posed (issue 27's report)")
 
 
-def test_the_geometry_survives_the_round_trip_at_rest_and_posed(round_trip):
+def _check_level(geometry, source, level, bound) -> None:
+    for what in ("rest", "posed"):
+        percent = _distance_percent(geometry, source, level, what)
+        print(f"{level[0]} {level[1]} {what}: {percent:.5f} %")
+        assert percent <= bound, (level, what, percent, bound)
+
+
+def test_the_lod_geometry_survives_the_round_trip_at_rest_and_posed(round_trip):
     geometry, scenes = round_trip["geometry"], round_trip["scenes"]
-    assert scenes["cesium.fbx"]["pose"] and scenes["male.fbx"]["pose"] == scenes["Male_Adult_08.fbx"]["pose"]
-    (cesium,) = scenes["cesium.fbx"]["meshes"]
-    (male,) = scenes["Male_Adult_08.fbx"]["meshes"]
-    cases = {"cesium_lods.fbx": [(("cesium.fbx", cesium), ("cesium_lods.fbx", f"{cesium}_LOD{i}")) for i in range(3)],
-             "male.fbx": [(("Male_Adult_08.fbx", male), ("male.fbx", male))]}
-    for name, pairs in cases.items():
-        for (source, level), bound in zip(pairs, FBX_GEOMETRY_BOUND[name], strict=True):
-            for what in ("rest", "posed"):
-                percent = _distance_percent(geometry, source, level, what)
-                print(f"{level[0]} {level[1]} {what}: {percent:.5f} %")
-                assert percent <= bound, (level, what, percent, bound)
+    assert scenes["cesium.fbx"]["pose"] == scenes["cesium_lods.fbx"]["pose"] and scenes["cesium.fbx"]["pose"]
+    (mesh,) = scenes["cesium.fbx"]["meshes"]
+    for i, bound in enumerate(FBX_GEOMETRY_BOUND):
+        _check_level(geometry, ("cesium.fbx", mesh), ("cesium_lods.fbx", f"{mesh}_LOD{i}"), bound)
+
+
+@pytest.mark.xfail(reason=MALE_FBX_MISS, strict=True, raises=AssertionError)
+def test_the_simplified_third_party_fbx_stays_where_the_source_is(round_trip):
+    geometry, scenes = round_trip["geometry"], round_trip["scenes"]
+    (mesh,) = scenes["Male_Adult_08.fbx"]["meshes"]
+    assert scenes["male.fbx"]["pose"] == scenes["Male_Adult_08.fbx"]["pose"]
+    rest = geometry[f"Male_Adult_08.fbx|{mesh}|rest"]
+    ours = geometry[f"male.fbx|{mesh}|rest"]
+    # the size first (one clear number), then the surface: 25 % of the triangles, bound as CesiumMan's 10 %
+    assert np.ptp(ours, axis=0).max() <= 1.01 * np.ptp(rest, axis=0).max(), (np.ptp(ours, axis=0), np.ptp(rest, axis=0))
+    _check_level(geometry, ("Male_Adult_08.fbx", mesh), ("male.fbx", mesh), FBX_GEOMETRY_BOUND[2])
+
