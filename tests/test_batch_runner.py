@@ -169,3 +169,21 @@ def test_a_dying_worker_loses_nothing(lib, tmp_path, monkeypatch, function, stat
     if status == "failed":
         assert "worker died" in records["a.glb"]["error"] and summary.exit_code == 1
     assert all(records[k]["status"] == "ok" for k in records if k != "a.glb")  # the others are unharmed
+
+
+def test_evaluate_and_validate_fill_the_manifest(lib, tmp_path):
+    """--evaluate: each level's held-out error in the manifest (and the CSV), level 0 the original itself,
+    growing as the levels coarsen; --validate: the validator's counts, the same as validating the outputs."""
+    from conftest import validator_report
+
+    root, _ = lib
+    out = tmp_path / "out"
+    assert main(["batch", str(root / "a.glb"), "-o", str(out), *RATIOS, "--evaluate", "--validate", "-q"]) == 0
+    (record,) = json.loads((out / "manifest.json").read_text())["assets"]
+    errors = [level["held_out_rms_percent"] for level in record["levels"]]
+    assert errors[0] < 1e-6 < errors[1] < errors[2], errors
+    reports = [validator_report(out / name) for name in record["outputs"]]
+    assert record["validator"] == {"errors": sum(r["errors"] for r in reports),
+                                   "warnings": sum(r["warnings"] for r in reports)} and record["validator"]["errors"] == 0
+    rows = list(csv.DictReader((out / "manifest.csv").open()))
+    assert [float(r["held_out_rms_percent"]) for r in rows] == pytest.approx(errors)

@@ -59,3 +59,39 @@ def test_the_level_line_says_when_max_error_stopped_it(tmp_path, capsys):
     # The two coarsest stop at the same level (the bound allows one): each says so on its line.
     assert "--max-error stopped it above the" in lines[2] and not lines[2].endswith("the same as the level above)")
     assert "--max-error stopped it above the" in lines[3] and lines[3].endswith("the same as the level above)")
+
+
+def test_max_error_on_a_real_file_holds_by_an_independent_measure(tmp_path, capsys):
+    """`lod Fox.glb --max-error E` on the real file, checked from the written files alone: each level read
+    back, posed at held-out frames by the tests' own skinning and scored by the tests' own point-triangle
+    distance (not error_budget's evaluator); the coarsest level stopped early."""
+    import numpy as np
+
+    from conftest import data_file
+    from mesh_checks import posed, two_sided_rms
+    from skinlod.poses import held_out_split
+
+    source = data_file("khronos/Fox.glb")
+    bound = 1.0  # % of the diagonal: the 5 % level (29 triangles) is about 2.3 % off without a bound
+    free, bounded = tmp_path / "free" / "fox.glb", tmp_path / "bounded" / "fox.glb"
+    assert main(["lod", str(source), "-o", str(free), "--ratios", "0.25,0.05", "-q"]) == 0
+    assert main(["lod", str(source), "-o", str(bounded), "--ratios", "0.25,0.05", "--max-error", str(bound), "-q"]) == 0
+    asset = read_gltf(source)
+    mesh = asset.meshes[0]
+    _, held_out = held_out_split(asset, mesh.skin_index, 16, 32)
+    poses = held_out.matrices[::4]
+    diagonal = float(np.linalg.norm(mesh.vertices.max(axis=0) - mesh.vertices.min(axis=0)))
+    reference = posed(mesh.vertices, mesh.joints, mesh.weights, poses)
+
+    def worst(path):
+        level = read_gltf(path).meshes[0]
+        moved = posed(level.vertices, level.joints, level.weights, poses)
+        return len(level.faces), max(100 * two_sided_rms(reference[k][mesh.faces], moved[k][level.faces], 800, seed=k)
+                                     / diagonal for k in range(len(poses)))
+
+    for i in (1, 2):
+        faces, error = worst(bounded.with_name(f"fox_LOD{i}.glb"))
+        free_faces, free_error = worst(free.with_name(f"fox_LOD{i}.glb"))
+        print(f"LOD{i}: {faces} triangles {error:.3f} % (without the bound {free_faces}, {free_error:.3f} %)")
+        assert error <= 1.1 * bound, (i, error)  # 10 %: 800 samples per surface estimate the RMS
+    assert free_error > bound and faces > free_faces  # the bound bit on the coarsest level
