@@ -41,9 +41,10 @@ def test_every_level_is_a_valid_skinned_manifold(creature, creature_chain):
         assert np.isfinite(lv.vertices).all()
 
 
-# Flipped (face, example pose) pairs at 50 / 25 / 10 %, measured: 0 / 3 / 23 of 55,552 / 27,776 / 11,104;
-# with the flip module off (check_flips=False) 0 / 32 / 33. Bounds: 1.5x the measured counts.
-FLIPPED_PAIRS_BOUND = (0, 5, 35)
+# Flipped (face, example pose) pairs at 50 / 25 / 10 %, measured: 0 / 0 / 19 of 55,552 / 27,776 / 11,104
+# (0 / 3 / 23 before issue 28's flip module changes); with the flip module off (check_flips=False)
+# 0 / 32 / 32. Bounds: 1.5x the measured counts, at least 2 where a level measured 0 flips below 50 %.
+FLIPPED_PAIRS_BOUND = (0, 2, 29)
 
 
 def test_no_triangle_flips_in_the_example_poses(creature, creature_poses, creature_chain):

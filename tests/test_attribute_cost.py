@@ -344,16 +344,16 @@ def test_pipeline_attribute_weight_zero_is_the_geometric_run_bit_for_bit():
 
 # Measured (rest pose, 30 % and 70 % of clip 0; mean |diff| in 8-bit levels, 320 px), interpolated with
 # the geometric cost (the default) -> solved with weight 0.1:
-#   CesiumMan 25 %: 1.21, 2.02, 1.72 -> 0.67, 1.53, 1.32;  10 %: 4.49, 7.79, 7.95 -> 3.03, 6.19, 6.61
-#   Fox       25 %: 2.04, 2.36, 2.49 -> 2.23, 2.41, 2.72;  10 %: 4.46, 7.39, 5.29 -> 4.34, 5.42, 4.03
-#   (since the sliver guard gives way outside ties, issue 28: Fox 10 % 4.93, 7.73, 5.75 -> 4.73, 5.41, 4.49)
+#   CesiumMan 25 %: 1.24, 2.07, 1.72 -> 0.80, 1.62, 1.37;  10 %: 4.64, 7.51, 7.82 -> 3.12, 5.99, 6.53
+#   Fox       25 %: 2.04, 2.48, 2.57 -> 2.23, 2.52, 2.79;  10 %: 4.93, 7.73, 5.75 -> 4.73, 5.41, 4.49
+#   (on main with issue 28's sliver guard, which gives way outside ties)
 # UV distortion of the solved values (uv_distortion: at the corners, where interpolation is exact by
 # construction): CesiumMan 25 % mean 0.0003 max 0.006, 10 % 0.0012 / 0.011; Fox 25 % 0.0021 / 0.010,
 # 10 % 0.0048 / 0.026.
 # Bounds: 1.5x each measured solved value (25 %, 10 %; rest, 30 %, 70 %), and the solved mean under 0.95x
 # the interpolated one (a baseline run in the same test).
-SOLVED_RENDER_MEASURED = {"CesiumMan": ((0.67, 1.53, 1.32), (3.03, 6.19, 6.61)),
-                          "Fox": ((2.23, 2.41, 2.72), (4.34, 5.42, 4.03))}
+SOLVED_RENDER_MEASURED = {"CesiumMan": ((0.80, 1.62, 1.37), (3.12, 5.99, 6.53)),
+                          "Fox": ((2.23, 2.52, 2.79), (4.73, 5.41, 4.49))}
 SOLVED_UV_BOUND = {"CesiumMan": (0.002, 0.02), "Fox": (0.008, 0.05)}  # (mean, max) at 25 % and 10 %
 
 

@@ -272,12 +272,12 @@ def male_bone_lod():
     return original, parents, held_out.matrices, every.final, reduced.final
 
 
-# Measured (mean held-out RMS over 8 frames, % of the diagonal): every joint 0.0487, 20 of 80 joints 0.0573
-# (+17.7 %), the engines' rule on the same 20 joints 0.0565 (the solve is 1.4 % above it on these frames,
-# 1 % below on bench/bone_lod.py's 32). Bounds: 1.5x the measured increase (+26.5 %), and 1.5x the
-# measured excess over the engines' rule (+2.1 %).
-BONE_LOD_INCREASE_BOUND = 1.265
-ENGINES_BOUND = 1.021
+# Measured (mean held-out RMS over 8 frames, % of the diagonal) on main with issue 28's core: every joint
+# 0.0485, 20 of 80 joints 0.0527 (+8.7 %), the engines' rule on the same 20 joints 0.0569 (0.926 x; before
+# issue 28: 0.0487 / 0.0573 / 0.0565). Bounds: 1.5x the measured increase (+13 %), and at most halfway
+# from the measured ratio to the engines' rule to 1 (0.963 x).
+BONE_LOD_INCREASE_BOUND = 1.13
+ENGINES_BOUND = 0.963
 
 
 def test_a_reduced_level_stays_near_the_same_level_with_every_joint(male_bone_lod):

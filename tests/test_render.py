@@ -66,13 +66,13 @@ def test_png_round_trip_without_matplotlib(tmp_path):
 
 # Measured at 25 % (default / blind / rest-pose static-optimal), mean |diff| in 8-bit levels: rest, 30 % and
 # 70 % of clip 0
-#   CesiumMan 0.90 / 1.49 / 0.95, 1.90 / 2.02 / 3.38, 1.80 / 1.86 / 3.79
-#   Fox       2.05 / 2.32 / 2.07, 2.44 / 3.91 / 3.86, 1.99 / 2.67 / 2.74
+#   CesiumMan 0.90 / 1.46 / 0.95, 1.87 / 2.22 / 3.38, 1.81 / 1.92 / 3.79
+#   Fox       2.08 / 2.01 / 2.07, 2.46 / 3.62 / 3.86, 2.01 / 2.38 / 2.74
 # gltfpack -si 0.25 -sa lands on CesiumMan's 1,168 triangles too: 4.21, 5.60, 5.12 (its -si alone stops at
 # 1,184: 1.17, 2.54, 2.25; on the Fox -sa stops at 104 triangles, so no peer there). Bounds: 1.5x each
 # measured value (the rest-pose baseline fails them in the posed frames), and against gltfpack at most
 # halfway from the measured ratio of the means (0.31) to 1.
-RENDER_MEASURED = {"CesiumMan": (0.90, 1.90, 1.80), "Fox": (2.05, 2.44, 1.99)}
+RENDER_MEASURED = {"CesiumMan": (0.90, 1.87, 1.81), "Fox": (2.08, 2.46, 2.01)}
 GLTFPACK_RATIO = 0.31
 
 

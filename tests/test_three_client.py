@@ -86,11 +86,11 @@ def test_three_js_poses_the_lod_as_skinlod_does(lod_file):
 
 
 # Measured at 25 % (rest, 30 %, 70 % of clip 0), in %: skinlod / --method static (rest-pose QEM, same count)
-#   CesiumMan      0.0214 / 0.0267, 0.0260 / 0.1526, 0.0258 / 0.1545
-#   Male_Adult_08  0.0519 / 0.0519, 0.0450 / 0.0609, 0.0444 / 0.0591
+#   CesiumMan      0.0245 / 0.0305, 0.0293 / 0.1341, 0.0288 / 0.1358
+#   Male_Adult_08  0.0513 / 0.0520, 0.0450 / 0.0608, 0.0443 / 0.0592
 # Bounds: 1.5x each measured value; in the posed frames at most halfway from the measured ratio to static
-# (0.17 / 0.74) to 1.
-THREE_MEASURED = {"CesiumMan": ([0.0214, 0.0260, 0.0258], 0.17), "Male_Adult_08": ([0.0519, 0.0450, 0.0444], 0.74)}
+# (0.22 / 0.74) to 1.
+THREE_MEASURED = {"CesiumMan": ([0.0245, 0.0293, 0.0288], 0.22), "Male_Adult_08": ([0.0513, 0.0450, 0.0443], 0.74)}
 
 
 def test_lod_stays_close_to_the_original_as_three_js_draws_both(lod_file):
