@@ -8,7 +8,6 @@ RMS of skinlod.evaluate.surface_distance between triangle soups (corners at thre
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -16,14 +15,16 @@ import numpy as np
 import pytest
 
 from skinlod.io import posing
-from conftest import IN_CI, data_file
+from conftest import data_file, require_node_package
 
 REPO = Path(__file__).resolve().parents[1]
 SCRIPT = REPO / "tools" / "three_pose.mjs"
 
-pytestmark = pytest.mark.skipif(
-    not IN_CI and (shutil.which("node") is None or not (REPO / "tools" / "node_modules" / "three").exists()),
-    reason="node or tools/node_modules/three missing (scripts/dev setup runs npm ci in tools/)")
+
+@pytest.fixture(autouse=True, scope="module")
+def _three():
+    """node and three from tools/ (conftest's rule when missing)."""
+    require_node_package("three")
 
 
 def three_pose(path: Path, clip: int, time: float) -> dict[int, np.ndarray]:
@@ -56,10 +57,12 @@ def lod_file(request, tmp_path_factory):
     from skinlod.cli import main
 
     source = data_file(request.param[0])
-    out = tmp_path_factory.mktemp("three") / "lod.glb"
-    assert main(["lod", str(source), "-o", str(out), "--ratios", request.param[1], "--weights-type",
-                 request.param[2], "-q"]) == 0
-    return source, out.with_name("lod_LOD1.glb")
+    folder = tmp_path_factory.mktemp("three")
+    common = ["--ratios", request.param[1], "--weights-type", request.param[2], "-q"]
+    assert main(["lod", str(source), "-o", str(folder / "lod.glb"), *common]) == 0
+    # the rest-pose baseline at the same triangle count (the engines' rule: surviving vertices' weights)
+    assert main(["lod", str(source), "-o", str(folder / "static.glb"), "--method", "static", *common]) == 0
+    return source, folder / "lod_LOD1.glb", folder / "static_LOD1.glb"
 
 
 # Measured (max over vertices, per frame): CesiumMan 0.6-1.3e-5 %, Male_Adult_08 (u8 weights) 0.2-0.8e-5 %.
@@ -67,7 +70,7 @@ def test_three_js_poses_the_lod_as_skinlod_does(lod_file):
     from skinlod.io import read_gltf
     from skinlod.render import posed_positions
 
-    _, path = lod_file
+    _, path, _ = lod_file
     asset = read_gltf(path)
     clip = asset.animations[0]
     for index, t in FRAMES:
@@ -82,24 +85,37 @@ def test_three_js_poses_the_lod_as_skinlod_does(lod_file):
             assert gap < 1e-4, (mesh.name, index, time, gap)
 
 
-# Measured at 25 % (rest, 30 %, 70 % of clip 0): CesiumMan 0.023 / 0.026 / 0.026 %, Male_Adult_08 0.044 /
-# 0.039 / 0.039 %.
+# Measured at 25 % (rest, 30 %, 70 % of clip 0), in %: skinlod / --method static (rest-pose QEM, same count)
+#   CesiumMan      0.0245 / 0.0305, 0.0293 / 0.1341, 0.0288 / 0.1358
+#   Male_Adult_08  0.0513 / 0.0520, 0.0450 / 0.0608, 0.0443 / 0.0592
+# Bounds: 1.5x each measured value; in the posed frames at most halfway from the measured ratio to static
+# (0.22 / 0.74) to 1.
+THREE_MEASURED = {"CesiumMan": ([0.0245, 0.0293, 0.0288], 0.22), "Male_Adult_08": ([0.0513, 0.0450, 0.0443], 0.74)}
+
+
 def test_lod_stays_close_to_the_original_as_three_js_draws_both(lod_file):
     from skinlod.evaluate import surface_distance
     from skinlod.io import read_gltf
 
-    source, path = lod_file
-    original, lod = read_gltf(source), read_gltf(path)
+    source, path, static_path = lod_file
+    original, lod, static = read_gltf(source), read_gltf(path), read_gltf(static_path)
+    measured, ratio = THREE_MEASURED[source.stem]
     clip = original.animations[0]
-    for index, t in FRAMES:
+    for (index, t), bound in zip(FRAMES, measured, strict=True):
         time = 0.0 if index < 0 else clip.start + t * clip.duration
-        a, b = three_pose(source, index, time), three_pose(path, index, time)
-        for mesh, simplified in zip(original.meshes, lod.meshes):
-            rms = surface_distance(soup(a[mesh.mesh_index], mesh), soup(b[simplified.mesh_index], simplified),
-                                   samples=20000, rng=1)["rms"]
-            percent = 100 * rms / diagonal(mesh)
-            print(f"{source.name} frame {index}:{t}: {percent:.4f} %")
-            assert percent < 0.15, (source.name, index, t, percent)
+        a = three_pose(source, index, time)
+        for name, level, level_path in (("skinlod", lod, path), ("static", static, static_path)):
+            b = three_pose(level_path, index, time)
+            for mesh, simplified in zip(original.meshes, level.meshes, strict=True):
+                rms = surface_distance(soup(a[mesh.mesh_index], mesh), soup(b[simplified.mesh_index], simplified),
+                                       samples=20000, rng=1)["rms"]
+                percent = 100 * rms / diagonal(mesh)
+                print(f"{source.name} {name} frame {index}:{t}: {percent:.4f} %")
+                if name == "skinlod":
+                    ours = percent
+                    assert percent <= 1.5 * bound, (source.name, index, t, percent, bound)
+                elif index >= 0:
+                    assert ours <= (1 + ratio) / 2 * percent, (source.name, index, t, ours, percent)
 
 
 def test_three_js_draws_level_0_of_an_msft_lod_file(tmp_path):
