@@ -10,7 +10,7 @@ from typing import Sequence
 
 import numpy as np
 
-from skinlod.api import bounding_diagonal
+from skinlod.cost_units import bounding_diagonal
 from skinlod.errors import InputError
 from skinlod.io import SkinnedMesh
 
@@ -21,7 +21,7 @@ ATTRIBUTE_MODES = ("interpolate", "copy", "solved")
 
 # The attributes whose error the collapse cost can include (seams on), and their weights when it does
 # (skinlod.simplify's attribute_weights, per channel: w x a shift of one UV / colour unit weighs like a
-# move of w bounding-box diagonals, see skinlod.api.attribute_scales). Chosen by measurement on
+# move of w bounding-box diagonals, see skinlod.cost_units.attribute_scales). Chosen by measurement on
 # CesiumMan and the Fox (bench/attributes.py); COLOR_0 takes the UVs' weight (no test file has painted
 # vertex colours to measure).
 # MORPH: the POSITION deltas of every morph target, as extra example deformations: each target at
