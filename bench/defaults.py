@@ -1,24 +1,37 @@
 """The defaults on real assets (issue 10): what `skinlod simplify IN -o OUT --ratio R` gives with no flag.
 
-    python bench/defaults.py --part geometry      # held-out RMS: default vs gltfpack -si and rest QEM + transfer
+    python bench/defaults.py --part geometry      # held-out RMS and worst-pose Hausdorff: default vs the peers
     python bench/defaults.py --part texture       # share of the surface displaced > 4 texels (CesiumMan, Fox)
     python bench/defaults.py --part shading       # RobotExpressive: faceting and per-mesh Hausdorff per level
     python bench/defaults.py --part geometry --files Fox --variants default,hard-seams
 
-geometry: on CesiumMan, Fox, Male_Adult_08, male_base_mesh and MakeHuman at 10 % and 5 %. Held-out poses
-(never example poses): 10 frames per clip (at (i + 0.25) / 10 of each clip; the examples sit at the
-centres of 16 equal parts of all clips) plus 10 random poses of up to 30 degrees (seed 7; the examples of
-files without animation are random poses of up to 45 degrees, seed 0). Each level deformed with its own
-weights, two-sided surface RMS (area samples, exact point-triangle distance; skinlod.evaluate.pose_errors)
-in % of the rest bounding-box diagonal, averaged over the poses; a file's number is over the union of its
-skinned meshes. Peers: gltfpack -si R (tools/node_modules/gltfpack, unquantized, the whole file), and
-rest-pose QEM (OpenMesh DecimaterT + ModQuadricT, skinlod._core.stock_decimate) with every new vertex
-skinned by closest-point transfer from the original surface, 4 influences (skinlod.baselines).
+geometry: on CesiumMan, Fox, Male_Adult_08, male_base_mesh, MakeHuman and the low-poly game characters
+(KayKit Knight, Quaternius Mech_George, Kenney character-female-a) at 10 % and 5 % of the file's
+triangles. Held-out poses (never example poses, bench/scoring.py): 10 frames per clip (at (i + 0.25) / 10
+of each clip, a single-key clip once; the examples sit at the centres of 16 equal parts of all clips) plus
+10 random poses of up to 30 degrees (seed 7; the examples of files without animation are random poses of
+up to 45 degrees, seed 0). Each level deformed with its own weights; per pose the two-sided surface RMS
+and the two-sided Hausdorff distance (area samples on both posed surfaces plus their vertices, exact
+point-triangle distance), in % of the file's rest bounding-box diagonal; RMS averaged over the poses,
+Hausdorff the worst pose's.
+Files with rigid parts (the Knight's shields, swords, helmet and cape, parented to joints) are scored
+whole, as ``skinlod evaluate``'s whole-file rows: every skinned mesh posed by its skin and every rigid
+part by the joint that carries it, all in one surface against the level's. Every method simplifies
+every mesh, skinned and rigid, and is scored on the same meshes.
+Peers: gltfpack -si R (tools/node_modules/gltfpack, unquantized, the whole file); rest-pose QEM (OpenMesh
+DecimaterT + ModQuadricT, skinlod._core.stock_decimate, "static-transfer"); meshoptimizer's
+meshopt_simplify (PyPI meshoptimizer, what gltfpack and Godot build on; index target 3 x round(R x the
+mesh's triangles), target error 1.0, no option flags: "meshopt-transfer"). The last two run per mesh on
+the reader's welded positions and give every new vertex closest-point weights from the original surface,
+4 influences (skinlod.baselines.transfer_weights); see bench/peers.py.
 gltfpack -si alone keeps its seams and stops far above the budget on these files (the Fox at 418 of
 576 triangles whatever the ratio); where it lands above 1.25 x the budget, -si R -sa is taken instead
 (recorded per ratio), so that the peers are compared at the same triangle count.
-"ratio" = default / the better peer (target <= 0.8). Per mesh: rest-pose two-sided Hausdorff in % of that
-mesh's own bounding-box diagonal.
+Ratios: a variant's RMS over the better peer's (the lowest RMS among the peers within 1.25 x the
+budget), and its worst-pose Hausdorff over the better peer's in that column. The summary takes the rows
+at 10 % and 5 % whose budget is at least 100 triangles (targets of issue 28: RMS ratio <= 0.7 in every
+row, median <= 0.55; Hausdorff ratio <= 0.8 in every row). Per mesh: rest-pose two-sided Hausdorff in %
+of that mesh's own bounding-box diagonal.
 
 texture: bench/texture_displacement.py on the written files (default, --method static with the new
 defaults and with --hard-seams as it was before them, gltfpack -si).
@@ -40,8 +53,10 @@ from pathlib import Path
 
 import numpy as np
 
+import defaults_geometry
 from common import DATA, REPO, write_results
-from quality import gltfpack_levels, union
+from defaults_geometry import diagonal, mesh_hausdorff
+from peers import GLTFPACK_SLACK
 
 FILES = {
     "CesiumMan": "khronos/CesiumMan.glb",
@@ -50,8 +65,12 @@ FILES = {
     "male_base_mesh": "orange_juice_games/male_base_mesh.glb",
     "MakeHuman": "makehuman/MakeHuman_default_body.glb",
     "RobotExpressive": "threejs/RobotExpressive.glb",
+    "Knight": "kaykit/Knight.glb",
+    "Mech_George": "quaternius/Mech_George.glb",
+    "Kenney_female_a": "kenney/mini_characters/character-female-a.glb",
 }
-GEOMETRY_FILES = ["CesiumMan", "Fox", "Male_Adult_08", "male_base_mesh", "MakeHuman"]
+GEOMETRY_FILES = ["CesiumMan", "Fox", "Male_Adult_08", "male_base_mesh", "MakeHuman", "Knight", "Mech_George",
+                  "Kenney_female_a"]
 TEXTURE_FILES = ["CesiumMan", "Fox"]
 # simplify_asset options of the variants a run can compare ("default" is no option at all).
 VARIANTS = {
@@ -62,158 +81,12 @@ VARIANTS = {
     "static-hard": {"method": "static", "hard_seams": True},  # --method static as it was (issue 10's reference)
     "smooth-normals": {"normals": "smooth"},
 }
-FRAMES_PER_CLIP = 10
-RANDOM_POSES, RANDOM_ANGLE, RANDOM_SEED = 10, 30.0, 7
-GLTFPACK_SLACK = 1.25
-
-
-def held_out_poses(asset, skin: int) -> np.ndarray:
-    """(P, B, 4, 4): 10 frames per clip that moves the skin, plus 10 random 30-degree poses."""
-    from skinlod.io import posing
-    from skinlod.poses import random_poses
-
-    pairs = [(c.index, c.start + (i + 0.25) / FRAMES_PER_CLIP * c.duration)
-             for c in asset.animations if c.duration > 0 for i in range(FRAMES_PER_CLIP)]
-    parts = [random_poses(asset, skin, RANDOM_POSES, RANDOM_ANGLE, seed=RANDOM_SEED).matrices]
-    if pairs:
-        frames = posing.skin_matrices(asset, skin, pairs)
-        moving = np.abs(frames - posing.bone_matrices(asset, skin)[None]).max(axis=(1, 2, 3)) > 1e-9
-        parts.insert(0, frames[moving])
-    return np.concatenate(parts)
 
 
 def run_variant(asset, ratios, variant: str):
     from skinlod.pipeline import simplify_asset
 
     return simplify_asset(asset, ratios, **VARIANTS[variant])
-
-
-def skin_levels(asset, run, n_levels: int) -> dict[int, list[tuple]]:
-    """skin -> per level the union (v, f, j, w) of that skin's simplified skinned meshes."""
-    out: dict[int, list[tuple]] = {}
-    for skin in sorted({m.skin_index for m in asset.meshes}):
-        lods = [m for m in run.meshes if m.mesh.skin_index == skin]
-        out[skin] = [union([(g.vertices, g.faces, g.joints, g.weights) for g in (m.geometries[i] for m in lods)])
-                     for i in range(n_levels)]
-    return out
-
-
-def static_transfer_levels(asset, ratios) -> dict[int, list[tuple]]:
-    """Rest-pose QEM (OpenMesh stock decimater) + closest-point weight transfer, 4 influences."""
-    from skinlod import _core
-    from skinlod.baselines import transfer_weights
-
-    out: dict[int, list[tuple]] = {}
-    for skin in sorted({m.skin_index for m in asset.meshes}):
-        per_level = []
-        for r in ratios:
-            parts = []
-            for m in (m for m in asset.meshes if m.skin_index == skin):
-                level = _core.stock_decimate(m.vertices, m.faces, max(1, int(round(r * len(m.faces)))))
-                j, w = transfer_weights(m.vertices, m.faces, m.joints, m.weights, level["vertices"], 4)
-                parts.append((level["vertices"], level["faces"], j, w))
-            per_level.append(union(parts))
-        out[skin] = per_level
-    return out
-
-
-def gltfpack_peer(path: Path, ratios, asset, triangles: int):
-    """ratio -> (gltfpack's skins, flags): ``-si R``, or ``-si R -sa`` where -si alone stops above
-    GLTFPACK_SLACK x the budget (it keeps its UV seams and borders: the Fox stops at 418 of 576
-    triangles, CesiumMan at 1,186 of 4,672 at any ratio), so that the peer is at the same count."""
-    plain = gltfpack_levels(path, ratios, asset, aggressive=False)
-    if isinstance(plain, str):
-        return plain
-    out = {}
-    for r in ratios:
-        count = sum(len(level[1]) for level in plain[r].values())
-        if count <= GLTFPACK_SLACK * r * triangles:
-            out[r] = (plain[r], "-si")
-            continue
-        aggressive = gltfpack_levels(path, [r], asset, aggressive=True)
-        if isinstance(aggressive, str):
-            return aggressive
-        out[r] = (aggressive[r], "-si -sa")
-    return out
-
-
-def diagonal(vertices: np.ndarray) -> float:
-    return float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0))) if len(vertices) else 0.0
-
-
-def mesh_hausdorff(mesh, vertices, faces, samples: int = 5000) -> float:
-    """Rest-pose two-sided Hausdorff distance of a level of ``mesh``, in % of the mesh's own diagonal."""
-    from skinlod.evaluate import surface_distance
-
-    d = surface_distance((mesh.vertices, mesh.faces), (vertices, faces), samples=samples)
-    return 100.0 * d["max"] / max(diagonal(mesh.vertices), 1e-300)
-
-
-def geometry(names: list[str], ratios: list[float], variants: list[str], samples: int) -> dict:
-    from skinlod.evaluate import pose_errors
-    from skinlod.io import posing, read_gltf
-
-    results = {}
-    for name in names:
-        path = DATA / FILES[name]
-        asset = read_gltf(path)
-        skins = sorted({m.skin_index for m in asset.meshes})
-        originals = {s: union([(m.vertices, m.faces, m.joints, m.weights) for m in asset.meshes if m.skin_index == s])
-                     for s in skins}
-        held = {s: held_out_poses(asset, s) for s in skins}
-        entry: dict = {"input_triangles": int(sum(len(m.faces) for m in asset.meshes)),
-                       "held_out_poses": int(len(held[skins[0]])), "methods": {}, "per_mesh_hausdorff": {}}
-        methods: dict[str, dict[int, list]] = {}
-        seconds = {}
-        for variant in variants:
-            t0 = time.perf_counter()
-            run = run_variant(asset, ratios, variant)
-            seconds[variant] = time.perf_counter() - t0
-            methods[variant] = skin_levels(asset, run, len(ratios))
-            entry["per_mesh_hausdorff"][variant] = {
-                m.mesh.name: [round(mesh_hausdorff(m.mesh, g.vertices, g.faces), 3) for g in m.geometries]
-                for m in run.meshes}
-            entry.setdefault("report", {})[variant] = run.report
-        methods["static-transfer"] = static_transfer_levels(asset, ratios)
-        packed = gltfpack_peer(path, ratios, asset, entry["input_triangles"])
-        if isinstance(packed, dict):
-            methods["gltfpack"] = {s: [packed[r][0].get(s) for r in ratios] for s in skins}
-            entry["gltfpack_flags"] = {str(r): packed[r][1] for r in ratios}
-        else:
-            entry["gltfpack"] = packed
-        for method, levels in methods.items():
-            row = {}
-            for i, r in enumerate(ratios):
-                rms, area, tris = 0.0, 0.0, 0
-                for s in skins:
-                    surface = levels[s][i]
-                    if surface is None:
-                        break
-                    e = pose_errors(originals[s], surface, held[s], samples_per_pose=samples, seed=1,
-                                    rest_pose=posing.bone_matrices(asset, s))
-                    a = float(np.sum(np.linalg.norm(np.cross(*(originals[s][0][originals[s][1][:, k]]
-                                                              - originals[s][0][originals[s][1][:, 0]]
-                                                              for k in (1, 2))), axis=1)))
-                    rms += a * e.mean_rms ** 2
-                    area += a
-                    tris += len(surface[1])
-                else:
-                    row[str(r)] = {"mean_rms": math.sqrt(rms / area), "triangles": tris}
-            entry["methods"][method] = row
-        for variant in variants:
-            for r in map(str, ratios):
-                # a peer counts where it lands near the budget (gltfpack -sa stops at 104 triangles on the Fox)
-                budget = float(r) * entry["input_triangles"]
-                peers = [entry["methods"][p][r]["mean_rms"] for p in ("gltfpack", "static-transfer")
-                         if r in entry["methods"].get(p, {})
-                         and entry["methods"][p][r]["triangles"] <= GLTFPACK_SLACK * budget]
-                if peers and r in entry["methods"][variant]:
-                    entry["methods"][variant][r]["vs_best_peer"] = entry["methods"][variant][r]["mean_rms"] / min(peers)
-        entry["seconds"] = {k: round(v, 2) for k, v in seconds.items()}
-        results[name] = entry
-        print(name, {m: {r: (round(v["mean_rms"], 4), round(v.get("vs_best_peer", 0), 2), v["triangles"])
-                         for r, v in row.items()} for m, row in entry["methods"].items()}, flush=True)
-    return results
 
 
 def write_level(asset, run, level: int, path: Path) -> None:
@@ -335,14 +208,7 @@ def shading(ratios: list[float], variants: list[str]) -> dict:
 def markdown(results: dict) -> str:
     lines = []
     if "geometry" in results:
-        lines += ["## Geometry: held-out RMS (% of diagonal), default vs the better peer", "",
-                  "| file | ratio | method | triangles | RMS | / best peer |", "|---|---:|---|---:|---:|---:|"]
-        for name, entry in results["geometry"].items():
-            for method, row in entry["methods"].items():
-                for r, v in row.items():
-                    ratio = f"{v['vs_best_peer']:.2f}" if "vs_best_peer" in v else ""
-                    lines.append(f"| {name} | {float(r):g} | {method} | {v['triangles']} | {v['mean_rms']:.4f} | {ratio} |")
-        lines.append("")
+        lines += defaults_geometry.markdown(results)
     if "texture" in results:
         lines += ["## Texture: surface displaced > 4 texels (median, p95 in texels)", "",
                   "| file | ratio | method | > 4 texels | median | p95 |", "|---|---:|---|---:|---:|---:|"]
@@ -383,7 +249,7 @@ def main() -> int:
     t0 = time.perf_counter()
     if args.part == "geometry":
         names = args.files.split(",") if args.files else GEOMETRY_FILES
-        part = geometry(names, ratios or [0.1, 0.05], variants, args.samples)
+        part = defaults_geometry.geometry(names, FILES, ratios or [0.1, 0.05], variants, args.samples, run_variant)
     elif args.part == "texture":
         names = args.files.split(",") if args.files else TEXTURE_FILES
         part = texture(names, ratios or [0.25, 0.1], variants + [v for v in ("static", "static-hard") if v not in variants])
@@ -395,7 +261,11 @@ def main() -> int:
 
         previous = json.loads(args.out.read_text()).get(args.part, {})
     merged = {**previous, **part} if args.part != "shading" else part
-    write_results(args.out, {args.part: merged}, markdown, keep_others=True)
+    written = {args.part: merged}
+    if args.part == "geometry":
+        written["geometry_summary"] = defaults_geometry.summary(merged)
+        defaults_geometry.print_summary(written["geometry_summary"])
+    write_results(args.out, written, markdown, keep_others=True)
     print(f"{time.perf_counter() - t0:.1f} s")
     return 0
 
