@@ -132,7 +132,9 @@ def summary(geometry_results: dict, variant: str = "default") -> dict:
             item = {"file": name, "ratio": r, "budget": int(round(budget)), "triangles": row["triangles"],
                     "rms": row["mean_rms"], "worst_hausdorff": row["worst_hausdorff"],
                     "rms_ratio": row.get("vs_best_peer"), "rms_peer": row.get("best_peer"),
-                    "hausdorff_ratio": row.get("hausdorff_vs_best_peer"), "hausdorff_peer": row.get("hausdorff_best_peer")}
+                    "hausdorff_ratio": row.get("hausdorff_vs_best_peer"), "hausdorff_peer": row.get("hausdorff_best_peer"),
+                    # the error floors kept the level above the budget the peers are held to
+                    "over_budget": row["triangles"] > peers.GLTFPACK_SLACK * budget}
             (rows if budget >= MIN_TRIANGLES and item["rms_ratio"] is not None else left_out).append(item)
     out: dict = {"variant": variant, "rows": rows, "left_out": left_out, "targets": TARGETS,
                  "min_triangles": MIN_TRIANGLES}
@@ -154,9 +156,13 @@ def _f(x, spec=".2f") -> str:
 def markdown(results: dict) -> list[str]:
     lines = ["## Geometry: held-out RMS and worst-pose Hausdorff (% of the rest diagonal), vs the better peer", "",
              "Whole files (skinned meshes by their skin, rigid parts by their joint). Ratios: the method's value "
-             "over the lowest peer's in that column (peers within 1.25 x the budget).", "",
-             "| file | ratio | method | triangles | RMS | / best peer | worst-pose Hausdorff | / best peer | worst pose |",
-             "|---|---:|---|---:|---:|---:|---:|---:|---|"]
+             "over the lowest peer's in that column (peers within 1.25 x the budget).", ""]
+    info = next((e["meshopt"] for e in results["geometry"].values() if "meshopt" in e), None)
+    if info:
+        lines += [f"meshopt-transfer: {info['package']}, {info['call']}, target_error {info['target_error']}, "
+                  f"options {info['options']}; closest-point weights, 4 influences.", ""]
+    lines += ["| file | ratio | method | triangles | RMS | / best peer | worst-pose Hausdorff | / best peer | worst pose |",
+              "|---|---:|---|---:|---:|---:|---:|---:|---|"]
     for name, entry in results["geometry"].items():
         for method, row in entry["methods"].items():
             for r, v in row.items():
@@ -171,7 +177,7 @@ def markdown(results: dict) -> list[str]:
                   "| file | ratio | budget | triangles | RMS ratio (peer) | Hausdorff ratio (peer) |",
                   "|---|---:|---:|---:|---:|---:|"]
         for x in s["rows"] + s["left_out"]:
-            left = " (left out)" if x in s["left_out"] else ""
+            left = (" (left out)" if x in s["left_out"] else "") + (" (over budget)" if x.get("over_budget") else "")
             lines.append(f"| {x['file']}{left} | {x['ratio']} | {x['budget']} | {x['triangles']} | "
                          f"{_f(x['rms_ratio'])} ({x['rms_peer'] or '-'}) | "
                          f"{_f(x['hausdorff_ratio'])} ({x['hausdorff_peer'] or '-'}) |")
@@ -189,7 +195,8 @@ def print_summary(s: dict) -> None:
     for x in s["rows"] + s["left_out"]:
         print(f"{x['file']:22s} {x['ratio']:>5s} budget {x['budget']:5d} tris {x['triangles']:5d}  RMS ratio "
               f"{_f(x['rms_ratio']):>5s} ({x['rms_peer']})  Hausdorff ratio {_f(x['hausdorff_ratio']):>5s} "
-              f"({x['hausdorff_peer']}){'  [left out]' if x in s['left_out'] else ''}")
+              f"({x['hausdorff_peer']}){'  [left out]' if x in s['left_out'] else ''}"
+              f"{'  [over budget]' if x.get('over_budget') else ''}")
     if s.get("rows"):
         print(f"RMS ratio max {s['rms_ratio_max']:.3f} median {s['rms_ratio_median']:.3f}; "
               f"worst Hausdorff ratio {s['hausdorff_ratio_max']:.3f}; met: {s['met']}")
