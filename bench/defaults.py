@@ -28,7 +28,9 @@ gltfpack -si alone keeps its seams and stops far above the budget on these files
 576 triangles whatever the ratio); where it lands above 1.25 x the budget, -si R -sa is taken instead
 (recorded per ratio), so that the peers are compared at the same triangle count.
 Ratios: a variant's RMS over the better peer's (the lowest RMS among the peers within 1.25 x the
-budget), and its worst-pose Hausdorff over the better peer's in that column. The summary takes the rows
+budget), and its worst-pose Hausdorff over the better peer's in that column. Where the error floors keep
+the default above 1.25 x the budget (the Knight: 1,304 triangles at 10 % and 5 %), its peers are the two
+rest-pose ones made again at its own triangle count ("...@default-count"), not those at the budget. The summary takes the rows
 at 10 % and 5 % whose budget is at least 100 triangles (targets of issue 28: RMS ratio <= 0.7 in every
 row, median <= 0.55; Hausdorff ratio <= 0.8 in every row). Per mesh: rest-pose two-sided Hausdorff in %
 of that mesh's own bounding-box diagonal.

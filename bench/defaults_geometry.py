@@ -5,6 +5,7 @@ that carries them, all together, in % of the file's rest diagonal. Every method 
 """
 from __future__ import annotations
 
+import hashlib
 import statistics
 import time
 
@@ -15,6 +16,7 @@ import scoring
 from common import DATA
 
 PEERS = ("gltfpack", "static-transfer", "meshopt-transfer")
+MATCHED = "@default-count"  # a rest-pose peer made at the default's triangle count (where floors kept it above budget)
 SUMMARY_RATIOS = ("0.1", "0.05")
 MIN_TRIANGLES = 100  # a row counts for the targets when its budget (ratio x the file's triangles) is this many
 TARGETS = {"rms_max": 0.7, "rms_median": 0.55, "hausdorff_max": 0.8}
@@ -41,19 +43,37 @@ def mesh_hausdorff(mesh, vertices, faces, samples: int = 5000) -> float:
 
 def with_ratios(entry: dict, variants, ratios) -> None:
     """Each variant's RMS and worst-pose Hausdorff over the better peer's in that column (the lowest of
-    the peers that land within GLTFPACK_SLACK x the budget)."""
+    the peers that land within GLTFPACK_SLACK x the budget). Where the error floors kept the default
+    above that (``matched``), its peers are the rest-pose ones made at its own triangle count."""
     for r in map(str, ratios):
         budget = float(r) * entry["input_triangles"]
-        rows = {p: entry["methods"][p][r] for p in PEERS if r in entry["methods"].get(p, {})
-                and entry["methods"][p][r]["triangles"] <= peers.GLTFPACK_SLACK * budget}
         for variant in variants:
             row = entry["methods"][variant].get(r)
-            if row is None or not rows:
+            if row is None:
+                continue
+            names, limit = PEERS, budget
+            if variant == "default" and r in entry.get("matched", {}):
+                names, limit = [p + MATCHED for p in PEERS if p + MATCHED in entry["methods"]], row["triangles"]
+                row["peers_at"] = "the default's triangle count"
+            rows = {p: entry["methods"][p][r] for p in names if r in entry["methods"].get(p, {})
+                    and entry["methods"][p][r]["triangles"] <= peers.GLTFPACK_SLACK * limit}
+            if not rows:
                 continue
             for column, key in (("mean_rms", "vs_best_peer"), ("worst_hausdorff", "hausdorff_vs_best_peer")):
                 best = min(rows, key=lambda p: rows[p][column])
                 row[key] = row[column] / rows[best][column]
                 row[key.replace("vs_best_peer", "best_peer")] = best
+
+
+def unique_scores(scorer: scoring.Scorer, levels: dict) -> dict:
+    """scorer.score over the distinct surfaces of ``levels`` ((method, ratio) -> arrays); the same per key."""
+    digest = {key: hashlib.sha1(b"".join(np.ascontiguousarray(a).tobytes() for a in surface)).hexdigest()
+              for key, surface in levels.items()}
+    first = {}
+    for key, d in digest.items():
+        first.setdefault(d, key)
+    scores = scorer.score({d: levels[key] for d, key in first.items()})
+    return {key: scores[d] for key, d in digest.items()}
 
 
 def geometry(names: list[str], files: dict, ratios: list[float], variants: list[str], samples: int,
@@ -83,11 +103,17 @@ def geometry(names: list[str], files: dict, ratios: list[float], variants: list[
                 m.mesh.name: [round(mesh_hausdorff(m.mesh, g.vertices, g.faces), 3) for g in m.geometries]
                 for m in run.meshes}
             entry["report"][variant] = run.report
+        budget = entry["input_triangles"]
+        matched = {r: len(levels["default", r][1]) for r in ratios if ("default", r) in levels
+                   and len(levels["default", r][1]) > peers.GLTFPACK_SLACK * r * budget}
+        entry["matched"] = {str(r): n for r, n in matched.items()}
         for method, make in (("static-transfer", peers.static_transfer_levels),
                              ("meshopt-transfer", peers.meshopt_transfer_levels)):
             t = time.perf_counter()
             for r, level in zip(ratios, make(asset, ratios)):
                 levels[method, r] = scoring.soup(scoring.asset_parts(scene, asset, level))
+            for r, level in zip(matched, make(asset, [n / budget for n in matched.values()])):
+                levels[method + MATCHED, r] = scoring.soup(scoring.asset_parts(scene, asset, level))
             entry["seconds"][method] = time.perf_counter() - t
         entry["meshopt"] = {"package": peers.meshopt_version(), "call": "meshopt_simplify(indices, positions, "
                             "target_index_count=3 x round(ratio x triangles))", **peers.MESHOPT_OPTIONS}
@@ -101,10 +127,10 @@ def geometry(names: list[str], files: dict, ratios: list[float], variants: list[
         else:
             entry["gltfpack"] = packed
         t = time.perf_counter()
-        scores = scorer.score({f"{m}@{r}": s for (m, r), s in levels.items()})
+        scores = unique_scores(scorer, levels)
         entry["seconds"]["scoring"] = time.perf_counter() - t
         for (method, r), surface in levels.items():
-            s = scores[f"{method}@{r}"]
+            s = scores[method, r]
             worst = int(np.argmax(s["hausdorff"]))
             entry["methods"].setdefault(method, {})[str(r)] = {
                 "triangles": int(len(surface[1])), "mean_rms": float(s["rms"].mean()),
@@ -133,6 +159,7 @@ def summary(geometry_results: dict, variant: str = "default") -> dict:
                     "rms": row["mean_rms"], "worst_hausdorff": row["worst_hausdorff"],
                     "rms_ratio": row.get("vs_best_peer"), "rms_peer": row.get("best_peer"),
                     "hausdorff_ratio": row.get("hausdorff_vs_best_peer"), "hausdorff_peer": row.get("hausdorff_best_peer"),
+                    "peers_at": row.get("peers_at", "the budget"),
                     # the error floors kept the level above the budget the peers are held to
                     "over_budget": row["triangles"] > peers.GLTFPACK_SLACK * budget}
             (rows if budget >= MIN_TRIANGLES and item["rms_ratio"] is not None else left_out).append(item)
@@ -177,7 +204,7 @@ def markdown(results: dict) -> list[str]:
                   "| file | ratio | budget | triangles | RMS ratio (peer) | Hausdorff ratio (peer) |",
                   "|---|---:|---:|---:|---:|---:|"]
         for x in s["rows"] + s["left_out"]:
-            left = (" (left out)" if x in s["left_out"] else "") + (" (over budget)" if x.get("over_budget") else "")
+            left = (" (left out)" if x in s["left_out"] else "") + (" (over budget: peers at its count)" if x.get("over_budget") else "")
             lines.append(f"| {x['file']}{left} | {x['ratio']} | {x['budget']} | {x['triangles']} | "
                          f"{_f(x['rms_ratio'])} ({x['rms_peer'] or '-'}) | "
                          f"{_f(x['hausdorff_ratio'])} ({x['hausdorff_peer'] or '-'}) |")
@@ -196,7 +223,7 @@ def print_summary(s: dict) -> None:
         print(f"{x['file']:22s} {x['ratio']:>5s} budget {x['budget']:5d} tris {x['triangles']:5d}  RMS ratio "
               f"{_f(x['rms_ratio']):>5s} ({x['rms_peer']})  Hausdorff ratio {_f(x['hausdorff_ratio']):>5s} "
               f"({x['hausdorff_peer']}){'  [left out]' if x in s['left_out'] else ''}"
-              f"{'  [over budget]' if x.get('over_budget') else ''}")
+              f"{'  [over budget: peers at its count]' if x.get('over_budget') else ''}")
     if s.get("rows"):
         print(f"RMS ratio max {s['rms_ratio_max']:.3f} median {s['rms_ratio_median']:.3f}; "
               f"worst Hausdorff ratio {s['hausdorff_ratio_max']:.3f}; met: {s['met']}")
