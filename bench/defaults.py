@@ -7,7 +7,8 @@
 
 geometry: on CesiumMan, Fox, Male_Adult_08, male_base_mesh, MakeHuman and the low-poly game characters
 (KayKit Knight, Quaternius Mech_George, Kenney character-female-a) at 10 % and 5 % of the file's
-triangles. Held-out poses (never example poses, bench/scoring.py): 10 frames per clip (at (i + 0.25) / 10
+triangles, each ratio by its own run (what `skinlod simplify --ratio R` writes). Held-out poses (never
+example poses, bench/scoring.py): 10 frames per clip (at (i + 0.25) / 10
 of each clip, a single-key clip once; the examples sit at the centres of 16 equal parts of all clips) plus
 10 random poses of up to 30 degrees (seed 7; the examples of files without animation are random poses of
 up to 45 degrees, seed 0). Each level deformed with its own weights; per pose the two-sided surface RMS

@@ -94,15 +94,17 @@ def geometry(names: list[str], files: dict, ratios: list[float], variants: list[
                        "methods": {}, "per_mesh_hausdorff": {}, "seconds": {}, "report": {}}
         levels: dict[tuple[str, float], scoring.Arrays] = {}
         for variant in variants:
+            # one run per ratio, as `skinlod simplify --ratio R` makes each row (a chain of levels from one
+            # run can differ where the floors or the budget passes move triangles between meshes)
             t = time.perf_counter()
-            run = run_variant(asset, ratios, variant)
+            for r in ratios:
+                run = run_variant(asset, [r], variant)
+                levels[variant, r] = scoring.soup(scoring.asset_parts(scene, asset, skinlod_levels(run, 1)[0]))
+                for m in run.meshes:
+                    entry["per_mesh_hausdorff"].setdefault(variant, {}).setdefault(m.mesh.name, []).append(
+                        round(mesh_hausdorff(m.mesh, m.geometries[0].vertices, m.geometries[0].faces), 3))
+                entry["report"].setdefault(variant, {})[str(r)] = run.report
             entry["seconds"][variant] = time.perf_counter() - t
-            for r, level in zip(ratios, skinlod_levels(run, len(ratios))):
-                levels[variant, r] = scoring.soup(scoring.asset_parts(scene, asset, level))
-            entry["per_mesh_hausdorff"][variant] = {
-                m.mesh.name: [round(mesh_hausdorff(m.mesh, g.vertices, g.faces), 3) for g in m.geometries]
-                for m in run.meshes}
-            entry["report"][variant] = run.report
         budget = entry["input_triangles"]
         matched = {r: len(levels["default", r][1]) for r in ratios if ("default", r) in levels
                    and len(levels["default", r][1]) > peers.GLTFPACK_SLACK * r * budget}
