@@ -8,7 +8,7 @@ multiplied by s and the inverse bind matrices multiplied by diag(1/s, 1/s, 1/s, 
 global(joint) @ inverse_bind' @ (s v) = global(joint) @ inverse_bind @ v: every pose looks the same, only
 the file's units differ (positions and their accessor bounds are float32 as stored; images next to the
 file are copied beside the rewritten one). skinlod simplifies each copy with no option
-(skinlod.pipeline.simplify_asset, what ``skinlod simplify`` runs) at 10 % and 5 %. Reported per level:
+(skinlod.pipeline.simplify_asset, what ``skinlod simplify`` runs), one run at 10 % and one at 5 %. Reported per level:
 
 - the held-out RMS and worst-pose Hausdorff (bench/scoring.py's poses and measure) of each copy's level,
   taken back to the unscaled file's units (positions / s), against the UNSCALED original, and the
@@ -111,14 +111,16 @@ def check(name: str, scales: list[float], samples: int, folder: Path) -> dict:
     for scale in [1.0, *scales]:
         copy = asset if scale == 1.0 else read_gltf(rescaled_copy(source, scale, folder))
         t = time.perf_counter()
-        run = simplify_asset(copy, RATIOS)
-        seconds[f"{scale:g}"] = round(time.perf_counter() - t, 2)
-        shapes[scale] = connectivity(run)
-        for i, r in enumerate(RATIOS):
-            level = {("skinned", m.mesh.mesh_index): (np.asarray(m.geometries[i].vertices) / scale,
-                                                      m.geometries[i].faces, m.geometries[i].joints,
-                                                      m.geometries[i].weights) for m in run.meshes}
+        shapes[scale] = {}
+        for r in RATIOS:  # one run per ratio, as `skinlod simplify --ratio R`
+            run = simplify_asset(copy, [r])
+            for mesh, levels in connectivity(run).items():
+                shapes[scale].setdefault(mesh, []).extend(levels)
+            level = {("skinned", m.mesh.mesh_index): (np.asarray(m.geometries[0].vertices) / scale,
+                                                      m.geometries[0].faces, m.geometries[0].joints,
+                                                      m.geometries[0].weights) for m in run.meshes}
             surfaces[f"{scale:g}@{r}"] = scoring.soup(scoring.asset_parts(scene, asset, level))
+        seconds[f"{scale:g}"] = round(time.perf_counter() - t, 2)
     scores = scoring.Scorer(scene, original, samples=samples).score(surfaces)
     rows = []
     for i, r in enumerate(RATIOS):
