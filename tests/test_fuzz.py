@@ -4,30 +4,17 @@ file touched outside the output folder, leaked secret or accepted attack; and ev
 Khronos glTF validator with no error (none carried through from the input, none new). A long run: bench/fuzz.py."""
 from __future__ import annotations
 
-import os
-
-import pytest
-
-from conftest import shared_data_dir
+from conftest import data_folder, require_validator
 from fuzz_engine import FAILURES, SEED_FILES, generate_cases, run_cases
 
 CI_SEED = 20261217
 CI_RANDOM_CASES = 300     # plus the fixed URI / link / argument families: about 40 s on 2 shared cores
 
 
-def _data_dir():
-    folder = shared_data_dir()
-    missing = [f for f in SEED_FILES if not (folder / f).is_file()]
-    if missing:
-        message = f"fuzz seed files missing under {folder}: {', '.join(missing)} (set SKINLOD_DATA)"
-        if os.environ.get("CI") == "true":
-            pytest.fail(message)
-        pytest.skip(message)
-    return folder
-
-
 def test_fuzz_fixed_seed():
-    cases = generate_cases(CI_SEED, CI_RANDOM_CASES, _data_dir())
+    folder = data_folder(*SEED_FILES)
+    require_validator()  # every output goes through it
+    cases = generate_cases(CI_SEED, CI_RANDOM_CASES, folder)
     result = run_cases(cases, timeout=60.0)  # every exit-0 output validated
     counts = result["counts"]
     print(f"\nfuzz seed {CI_SEED}: {result['cases']} cases in {result['seconds']:.1f} s: "

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from skinlod.cli import main
-from conftest import data_file, unavailable
-from skinlod.io.validator import ValidatorUnavailable, validate, validate_files
+from conftest import data_file, unavailable, validator_report
+from skinlod.io.validator import ValidatorUnavailable, validate_files
 
 from spec_breaks import BREAKS, broken_copy
 from synthetic_gltf import Builder, add_two_bone_rig, strip_geometry
@@ -77,10 +77,7 @@ def test_repaired_and_reported(tmp_path, capsys, code):
     out = tmp_path / "out.glb"
     assert main(["simplify", str(source), "-o", str(out), "--ratio", "0.5"]) == 0
     assert words in capsys.readouterr().out
-    try:
-        before, after = validate(source), validate(out)
-    except ValidatorUnavailable as exc:
-        unavailable(str(exc))
+    before, after = validator_report(source), validator_report(out)
     assert code in before["codes"]
     assert after["errors"] == 0, after["messages"]
 
