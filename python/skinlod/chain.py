@@ -25,7 +25,7 @@ from skinlod.errors import ArgumentError, InputError
 from skinlod.files import FileGuard
 from skinlod.io import Asset, read_gltf, write_gltf
 from skinlod.io.buffers import written_files
-from skinlod.io.conformance import unrepaired_problems
+from skinlod.io.conformance import check_input
 from skinlod.io.summary import all_triangles
 from skinlod.pipeline import LodRun, simplify_asset
 
@@ -244,10 +244,7 @@ def lod(source: str | os.PathLike[str], ratios: Sequence[float] | None = None, *
     if not path.exists():
         raise InputError(f"{path}: no such file")
     asset = read_gltf(path, rigid=not skinned_only, allowed_roots=[Path(p) for p in limit.allow_path])
-    problems = unrepaired_problems(asset.gltf)
-    if problems and limit.strict:
-        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
-        raise InputError(f"{path}: {problems[0]}{more}; refused (strict)")
+    check_input(asset.source, strict=limit.strict)  # a spec error not repaired (or any, strict): refused
     levels = chain_levels(checked_ratios, checked_targets)
     if checked_targets:
         levels = level_list(asset, {"targets": checked_targets, "skinned_only": skinned_only})
