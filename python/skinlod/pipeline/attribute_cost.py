@@ -26,7 +26,9 @@ ATTRIBUTE_MODES = ("interpolate", "copy", "solved")
 # vertex colours to measure).
 # MORPH: the POSITION deltas of every morph target, as extra example deformations: each target at
 # weight 1 costs what one more example pose costs (in length units, not range-relative).
-ATTRIBUTE_COST_WEIGHTS = {"TEXCOORD_0": 0.1, "COLOR_0": 0.1, "MORPH": 1.0}
+# NORMAL: the wedges' unit normals, in the cost only where a mesh's creases are priced
+# (skinlod.pipeline.run.PRICED_CREASE_WEIGHT); the writer recomputes the normals it writes.
+ATTRIBUTE_COST_WEIGHTS = {"TEXCOORD_0": 0.1, "COLOR_0": 0.1, "MORPH": 1.0, "NORMAL": 0.0}
 # The attribute cost when simplify_asset(attribute_weights=None): per attribute mode, overrides of
 # ATTRIBUTE_COST_WEIGHTS. Measured (bench/attributes.py): with interpolated (or copied) values the UV
 # cost alone does not improve the renders, so it is off there; solved values come from the attribute

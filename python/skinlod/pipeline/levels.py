@@ -14,7 +14,7 @@ from skinlod.errors import InputError
 from skinlod.io import MeshGeometry, SkinnedMesh
 
 from .attribute_cost import ATTRIBUTE_MODES
-from .seams import corner_groups, corner_wedges
+from .seams import SHADING_ATTRIBUTES, corner_groups, corner_wedges
 from .surface import interpolate_corner_attributes
 
 
@@ -69,7 +69,7 @@ def level_geometry(mesh: SkinnedMesh, level: Level, charts: np.ndarray, groups: 
             for name, width in layout:
                 solved = level.corner_attributes[:, :, start:start + width]
                 start += width
-                if name in values:
+                if name in values and name not in SHADING_ATTRIBUTES:  # normals: the writer recomputes them
                     # An optimum is a linear extrapolation: kept inside the input's range of each channel
                     # (colours stay in 0..1 as glTF requires, UVs on the atlas).
                     table = mesh.wedge_attributes[name][:, :width]

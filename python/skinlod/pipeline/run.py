@@ -40,6 +40,16 @@ from .seams import corner_groups, uv_charts
 PRICED_COST_WEIGHTS = {"TEXCOORD_0": 1.0, "COLOR_0": 1.0}
 # Attributes whose seams a priced run prices (the others, and material borders, stay walls).
 PRICED_PREFIXES = ("TEXCOORD_", "COLOR_")
+# Creases (a creased mesh's split normals) are priced like UV seams: a collapse may cross or move one,
+# paying the normal attribute error of the wedges on both sides (NORMAL in the cost at this weight,
+# units as TEXCOORD_0's: a unit of normal deviation like a move of w diagonals) and the seam-line
+# planes; the wedges keep their sides, so written normals stay hard where the input's are. Measured
+# (bench/creases.py, 10 % / 5 %): walls at creases sharper than 60 degrees, as first planned, cost the
+# Quaternius mech 0.82 % held-out RMS against 0.33 % with every crease priced (walls everywhere: 0.64 %),
+# the face planes keep sharp edges as it is; weights of 0.01 and up cost Male_Adult_08 12-30 % RMS.
+# Flat-shaded meshes have no creases to price (every edge is hard); ``hard_creases`` makes every crease
+# a wall (the rule before).
+PRICED_CREASE_WEIGHT = 0.001
 NORMAL_MODES = ("auto", "smooth", "recompute", "copy")
 
 
@@ -147,6 +157,7 @@ def simplify_asset(
     attributes: str = "auto",
     attribute_weights: float | dict[str, float] | None = None,
     hard_seams: bool = False,
+    hard_creases: bool = False,
     keep_seams: Sequence[str] | None = None,
     normals: str = "auto",
     error_floor: float | None = ERROR_FLOOR,
@@ -204,8 +215,10 @@ def simplify_asset(
     no seam there and not in the cost (gltfpack's rule; ``keep_seams`` names sets to count anyway).
     UV and colour seams in the cost are PRICED (``skinlod.simplify(wall_groups=)``): a collapse may
     cross or move them, paying their attribute error and the seam planes, at the weights of
-    :data:`PRICED_COST_WEIGHTS`; material borders, morph seams, creases and open borders stay walls.
-    ``hard_seams=True`` makes every seam a wall (the rule before). The report says which sets were seams.
+    :data:`PRICED_COST_WEIGHTS`; material borders, morph seams and open borders stay walls. A creased
+    mesh's creases are priced too (the normal attribute error at :data:`PRICED_CREASE_WEIGHT` and the
+    seam planes); ``hard_creases=True`` keeps every crease a wall. ``hard_seams=True`` makes every seam a wall (the rule before). The report says which
+    sets were seams.
 
     ``normals``: "auto" (default) reads each mesh's own normals (:func:`skinlod.normals.normal_style`):
     a flat-shaded mesh is written with face normals ("faceted"), a creased one keeps its creases as
@@ -288,7 +301,7 @@ def simplify_asset(
             run = _allocate_and_decimate(asset, jobs, ratios, pose_sets, method, max_influences, progress, options,
                                          seams, normal_crease_deg, importance, lock_joints, attributes,
                                          attribute_weights, color_mask, hard_seams, keep_seams, normals,
-                                         error_floor, joints)
+                                         error_floor, joints, hard_creases)
             break
         except _RigidFailure as failure:
             rigid.remove(failure.mesh)
@@ -305,6 +318,20 @@ def simplify_asset(
     return run
 
 
+def _with_normal_weight(attribute_weights, priced_creases: bool):
+    """The attribute weights of one mesh: NORMAL at :data:`PRICED_CREASE_WEIGHT` where its creases are
+    priced (unless the caller weighed it), else out of the cost."""
+    if isinstance(attribute_weights, dict) or attribute_weights is None:
+        table = dict(attribute_weights or {})
+    else:  # a number weighs the UVs and colours (attribute_cost_inputs), morph targets stay out
+        table = {"TEXCOORD_0": attribute_weights, "COLOR_0": attribute_weights, "MORPH": 0.0}
+    if not priced_creases:
+        table["NORMAL"] = 0.0
+    elif not (isinstance(attribute_weights, dict) and "NORMAL" in attribute_weights):
+        table["NORMAL"] = PRICED_CREASE_WEIGHT
+    return table
+
+
 class _RigidFailure(Exception):
     def __init__(self, mesh: SkinnedMesh, error: Exception):
         super().__init__(str(error))
@@ -319,7 +346,7 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
                            color_mask: tuple[str, int, float] | None = None, hard_seams: bool = False,
                            keep_seams: Sequence[str] | None = None, normals: str = "auto",
                            error_floor: float | None = None,
-                           joints: dict[int, dict] | None = None) -> LodRun:
+                           joints: dict[int, dict] | None = None, hard_creases: bool = False) -> LodRun:
     face_counts = np.array([len(m.faces) for m in jobs], dtype=np.int64)
     if len(jobs) == 0 or face_counts.sum() == 0:
         raise InputError(f"{asset.path.name}: no triangles to simplify")
@@ -342,15 +369,19 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
     for mesh, group in zip(jobs, groups):
         extra = dict(options, corner_groups=group) if seams else dict(options)
         n_poses = len(pose_sets[mesh.skin_index].matrices) if mesh.is_skinned else 1
-        cost = attribute_cost_inputs(mesh, attribute_weights, n_poses, ignored.get(mesh.mesh_index)) if seams else None
+        crease = creases[mesh.mesh_index]
+        priced_creases = (seams and not hard_seams and not hard_creases and crease is not None
+                          and styles[mesh.mesh_index] == "creased")
+        cost = attribute_cost_inputs(mesh, _with_normal_weight(attribute_weights, priced_creases), n_poses,
+                                     ignored.get(mesh.mesh_index)) if seams else None
         layouts.append(None if cost is None else cost[2])
         if cost is not None:
             extra["corner_attributes"], extra["attribute_weights"], _ = cost
             priced = [name for name, _ in cost[2] if name.startswith(PRICED_PREFIXES)]
-            if priced and not hard_seams:  # the other seams are walls
-                priced_names.update(priced)
-                extra["wall_groups"] = corner_groups(mesh, creases[mesh.mesh_index], ignored.get(mesh.mesh_index),
-                                                     exclude=priced)
+            if (priced or priced_creases) and not hard_seams:  # the other seams are walls
+                priced_names.update(priced + (["creases"] if priced_creases else []))
+                extra["wall_groups"] = corner_groups(mesh, None if priced_creases else crease,
+                                                     ignored.get(mesh.mesh_index), exclude=priced)
         if mesh.is_skinned and importance:
             extra["vertex_importance"] = joint_importance(asset, mesh, importance)
         if color_mask is not None and color_mask[0] in mesh.wedge_attributes:
