@@ -278,8 +278,8 @@ def test_attribute_cost_inputs_take_texcoord_and_colour(tmp_path):
     _, _, layout = attribute_cost_inputs(mesh, {"COLOR_0": 0, "MORPH": 0})
     assert layout == [("TEXCOORD_0", 2)]
     assert attribute_cost_inputs(mesh, 0.0) is None
-    with pytest.raises(InputError, match="NORMAL"):
-        attribute_cost_inputs(mesh, {"NORMAL": 1.0})
+    with pytest.raises(InputError, match="TANGENT"):
+        attribute_cost_inputs(mesh, {"TANGENT": 1.0})
     with pytest.raises(InputError, match="TEXCOORD_0"):
         attribute_cost_inputs(mesh, {"TEXCOORD_0": -1.0})
 

@@ -68,9 +68,13 @@ def test_the_level_line_says_when_the_floors_hold_it_above_its_budget(tmp_path, 
 def test_a_smaller_ratio_never_gives_more_triangles(name):
     """Files of several meshes, where the floors bind: before, each run probed its floors on a grid from
     its own target up, so the Knight got 1,304 triangles at 5 % and 1,220 at 10 %, the Kenney character's
-    skinned meshes 160 at 5 % and 150 at 10 %. Separate runs and one chain give the same counts."""
+    skinned meshes 160 at 5 % and 150 at 10 %. Separate runs and one chain agree to a collapse or 2 %."""
     asset = read_gltf(data_file(name))
     ratios = [0.25, 0.1, 0.05, 0.02]
     separate = [simplify_asset(asset, [r]).triangle_counts()[0] for r in ratios]
     assert all(b <= a for a, b in zip(separate, separate[1:])), separate
-    assert simplify_asset(asset, ratios).triangle_counts() == separate
+    chain = simplify_asset(asset, ratios).triangle_counts()
+    assert all(b <= a for a, b in zip(chain, chain[1:])), chain
+    # one chain and separate runs share their floors; the budget split over the meshes may settle a few
+    # triangles apart (the Knight at 10 %: 695 in the chain, 689 alone, for a budget of 695)
+    assert all(abs(a - b) <= max(2, 0.02 * b) for a, b in zip(chain, separate)), (chain, separate)

@@ -20,6 +20,7 @@ import numpy as np
 from skinlod import _core
 from skinlod.checks import as_array
 from skinlod.errors import InputError
+from skinlod.io.shading import face_corner_normals, recomputed_normals
 from skinlod.limits import MAX_SAMPLES, check_count
 
 __all__ = [
@@ -29,6 +30,7 @@ __all__ = [
     "sample_surface",
     "surface_distance",
     "pose_errors",
+    "shading_deviation",
     "DEFAULT_SAMPLES",
 ]
 
@@ -393,3 +395,51 @@ def pose_errors(original, simplified, poses, *, samples_per_pose: int = DEFAULT_
         samples_per_pose=samples,
         seed=int(seed),
     )
+
+
+# ---------------------------------------------------------------------------------------------------
+# Shading
+
+
+def _shading_normals(mesh, vertices: np.ndarray, faces: np.ndarray, face_wedges: np.ndarray, mode: str) -> np.ndarray:
+    """(m*3, 3) corner normals as the writer makes them: face normals ("faceted") or normals averaged
+    around each vertex among corners of equal source normals ("recompute")."""
+    if mode == "faceted":
+        return face_corner_normals(vertices, faces)
+    wedges = np.asarray(face_wedges, dtype=np.int64).ravel()
+    source = mesh.wedge_attributes["NORMAL"][wedges][:, :3]
+    return recomputed_normals(vertices, faces, source, "angle", corner_wedges=wedges)
+
+
+def _interpolated(normals: np.ndarray, faces_hit: np.ndarray, barycentric: np.ndarray) -> np.ndarray:
+    n = np.einsum("qkd,qk->qd", normals.reshape(-1, 3, 3)[faces_hit], barycentric)
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+
+
+def shading_deviation(mesh, geometry, mode: str = "recompute", samples: int = DEFAULT_SAMPLES,
+                      seed: int = 0) -> dict[str, float] | None:
+    """How differently a level shades than the mesh it came from, in the rest pose.
+
+    Both surfaces get the corner normals the writer would give them (``mode`` "recompute" or
+    "faceted", :mod:`skinlod.io.shading`), the original's from its own wedges; area samples on each
+    surface are matched to their closest point on the other, and the angle between the interpolated
+    normals there is measured (unsigned: back-to-back cards match either side). ``mesh`` a
+    :class:`skinlod.io.SkinnedMesh` with NORMAL, ``geometry`` a :class:`skinlod.io.MeshGeometry` of it.
+    Returns ``{"mean_deg", "over_15_percent"}`` over both directions, None when the mesh has no normals.
+    """
+    if "NORMAL" not in mesh.wedge_attributes:
+        return None
+    rng = _rng(seed)
+    count = _sample_count(samples)
+    sides = [(mesh.vertices, mesh.faces, _shading_normals(mesh, mesh.vertices, mesh.faces, mesh.face_wedges, mode)),
+             (geometry.vertices, geometry.faces,
+              _shading_normals(mesh, geometry.vertices, geometry.faces, geometry.face_wedges, mode))]
+    angles = []
+    for (va, fa, na), (vb, fb, nb) in (sides, sides[::-1]):
+        points = _sample(va, fa, _face_areas(va, fa), count, rng, stratified=True)
+        _, face_a, bary_a = _core.closest_points(va, fa, points)
+        _, face_b, bary_b = _core.closest_points(vb, fb, points)
+        cosine = np.abs(np.sum(_interpolated(na, face_a, bary_a) * _interpolated(nb, face_b, bary_b), axis=1))
+        angles.append(np.degrees(np.arccos(np.clip(cosine, 0.0, 1.0))))
+    angle = np.concatenate(angles)
+    return {"mean_deg": float(angle.mean()), "over_15_percent": float(100.0 * np.mean(angle > 15.0))}

@@ -62,8 +62,8 @@ def attribute_cost_inputs(mesh: SkinnedMesh, weights: float | dict[str, float] |
             if name not in ATTRIBUTE_COST_WEIGHTS:
                 raise InputError(f"attribute_weights: {name!r} is not one of {', '.join(ATTRIBUTE_COST_WEIGHTS)}")
             table[name] = w
-    else:  # a number weighs the UVs and colours; morph targets are another unit, weighed by name only
-        table = {name: (weights if name != "MORPH" else 0.0) for name in ATTRIBUTE_COST_WEIGHTS}
+    else:  # a number weighs the UVs and colours; morph targets and normals are weighed by name only
+        table = {name: (weights if name not in ("MORPH", "NORMAL") else 0.0) for name in ATTRIBUTE_COST_WEIGHTS}
     columns, channel_weights, layout = [], [], []
     for name, w in table.items():
         try:

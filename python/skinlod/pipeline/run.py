@@ -373,6 +373,7 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
     per_mesh: list[dict] = []
     layouts: list[list[tuple[str, int]] | None] = []
     priced_names: set[str] = set()
+    crease_rule: str | None = None  # "priced" or "wall" when a mesh has creases
     for mesh, group in zip(jobs, groups):
         extra = dict(options, corner_groups=group) if seams else dict(options)
         n_poses = len(pose_sets[mesh.skin_index].matrices) if mesh.is_skinned else 1
@@ -386,9 +387,11 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
             extra["corner_attributes"], extra["attribute_weights"], _ = cost
             priced = [name for name, _ in cost[2] if name.startswith(PRICED_PREFIXES)]
             if (priced or priced_creases) and not hard_seams:  # the other seams are walls
-                priced_names.update(priced + (["creases"] if priced_creases else []))
+                priced_names.update(priced)
                 extra["wall_groups"] = corner_groups(mesh, None if priced_creases else crease,
                                                      ignored.get(mesh.mesh_index), exclude=priced)
+        if seams and crease is not None and styles[mesh.mesh_index] == "creased":
+            crease_rule = "priced" if priced_creases and "wall_groups" in extra else crease_rule or "wall"
         if mesh.is_skinned and importance:
             extra["vertex_importance"] = joint_importance(asset, mesh, importance)
         if color_mask is not None and color_mask[0] in mesh.wedge_attributes:
@@ -440,7 +443,7 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
                                         decimate, _reached, error_floor)
         run.floors = {jobs[k].mesh_index: int(floors[k]) for k in range(len(jobs)) if floors[k] > 1}
     if seams:
-        run.report += seam_set_notes(jobs, ignored, sorted(priced_names), hard_seams)
+        run.report += seam_set_notes(jobs, ignored, sorted(priced_names), hard_seams, crease_rule)
 
     charts: dict[int, np.ndarray] = {}
     for k, (mesh, result) in enumerate(zip(jobs, results)):

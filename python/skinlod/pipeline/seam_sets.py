@@ -36,8 +36,9 @@ def unread_texcoords(gltf: dict, mesh: SkinnedMesh, keep: Sequence[str] = ()) ->
 
 
 def seam_set_notes(meshes: Sequence[SkinnedMesh], ignored: dict[int, dict[str, np.ndarray]],
-                   priced: Sequence[str], hard: bool) -> list[str]:
-    """One report line: the attribute sets treated as seams (priced or walls) and those ignored as unused."""
+                   priced: Sequence[str], hard: bool, creases: str | None = None) -> list[str]:
+    """One report line: the attribute sets treated as seams (priced or walls) and those ignored as unused;
+    ``creases`` ("priced" or "wall"): how the input's hard normal edges were treated, None: no mesh has any."""
     seams, unused = set(), set()
     for mesh in meshes:
         masks = ignored.get(mesh.mesh_index, {})
@@ -51,9 +52,11 @@ def seam_set_notes(meshes: Sequence[SkinnedMesh], ignored: dict[int, dict[str, n
                 unused.add(name)
     if any(m.morph_targets for m in meshes):
         seams.add("morph targets")
-    if not seams and not unused:
+    if not seams and not unused and creases is None:
         return []
     how = [f"{n} ({'wall' if hard or n not in priced else 'priced'})" for n in sorted(seams)]
+    if creases is not None:
+        how.append(f"creases ({creases})")
     line = "seams: " + (", ".join(how) if how else "none") + ", material borders (wall)"
     if unused:
         line += f"; ignored as unused (no texture reads them): {', '.join(sorted(unused))}"
