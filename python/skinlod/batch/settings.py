@@ -196,6 +196,7 @@ SETTINGS: dict[str, tuple[Callable[[Any], Any], Any]] = {
                 "auto"),  # recompute: the old spelling of smooth
     "ignore_seams": (_flag, False),
     "hard_seams": (_flag, False),
+    "hard_creases": (_flag, False),
     "keep_seams": (_uv_sets, None),
     "error_floor": (_error_floor, 10.0),
     "strict": (_flag, False),

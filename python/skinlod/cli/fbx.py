@@ -17,7 +17,7 @@ from .progress import ProgressBar
 # file is a usage error (exit 2), never silently dropped.
 GLTF_ONLY_OPTIONS = {"weights_type": "float", "attributes": "auto", "attribute_weight": None, "importance_color": None,
                      "lock_joints": None, "skinned_only": False, "free_borders": False, "no_relax_seams": False,
-                     "no_lod_animations": False, "hard_seams": False, "keep_seams": None, "error_floor": 10.0,
+                     "no_lod_animations": False, "hard_seams": False, "hard_creases": False, "keep_seams": None, "error_floor": 10.0,
                      "report": None, "validate": False, "naming": "plain", "screen_coverage": None, "max_error": None,
                      "max_joints": None, "remove_joints": None, "keep_joints": None, "joint_removal": "solve",
                      "strict": False, "allow_path": [], "max_memory": DEFAULT_MAX_MEMORY}

@@ -231,6 +231,9 @@ def add_simplify_options(p: argparse.ArgumentParser) -> None:
                    help="let UV, colour, morph and material seams move (lower geometric error, textures may swim)")
     p.add_argument("--hard-seams", action="store_true",
                    help="UV and colour seams are walls, never crossed or moved (default: priced in the cost)")
+    p.add_argument("--hard-creases", action="store_true",
+                   help="the input's hard normal edges are walls, never crossed or moved (default: priced in the "
+                        "cost; written normals stay hard where the input's are)")
     p.add_argument("--keep-seams", type=attribute_sets, metavar="TEXCOORD_0,...",
                    help="count these UV sets as seams even where no material's texture reads them")
     p.add_argument("--error-floor", type=error_floor, default=10.0, metavar="PCT",

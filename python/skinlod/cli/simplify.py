@@ -49,13 +49,15 @@ Default 'auto': anim:16, or random:16:45 for files without animation.
 seams: a TEXCOORD_n set that no texture of the primitive's material reads is not a seam and not in the
 cost (gltfpack's rule for unused UVs; --keep-seams TEXCOORD_0 counts it anyway, e.g. for a texture the
 engine assigns later). UV and colour seams are PRICED: a collapse may cross or move one when the
-texture error it makes is worth less than the geometric error it saves (--hard-seams: never). Material
-borders, morph-target seams, the input's hard normal edges and open borders are kept as walls. The
-report lists the attribute sets treated as seams and those ignored as unused.
+texture error it makes is worth less than the geometric error it saves (--hard-seams: never). So are
+the input's hard normal edges (creases), priced by the normals' error (--hard-creases: never crossed);
+the written normals stay hard where the input's are. Material borders, morph-target seams and open
+borders are kept as walls. The report lists the attribute sets treated as seams and those ignored as
+unused.
 
 normals (--normals auto): a flat-shaded mesh (every corner normal its face's) stays faceted on every
 level, written with face normals; where a vertex has several normals (hard edges, split normals) those
-creases are kept; elsewhere normals are recomputed smooth. --normals smooth recomputes smooth normals
+creases stay hard in the written normals (priced, see seams); elsewhere normals are recomputed smooth. --normals smooth recomputes smooth normals
 everywhere (keeping only --crease-angle edges), --normals copy copies each corner's source normal.
 LOD0, the input mesh itself, keeps its authored normals and tangents in every mode.
 
@@ -150,9 +152,9 @@ def _check_attribute_options(args) -> None:
     if args.ignore_seams and (args.attributes == "solved" or any((args.attribute_weight or {}).values())):
         args.parser.exit(2, f"{PROG} {args.command}: error: --attributes solved and --attribute-weight need the "
                             f"seams (drop --ignore-seams)\n(see '{PROG} {args.command} --help')\n")
-    if args.ignore_seams and (args.hard_seams or args.keep_seams):
-        args.parser.exit(2, f"{PROG} {args.command}: error: --hard-seams and --keep-seams say how to keep seams, "
-                            f"--ignore-seams drops them (choose one)\n(see '{PROG} {args.command} --help')\n")
+    if args.ignore_seams and (args.hard_seams or args.hard_creases or args.keep_seams):
+        args.parser.exit(2, f"{PROG} {args.command}: error: --hard-seams, --hard-creases and --keep-seams say how to "
+                            f"keep seams, --ignore-seams drops them (choose one)\n(see '{PROG} {args.command} --help')\n")
 
 
 def _joint_arguments(args, levels: list, first_lod: int) -> dict:

@@ -42,6 +42,16 @@ from .seams import corner_groups, uv_charts
 PRICED_COST_WEIGHTS = {"TEXCOORD_0": 1.0, "COLOR_0": 1.0}
 # Attributes whose seams a priced run prices (the others, and material borders, stay walls).
 PRICED_PREFIXES = ("TEXCOORD_", "COLOR_")
+# Creases (a creased mesh's split normals) are priced like UV seams: a collapse may cross or move one,
+# paying the normal attribute error of the wedges on both sides (NORMAL in the cost at this weight,
+# units as TEXCOORD_0's: a unit of normal deviation like a move of w diagonals) and the seam-line
+# planes; the wedges keep their sides, so written normals stay hard where the input's are. Measured
+# (bench/creases.py, 10 % / 5 %): walls at creases sharper than 60 degrees, as first planned, cost the
+# Quaternius mech 0.82 % held-out RMS against 0.33 % with every crease priced (walls everywhere: 0.64 %),
+# the face planes keep sharp edges as it is; weights of 0.01 and up cost Male_Adult_08 12-30 % RMS.
+# Flat-shaded meshes have no creases to price (every edge is hard); ``hard_creases`` makes every crease
+# a wall (the rule before).
+PRICED_CREASE_WEIGHT = 0.001
 NORMAL_MODES = ("auto", "smooth", "recompute", "copy")
 
 
@@ -149,6 +159,7 @@ def simplify_asset(
     attributes: str = "auto",
     attribute_weights: float | dict[str, float] | None = None,
     hard_seams: bool = False,
+    hard_creases: bool = False,
     keep_seams: Sequence[str] | None = None,
     normals: str = "auto",
     error_floor: float | None = ERROR_FLOOR,
@@ -206,8 +217,10 @@ def simplify_asset(
     no seam there and not in the cost (gltfpack's rule; ``keep_seams`` names sets to count anyway).
     UV and colour seams in the cost are PRICED (``skinlod.simplify(wall_groups=)``): a collapse may
     cross or move them, paying their attribute error and the seam planes, at the weights of
-    :data:`PRICED_COST_WEIGHTS`; material borders, morph seams, creases and open borders stay walls.
-    ``hard_seams=True`` makes every seam a wall (the rule before). The report says which sets were seams.
+    :data:`PRICED_COST_WEIGHTS`; material borders, morph seams and open borders stay walls. A creased
+    mesh's creases are priced too (the normal attribute error at :data:`PRICED_CREASE_WEIGHT` and the
+    seam planes); ``hard_creases=True`` keeps every crease a wall. ``hard_seams=True`` makes every seam a wall (the rule before). The report says which
+    sets were seams.
 
     ``normals``: "auto" (default) reads each mesh's own normals (:func:`skinlod.normals.normal_style`):
     a flat-shaded mesh is written with face normals ("faceted"), a creased one keeps its creases as
@@ -291,7 +304,7 @@ def simplify_asset(
             run = _allocate_and_decimate(asset, jobs, ratios, pose_sets, method, max_influences, progress, options,
                                          seams, normal_crease_deg, importance, lock_joints, attributes,
                                          attribute_weights, color_mask, hard_seams, keep_seams, normals,
-                                         error_floor, joints)
+                                         error_floor, joints, hard_creases)
             break
         except _RigidFailure as failure:
             rigid.remove(failure.mesh)
@@ -306,6 +319,20 @@ def simplify_asset(
     run.report = notes + run.report
     run.seconds = {"poses": pose_seconds, "decimate": time.perf_counter() - t0}
     return run
+
+
+def _with_normal_weight(attribute_weights, priced_creases: bool):
+    """The attribute weights of one mesh: NORMAL at :data:`PRICED_CREASE_WEIGHT` where its creases are
+    priced (unless the caller weighed it), else out of the cost."""
+    if isinstance(attribute_weights, dict) or attribute_weights is None:
+        table = dict(attribute_weights or {})
+    else:  # a number weighs the UVs and colours (attribute_cost_inputs), morph targets stay out
+        table = {"TEXCOORD_0": attribute_weights, "COLOR_0": attribute_weights, "MORPH": 0.0}
+    if not priced_creases:
+        table["NORMAL"] = 0.0
+    elif not (isinstance(attribute_weights, dict) and "NORMAL" in attribute_weights):
+        table["NORMAL"] = PRICED_CREASE_WEIGHT
+    return table
 
 
 OWN_KEYWORDS = [name for name in inspect.signature(simplify_asset).parameters if name not in ("asset", "ratios",
@@ -326,7 +353,7 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
                            color_mask: tuple[str, int, float] | None = None, hard_seams: bool = False,
                            keep_seams: Sequence[str] | None = None, normals: str = "auto",
                            error_floor: float | None = None,
-                           joints: dict[int, dict] | None = None) -> LodRun:
+                           joints: dict[int, dict] | None = None, hard_creases: bool = False) -> LodRun:
     face_counts = np.array([len(m.faces) for m in jobs], dtype=np.int64)
     if len(jobs) == 0 or face_counts.sum() == 0:
         raise InputError(f"{asset.path.name}: no triangles to simplify")
@@ -346,18 +373,25 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
     per_mesh: list[dict] = []
     layouts: list[list[tuple[str, int]] | None] = []
     priced_names: set[str] = set()
+    crease_rule: str | None = None  # "priced" or "wall" when a mesh has creases
     for mesh, group in zip(jobs, groups):
         extra = dict(options, corner_groups=group) if seams else dict(options)
         n_poses = len(pose_sets[mesh.skin_index].matrices) if mesh.is_skinned else 1
-        cost = attribute_cost_inputs(mesh, attribute_weights, n_poses, ignored.get(mesh.mesh_index)) if seams else None
+        crease = creases[mesh.mesh_index]
+        priced_creases = (seams and not hard_seams and not hard_creases and crease is not None
+                          and styles[mesh.mesh_index] == "creased")
+        cost = attribute_cost_inputs(mesh, _with_normal_weight(attribute_weights, priced_creases), n_poses,
+                                     ignored.get(mesh.mesh_index)) if seams else None
         layouts.append(None if cost is None else cost[2])
         if cost is not None:
             extra["corner_attributes"], extra["attribute_weights"], _ = cost
             priced = [name for name, _ in cost[2] if name.startswith(PRICED_PREFIXES)]
-            if priced and not hard_seams:  # the other seams are walls
+            if (priced or priced_creases) and not hard_seams:  # the other seams are walls
                 priced_names.update(priced)
-                extra["wall_groups"] = corner_groups(mesh, creases[mesh.mesh_index], ignored.get(mesh.mesh_index),
-                                                     exclude=priced)
+                extra["wall_groups"] = corner_groups(mesh, None if priced_creases else crease,
+                                                     ignored.get(mesh.mesh_index), exclude=priced)
+        if seams and crease is not None and styles[mesh.mesh_index] == "creased":
+            crease_rule = "priced" if priced_creases and "wall_groups" in extra else crease_rule or "wall"
         if mesh.is_skinned and importance:
             extra["vertex_importance"] = joint_importance(asset, mesh, importance)
         if color_mask is not None and color_mask[0] in mesh.wedge_attributes:
@@ -409,7 +443,7 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
                                         decimate, _reached, error_floor)
         run.floors = {jobs[k].mesh_index: int(floors[k]) for k in range(len(jobs)) if floors[k] > 1}
     if seams:
-        run.report += seam_set_notes(jobs, ignored, sorted(priced_names), hard_seams)
+        run.report += seam_set_notes(jobs, ignored, sorted(priced_names), hard_seams, crease_rule)
 
     charts: dict[int, np.ndarray] = {}
     for k, (mesh, result) in enumerate(zip(jobs, results)):
