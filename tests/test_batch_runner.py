@@ -130,7 +130,7 @@ def test_killed_batch_resumes_to_the_same_bytes(lib, reference, tmp_path):
                           timeout=300)
     assert done.returncode == 1, done.stderr
     # The resumed run kept what the manifest had and did the rest.
-    summary = re.search(r"(\d+) processed, (\d+) skipped, (\d+) failed", done.stdout)
+    summary = re.search(r"(\d+) processed, (\d+) skipped \(up to date\), (\d+) failed", done.stdout)
     assert summary, done.stdout
     processed, skipped, _ = map(int, summary.groups())
     assert skipped == len(before) and processed >= 1, done.stdout
