@@ -165,7 +165,7 @@ def test_cli_importance_color_and_attribute_weight(tmp_path):
         main(["simplify", str(source), "-o", str(out), "--ratio", "0.3", "--importance-color", "COLOR_0:x"])
     assert exit_info.value.code == 2
     with pytest.raises(SystemExit) as exit_info:
-        main(["simplify", str(source), "-o", str(out), "--ratio", "0.3", "--attribute-weight", "NORMAL=1"])
+        main(["simplify", str(source), "-o", str(out), "--ratio", "0.3", "--attribute-weight", "TANGENT=1"])
     assert exit_info.value.code == 2
 
 

@@ -25,7 +25,7 @@ from skinlod.errors import ArgumentError, InputError
 from skinlod.files import FileGuard
 from skinlod.io import Asset, read_gltf, write_gltf
 from skinlod.io.buffers import written_files
-from skinlod.io.conformance import check_input
+from skinlod.io.conformance import check_input, input_repairs
 from skinlod.io.summary import all_triangles
 from skinlod.pipeline import LodRun, simplify_asset
 
@@ -121,7 +121,8 @@ class LodChain:
     influence cap applied), then one level per ratio or target, all from one decimation run per mesh.
 
     ``run`` holds the per-mesh geometry (:class:`skinlod.pipeline.LodRun`), ``asset`` the file read,
-    ``problems`` the spec violations passed through (refused with ``Limits(strict=True)``)."""
+    ``problems`` the input's spec violations that the written files repair, one line each (refused
+    with ``Limits(strict=True)``)."""
 
     asset: Asset
     run: LodRun
@@ -254,4 +255,4 @@ def lod(source: str | os.PathLike[str], ratios: Sequence[float] | None = None, *
     if limit.max_error is not None:
         simplify = functools.partial(simplify_within_error, max_error=limit.max_error)
     run = simplify(asset, levels, progress=progress, **keywords)
-    return LodChain(asset=asset, run=run, source=path, problems=problems)
+    return LodChain(asset=asset, run=run, source=path, problems=input_repairs(asset.source))

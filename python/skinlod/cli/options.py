@@ -250,8 +250,9 @@ def add_simplify_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--attribute-weight", type=attribute_weights, metavar="ATTR=W,...",
                    help="weights of attribute error in the collapse cost: TEXCOORD_0, COLOR_0 (a shift of one "
                         "UV / colour unit weighs like moving the surface by W bounding-box diagonals; default "
-                        "0.1 with solved attributes, 0 with interpolate/copy) and MORPH (every morph target "
-                        "counts like W more example poses; default 0)")
+                        "0.1 with solved attributes, 0 with interpolate/copy), MORPH (every morph target "
+                        "counts like W more example poses; default 0) and NORMAL (the price of crossing a "
+                        "crease, as TEXCOORD_0's; default 0.001 on creased meshes)")
     p.add_argument("--no-relax-seams", action="store_true",
                    help="stop at the face count where the seam rules stall instead of relaxing them")
     p.add_argument("--importance", type=importance_option, metavar="JOINT=F,...",
