@@ -114,7 +114,8 @@ def test_rigid_parts_simplified_and_written_unskinned(tmp_path):
     for count, budget in zip(counts, run.budgets):
         assert abs(count - budget) <= max(1, 0.02 * budget)
     tet = next(m for m in run.meshes if m.mesh.name == "tet")
-    assert tet.reached == [4, 4, 4] and tet.stalled[-1]  # a tetrahedron has no legal collapse
+    # a tetrahedron has no legal collapse: it stalls, or its probe run already said so and it was asked for 4
+    assert tet.reached == [4, 4, 4] and (tet.stalled[-1] or tet.targets[-1] == 4)
     plate = next(m for m in run.meshes if m.mesh.name == "plate")
     np.testing.assert_allclose(plate.geometries[-1].vertices[:, 2], 0.0, atol=1e-9)  # a flat plate stays flat
     for lods in run.meshes:

@@ -23,7 +23,7 @@ from skinlod.io import SkinnedMesh
 from .budget import MAX_PASSES, rebalance
 
 __all__ = ["ERROR_FLOOR", "TURNED_OVER_SHARE", "FLOOR_SAMPLES", "PROBE_LEVELS", "PROBE_LOWEST", "rest_hausdorff", "turned_over",
-           "over_floor", "probe_targets", "lowest_within", "apply_floors"]
+           "over_floor", "probe_targets", "probe_grid", "lowest_within", "apply_floors"]
 
 # Default bound: a mesh's rest-pose Hausdorff distance at most 10 % of its own bounding-box diagonal.
 # RobotExpressive at 10 % without floors reached 19-25 % on its head, shoulders and hands (shards).
@@ -86,6 +86,11 @@ def probe_targets(low: int, high: int, count: int = PROBE_LEVELS) -> list[int]:
     return [int(x) for x in steps[::-1]]
 
 
+def probe_grid(faces: int) -> list[int]:
+    """The probe run's levels of a mesh of ``faces`` triangles (its own grid, whatever the budget)."""
+    return probe_targets(int(np.ceil(PROBE_LOWEST * faces)), faces)
+
+
 def lowest_within(mesh: SkinnedMesh, levels: Sequence[Level], bound: float) -> int:
     """The fewest faces among ``levels`` (one run, finest first) such that no level from the finest down
     to it breaks the floor; the mesh's face count when even the finest does."""
@@ -99,13 +104,15 @@ def lowest_within(mesh: SkinnedMesh, levels: Sequence[Level], bound: float) -> i
 
 def apply_floors(jobs: Sequence[SkinnedMesh], results: list[SimplifyResult], targets: np.ndarray, reached: np.ndarray,
                  runs: np.ndarray, floors: np.ndarray, totals: list[int], face_counts: np.ndarray,
+                 probes: Sequence[SimplifyResult | None],
                  decimate: Callable[[int, np.ndarray], SimplifyResult],
                  reached_of: Callable[[SkinnedMesh, SimplifyResult], list[int]], bound: float
                  ) -> tuple[np.ndarray, np.ndarray]:
     """Raise the targets of meshes whose levels break their floor to the fewest faces that keep it (one
     probe run of :data:`PROBE_LEVELS` levels per such mesh, on its own grid), and let the others take over what those
     keep (:func:`.budget.rebalance` with the floors), in passes while a mesh newly breaks its floor.
-    ``results``, ``runs``, ``floors`` are updated in place; returns the new (targets, reached)."""
+    ``probes``: per mesh its probe run on :func:`probe_grid` if one was made already (the allocation's),
+    else None. ``results``, ``runs``, ``floors`` are updated in place; returns the new (targets, reached)."""
     checked = [False] * len(jobs)
     for _ in range(MAX_PASSES):
         raised = False
@@ -115,9 +122,10 @@ def apply_floors(jobs: Sequence[SkinnedMesh], results: list[SimplifyResult], tar
             checked[k] = True
             if not any(over_floor(mesh, lv, bound) for lv in results[k].levels):
                 continue
-            n = len(mesh.faces)
-            probe = decimate(k, np.array(probe_targets(int(np.ceil(PROBE_LOWEST * n)), n)))
-            runs[k] += 1
+            probe = probes[k]
+            if probe is None:
+                probe = decimate(k, np.array(probe_grid(len(mesh.faces))))
+                runs[k] += 1
             floors[k] = max(int(floors[k]), lowest_within(mesh, probe.levels, bound))
             raised = True
         if not raised:

@@ -17,7 +17,7 @@ import numpy as np
 
 from skinlod.api import METHODS, SimplifyResult, simplify
 from skinlod.errors import InputError
-from skinlod.io import Asset, MeshGeometry, SkinnedMesh
+from skinlod.io import Asset, MeshGeometry, SkinnedMesh, posing
 from skinlod.io.summary import all_triangles
 from skinlod.normals import CREASE_DEG, normal_style
 from skinlod.poses import parse_pose_spec
@@ -26,7 +26,8 @@ from .arguments import check_run_arguments
 from .attribute_cost import (ATTRIBUTE_MODES, DEFAULT_COST_BY_MODE, any_weight, attribute_cost_inputs,
                              unused_weight_notes)
 from .budget import MAX_PASSES, initial_targets, level_budgets, rebalance
-from .floors import ERROR_FLOOR, apply_floors, floor_note
+from .allocation import balanced_targets, error_curve
+from .floors import ERROR_FLOOR, apply_floors, floor_note, probe_grid
 from .importance import (checked_importance, checked_joint_names, color_importance, joint_importance, joint_weight,
                          parse_color_mask)
 from .joints import joint_notes, joint_options, kept_joint_names
@@ -321,6 +322,17 @@ def simplify_asset(
     return run
 
 
+def _cost_unit(asset: Asset, mesh: SkinnedMesh, pose_sets: dict) -> float:
+    """The factor that makes a mesh's collapse costs comparable with the file's other meshes': per example
+    pose (a skinned mesh's costs sum over its poses; a rigid one has one, its rest pose), in world units
+    (a rigid mesh is simplified in its node's space: x its world scale^4, area x squared distance), once
+    per node that instances it."""
+    if mesh.is_skinned:
+        return 1.0 / len(pose_sets[mesh.skin_index].matrices)
+    worlds = posing.rest_world_matrices(asset, [int(n) for n in mesh.node_indices])
+    return float(sum(abs(np.linalg.det(w[:3, :3])) ** (4.0 / 3.0) for w in worlds))
+
+
 def _with_normal_weight(attribute_weights, priced_creases: bool):
     """The attribute weights of one mesh: NORMAL at :data:`PRICED_CREASE_WEIGHT` where its creases are
     priced (unless the caller weighed it), else out of the cost."""
@@ -422,6 +434,12 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
             raise _RigidFailure(mesh, exc) from None
 
     targets = initial_targets(face_counts, totals)
+    probes: list[SimplifyResult | None] = [None] * len(jobs)
+    if len(jobs) > 1:  # the budget goes where the collapses cost least (.allocation), read off one probe run each
+        probes = [decimate(k, np.array(probe_grid(len(mesh.faces)))) for k, mesh in enumerate(jobs)]
+        curves = [error_curve([lv.n_faces for lv in probe.levels], [lv.max_collapse_error for lv in probe.levels],
+                              len(mesh.faces), _cost_unit(asset, mesh, pose_sets)) for mesh, probe in zip(jobs, probes)]
+        targets = balanced_targets(curves, face_counts, totals)
     results: list[SimplifyResult] = [decimate(k, targets[k]) for k in range(len(jobs))]
     runs = np.ones(len(jobs), dtype=np.int64)
     reached = np.array([_reached(m, r) for m, r in zip(jobs, results)], dtype=np.int64).reshape(targets.shape)
@@ -439,7 +457,7 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
 
     floors = np.ones(len(jobs), dtype=np.int64)
     if error_floor is not None and len(jobs) > 1:  # the shared budget's guard (see .floors)
-        targets, reached = apply_floors(jobs, results, targets, reached, runs, floors, totals, face_counts,
+        targets, reached = apply_floors(jobs, results, targets, reached, runs, floors, totals, face_counts, probes,
                                         decimate, _reached, error_floor)
         run.floors = {jobs[k].mesh_index: int(floors[k]) for k in range(len(jobs)) if floors[k] > 1}
     if seams:
