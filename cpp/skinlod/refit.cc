@@ -220,6 +220,8 @@ class LevelFit {
 
   // RMS distance over the terms and poses, in % of the original's diagonal.
   double rms() const;
+  // The largest sample distance in the rest pose (% of the diagonal), as of the last rms().
+  double worst() const { return worst_; }
 
   // The vertices this round changes: every one the constraints let change, or the RefitParams::max_active
   // of them whose terms' share of the error is the largest.
@@ -319,6 +321,7 @@ class LevelFit {
   std::vector<Influences> weights0_;
   std::vector<float> posed0_;
   std::size_t backed_off_ = 0;
+  mutable double worst_ = 0.0;
   double point_ = 1.0;   // weight of the squared distance (RefitParams::point_weight)
   bool plane_ = false;   // the distance along the original's posed normal (RefitParams::plane_terms)
 };
@@ -467,9 +470,9 @@ void LevelFit::choose_active() {
 double LevelFit::rms() const {
   constexpr std::size_t kChunk = 2048;
   const std::size_t chunks = (terms_.size() + kChunk - 1) / kChunk;
-  std::vector<double> error(chunks, 0.0), weight(chunks, 0.0);
+  std::vector<double> error(chunks, 0.0), weight(chunks, 0.0), worst(chunks, 0.0);
   parallel_chunks(pool_, terms_.size(), kChunk, [&](int, std::size_t b, std::size_t e) {
-    double sum = 0.0, w = 0.0;
+    double sum = 0.0, w = 0.0, far2 = 0.0;
     for (std::size_t i = b; i < e; ++i) {
       const Term& t = terms_[i];
       double s = 0.0;
@@ -478,14 +481,24 @@ double LevelFit::rms() const {
         for (int k = 0; k < 3; ++k) x += t.beta[k] * posed_corner(faces_[3 * t.level_face + k], j, posed_.data());
         s += residual2(t, j, x - target(t, j));
       }
+      // The rest pose's distance: there the correspondences are true closest points, so their largest
+      // is the two-sided Hausdorff distance (posed, a rest-pose pairing can straddle a joint).
+      Vec3 x(0, 0, 0), y(0, 0, 0);
+      for (int k = 0; k < 3; ++k) {
+        x += t.beta[k] * point(vertices_, faces_[3 * t.level_face + k]);
+        y += t.gamma[k] * point(o_.rest, o_.faces[3 * t.original_face + k]);
+      }
+      far2 = std::max(far2, (x - y).sqrnorm());
       sum += t.weight * s;
       w += t.weight;
     }
     error[b / kChunk] = sum;
     weight[b / kChunk] = w;
+    worst[b / kChunk] = far2;
   });
-  double e = 0.0, w = 0.0;
-  for (std::size_t c = 0; c < chunks; ++c) e += error[c], w += weight[c];
+  double e = 0.0, w = 0.0, far2 = 0.0;
+  for (std::size_t c = 0; c < chunks; ++c) e += error[c], w += weight[c], far2 = std::max(far2, worst[c]);
+  worst_ = 100.0 * std::sqrt(far2) / o_.diagonal;
   if (!(w > 0.0)) return 0.0;
   return 100.0 * std::sqrt(e / ((point_ + (plane_ ? 1.0 : 0.0)) * w * P_)) / o_.diagonal;
 }
@@ -1037,6 +1050,9 @@ RefitReport refit_level(const RefitOriginal& original, const std::vector<std::in
   if (params.check_flips) level.keep_reference();
   level.find_terms();
   double best = level.rms();
+  // A round must not buy its RMS with a farther worst point (a coarse part's tip pulled in): the
+  // greedy level's rest-pose Hausdorff distance, plus a margin for the re-found samples, bounds every round.
+  const double worst_bound = level.worst() * (1.0 + params.max_worst_growth);
   report.applied = true;
   report.error_before = report.error_after = best;
   report.samples = level.n_terms();
@@ -1048,7 +1064,7 @@ RefitReport refit_level(const RefitOriginal& original, const std::vector<std::in
     if (params.fit_weights) level.weight_step();
     level.find_terms();
     const double error = level.rms();
-    if (!(error < best)) {  // the round did not help: undone
+    if (!(error < best) || level.worst() > worst_bound) {  // the round did not help: undone
       vertices = best_vertices;
       weights = best_weights;
       break;

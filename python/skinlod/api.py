@@ -18,9 +18,11 @@ from skinlod import _core  # the compiled core (skinlod.io and skinlod.poses imp
 from skinlod.bone_lod import joint_plan
 from skinlod.checks import as_array, as_number as _number
 from skinlod.errors import InputError
+from skinlod.cost_units import attribute_scales, bounding_diagonal, channel_ranges, pose_length_scale
 from skinlod.limits import DEFAULT_MAX_MEMORY, MAX_LEVELS, check_core_memory, out_of_memory
 
 __all__ = ["simplify", "SimplifyResult", "Level", "LevelRefit", "METHODS", "REFIT_METHODS", "prepare_skin", "prepare_poses", "attribute_scales",
+           "pose_length_scale",
            "DEFAULT_ATTRIBUTE_WEIGHT"]
 
 # Each method is the same decimater with a different cost and placement, so only the method differs.
@@ -214,45 +216,6 @@ def _as_count(x) -> int:
     return int(x)
 
 
-def attribute_scales(vertices, faces, corner_attributes, attribute_weights) -> np.ndarray:
-    """(c,) the factor each attribute channel is multiplied by before it enters the cost (0: left out).
-
-    The attribute error is added to the geometric quadric error, which is an area x a squared distance
-    summed over the example poses. Each channel is made a length: ``weight x diagonal``, with the
-    bounding-box diagonal of the mesh's rest positions (used vertices). So with weight w, a deviation of
-    the attribute by t of ITS OWN units costs what moving the surface by ``w x t`` bounding-box diagonals
-    costs, over the same area, in every example pose (the rest-pose attribute error is counted once per
-    pose). UVs: weight 1 makes a texture shift of 1 % of its width weigh like a 1 %-of-the-diagonal
-    displacement, in u and v alike; colours: 1 % of full intensity. One unit for every channel, not a
-    per-channel range: a channel that barely varies (float noise on a white alpha) then costs barely
-    anything, and u and v of one chart stay isotropic. Constant channels and weights of 0 give 0.
-    """
-    v = np.asarray(vertices, dtype=np.float64)
-    f = np.asarray(faces, dtype=np.int64)
-    a = np.asarray(corner_attributes, dtype=np.float64)
-    diagonal = bounding_diagonal(v, f)
-    span = _channel_ranges(a)[1]
-    weights = np.broadcast_to(np.asarray(attribute_weights, dtype=np.float64), span.shape)
-    ok = np.isfinite(span) & (span > 0) & (weights > 0) & (diagonal > 0)
-    return np.where(ok, weights * diagonal, 0.0)
-
-
-def bounding_diagonal(vertices, faces) -> float:
-    """The bounding-box diagonal of the vertices the faces use (0 for no face): the length unit of
-    the attribute weights."""
-    used = np.asarray(vertices, dtype=np.float64)[np.unique(np.asarray(faces))]
-    return float(np.linalg.norm(used.max(axis=0) - used.min(axis=0))) if len(used) else 0.0
-
-
-def _channel_ranges(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(low, high - low) of every channel over its finite values (NaN / inf span where it has none)."""
-    values = a.reshape(-1, a.shape[-1])
-    finite = np.isfinite(values)
-    with np.errstate(invalid="ignore"):
-        low = np.where(finite, values, np.inf).min(axis=0)
-        return low, np.where(finite, values, -np.inf).max(axis=0) - low
-
-
 def _attribute_weights(value, channels: int) -> np.ndarray:
     if value is None:
         return np.full(channels, DEFAULT_ATTRIBUTE_WEIGHT)
@@ -443,11 +406,12 @@ def simplify(
                              f"got {values.shape}")
         if np.isinf(values).any():
             raise InputError("corner_attributes must be finite (NaN for a missing value), not infinite")
-        scales = attribute_scales(v, f, values, _attribute_weights(attribute_weights, values.shape[2]))
+        scales = attribute_scales(v, f, values, _attribute_weights(attribute_weights, values.shape[2]),
+                                  length_scale=pose_length_scale(example_poses, j, w))
         kept = np.flatnonzero(scales > 0)
         # Centred on each channel's minimum: the core's quadrics subtract large products, which an
         # offset (UVs at 1e3 with a range of 1e-3) would cancel to nothing.
-        offsets = _channel_ranges(values)[0]
+        offsets = channel_ranges(values)[0]
         if kept.size:  # else: no attribute cost at all, exactly the attribute-blind cost
             attributes = np.ascontiguousarray((values[:, :, kept] - offsets[kept]) * scales[kept])
 

@@ -5,16 +5,17 @@ Used by every batch worker; the settings are those of :mod:`skinlod.batch.settin
 from __future__ import annotations
 
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 
 from skinlod.error_budget import held_out_errors, simplify_within_error
-from skinlod.errors import InputError
-from skinlod.io import Asset, read_gltf, write_gltf
-from skinlod.io.conformance import unrepaired_problems
-from skinlod.io.summary import all_triangles
+from skinlod.io import Asset, read_gltf
+from skinlod.io.conformance import check_input
 from skinlod.io.validator import ValidatorUnavailable, validate
+from skinlod.chain import level_list, write_chain
+from skinlod.options import from_settings, pipeline_keywords
 from skinlod.pipeline import LodRun, simplify_asset
 
 
@@ -30,25 +31,8 @@ def output_names(relative: str, settings: dict[str, Any], levels: int) -> list[s
 
 def pipeline_options(settings: dict[str, Any]) -> dict[str, Any]:
     """The keyword arguments of :func:`skinlod.pipeline.simplify_asset` for these settings."""
-    return dict(poses=settings["poses"], method=settings["method"], max_influences=settings["max_influences"],
-                skinned_only=settings["skinned_only"], seams=not settings["ignore_seams"],
-                normal_crease_deg=settings["crease_angle"], importance=settings["importance"],
-                lock_joints=settings["lock_joints"], keep_borders=not settings["free_borders"],
-                relax_seams=not settings["no_relax_seams"], attributes=settings["attributes"],
-                attribute_weights=settings["attribute_weight"], importance_color=settings["importance_color"],
-                hard_seams=settings["hard_seams"], keep_seams=settings["keep_seams"], normals=settings["normals"],
-                error_floor=None if settings["error_floor"] is None else settings["error_floor"] / 100.0,
-                refit=False if settings["no_refit"] else None)
-
-
-def level_list(asset: Asset, settings: dict[str, Any]) -> list[float | int]:
-    """LOD0 (the input, capped) then the ratios, or the triangle targets of the WHOLE file: a target
-    counts the triangles left as they are (``skinned_only``) too, so they are taken off it."""
-    if settings.get("targets"):
-        simplified = [*asset.meshes, *([] if settings["skinned_only"] else asset.rigid_meshes)]
-        untouched = max(all_triangles(asset.gltf) - sum(len(m.faces) for m in simplified), 0)
-        return [1.0] + [max(1, int(t) - untouched) for t in settings["targets"]]
-    return [1.0] + list(settings["ratios"])
+    return pipeline_keywords(*from_settings(settings), method=settings["method"], skinned_only=settings["skinned_only"],
+                             n_levels=1, first_lod=0)
 
 
 def level_stats(asset: Asset, run: LodRun, settings: dict[str, Any]) -> list[dict[str, Any]]:
@@ -72,17 +56,9 @@ def level_stats(asset: Asset, run: LodRun, settings: dict[str, Any]) -> list[dic
 
 def write_levels(asset: Asset, run: LodRun, paths: list[Path], settings: dict[str, Any]) -> list[str]:
     """The files of the chain: one per level, or one with MSFT_lod (``layout = "single"``)."""
-    options = dict(weights_type=settings["weights_type"], normals=run.writer_normals(), normal_weighting="angle",
-                   naming=settings["naming"])
-    replacements = run.replacements()
-    if settings["layout"] == "single":
-        return write_gltf(asset, paths[0], replacements, layout="lod_siblings",
-                          screen_coverage=settings["screen_coverage"], **options)
-    report = []
-    for i, path in enumerate(paths):
-        report += write_gltf(asset, path, {k: [v[i]] for k, v in replacements.items()}, layout="replace",
-                             level=i, animations=i == 0 or not settings["no_lod_animations"], **options)
-    return report
+    return write_chain(asset, run, paths, settings["layout"], weights_type=settings["weights_type"],
+                       naming=settings["naming"], screen_coverage=settings["screen_coverage"],
+                       no_lod_animations=settings["no_lod_animations"])
 
 
 def make_lods(source: Path, relative: str, staging: Path, settings: dict[str, Any]
@@ -91,9 +67,7 @@ def make_lods(source: Path, relative: str, staging: Path, settings: dict[str, An
     relative names, the per-level rows, the notes and the validator's counts (None unless asked)."""
     # A library holds props too: a file of rigid meshes only is simplified in its rest pose.
     asset = read_gltf(source, rigid=not settings["skinned_only"], require_skin=False)
-    problems = unrepaired_problems(asset.gltf)
-    if problems and settings["strict"]:
-        raise InputError(f"{source.name}: {problems[0]}; refused (strict)")
+    check_input(asset.source, strict=settings["strict"])
     levels = level_list(asset, settings)
     if settings["max_error"] is not None:
         run = simplify_within_error(asset, levels, settings["max_error"], **pipeline_options(settings))
@@ -108,15 +82,56 @@ def make_lods(source: Path, relative: str, staging: Path, settings: dict[str, An
     if settings["evaluate"]:
         for row, error in zip(rows, held_out_errors(asset, run)):
             row["held_out_rms_percent"] = error
-    validator = None
-    if settings["validate"]:
-        counts = {"errors": 0, "warnings": 0}
-        try:
-            for path in paths:
-                result = validate(path)
-                counts["errors"] += result["errors"]
-                counts["warnings"] += result["warnings"]
-        except ValidatorUnavailable as exc:
-            counts = {"unavailable": str(exc)}
-        validator = counts
+    validator = validator_counts(paths) if settings["validate"] else None
     return names, rows, list(run.report), validator
+
+
+def validator_counts(paths: list[Path]) -> dict[str, Any]:
+    """The validator's errors and warnings summed over ``paths`` (or why it could not run)."""
+    counts: dict[str, Any] = {"errors": 0, "warnings": 0}
+    try:
+        for path in paths:
+            result = validate(path)
+            counts["errors"] += result["errors"]
+            counts["warnings"] += result["warnings"]
+    except ValidatorUnavailable as exc:
+        counts = {"unavailable": str(exc)}
+    return counts
+
+
+class NeedsRun(Exception):
+    """The outputs cannot be measured as they are (e.g. one MSFT_lod file): make them again."""
+
+
+def _run_from_files(asset: Asset, paths: list[Path]) -> SimpleNamespace:
+    """What :func:`held_out_errors` reads of a LodRun, from the level files written (layout files)."""
+    levels = [read_gltf(path, rigid=False, require_skin=False) for path in paths]
+    meshes = []
+    for mesh in asset.meshes:
+        geometries = []
+        for level in levels:
+            match = [m for m in level.meshes if m.mesh_index == mesh.mesh_index]
+            if len(match) != 1 or match[0].joints.max(initial=0) >= asset.skeletons[mesh.skin_index].bone_count:
+                raise NeedsRun(f"mesh {mesh.mesh_index} not found as it was written")
+            geometries.append(match[0])
+        meshes.append(SimpleNamespace(mesh=mesh, geometries=geometries))
+    return SimpleNamespace(meshes=meshes, ratios=[None] * len(paths))
+
+
+def measure_outputs(source: Path, outdir: Path, record: dict[str, Any], settings: dict[str, Any]
+                    ) -> tuple[list[dict], dict | None]:
+    """An up-to-date asset's level rows and validator counts with what ``settings`` now ask for measured on
+    its files (``--evaluate``: held-out error of every level; ``--validate``); :class:`NeedsRun` when
+    they cannot be (one MSFT_lod file is measured by making it again)."""
+    rows = [dict(row) for row in record["levels"]]
+    paths = [outdir / name for name in record["outputs"]]
+    if settings["evaluate"] and any("held_out_rms_percent" not in row for row in rows):
+        if settings["layout"] != "files" or len(paths) != len(rows):
+            raise NeedsRun("one MSFT_lod file")
+        asset = read_gltf(source, rigid=not settings["skinned_only"], require_skin=False)
+        for row, error in zip(rows, held_out_errors(asset, _run_from_files(asset, paths))):
+            row["held_out_rms_percent"] = error
+    validator = record.get("validator")
+    if settings["validate"] and (validator or {}).get("errors") is None:
+        validator = validator_counts(paths)
+    return rows, validator

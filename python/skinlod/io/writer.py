@@ -21,8 +21,9 @@ from ._container import COMPRESSION_EXTENSIONS
 from .accessors import FLOAT, UNSIGNED_INT, UNSIGNED_SHORT
 from .buffers import (ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, BufferBuilder, compact, embed_images, glb_bytes, rebuild_buffer,
                       target_accessors)
-from .conformance import REPAIRED, repair_bounds, repair_document
-from .encoding import encode_components, encode_skin_sets, quantize_weights  # noqa: F401 (quantize_weights: API)
+from .conformance import REPAIRED, refusals, repair_bounds, repair_document
+from .encoding import (attribute_repair_lines, conformed_attribute, encode_components, encode_skin_sets,
+                       quantize_weights)  # noqa: F401 (quantize_weights: API)
 from .level_skins import reduced_skin
 from .model import Asset, MeshGeometry, SkinnedMesh
 from .lod_scene import bind_rigid_levels, move_lods_to_their_scene
@@ -97,6 +98,9 @@ def write_gltf(asset: Asset, out_path: str | Path,
 
     levels_by_mesh = _normalise_replacements(asset, replacements)
     source = asset.source
+    refused = refusals(source)  # spec errors not repaired: no file that would not validate
+    if refused:
+        raise InputError(f"{source.path.name}: {refused[0]}; refused (the output would not be valid glTF)")
     doc = copy.deepcopy(source.gltf)
     builder = BufferBuilder(doc, buffer_index=len(source.buffers))
     report: list[str] = repair_document(doc, source, builder.add)
@@ -328,6 +332,8 @@ def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
     weight_columns = encode_skin_sets(joints, weights, weights_type, asset.skeletons[mesh.skin_index].bone_count) \
         if mesh.is_skinned else []
     filled_missing = 0
+    attribute_repairs: set[str] = set()
+    quantized = "KHR_mesh_quantization" in (builder.doc.get("extensionsUsed") or [])
     orphans: set[str] = set()
     out: dict[int, dict] = {}
     for prim_index in sorted(mesh.primitive_attributes):
@@ -389,7 +395,9 @@ def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
             if missing.any():  # corner wedges taken from a primitive lacking this attribute
                 filled_missing += int(missing.sum())
                 column = np.where(missing[:, None], 0.0, column)
-            component_type, normalized = mesh.primitive_attribute_formats.get(prim_index, {}).get(name, (FLOAT, False))
+            column, component_type, normalized = conformed_attribute(
+                name, column, mesh.primitive_attribute_formats.get(prim_index, {}).get(name, (FLOAT, False)),
+                quantized, lambda: face_corner_normals(vertices, faces)[corners][first_corner], attribute_repairs)
             attributes[name] = builder.add(encode_components(column, component_type, normalized),
                                            _TYPE_OF_WIDTH[width], component_type, normalized=normalized,
                                            target=ARRAY_BUFFER)
@@ -418,9 +426,8 @@ def _build_primitives(asset: Asset, mesh: SkinnedMesh, geometry: MeshGeometry, l
         if targets:
             primitive["targets"] = targets
         out[prim_index] = primitive
-    if orphans and level == 0:
-        report.append(f"{REPAIRED} mesh {mesh.name!r}: dropped the morph target deltas of {', '.join(sorted(orphans))} "
-                      "(the primitive has no such attribute)")
+    # ``orphans``: target attributes the primitive lacks, dropped; reported by conformance._morph_targets_without_base
+    report.extend(line for line in attribute_repair_lines(attribute_repairs) if line not in report)
     if filled_missing:
         report.append(f"mesh {mesh.name!r} level {level}: {filled_missing} vertices took attributes from a wedge "
                       "of a primitive without them; filled with zeros")

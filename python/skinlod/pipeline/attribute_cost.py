@@ -10,7 +10,7 @@ from typing import Sequence
 
 import numpy as np
 
-from skinlod.api import bounding_diagonal
+from skinlod.cost_units import bounding_diagonal
 from skinlod.errors import InputError
 from skinlod.io import SkinnedMesh
 
@@ -21,12 +21,14 @@ ATTRIBUTE_MODES = ("interpolate", "copy", "solved")
 
 # The attributes whose error the collapse cost can include (seams on), and their weights when it does
 # (skinlod.simplify's attribute_weights, per channel: w x a shift of one UV / colour unit weighs like a
-# move of w bounding-box diagonals, see skinlod.api.attribute_scales). Chosen by measurement on
+# move of w bounding-box diagonals, see skinlod.cost_units.attribute_scales). Chosen by measurement on
 # CesiumMan and the Fox (bench/attributes.py); COLOR_0 takes the UVs' weight (no test file has painted
 # vertex colours to measure).
 # MORPH: the POSITION deltas of every morph target, as extra example deformations: each target at
 # weight 1 costs what one more example pose costs (in length units, not range-relative).
-ATTRIBUTE_COST_WEIGHTS = {"TEXCOORD_0": 0.1, "COLOR_0": 0.1, "MORPH": 1.0}
+# NORMAL: the wedges' unit normals, in the cost only where a mesh's creases are priced
+# (skinlod.pipeline.run.PRICED_CREASE_WEIGHT); the writer recomputes the normals it writes.
+ATTRIBUTE_COST_WEIGHTS = {"TEXCOORD_0": 0.1, "COLOR_0": 0.1, "MORPH": 1.0, "NORMAL": 0.0}
 # The attribute cost when simplify_asset(attribute_weights=None): per attribute mode, overrides of
 # ATTRIBUTE_COST_WEIGHTS. Measured (bench/attributes.py): with interpolated (or copied) values the UV
 # cost alone does not improve the renders, so it is off there; solved values come from the attribute
@@ -60,8 +62,8 @@ def attribute_cost_inputs(mesh: SkinnedMesh, weights: float | dict[str, float] |
             if name not in ATTRIBUTE_COST_WEIGHTS:
                 raise InputError(f"attribute_weights: {name!r} is not one of {', '.join(ATTRIBUTE_COST_WEIGHTS)}")
             table[name] = w
-    else:  # a number weighs the UVs and colours; morph targets are another unit, weighed by name only
-        table = {name: (weights if name != "MORPH" else 0.0) for name in ATTRIBUTE_COST_WEIGHTS}
+    else:  # a number weighs the UVs and colours; morph targets and normals are weighed by name only
+        table = {name: (weights if name not in ("MORPH", "NORMAL") else 0.0) for name in ATTRIBUTE_COST_WEIGHTS}
     columns, channel_weights, layout = [], [], []
     for name, w in table.items():
         try:
