@@ -472,10 +472,19 @@ def test_morph_cost_changes_the_robot_head_only_when_asked():
         assert morph.meshes[i].result.stats["attribute_channels"] == 9
         a, b = default.meshes[i].result.levels[0], morph.meshes[i].result.levels[0]
         assert a.vertices.shape != b.vertices.shape or not np.array_equal(a.vertices, b.vertices)
-    # meshes without targets are untouched by the MORPH weight
+    # Meshes without targets keep their costs: given the same triangle target they give the same level.
+    # (The file's budget is split by the meshes' collapse costs, so the head's new costs may move a
+    # few triangles of the shared budget between meshes: those are compared by their targets only.)
+    same_target = 0
     for i, (a, b) in enumerate(zip(default.meshes, morph.meshes)):
         if i not in head:
-            assert np.array_equal(a.result.levels[0].vertices, b.result.levels[0].vertices)
+            assert a.result.stats["attribute_channels"] == b.result.stats["attribute_channels"]
+            if a.targets == b.targets:
+                same_target += 1
+                assert np.array_equal(a.result.levels[0].vertices, b.result.levels[0].vertices), a.mesh.name
+            else:
+                assert abs(a.targets[0] - b.targets[0]) <= 0.02 * a.targets[0], (a.mesh.name, a.targets, b.targets)
+    assert same_target >= (len(default.meshes) - len(head)) // 2
 
 
 def test_attribute_units_are_isotropic_and_offsets_and_noise_do_not_matter():

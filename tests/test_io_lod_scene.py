@@ -33,7 +33,8 @@ def centre(obj):
     mesh = ev.to_mesh()
     points = [ev.matrix_world @ v.co for v in mesh.vertices]
     ev.to_mesh_clear()
-    return [sum(p[i] for p in points) / len(points) for i in range(3)] if points else None
+    # the bounding box's centre: a level keeps the part's extent, not its vertices' mean
+    return [(min(p[i] for p in points) + max(p[i] for p in points)) / 2 for i in range(3)] if points else None
 facts = {"visible": sorted(o.name for o in bpy.data.objects if o.type == "MESH" and o.visible_get()),
          "meshes": {}}
 for o in bpy.data.objects:
@@ -81,7 +82,7 @@ def test_blender_shows_level_0_only(blender_facts):
 
 
 def _gltf_centres(path: Path) -> dict[str, list[float]]:
-    """Centre of every rigid part hanging from a joint at the first clip's start, as the glTF places it,
+    """Bounding-box centre of every rigid part hanging from a joint at the first clip's start, as the glTF places it,
     in Blender's axes (x, -z, y)."""
     asset = read_gltf(path)
     doc = asset.gltf
@@ -96,7 +97,8 @@ def _gltf_centres(path: Path) -> dict[str, list[float]]:
             continue
         slot = list(skeleton.joint_nodes).index(parent)
         world = posed[slot] @ np.linalg.inv(skeleton.inverse_bind[slot]) @ local_matrix(doc["nodes"][node])
-        c = (world @ np.r_[mesh.vertices.mean(axis=0), 1.0])[:3]
+        placed = mesh.vertices @ world[:3, :3].T + world[:3, 3]
+        c = (placed.min(axis=0) + placed.max(axis=0)) / 2
         out[doc["nodes"][node]["name"]] = [c[0], -c[2], c[1]]
     return out
 
