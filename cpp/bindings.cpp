@@ -95,14 +95,48 @@ T choice(const char* what, const std::string& name, std::initializer_list<std::p
   throw InputError(std::string(what) + " must be " + names + ", not '" + name + "'");
 }
 
+BonePoses read_poses(const CArray<double>& poses) {
+  require_shape(poses, "poses", {-1, -1, 3, 4});
+  BonePoses out;
+  out.n_poses = static_cast<int>(poses.shape(0));
+  out.n_bones = static_cast<int>(poses.shape(1));
+  out.data.assign(poses.data(), poses.data() + poses.size());
+  return out;
+}
+
 // The joint reduction's parameters: parents (B,), removable (B,) flags, per level a budget and
 // (L, B) flags of the bones to be gone by then.
 JointReductionParams joint_params(const std::optional<CArray<std::int64_t>>& parents,
                                   const std::optional<CArray<std::uint8_t>>& removable,
                                   const std::vector<int>& max_joints,
                                   const std::optional<CArray<std::uint8_t>>& removed, const std::string& removal,
-                                  double point_weight, int n_bones, const std::string& target = "original") {
+                                  double point_weight, int n_bones, const std::string& target = "original",
+                                  const py::dict& options = py::dict(),
+                                  const std::optional<CArray<double>>& probes = std::nullopt) {
   JointReductionParams p;
+  if (probes) {
+    p.probes = read_poses(*probes);
+    if (p.probes.n_bones != n_bones)
+      throw InputError("joint_probe_poses must have " + std::to_string(n_bones) + " bones, like the poses");
+  }
+  // The cross-validated re-solve's settings (joint_reduction.hh), defaults there.
+  for (const auto& [key, value] : options) {
+    const std::string name = py::cast<std::string>(key);
+    if (name == "folds")
+      p.folds = py::cast<int>(value);
+    else if (name == "strengths")
+      p.strengths = py::cast<std::vector<double>>(value);
+    else if (name == "chain_links")
+      p.chain_links = py::cast<bool>(value);
+    else if (name == "neighbour_bones")
+      p.neighbour_bones = py::cast<bool>(value);
+    else if (name == "order")
+      p.order_by_reparent = choice<bool>("joint_options['order']", py::cast<std::string>(value),
+                                         {{"reparent", true}, {"chosen", false}});
+    else
+      throw InputError("joint_options: unknown key '" + name +
+                       "' (folds, strengths, chain_links, neighbour_bones, order)");
+  }
   p.retarget = choice<bool>("joint_target", target, {{"original", false}, {"reduced", true}});
   p.removal = choice<JointRemoval>("joint_removal", removal,
                                    {{"solve", JointRemoval::Solve}, {"reparent", JointRemoval::Reparent}});
@@ -121,14 +155,6 @@ JointReductionParams joint_params(const std::optional<CArray<std::int64_t>>& par
   return p;
 }
 
-BonePoses read_poses(const CArray<double>& poses) {
-  require_shape(poses, "poses", {-1, -1, 3, 4});
-  BonePoses out;
-  out.n_poses = static_cast<int>(poses.shape(0));
-  out.n_bones = static_cast<int>(poses.shape(1));
-  out.data.assign(poses.data(), poses.data() + poses.size());
-  return out;
-}
 
 Placement placement_from(const std::string& s) {
   return choice<Placement>("placement", s, {{"optimal", Placement::Optimal}, {"endpoint", Placement::Endpoint}});
@@ -178,7 +204,8 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
                       std::optional<CArray<std::int64_t>> joint_parents,
                       std::optional<CArray<std::uint8_t>> joint_removable, std::vector<int> level_max_joints,
                       std::optional<CArray<std::uint8_t>> level_removed_joints, const std::string& joint_removal,
-                      double joint_point_weight, const std::string& joint_target) {
+                      double joint_point_weight, const std::string& joint_target, const py::dict& joint_options,
+                      std::optional<CArray<double>> joint_probe_poses) {
   SkinnedMeshInput in = skinned_mesh_input(vertices, faces, joints, weights, poses);
   if (corner_groups) {
     require_shape(*corner_groups, "corner_groups", {faces.shape(0), 3});
@@ -227,7 +254,8 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
   params.max_valence = max_valence;
   params.progress_interval = progress_interval;
   params.joints = joint_params(joint_parents, joint_removable, level_max_joints, level_removed_joints, joint_removal,
-                               joint_point_weight, in.poses.n_bones, joint_target);
+                               joint_point_weight, in.poses.n_bones, joint_target, joint_options,
+                               joint_probe_poses);
   params.host =
       choice<DecimaterHost>("host", host, {{"edge", DecimaterHost::Edge}, {"openmesh", DecimaterHost::OpenMesh}});
 
@@ -284,6 +312,10 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
     d["error_increase"] = j.error_increase;
     d["budget_reached"] = j.budget_reached;
     d["seconds"] = j.seconds;
+    d["removed"] = j.removed;
+    d["removed_cost"] = j.removed_cost;
+    d["removed_reparent_cost"] = j.removed_reparent_cost;
+    d["removed_strength"] = j.removed_strength;
     joint_levels.append(d);
   }
   r["joint_levels"] = joint_levels;
@@ -296,19 +328,18 @@ py::tuple resolve_weights_py(const CArray<double>& vertices, const CArray<std::i
                              const CArray<std::int64_t>& joints, const CArray<double>& weights,
                              const CArray<double>& poses, const CArray<std::int64_t>& joint_parents,
                              const CArray<std::uint8_t>& allowed, int max_influences, const std::string& removal,
-                             double point_weight, double weight_regularization) {
+                             double point_weight, const py::dict& options,
+                             const std::optional<CArray<double>>& probe_poses) {
   SkinnedMeshInput in = skinned_mesh_input(vertices, faces, joints, weights, poses);
   const int B = in.poses.n_bones;
   const JointReductionParams params =
-      joint_params(joint_parents, std::nullopt, {}, std::nullopt, removal, point_weight, B);
+      joint_params(joint_parents, std::nullopt, {}, std::nullopt, removal, point_weight, B, "original", options,
+                   probe_poses);
   const std::vector<char> mask = bone_flags(allowed, B, "allowed");
-  FitParams fit;
-  fit.max_influences = max_influences;
-  fit.weight_regularization = weight_regularization;
   ResolvedWeights r;
   {
     py::gil_scoped_release release;
-    r = resolve_weights(in, mask, params, fit, PoseQuadricParams());
+    r = resolve_weights(in, mask, params, max_influences, PoseQuadricParams());
   }
   std::size_t width = 1;
   for (const Influences& w : r.weights) width = std::max(width, w.size());
@@ -322,7 +353,11 @@ py::tuple resolve_weights_py(const CArray<double>& vertices, const CArray<std::i
       out_j.mutable_data()[i * width + k] = r.weights[i][k].bone;
       out_w.mutable_data()[i * width + k] = r.weights[i][k].weight;
     }
-  return py::make_tuple(out_j, out_w, to_numpy(r.cost, {n}));
+  py::dict info;
+  info["cost"] = to_numpy(r.cost, {n});
+  info["fitted_cost"] = to_numpy(r.fitted_cost, {n});
+  info["strength"] = r.strength < 0 ? py::object(py::none()) : py::object(py::float_(params.strengths[r.strength]));
+  return py::make_tuple(out_j, out_w, info);
 }
 
 py::tuple solve_simplex_qp_py(const CArray<double>& H, const CArray<double>& a0, double lambda,
@@ -410,13 +445,16 @@ PYBIND11_MODULE(_core, m) {
         py::arg("joint_parents") = py::none(), py::arg("joint_removable") = py::none(),
         py::arg("level_max_joints") = std::vector<int>(), py::arg("level_removed_joints") = py::none(),
         py::arg("joint_removal") = "solve", py::arg("joint_point_weight") = 0.1, py::arg("joint_target") = "original",
+        py::arg("joint_options") = py::dict(), py::arg("joint_probe_poses") = py::none(),
         "Greedy skinned-quadric decimation to each face target; returns (levels, report).");
   m.def("resolve_weights", &resolve_weights_py, py::arg("vertices"), py::arg("faces"), py::arg("joints"),
         py::arg("weights"), py::arg("poses"), py::arg("joint_parents"), py::arg("allowed"), py::kw_only(),
         py::arg("max_influences") = 4, py::arg("removal") = "solve", py::arg("point_weight") = 0.1,
-        py::arg("weight_regularization") = 1e-4,
-        "Weights of the vertices that use a bone outside `allowed` (B,) re-solved over the allowed bones (or "
-        "reparented to the nearest allowed ancestor); returns (joints, weights, cost).");
+        py::arg("options") = py::dict(), py::arg("probe_poses") = py::none(),
+        "Weights of the vertices that use a bone outside `allowed` (B,) re-solved over the allowed bones, one "
+        "cross-validated strength for all (or reparented to the nearest allowed ancestor); returns (joints, "
+        "weights, info): info['cost'] (n,) held-back error increase, info['fitted_cost'] (n,) over every "
+        "example pose, info['strength'] the strength chosen (None: reparented).");
   m.def("solve_simplex_qp", &solve_simplex_qp_py, py::arg("H"), py::arg("a0"), py::arg("lam"),
         py::arg("start") = py::none(),
         "argmin a^T H a + lam |a - a0|^2 s.t. sum(a) = 1, a >= 0 (active set); returns (a, iterations, converged).");

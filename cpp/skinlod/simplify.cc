@@ -157,11 +157,15 @@ namespace {
 
 // Level `level`'s joint plan on the live mesh: vertices that lose a bone get new weights, their
 // posed positions follow, and the collapses around them are solved again.
-void reduce_joints(JointReducer& joints, std::size_t level, SimplifyContext& context, SimplifyReport& report) {
+void reduce_joints(JointReducer& joints, std::size_t level, SimplifyContext& context, SimplifyReport& report,
+                   bool carry) {
   const std::uint32_t step = ++context.step;
   report.joint_levels.push_back(joints.reduce(static_cast<int>(level), context.mesh, context.weights, context.state,
                                               [&](Mesh::VertexHandle v) {
-                                                context.update_posed(v);
+                                                if (carry)
+                                                  context.carry_posed(v);
+                                                else
+                                                  context.update_posed(v);
                                                 context.changed_at[v.idx()] = step;
                                               }));
   report.seconds_joints += report.joint_levels.back().seconds;
@@ -326,7 +330,9 @@ std::vector<Level> decimate_levels(Host& host, Mesh& mesh, const BuiltMesh& buil
   for (const std::size_t target : face_targets) {
     // The first level's joints went before any collapse (simplify, below); each coarser level's
     // go before its collapses.
-    if (joints != nullptr && !levels.empty() && !observer.aborted()) reduce_joints(*joints, levels.size(), context, report);
+    // With the reduced target, the vertices whose weights change carry their planes along.
+    if (joints != nullptr && !levels.empty() && !observer.aborted())
+      reduce_joints(*joints, levels.size(), context, report, params.joints.retarget);
     if (!observer.aborted()) collapses += host.run_to(target);
     // Stalled above the target under the seam rules: relax them one step at a time.
     SeamState& strict = context.strict_seams();
@@ -463,8 +469,8 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
   context.changed_at.assign(mesh.n_vertices(), 0);
   std::optional<JointReducer> joints;
   if (params.joints.active()) {
-    joints.emplace(params.joints, poses, params.fit);
-    if (!face_targets.empty()) reduce_joints(*joints, 0, context, report);
+    joints.emplace(params.joints, poses, params.fit.max_influences);
+    if (!face_targets.empty()) reduce_joints(*joints, 0, context, report, false);
     if (!face_targets.empty() && params.joints.retarget) {
       // The collapses then keep the surface as the reduced skeleton deforms it (the new weights'),
       // not the original's: with random example poses the removed joints' motion is noise that the

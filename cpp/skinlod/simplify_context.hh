@@ -267,6 +267,14 @@ struct SimplifyContext {
     state.add_absolute_quadric(removed.idx(), rebase_scratch.data());
     repose(keep);
   }
+  // v's posed positions from its (new) weights, its quadrics carried along: in every pose the planes
+  // it holds move with it, so its error stays what it was (a joint reduction's weights become the
+  // collapses' target around v: joint_reduction.hh, JointReductionParams::retarget).
+  void carry_posed(Mesh::VertexHandle v) {
+    const Influences& w = mesh.property(weights, v);
+    for (int j = 0; j < state.n_poses; ++j) state.set_posed_point(v.idx(), j, skin_point(poses, j, w, mesh.point(v)));
+  }
+
   std::vector<double> rebase_scratch;  // P x 10: the absolute quadrics update_posed and absorb store
 
   // v's posed positions from its position and weights, then rebase_scratch stored as its quadrics.

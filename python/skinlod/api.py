@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -310,7 +310,8 @@ def simplify(
     wall_groups=None,
     max_memory: int | None = DEFAULT_MAX_MEMORY,
     joint_parents=None, joint_budgets: Sequence[int | float | None] | None = None, removable_joints=None,
-    remove_joints=None, joint_removal: str = "solve", joint_target: str = "original",
+    remove_joints=None, joint_removal: str = "solve", joint_target: str = "reduced", joint_probe_poses=None,
+    joint_solver: Mapping[str, Any] | None = None,
 ) -> SimplifyResult:
     """Simplify a skinned mesh so that it stays close to the original in the example poses.
 
@@ -375,8 +376,9 @@ def simplify(
         minimisation: the merged vertex goes where geometry and attributes are best kept); False
         keeps v* from the geometry alone and only adds the attribute error to the cost.
     max_memory : bytes the core may need (None: no limit); see :func:`skinlod.limits.check_core_memory`.
-    joint_parents, joint_budgets, removable_joints, remove_joints, joint_removal, joint_target : bone LOD, see
-        :func:`skinlod.bone_lod.joint_plan`; each level's joints are then in ``level.kept_joints``.
+    joint_parents, joint_budgets, removable_joints, remove_joints, joint_removal, joint_target,
+    joint_probe_poses, joint_solver : bone LOD, see :func:`skinlod.bone_lod.joint_plan`; each level's
+        joints are then in ``level.kept_joints``.
 
     Returns
     -------
@@ -404,7 +406,7 @@ def simplify(
     targets = _face_targets(len(f), target_faces, ratio, levels)
     order = sorted(range(len(targets)), key=lambda i: -targets[i])  # the core's level order, stable
     plan = joint_plan(len(targets), example_poses.shape[1], order, joint_parents, joint_budgets, removable_joints,
-                      remove_joints, joint_removal, joint_target)
+                      remove_joints, joint_removal, joint_target, joint_probe_poses, joint_solver)
     preset = METHODS[method]
     if preset["poses"] == "rest":
         example_poses = np.ascontiguousarray(np.broadcast_to(np.eye(4)[:3], (1, example_poses.shape[1], 3, 4)))

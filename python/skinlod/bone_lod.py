@@ -1,25 +1,39 @@
 """Bone LOD plans in array terms: which joints each level may keep, as the core takes them.
 
-A level keeps at most its budget of joints. Joints go leaves first (a joint goes only once every
-joint below it is gone), cheapest first by the measured cost: the increase of the pose-summed
-error when the joint's vertices are re-solved without it (in the C++ core, ``joint_reduction``).
-Named removals (``remove_joints``) go before the budget; ``removable_joints`` False protects a
-joint from both. :func:`skinning_cost` is what a level costs a GPU skinning pass.
+A level keeps at most its budget of joints. The core (``joint_reduction``) removes them one at a
+time, cheapest first by the held-back cost: the increase of the pose-summed error when the joint's
+vertices get new weights, measured on example poses the weights were not fitted to (interleaved
+folds of the example set) and on probe poses (random joint rotations: the motion the examples may
+lack). A joint may go when it is a leaf of the kept skeleton or, with probe poses, a link between
+two kept joints (twist and helper bones, chain segments), whose vertices may then follow a blend of
+both. The new weights are re-solved toward the reparented ones (each removed weight on its nearest
+kept ancestor, the engines' rule) with a strength chosen per removal by that held-back cost, and
+are the reparented ones themselves where no strength does better. Named removals
+(``remove_joints``) go before the budget; ``removable_joints`` False protects a joint, and its
+ancestors, from both. :func:`skinning_cost` is what a level costs a GPU skinning pass.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from skinlod.checks import as_array
 from skinlod.errors import InputError
 
-__all__ = ["JOINT_REMOVALS", "JOINT_TARGETS", "JointPlan", "joint_plan", "descendants", "skinning_cost"]
+__all__ = ["JOINT_REMOVALS", "JOINT_SOLVER_KEYS", "JOINT_TARGETS", "PROBE_POSES", "JointPlan", "joint_plan", "descendants",
+           "skinning_cost"]
 
 JOINT_REMOVALS = ("solve", "reparent")
 JOINT_TARGETS = ("original", "reduced")
+# What joint_solver may set (defaults and meaning: cpp/skinlod/joint_reduction.hh, JointReductionParams):
+# folds (int >= 1), strengths (positive floats), chain_links, neighbour_bones (bools), order ("reparent":
+# cheapest first by the held-back cost of reparenting; "chosen": by that of the weights chosen).
+JOINT_SOLVER_KEYS = ("folds", "strengths", "chain_links", "neighbour_bones", "order")
+# The probe poses files get (skinlod.pipeline.joints): count, largest joint rotation (degrees; as the
+# default random example poses), seed (apart from the example and benchmark seeds).
+PROBE_POSES = (16, 45.0, 2609)
 
 
 @dataclass
@@ -33,10 +47,13 @@ class JointPlan:
     removal: str
     notes: list[str]             # conflicts resolved (a protected joint kept its ancestors)
     target: str = "original"
+    probe_poses: np.ndarray | None = None  # (P', B, 3, 4) float64: checked, never fitted
+    solver: dict = field(default_factory=dict)  # the re-solve's settings (JOINT_SOLVER_KEYS)
 
     def core_arguments(self) -> dict:
         return {"joint_parents": self.parents, "joint_removable": self.removable, "level_max_joints": self.max_joints,
-                "level_removed_joints": self.removed, "joint_removal": self.removal, "joint_target": self.target}
+                "level_removed_joints": self.removed, "joint_removal": self.removal, "joint_target": self.target,
+                "joint_probe_poses": self.probe_poses, "joint_options": self.solver}
 
     def on_kept_joints(self, level: dict, report: list[str]) -> tuple[np.ndarray, np.ndarray]:
         """(joints, weights) of a core level with any weight left on a joint it removed moved to the
@@ -100,22 +117,31 @@ def _ancestors(parents: np.ndarray, of: np.ndarray) -> np.ndarray:
 
 def joint_plan(n_levels: int, n_bones: int, order: Sequence[int], joint_parents, joint_budgets=None,
                removable_joints=None, remove_joints=None, joint_removal: str = "solve",
-               joint_target: str = "original") -> JointPlan | None:
+               joint_target: str = "reduced", joint_probe_poses=None,
+               joint_solver: Mapping[str, Any] | None = None) -> JointPlan | None:
     """Checks the joint options of :func:`skinlod.simplify`; None when no joint is to be removed.
 
     ``order``: the caller's level indices in decreasing face count. ``joint_parents``: (B,) int, each
     bone's parent bone, -1 for a root. ``joint_budgets``: one entry per level (None: no budget; an int:
     joints kept; a float in (0, 1]: that fraction of the B joints, rounded). ``removable_joints``: (B,)
-    bool, False protects a joint from every removal (default: all removable). ``remove_joints``: (L, B)
-    bool, the joints to be gone from each level on (with every joint below them). ``joint_removal``:
-    "solve" re-solves the weights of every vertex that loses a bone over the remaining ones (the
-    collapses' QP and pose quadrics); "reparent" gives the weight to the nearest kept ancestor (the
-    engines' rule, a baseline). Either happens before the level's collapses, which then see the
-    reduced skeleton. ``joint_target``: what the collapses after the first level's removal keep,
-    "original" (the input as its own weights deform it over the example poses: right when the poses
-    are the motion the file plays, whose correlated joints the remaining bones can follow) or
-    "reduced" (as the first level's new weights deform it: right for random poses, whose removed
-    joints move independently, so chasing them overfits the examples; bench/bone_lod.py).
+    bool, False protects a joint and its ancestors from every removal (default: all removable).
+    ``remove_joints``: (L, B) bool, the joints to be gone from each level on (with every joint below
+    them). ``joint_removal``: "solve" re-solves the weights of every vertex that loses a bone over
+    the remaining ones (the collapses' QP and pose quadrics, regularised toward reparenting with a
+    cross-validated strength, or reparenting itself where that predicts held-back poses better);
+    "reparent" gives the weight to the nearest kept ancestor (the engines' rule, a baseline). Either
+    happens before the level's collapses, which then see the reduced skeleton.
+    ``joint_probe_poses``: (P', B, 4, 4) or (P', B, 3, 4) bone matrices of poses that each removal's
+    cost is also measured on but nothing is fitted to, e.g. random joint rotations (the files'
+    pipeline passes :data:`PROBE_POSES`); with them budgets may also remove links between two kept
+    joints. Without them a joint that the example poses never move costs nothing to remove.
+    ``joint_solver``: expert settings of the re-solve (:data:`JOINT_SOLVER_KEYS`; bench/bone_lod.py
+    compares them). ``joint_target``: what the collapses after a removal keep around the vertices it changed:
+    "reduced" (default: the surface as the new weights deform it; after the first level's removal the
+    pose quadrics are made again, at a coarser level each changed vertex carries its planes along, so a
+    collapse pays what it adds and not what the removal already cost) or "original" (the input as its
+    own weights deform it, which the reduced skeleton cannot follow: the collapses there look dear and
+    the level spends its triangles on them; bench/bone_lod.py measured both).
     """
     if joint_removal not in JOINT_REMOVALS:
         raise InputError(f"joint_removal must be one of {', '.join(JOINT_REMOVALS)}, got {joint_removal!r}")
@@ -139,6 +165,12 @@ def joint_plan(n_levels: int, n_bones: int, order: Sequence[int], joint_parents,
     removable = np.ones(n_bones, dtype=bool)
     if removable_joints is not None:
         removable = _flags("removable_joints", removable_joints, (n_bones,))
+        removable &= ~_ancestors(parents, ~removable)  # a protected joint keeps the chain above it
+    probes = None if joint_probe_poses is None else _poses("joint_probe_poses", joint_probe_poses, n_bones)
+    solver = dict(joint_solver or {})
+    unknown = sorted(set(solver) - set(JOINT_SOLVER_KEYS))
+    if unknown:
+        raise InputError(f"joint_solver: unknown setting(s) {unknown}; known: {', '.join(JOINT_SOLVER_KEYS)}")
     removed = np.zeros((n_levels, n_bones), dtype=bool)
     if remove_joints is not None:
         removed = _flags("remove_joints", remove_joints, (n_levels, n_bones))
@@ -155,7 +187,20 @@ def joint_plan(n_levels: int, n_bones: int, order: Sequence[int], joint_parents,
                          "(a protected joint is below them)")
         removed[level] = wanted & ~kept_above
     return JointPlan(parents=parents, removable=removable.astype(np.uint8), max_joints=budgets,
-                     removed=removed.astype(np.uint8), removal=joint_removal, notes=notes, target=joint_target)
+                     removed=removed.astype(np.uint8), removal=joint_removal, notes=notes, target=joint_target,
+                     probe_poses=probes, solver=solver)
+
+
+def _poses(name: str, value, n_bones: int) -> np.ndarray:
+    """(P, B, 4, 4) or (P, B, 3, 4) affine bone matrices -> contiguous (P, B, 3, 4) float64."""
+    p = as_array(name, value, np.float64, (None, n_bones, None, 4))
+    if p.shape[0] < 1 or p.shape[2] not in (3, 4):
+        raise InputError(f"{name} must have shape (P, {n_bones}, 4, 4) or (P, {n_bones}, 3, 4), got {p.shape}")
+    if p.shape[2] == 4:
+        if not np.allclose(p[:, :, 3, :], [0.0, 0.0, 0.0, 1.0], atol=1e-6):
+            raise InputError(f"{name} must be affine: the last row of every 4x4 bone matrix must be [0, 0, 0, 1]")
+        p = np.ascontiguousarray(p[:, :, :3, :])
+    return p
 
 
 def _flags(name: str, value, shape: tuple[int, ...]) -> np.ndarray:

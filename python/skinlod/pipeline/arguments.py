@@ -16,7 +16,8 @@ from skinlod.io import Asset
 # Keywords simplify_asset passes on to skinlod.api.simplify for every mesh (the rest it sets itself).
 SET_PER_MESH = ("target_faces", "ratio", "levels", "method", "max_influences", "progress", "corner_groups",
                 "corner_attributes", "attribute_weights", "wall_groups", "vertex_importance", "locked",
-                "joint_parents", "joint_budgets", "removable_joints", "remove_joints", "joint_removal", "joint_target")
+                "joint_parents", "joint_budgets", "removable_joints", "remove_joints", "joint_removal", "joint_target",
+                "joint_probe_poses")
 PASSED_ON = tuple(name for name, p in inspect.signature(simplify).parameters.items()
                   if p.kind is inspect.Parameter.KEYWORD_ONLY and name not in SET_PER_MESH)
 

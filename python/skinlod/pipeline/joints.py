@@ -1,5 +1,6 @@
 """Bone LOD for a file: joint budgets and joint name patterns -> :func:`skinlod.simplify`'s joint
-options for each skinned mesh, and the report of the joints every level keeps."""
+options for each skinned mesh (with the skin's probe poses, :data:`skinlod.bone_lod.PROBE_POSES`),
+and the report of the joints every level keeps."""
 from __future__ import annotations
 
 from typing import Sequence
@@ -7,9 +8,10 @@ from typing import Sequence
 import numpy as np
 
 from skinlod.api import SimplifyResult
-from skinlod.bone_lod import joint_plan
+from skinlod.bone_lod import PROBE_POSES, joint_plan
 from skinlod.errors import InputError
 from skinlod.io import Asset, SkinnedMesh
+from skinlod.poses import random_poses
 from skinlod.skeleton import joint_parents, joints_matching
 
 __all__ = ["joint_options", "kept_joint_names", "joint_notes"]
@@ -17,13 +19,15 @@ __all__ = ["joint_options", "kept_joint_names", "joint_notes"]
 
 def joint_options(asset: Asset, meshes: Sequence[SkinnedMesh], n_levels: int, joint_budgets=None,
                   remove_joints: Sequence[tuple[int, str]] | None = None, keep_joints: Sequence[str] | None = None,
-                  joint_removal: str = "solve", joint_target: str = "original") -> dict[int, dict]:
+                  joint_removal: str = "solve", joint_target: str = "reduced") -> dict[int, dict]:
     """mesh_index -> the joint keyword arguments of :func:`skinlod.simplify` for each skinned mesh.
 
     ``joint_budgets``: per level (of ``simplify_asset``'s ratios) a joint count, a fraction of the skin's
     joints or None. ``remove_joints``: (level, pattern) pairs, the joints matching the name or glob gone
     from that level index on. ``keep_joints``: names or globs never removed. A pattern that matches no
-    joint of any skinned mesh is an InputError (a typo would remove nothing).
+    joint of any skinned mesh is an InputError (a typo would remove nothing). Each skin's removals
+    are also measured on random joint rotations (:data:`skinlod.bone_lod.PROBE_POSES`), so that a
+    joint the example poses never move is not free to remove.
     """
     if joint_budgets is None and not remove_joints:
         if keep_joints:
@@ -41,6 +45,7 @@ def joint_options(asset: Asset, meshes: Sequence[SkinnedMesh], n_levels: int, jo
             shown = ", ".join(names[:10]) + (", ..." if len(names) > 10 else "")
             raise InputError(f"{asset.path.name}: no joint matches {pattern!r} (joints: {shown})")
     out = {}
+    probes: dict[int, np.ndarray] = {}
     for mesh in meshes:
         if not mesh.is_skinned:
             continue
@@ -53,7 +58,11 @@ def joint_options(asset: Asset, meshes: Sequence[SkinnedMesh], n_levels: int, jo
         parents = joint_parents(asset, skin)
         if remove_joints:
             _check_removals(asset, mesh, parents, removed, protected)
+        if skin not in probes:
+            count, angle, seed = PROBE_POSES
+            probes[skin] = random_poses(asset, skin, count, angle, seed).matrices
         out[mesh.mesh_index] = {"joint_parents": parents, "joint_budgets": joint_budgets,
+                                "joint_probe_poses": probes[skin],
                                 "removable_joints": ~protected, "remove_joints": removed if remove_joints else None,
                                 "joint_removal": joint_removal, "joint_target": joint_target}
     return out

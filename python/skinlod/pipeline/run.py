@@ -157,7 +157,7 @@ def simplify_asset(
     remove_joints: Sequence[tuple[int, str]] | None = None,
     keep_joints: Sequence[str] | None = None,
     joint_removal: str = "solve",
-    joint_target: str = "auto",
+    joint_target: str = "reduced",
     **options,
 ) -> LodRun:
     """Simplify every mesh of ``asset`` (skinned, and rigid unless ``skinned_only``) to each level.
@@ -225,9 +225,8 @@ def simplify_asset(
     Bone LOD (skinned meshes; see :func:`skinlod.pipeline.joints.joint_options`): ``joint_budgets`` per
     level (a joint count, a fraction of the skin's joints, or None), ``remove_joints`` (level index,
     name or glob) pairs gone from that level on, ``keep_joints`` names or globs never removed,
-    ``joint_removal`` "solve" (default) or "reparent"; ``joint_target`` "auto" (default: "reduced" when
-    every example pose is random, else "original"; see :func:`skinlod.bone_lod.joint_plan`), "original"
-    or "reduced". Each mesh's levels then list their joints
+    ``joint_removal`` "solve" (default) or "reparent"; ``joint_target`` "reduced" (default) or
+    "original" (see :func:`skinlod.bone_lod.joint_plan`). Each mesh's levels then list their joints
     (``MeshLods.kept_joints``; :meth:`LodRun.level_joints` for the writer).
     """
     check_run_arguments(asset, ratios, options, OWN_KEYWORDS)
@@ -271,8 +270,6 @@ def simplify_asset(
             pose_labels[mesh.skin_index] = list(pose_sets[mesh.skin_index].labels)
     pose_seconds = time.perf_counter() - t0
 
-    if joint_target == "auto":  # random poses stand in for unknown motion: do not chase removed joints in them
-        joint_target = "reduced" if all(t.strip().startswith("random") for t in spec.split("+")) else "original"
     joints = joint_options(asset, asset.meshes, len(ratios), joint_budgets, remove_joints, keep_joints, joint_removal,
                            joint_target)
     t0 = time.perf_counter()
@@ -368,9 +365,12 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
         extra.update((joints or {}).get(mesh.mesh_index, {}))
         per_mesh.append(extra)
 
-    def decimate(k: int, targets: np.ndarray) -> SimplifyResult:
+    def decimate(k: int, targets: np.ndarray, with_joints: bool = True) -> SimplifyResult:
         mesh = jobs[k]
         mesh_options = per_mesh[k]
+        if not with_joints:  # the floors' probe run, on its own grid of levels: measured with every joint
+            mesh_options = {key: value for key, value in mesh_options.items()
+                            if key not in (joints or {}).get(mesh.mesh_index, {})}
         callback = None
         if progress is not None:
             callback = lambda done, expected, name=mesh.name: progress(name, done, expected)  # noqa: E731
@@ -406,7 +406,9 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
     floors = np.ones(len(jobs), dtype=np.int64)
     if error_floor is not None and len(jobs) > 1:  # the shared budget's guard (see .floors)
         targets, reached = apply_floors(jobs, results, targets, reached, runs, floors, totals, face_counts,
-                                        decimate, _reached, error_floor)
+                                        # the probe run has its own grid of levels, which the joint budgets are not for
+                                        lambda k, t: decimate(k, t, with_joints=len(t) == len(ratios)), _reached,
+                                        error_floor)
         run.floors = {jobs[k].mesh_index: int(floors[k]) for k in range(len(jobs)) if floors[k] > 1}
     if seams:
         run.report += seam_set_notes(jobs, ignored, sorted(priced_names), hard_seams)
