@@ -1,5 +1,7 @@
 """Bone LOD (skinlod.bone_lod, the core's joint_reduction, skinlod.simplify's joint options): fewer
-joints at coarser levels, leaves first, with every vertex that loses a bone re-solved or reparented."""
+joints at coarser levels, leaves first (and, with probe poses, links between two kept joints), cheapest
+first by the held-back cost, with every vertex that loses a bone re-solved or reparented.
+Held-out error against keeping every joint and reparenting: test_bone_lod_held_out.py."""
 from __future__ import annotations
 
 import numpy as np
@@ -16,6 +18,11 @@ def rig():
     return c, c.random_poses(12, seed=0)
 
 
+def clip(c, count: int = 16) -> np.ndarray:
+    """(count, B, 4, 4): the character's own cyclic motion at evenly spaced phases (its "clip")."""
+    return c.pose_matrices(c.swing_rotations((np.arange(count) + 0.5) / count))
+
+
 def used_bones(level) -> set[int]:
     return set(np.unique(level.joints[level.weights > 0]).tolist())
 
@@ -25,17 +32,36 @@ def ancestor_closed(parents: np.ndarray, kept: np.ndarray) -> bool:
     return all(parents[b] < 0 or int(parents[b]) in keep for b in keep)
 
 
-@pytest.mark.parametrize("target", ["original", "reduced"])
-def test_budgets_keep_a_connected_skeleton_and_every_weight_on_it(rig, target):
+def links_only(parents: np.ndarray, kept: np.ndarray) -> bool:
+    """Every removed joint with kept joints below it is a link: exactly one kept joint has it on its
+    path to its nearest kept ancestor, and that ancestor exists."""
+    keep = np.zeros(len(parents), dtype=bool)
+    keep[kept] = True
+    heirs: dict[int, int] = {}
+    for b in np.flatnonzero(keep):
+        p = int(parents[b])
+        while p >= 0 and not keep[p]:
+            heirs[p] = heirs.get(p, 0) + 1
+            p = int(parents[p])
+        if p < 0 and parents[b] >= 0:
+            return False  # a kept joint cut off from every kept ancestor
+    return all(n == 1 for n in heirs.values())
+
+
+@pytest.mark.parametrize("target, probes", [("original", False), ("reduced", False), ("reduced", True)])
+def test_budgets_keep_a_connected_skeleton_and_every_weight_on_it(rig, target, probes):
     c, poses = rig
     B = len(c.parents)
     result = simplify(c.vertices, c.faces, c.joints, c.weights, poses, levels=[0.5, 0.2], joint_parents=c.parents,
-                      joint_budgets=[12, 0.25], joint_target=target)
+                      joint_budgets=[12, 0.25], joint_target=target,
+                      joint_probe_poses=c.random_poses(8, 45.0, seed=3) if probes else None)
     kept = [lv.kept_joints for lv in result.levels]
     assert [len(k) for k in kept] == [12, round(0.25 * B)]
     assert set(kept[1]) <= set(kept[0])  # coarser levels only lose joints
     for level, k in zip(result.levels, kept):
-        assert ancestor_closed(c.parents, k)  # leaves first: a joint goes only after the joints below it
+        # Without probe poses leaves first (a joint goes only after the joints below it); with them
+        # also links between two kept joints, never a branch.
+        assert ancestor_closed(c.parents, k) if not probes else links_only(c.parents, k)
         assert used_bones(level) <= set(k.tolist())
         w = level.weights
         assert (w >= 0).all() and np.allclose(w.sum(axis=1), 1.0) and ((w > 0).sum(axis=1) <= 4).all()
@@ -74,28 +100,106 @@ def test_protected_and_named_joints(rig):
 
 
 def test_resolved_weights_never_cost_more_than_reparenting(rig):
-    """The core's entry point on a whole mesh: the solve starts from the reparented weights and keeps
-    them where it cannot do better, so its pose-summed error increase is never above the baseline's."""
+    """The core's entry point on a whole mesh: the re-solve is regularised toward the reparented weights
+    with the strength (or reparenting itself) that predicts held-back poses best; on the poses it fits
+    no vertex does worse than reparented, and over held-back poses the removal costs no more."""
     from skinlod import _core
 
     c, poses = rig
     B = len(c.parents)
     allowed = np.ones(B, dtype=np.uint8)
-    # Inner joints (their children kept): their vertices keep bones on both sides to blend.
+    # Links (their children kept): their vertices may blend the joints on both sides.
     removed = np.array([b for b in range(1, B) if b in c.parents and c.parents[b] > 0])[:3]
     allowed[removed] = 0
     p = np.ascontiguousarray(poses[:, :, :3, :])
     args = (c.vertices, c.faces, c.joints.astype(np.int64), c.weights, p, c.parents, allowed)
-    js, ws, cost_solve = _core.resolve_weights(*args, removal="solve")
-    jr, wr, cost_reparent = _core.resolve_weights(*args, removal="reparent")
+    js, ws, solve = _core.resolve_weights(*args, removal="solve")
+    jr, wr, reparent = _core.resolve_weights(*args, removal="reparent")
     touched = np.isin(c.joints, removed).any(axis=1) & (c.weights > 0).any(axis=1)
     assert touched.any()
     for j, w in ((js, ws), (jr, wr)):
         assert not np.isin(j[w > 0], removed).any()
         assert np.allclose(w.sum(axis=1), 1.0) and (w >= 0).all()
-    assert (cost_solve <= cost_reparent + 1e-12 * np.abs(cost_reparent).max()).all()
-    assert cost_solve[touched].sum() < cost_reparent[touched].sum()  # and it does better somewhere
-    assert (cost_solve[~touched] == 0).all()
+    scale = np.abs(reparent["fitted_cost"]).max()
+    assert (solve["fitted_cost"] <= reparent["fitted_cost"] + 1e-12 * scale).all()
+    assert solve["cost"].sum() <= reparent["cost"].sum()
+    assert reparent["strength"] is None and solve["strength"] is not None  # the blend predicts unseen poses
+    assert solve["cost"][touched].sum() < reparent["cost"][touched].sum()
+    assert (solve["cost"][~touched] == 0).all() and (solve["fitted_cost"][~touched] == 0).all()
+    # With one example pose nothing can be held back: reparenting, exactly.
+    one = _core.resolve_weights(*args[:4], p[:1], *args[5:], removal="solve")
+    same = _core.resolve_weights(*args[:4], p[:1], *args[5:], removal="reparent")
+    assert one[2]["strength"] is None and np.array_equal(one[1], same[1])
+
+
+def test_cheapest_first_by_held_back_cost_not_by_fitted_cost():
+    """A joint that the example poses never move costs nothing on them, however much of the mesh it
+    carries; the probe poses (random rotations, never fitted) are held back with the examples, and the
+    budget takes the joint whose held-back cost is least, as the core's whole-mesh entry measures it."""
+    from skinlod import _core
+
+    c = creature(0.6)
+    spine = c.bone_names.index("spine")
+    c.swing_amplitude[spine] = 0.0  # a link between hips and chest that the clip never bends
+    examples, probes = clip(c), c.random_poses(16, 45.0, seed=5)
+    B = c.n_bones
+    result = simplify(c.vertices, c.faces, c.joints, c.weights, examples, levels=[1.0], joint_parents=c.parents,
+                      joint_budgets=[B - 2], joint_probe_poses=probes)
+    removed = result.stats["joint_levels"][0]["removed"]
+    # Each candidate's cost on the examples alone (fitted) and held back (examples + probes), reparented.
+    p, pp = (np.ascontiguousarray(x[:, :, :3, :]) for x in (examples, probes))
+    candidates = [b for b in range(1, B) if (c.parents == b).sum() <= 1]
+    fitted, held_back = {}, {}
+    for b in candidates:
+        allowed = np.ones(B, dtype=np.uint8)
+        allowed[b] = 0
+        args = (c.vertices, c.faces, c.joints.astype(np.int64), c.weights, p, c.parents, allowed)
+        fitted[b] = _core.resolve_weights(*args, removal="reparent")[2]["cost"].sum()
+        held_back[b] = _core.resolve_weights(*args, removal="reparent", probe_poses=pp)[2]["cost"].sum()
+    assert min(fitted, key=fitted.get) == spine and fitted[spine] < 1e-12 * max(fitted.values())
+    assert removed[0] == min(held_back, key=held_back.get) != spine
+    assert result.stats["joint_levels"][0]["removed_cost"][0] == pytest.approx(held_back[removed[0]], rel=1e-6)
+    assert spine in result.levels[0].kept_joints
+
+
+def twisting_arm(n_poses: int, seed: int):
+    """bent_cylinder(3) as an arm: bone 1 a helper between bone 0 (still) and bone 2, which bends and
+    twists; bone 1 turns by half of bone 2's turn (as rigs drive twist and helper bones)."""
+    from skinlod.characters import bent_cylinder, rotation_matrices
+
+    arm = bent_cylinder(3)
+    rng = np.random.default_rng(seed)
+    axes = np.stack([rng.uniform(-1.0, 1.0, n_poses), np.zeros(n_poses), np.ones(n_poses)], axis=1)
+    half = rotation_matrices(axes, 0.5 * rng.uniform(-1.2, 1.2, n_poses))
+    rot = np.tile(np.eye(3), (n_poses, 3, 1, 1))
+    rot[:, 1] = rot[:, 2] = half  # bone 2 turns by the whole angle, bone 1 by half of it
+    return arm, arm.pose_matrices(rot)
+
+
+def test_a_twist_bone_between_two_kept_joints_goes_and_its_vertices_blend_them():
+    from skinlod.evaluate import pose_errors
+
+    arm, examples = twisting_arm(12, seed=0)
+    _, held_out = twisting_arm(12, seed=1)
+    probes = arm.random_poses(12, 45.0, seed=2)
+    runs = {m: simplify(arm.vertices, arm.faces, arm.joints, arm.weights, examples, levels=[1.0],
+                        joint_parents=arm.parents, joint_budgets=[2], joint_removal=m, joint_probe_poses=probes)
+            for m in ("solve", "reparent")}
+    level = runs["solve"].levels[0]
+    assert level.kept_joints.tolist() == [0, 2]  # the twist bone went, the bone below it stayed
+    on_twist = (arm.joints == 1).any(axis=1) & (arm.weights[:, 0] < 1.0)
+    rows = np.isin(level.source_vertex, np.flatnonzero((arm.joints == 1).any(axis=1)))
+    blended = ((level.joints[rows] == 0) & (level.weights[rows] > 0)).any(axis=1) & \
+        ((level.joints[rows] == 2) & (level.weights[rows] > 0)).any(axis=1)
+    assert on_twist.any() and blended.mean() > 0.5  # its vertices follow both neighbours
+    errors = {m: pose_errors(arm, r.levels[0], held_out, samples_per_pose=1000, seed=1).mean_rms for m, r in runs.items()}
+    assert errors["solve"] < 0.8 * errors["reparent"]
+    # Protected (with the joints above it), the twist bone stays: the budget takes the leaf instead.
+    protect = np.array([True, False, True])
+    kept = simplify(arm.vertices, arm.faces, arm.joints, arm.weights, examples, levels=[1.0],
+                    joint_parents=arm.parents, joint_budgets=[2], removable_joints=protect,
+                    joint_probe_poses=probes).levels[0].kept_joints
+    assert kept.tolist() == [0, 1]
 
 
 def test_joint_plan_checks_its_input():
@@ -114,6 +218,14 @@ def test_joint_plan_checks_its_input():
         joint_plan(1, 4, [0], parents, [2], joint_target="both")
     with pytest.raises(InputError, match="not another bone"):
         joint_plan(1, 4, [0], np.array([-1, 1, 1, 1]), [2])
+    with pytest.raises(InputError, match="joint_probe_poses must have shape"):
+        joint_plan(1, 4, [0], parents, [2], joint_probe_poses=np.zeros((2, 3, 3, 4)))
+    with pytest.raises(InputError, match="affine"):
+        joint_plan(1, 4, [0], parents, [2], joint_probe_poses=np.ones((2, 4, 4, 4)))
+    with pytest.raises(InputError, match="unknown setting"):
+        joint_plan(1, 4, [0], parents, [2], joint_solver={"fold": 3})
+    plan = joint_plan(1, 4, [0], parents, [2], removable_joints=[1, 1, 0, 1])
+    assert plan.removable.tolist() == [0, 0, 0, 1]  # a protected joint keeps the chain above it
     assert joint_plan(1, 4, [0], parents) is None
 
 
@@ -196,8 +308,9 @@ def test_a_cached_removal_never_hands_weight_to_a_joint_removed_since(lag):
     """The core's budget loop caches each candidate's solution; one that spread weight onto a neighbour's
     bone must be re-measured once that bone is gone (at lag 0.3 the safety net used to move column 0)."""
     vertices, faces, joints, weights, poses, parents = _strip(lag)
+    # The neighbours' bones as support, and the order by the weights chosen: c goes first.
     result = simplify(vertices, faces, joints, weights, poses, levels=[1.0], joint_parents=parents,
-                      joint_budgets=[2])
+                      joint_budgets=[2], joint_solver={"neighbour_bones": True, "order": "chosen"})
     level = result.levels[0]
     assert level.kept_joints.tolist() == [0, 2]
     assert not [line for line in result.report if "removed joint" in line]  # the safety net moved nothing
