@@ -72,3 +72,45 @@ def test_no_weight_comes_back_on_a_removed_joint_with_priced_uv_seams(tmp_path, 
                              "--max-joints", "0.5,0.25", "--keep-seams", "TEXCOORD_0", "--verbose")
     assert code == 0 and "TEXCOORD_0 (priced)" in out + err and "joints kept per level: 80/40/20" in out + err
     assert "removed joint" not in out + err
+
+
+def test_links_between_kept_joints_go_and_keep_joints_holds_the_chain_above_it(tmp_path, capsys):
+    """The procedural creature (legs upper -> lower -> foot, spine between hips and chest): budgets
+    remove joints that are not leaves, their child staying in the level's skin; --keep-joints keeps the
+    named joint and every joint above it. The skins with such gaps validate."""
+    from skinlod.characters import creature
+    from skinlod.io import read_gltf
+    from skinlod.io.character_export import write_character_glb
+    from skinlod.skeleton import joint_parents
+
+    source = write_character_glb(creature(0.6), tmp_path / "creature.glb")
+    parents: dict[str, str | None] = {}
+    skins = {}
+    for keep in ([], ["--keep-joints", "front_lower_L"]):
+        out = tmp_path / ("kept" if keep else "free")
+        code, _, err = run_cli(capsys, "lod", source, "-o", out / "c.glb", "--ratios", "0.5,0.25", "--max-joints",
+                               "12,8", "--validate", *keep)
+        assert code == 0, err
+        levels = [read_gltf(out / f"c_LOD{i}.glb") for i in range(3)]
+        skins[bool(keep)] = [set(a.skeletons[a.meshes[0].skin_index].joint_names) for a in levels]
+        if not parents:
+            a = levels[0]
+            names = a.skeletons[a.meshes[0].skin_index].joint_names
+            parents = {n: (names[p] if p >= 0 else None) for n, p in zip(names, joint_parents(a, a.meshes[0].skin_index))}
+    assert [len(s) for s in skins[False]] == [20, 12, 8] == [len(s) for s in skins[True]]
+
+    def gaps(skin: set[str]) -> set[str]:
+        """Joints missing from the skin while a joint below them is in it."""
+        out = set()
+        for name in skin:
+            p = parents[name]
+            while p is not None:
+                if p not in skin:
+                    out.add(p)
+                p = parents[p]
+        return out
+
+    assert gaps(skins[False][2])  # a link went, the joint below it stayed
+    chain = {"front_lower_L", "front_upper_L", "chest", "spine", "hips"}
+    assert all(chain <= s for s in skins[True])
+    assert gaps(skins[True][2]) - chain  # links elsewhere still go
