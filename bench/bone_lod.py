@@ -49,6 +49,7 @@ RATIOS = [0.25, 0.1]
 HELD_CLIP, HELD_RANDOM, RANDOM_ANGLE, RANDOM_SEED = 10, 10, 30.0, 7
 METHODS = ("solve", "reparent")
 JITTER = 1e-7  # of each mesh's bounding-box diagonal (the noise floor's runs)
+ZERO = 1e-6  # an increase (% of the diagonal) below this is no increase: no ratio
 
 
 def held_out(asset, skin: int) -> dict[str, np.ndarray]:
@@ -136,9 +137,10 @@ def measure_file(name: str, args) -> dict:
     for seed in range(1, args.jitter + 1):
         copy = read_gltf(DATA / path)
         rng = np.random.default_rng(seed)
-        for m in copy.meshes:
+        for m in copy.meshes:  # one offset per position, so that the vertices a seam splits stay welded
             scale = JITTER * float(np.linalg.norm(np.ptp(m.vertices, axis=0)))
-            m.vertices[:] = m.vertices + rng.normal(size=m.vertices.shape) * scale
+            _, at = np.unique(m.vertices, axis=0, return_inverse=True)
+            m.vertices[:] = m.vertices + rng.normal(size=(int(at.max()) + 1, 3))[at.ravel()] * scale
         jittered.append(skin_levels(simplify_asset(copy, levels), len(levels)))
     surfaces["engines"] = engines_levels(asset, runs["kept"], runs["solve"], len(levels))
     kinds = list(held[skins[0]])
@@ -151,7 +153,7 @@ def measure_file(name: str, args) -> dict:
             e = {m: error(surfaces[m], i, kind) for m in ("kept", *METHODS, "engines")}
             row["errors"][kind] = e
             up = {m: e[m] - e["kept"] for m in (*METHODS, "engines")}
-            row["ratios"][kind] = {f"solve/{m}": (up["solve"] / up[m] if up[m] > 0 else None)
+            row["ratios"][kind] = {f"solve/{m}": (up["solve"] / up[m] if up[m] > ZERO else None)
                                    for m in ("reparent", "engines")}
             row.setdefault("noise", {})[kind] = max((abs(error(j, i, kind) - e["kept"]) for j in jittered),
                                                     default=None)
@@ -179,7 +181,7 @@ def measure_file(name: str, args) -> dict:
         up = {m: sum(r["errors"][kind][m] - r["errors"][kind]["kept"] for r in out["levels"])
               for m in (*METHODS, "engines")}
         out.setdefault("summed", {})[kind] = {"increase": up, **{
-            f"solve/{m}": (up["solve"] / up[m] if up[m] > 0 else None) for m in ("reparent", "engines")}}
+            f"solve/{m}": (up["solve"] / up[m] if up[m] > ZERO else None) for m in ("reparent", "engines")}}
     return out
 
 
@@ -222,7 +224,8 @@ def markdown(results: dict) -> str:
             lines.append(f"- {name}, {kind}: {up['solve']:+.4f} / {up['reparent']:+.4f} / {up['engines']:+.4f}: "
                          f"solve / reparent **{_r(s['solve/reparent'])}**, solve / engines {_r(s['solve/engines'])}")
     lines += ["", "| file | level | influences solve / reparent / kept | matrices | strengths chosen (index into "
-              "the grid; -1 reparented) | joint seconds solve / reparent | run seconds kept / solve / reparent |",
+              "the grid; -1 reparented) | joint seconds of the run, solve / reparent | run seconds kept / solve / "
+              "reparent |",
               "|---|---|---:|---:|---|---:|---:|"]
     for name, f in results["files"].items():
         for row in f["levels"]:

@@ -125,13 +125,13 @@ bool JointReducer::Support::operator==(const Support& o) const {
 }
 
 void JointReducer::support(const Influences& w, const std::vector<char>& allowed, const std::vector<int>& ancestor,
-                           const std::vector<int>& extra, Support& out) const {
+                           const std::vector<int>& extra, Support& out, bool solve) const {
   out.baseline = reparented(w, allowed, ancestor);
   out.bones.clear();
   out.removed.clear();
   for (const Influence& inf : w)
     if (!allowed[inf.bone]) out.removed.push_back(inf.bone);
-  if (params_.strengths.empty()) return;
+  if (params_.strengths.empty() || !solve) return;
   // The reparented bones, then the allowed extra ones (up to the solver's size with the removed).
   for (const Influence& inf : out.baseline) out.bones.push_back(inf.bone);
   for (const int b : extra) {
@@ -232,7 +232,7 @@ WeightTrial JointReducer::trial(const PosedState& state, int v, const Vec3& p, c
   // Reparenting fits nothing: every example pose is held back.
   out.fitted[G] = out.held_back[G] = baseline;
   out.probe[G] = quadratic(h_probe, target);
-  if (G == 0 || n < 2) {
+  if (G == 0 || n < 2 || s.bones.empty()) {
     for (int g = 0; g < G; ++g) out.fitted[g] = out.held_back[g] = baseline, out.probe[g] = out.probe[G];
     return out;
   }
@@ -388,6 +388,21 @@ JointLevelReport JointReducer::reduce(int level, Mesh& mesh, OpenMesh::VPropHand
     Support scratch;
     std::vector<const WeightTrial*> trials;
     const bool links = params_.chain_links && params_.probes.n_poses > 0;
+    // Ordered by reparenting's cost, the candidates need only that; the re-solve's trials are made
+    // for the one removed (a fraction of the solves: MakeHuman 163 -> 40 joints, 2.0 -> 0.8 s).
+    const bool lazy = params_.order_by_reparent && G > 1;
+    // The bones a removal of b changes: everything but b allowed, b's weight to `ancestor`.
+    auto removal_of = [&](int b, std::vector<char>& allowed, std::vector<int>& ancestor) {
+      allowed = kept_;
+      allowed[b] = 0;
+      ancestor = ancestor_of_kept;
+      for (int c = 0; c < B; ++c)
+        if (ancestor[c] == b) ancestor[c] = ancestor_of_kept[b];
+      ancestor[b] = ancestor_of_kept[b];
+      return kept_below[b] == 1 ? child[b] : -1;  // a link's child, offered to the solve
+    };
+    std::vector<char> allowed;
+    std::vector<int> ancestor;
     while (n_kept > plan.max_joints) {
       std::fill(kept_below.begin(), kept_below.end(), 0);
       for (int c = 0; c < B; ++c)
@@ -400,20 +415,14 @@ JointLevelReport JointReducer::reduce(int level, Mesh& mesh, OpenMesh::VPropHand
         // A weighted bone needs a kept ancestor to hand its weight to (a lone root stays).
         if (!users[b].empty() && parent < 0) continue;
         if (!fresh[b]) {
-          std::vector<char> allowed = kept_;
-          allowed[b] = 0;
-          std::vector<int> ancestor = ancestor_of_kept;
-          for (int c = 0; c < B; ++c)
-            if (ancestor[c] == b) ancestor[c] = parent;
-          ancestor[b] = parent;
-          const int link_child = kept_below[b] == 1 ? child[b] : -1;
+          const int link_child = removal_of(b, allowed, ancestor);
           solution[b].clear();
           trials.clear();
           for (const int vi : users[b]) {
             const Mesh::VertexHandle v(vi);
             const Influences& w = mesh.property(weights, v);
             extra_bones(v, link_child);
-            support(w, allowed, ancestor, extra, scratch);
+            support(w, allowed, ancestor, extra, scratch, !lazy);
             Measured& m = measured[static_cast<std::int64_t>(b) * mesh.n_vertices() + vi];
             if (!m.valid || m.version != version[vi] || !(m.support == scratch)) {
               m.trial = trial(state, vi, mesh.point(v), w, scratch);
@@ -435,6 +444,24 @@ JointLevelReport JointReducer::reduce(int level, Mesh& mesh, OpenMesh::VPropHand
       if (best < 0) {
         report.budget_reached = false;
         break;
+      }
+      if (lazy) {  // the removal's weights: the cross-validated re-solve on its vertices
+        const int link_child = removal_of(best, allowed, ancestor);
+        std::vector<WeightTrial> made;
+        made.reserve(users[best].size());
+        for (const int vi : users[best]) {
+          const Mesh::VertexHandle v(vi);
+          const Influences& w = mesh.property(weights, v);
+          extra_bones(v, link_child);
+          support(w, allowed, ancestor, extra, scratch);
+          made.push_back(trial(state, vi, mesh.point(v), w, scratch));
+        }
+        trials.clear();
+        for (const WeightTrial& t : made) trials.push_back(&t);
+        const int g = best_choice(trials, G, &cost[best], &reparent_cost[best]);
+        strength[best] = g == G - 1 ? -1 : g;
+        solution[best].clear();
+        for (std::size_t i = 0; i < users[best].size(); ++i) solution[best].emplace_back(users[best][i], made[i].weights[g]);
       }
       // Candidates that use a changed vertex are re-measured. (Their neighbours' costs also read its
       // bones as extra support when neighbour_bones is on, which changed by one bone at most: left

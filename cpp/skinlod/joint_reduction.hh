@@ -119,8 +119,8 @@ class JointReducer {
 
   // What a trial solves over: the baseline (the removed bones' weight on their allowed ancestors),
   // the bones it may use (its bones, then the allowed extra ones, ascending; empty when only
-  // reparenting is tried) and the removed bones of the vertex. Two equal supports of an unchanged
-  // vertex give the same trial (the budget loop's cache).
+  // reparenting is tried: `solve` false or no strengths) and the removed bones of the vertex. Two
+  // equal supports of an unchanged vertex give the same trial (the budget loop's cache).
   struct Support {
     Influences baseline;
     std::vector<int> bones;
@@ -128,7 +128,7 @@ class JointReducer {
     bool operator==(const Support& o) const;
   };
   void support(const Influences& w, const std::vector<char>& allowed, const std::vector<int>& ancestor,
-               const std::vector<int>& extra, Support& out) const;
+               const std::vector<int>& extra, Support& out, bool solve = true) const;
   // The trial of vertex v (rest position p, weights w) on a support made by support().
   WeightTrial trial(const PosedState& state, int v, const Vec3& p, const Influences& w, const Support& s);
   // The choice for a removal's trials: of the strengths no worse than reparenting on the held-back

@@ -165,7 +165,6 @@ def joint_plan(n_levels: int, n_bones: int, order: Sequence[int], joint_parents,
     removable = np.ones(n_bones, dtype=bool)
     if removable_joints is not None:
         removable = _flags("removable_joints", removable_joints, (n_bones,))
-        removable &= ~_ancestors(parents, ~removable)  # a protected joint keeps the chain above it
     probes = None if joint_probe_poses is None else _poses("joint_probe_poses", joint_probe_poses, n_bones)
     solver = dict(joint_solver or {})
     unknown = sorted(set(solver) - set(JOINT_SOLVER_KEYS))
@@ -186,6 +185,8 @@ def joint_plan(n_levels: int, n_bones: int, order: Sequence[int], joint_parents,
             notes.append(f"{int((wanted & kept_above).sum())} joint(s) to remove kept at level {level} "
                          "(a protected joint is below them)")
         removed[level] = wanted & ~kept_above
+    # A budget may remove links as well as leaves: a protected joint keeps the chain above it.
+    removable &= ~_ancestors(parents, ~removable)
     return JointPlan(parents=parents, removable=removable.astype(np.uint8), max_joints=budgets,
                      removed=removed.astype(np.uint8), removal=joint_removal, notes=notes, target=joint_target,
                      probe_poses=probes, solver=solver)
