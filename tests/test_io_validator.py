@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from conftest import REPO, data_file
+from conftest import REPO, data_file, require_validator
 from skinlod.errors import InputError
 from skinlod.io import validator
 from skinlod.io.validator import ValidatorUnavailable, find_validator, validate
@@ -16,16 +16,19 @@ def test_the_runner_ships_inside_the_package():
 
 
 def test_a_checkout_finds_its_tools_folder():
+    require_validator()
     assert find_validator() == REPO / "tools" / "node_modules" / "gltf-validator"
 
 
 def test_validates_a_real_file():
+    require_validator()
     result = validate(data_file("khronos/Fox.glb"))
     assert result["errors"] == 0 and isinstance(result["report"], dict)
 
 
 def test_the_variables_take_the_same_forms_as_skinlod_three(monkeypatch, tmp_path):
     """SKINLOD_VALIDATOR / SKINLOD_TOOLS: the package folder, a node_modules holding it, or its parent."""
+    require_validator()
     fake = tmp_path / "elsewhere" / "node_modules" / "gltf-validator"
     fake.mkdir(parents=True)
     (fake / "package.json").write_text("{}")

@@ -21,7 +21,7 @@ from elftools.elf.elffile import ELFFile
 
 import skinlod._core
 
-from conftest import KEPT_SCREENSHOTS, REPO, data_file, unavailable
+from conftest import KEPT_SCREENSHOTS, REPO, data_file, require_chromium, require_node_package, require_validator
 from skinlod import __version__
 from skinlod.io import read_gltf
 
@@ -207,10 +207,8 @@ def test_view_and_report_work_from_the_wheel_alone(installed, tmp_path):
     """view and lod --report from the wheel alone (no npm, no variable: three.js is the wheel's) write pages
     whose figures a plain headless screenshot shows, and whose models Chromium draws."""
     import json
-    import shutil
-    if shutil.which("chromium") is None or shutil.which("node") is None \
-            or not (REPO / "tools" / "node_modules" / "playwright-core").is_dir():
-        unavailable("chromium, node or tools/node_modules/playwright-core missing (scripts/dev setup installs them)")
+    require_chromium()
+    require_node_package("playwright-core")
     fox = data_file("khronos/Fox.glb")
     skinlod = installed / "bin" / "skinlod"
     env = user_env(tmp_path)

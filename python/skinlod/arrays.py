@@ -38,7 +38,7 @@ _APPLIES = {"Skinning": {"max_influences": "max_influences", "max_joints": "join
 # What to pass instead of a field that names things of a file.
 _INSTEAD = {"importance": "vertex_importance=", "lock_joints": "locked=", "remove_joints": "remove_joints= (a mask)",
             "keep_joints": "removable_joints=", "importance_color": "vertex_importance=",
-            "keep_seams": "corner_groups=", "hard_seams": "wall_groups=", "ignore_seams": "no corner_groups",
+            "keep_seams": "corner_groups=", "hard_seams": "wall_groups=", "hard_creases": "wall_groups=", "ignore_seams": "no corner_groups",
             "crease_angle": "corner_groups=", "attributes": "corner_attributes=",
             "attribute_weight": "attribute_weights=", "normals": "(normals are the writer's: skinlod.lod)",
             "max_error": "max_error= (in quadric units)", "error_floor": "(files of several meshes only)",

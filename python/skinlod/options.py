@@ -135,6 +135,8 @@ class Seams:
         ``{"TEXCOORD_0": w, "COLOR_0": w, "MORPH": w}`` (``--attribute-weight``).
     ignore_seams, hard_seams
         Drop every seam, or make UV and colour seams walls (default: priced in the cost).
+    hard_creases
+        Make the input's hard normal edges walls (default: priced in the cost, hard where they stay).
     keep_seams
         TEXCOORD_n sets that count as seams even where no texture reads them.
     crease_angle
@@ -150,6 +152,7 @@ class Seams:
     attribute_weight: Mapping[str, float] | None = None
     ignore_seams: bool = False
     hard_seams: bool = False
+    hard_creases: bool = False
     keep_seams: Sequence[str] | None = None
     crease_angle: float | None = None
     free_borders: bool = False
@@ -163,7 +166,7 @@ class Seams:
         object.__setattr__(self, "normals", "smooth" if self.normals == "recompute" else self.normals)
         _known(group, "attributes", self.attributes)
         object.__setattr__(self, "attribute_weight", _table(group, "attribute_weight", self.attribute_weight))
-        for name in ("ignore_seams", "hard_seams", "free_borders", "no_relax_seams"):
+        for name in ("ignore_seams", "hard_seams", "hard_creases", "free_borders", "no_relax_seams"):
             _flag(group, name, getattr(self, name))
         keep = _names(group, "keep_seams", self.keep_seams, "TEXCOORD_n names")
         object.__setattr__(self, "keep_seams", None if keep is None else tuple(_known(group, "keep_seams", list(keep))))
@@ -175,9 +178,9 @@ class Seams:
         _known(group, "importance_color", self.importance_color)
         if self.ignore_seams and (self.attributes == "solved" or any((self.attribute_weight or {}).values())):
             raise ArgumentError("Seams: attributes='solved' and attribute_weight need the seams (drop ignore_seams)")
-        if self.ignore_seams and (self.hard_seams or self.keep_seams):
-            raise ArgumentError("Seams: hard_seams and keep_seams say how to keep seams, ignore_seams drops them "
-                                "(choose one)")
+        if self.ignore_seams and (self.hard_seams or self.hard_creases or self.keep_seams):
+            raise ArgumentError("Seams: hard_seams, hard_creases and keep_seams say how to keep seams, ignore_seams "
+                                "drops them (choose one)")
 
 
 def _joint_budgets(value: Any) -> tuple[int | float, ...] | None:
@@ -375,6 +378,7 @@ def pipeline_keywords(sampling: Sampling, seams: Seams, skinning: Skinning, limi
                 attributes=seams.attributes,
                 attribute_weights=None if seams.attribute_weight is None else dict(seams.attribute_weight),
                 importance_color=seams.importance_color, hard_seams=seams.hard_seams,
+                hard_creases=seams.hard_creases,
                 keep_seams=None if seams.keep_seams is None else list(seams.keep_seams), normals=seams.normals,
                 error_floor=None if limits.error_floor is None else limits.error_floor / 100.0,
                 max_memory=limits.max_memory, **joint_keywords(skinning, n_levels, first_lod))

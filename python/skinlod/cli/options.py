@@ -231,6 +231,9 @@ def add_simplify_options(p: argparse.ArgumentParser) -> None:
                    help="let UV, colour, morph and material seams move (lower geometric error, textures may swim)")
     p.add_argument("--hard-seams", action="store_true",
                    help="UV and colour seams are walls, never crossed or moved (default: priced in the cost)")
+    p.add_argument("--hard-creases", action="store_true",
+                   help="the input's hard normal edges are walls, never crossed or moved (default: priced in the "
+                        "cost; written normals stay hard where the input's are)")
     p.add_argument("--keep-seams", type=attribute_sets, metavar="TEXCOORD_0,...",
                    help="count these UV sets as seams even where no material's texture reads them")
     p.add_argument("--error-floor", type=error_floor, default=10.0, metavar="PCT",
@@ -247,8 +250,9 @@ def add_simplify_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--attribute-weight", type=attribute_weights, metavar="ATTR=W,...",
                    help="weights of attribute error in the collapse cost: TEXCOORD_0, COLOR_0 (a shift of one "
                         "UV / colour unit weighs like moving the surface by W bounding-box diagonals; default "
-                        "0.1 with solved attributes, 0 with interpolate/copy) and MORPH (every morph target "
-                        "counts like W more example poses; default 0)")
+                        "0.1 with solved attributes, 0 with interpolate/copy), MORPH (every morph target "
+                        "counts like W more example poses; default 0) and NORMAL (the price of crossing a "
+                        "crease, as TEXCOORD_0's; default 0.001 on creased meshes)")
     p.add_argument("--no-relax-seams", action="store_true",
                    help="stop at the face count where the seam rules stall instead of relaxing them")
     p.add_argument("--importance", type=importance_option, metavar="JOINT=F,...",

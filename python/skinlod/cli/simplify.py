@@ -11,9 +11,9 @@ from typing import Sequence
 
 from skinlod.chain import chain_levels, level_list, write_chain
 from skinlod.error_budget import simplify_within_error
-from skinlod.errors import ArgumentError, InputError
+from skinlod.errors import ArgumentError
 from skinlod.io import read_gltf
-from skinlod.io.conformance import REPAIRED, unrepaired_problems
+from skinlod.io.conformance import REPAIRED, check_input
 from skinlod.io.validator import check_available, validate
 from skinlod.notes import note_lines
 from skinlod.options import from_settings, joint_keywords, pipeline_keywords
@@ -21,7 +21,7 @@ from skinlod.pipeline import simplify_asset
 
 from . import fbx
 from .options import add_level_options, add_simplify_options, one_ratio, one_target
-from .output import PROG, say, warning
+from .output import PROG, say
 from .paths import check_io_paths, guard_for, lod_paths
 from .progress import ProgressBar
 from .view import add_report_option, check_report_path, lod_report
@@ -49,13 +49,15 @@ Default 'auto': anim:16, or random:16:45 for files without animation.
 seams: a TEXCOORD_n set that no texture of the primitive's material reads is not a seam and not in the
 cost (gltfpack's rule for unused UVs; --keep-seams TEXCOORD_0 counts it anyway, e.g. for a texture the
 engine assigns later). UV and colour seams are PRICED: a collapse may cross or move one when the
-texture error it makes is worth less than the geometric error it saves (--hard-seams: never). Material
-borders, morph-target seams, the input's hard normal edges and open borders are kept as walls. The
-report lists the attribute sets treated as seams and those ignored as unused.
+texture error it makes is worth less than the geometric error it saves (--hard-seams: never). So are
+the input's hard normal edges (creases), priced by the normals' error (--hard-creases: never crossed);
+the written normals stay hard where the input's are. Material borders, morph-target seams and open
+borders are kept as walls. The report lists the attribute sets treated as seams and those ignored as
+unused.
 
 normals (--normals auto): a flat-shaded mesh (every corner normal its face's) stays faceted on every
 level, written with face normals; where a vertex has several normals (hard edges, split normals) those
-creases are kept; elsewhere normals are recomputed smooth. --normals smooth recomputes smooth normals
+creases stay hard in the written normals (priced, see seams); elsewhere normals are recomputed smooth. --normals smooth recomputes smooth normals
 everywhere (keeping only --crease-angle edges), --normals copy copies each corner's source normal.
 LOD0, the input mesh itself, keeps its authored normals and tangents in every mode.
 
@@ -150,9 +152,9 @@ def _check_attribute_options(args) -> None:
     if args.ignore_seams and (args.attributes == "solved" or any((args.attribute_weight or {}).values())):
         args.parser.exit(2, f"{PROG} {args.command}: error: --attributes solved and --attribute-weight need the "
                             f"seams (drop --ignore-seams)\n(see '{PROG} {args.command} --help')\n")
-    if args.ignore_seams and (args.hard_seams or args.keep_seams):
-        args.parser.exit(2, f"{PROG} {args.command}: error: --hard-seams and --keep-seams say how to keep seams, "
-                            f"--ignore-seams drops them (choose one)\n(see '{PROG} {args.command} --help')\n")
+    if args.ignore_seams and (args.hard_seams or args.hard_creases or args.keep_seams):
+        args.parser.exit(2, f"{PROG} {args.command}: error: --hard-seams, --hard-creases and --keep-seams say how to "
+                            f"keep seams, --ignore-seams drops them (choose one)\n(see '{PROG} {args.command} --help')\n")
 
 
 def _joint_arguments(args, levels: list, first_lod: int) -> dict:
@@ -250,10 +252,7 @@ def write_levels(args, ratios: list[float | int], paths: list[Path], layout: str
     # Every file written (levels, .bin, timings) against every file read, before the work.
     guard = guard_for([asset.path, *asset.source.resources],
                       [*paths, *([args.timings_json] if args.timings_json is not None else [])])
-    problems = unrepaired_problems(asset.gltf)
-    if problems and args.strict:
-        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
-        raise InputError(f"{args.input}: {problems[0]}{more}; refused (--strict)")
+    check_input(asset.source, strict=args.strict)  # a spec error not repaired: refused before the work
     bar = ProgressBar(not args.quiet)
     if getattr(args, "targets", None):
         ratios = level_list(asset, {"targets": args.targets, "skinned_only": args.skinned_only})
@@ -277,8 +276,6 @@ def write_levels(args, ratios: list[float | int], paths: list[Path], layout: str
     run.report += list(dict.fromkeys(line for line in written if line.startswith(REPAIRED)))
     labels = paths if layout != "single" else [f"{paths[0]} LOD{i}" for i in range(len(run.ratios))]
     _print_report(run, labels, args.quiet, args.verbose)
-    for line in problems if not args.quiet else []:
-        warning(f"{line} (passed through; --strict refuses such files)")
     if getattr(args, "report", None) is not None:
         lod_report(args, asset, run, paths, layout)
     if args.timings_json is not None:

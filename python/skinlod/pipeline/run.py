@@ -17,7 +17,7 @@ import numpy as np
 
 from skinlod.api import METHODS, SimplifyResult, simplify
 from skinlod.errors import InputError
-from skinlod.io import Asset, MeshGeometry, SkinnedMesh
+from skinlod.io import Asset, MeshGeometry, SkinnedMesh, posing
 from skinlod.io.summary import all_triangles
 from skinlod.normals import CREASE_DEG, normal_style
 from skinlod.poses import parse_pose_spec
@@ -26,7 +26,8 @@ from .arguments import check_run_arguments
 from .attribute_cost import (ATTRIBUTE_MODES, DEFAULT_COST_BY_MODE, any_weight, attribute_cost_inputs,
                              unused_weight_notes)
 from .budget import MAX_PASSES, initial_targets, level_budgets, rebalance
-from .floors import ERROR_FLOOR, apply_floors, floor_note
+from .allocation import balanced_targets, error_curve
+from .floors import ERROR_FLOOR, apply_floors, floor_note, probe_grid
 from .importance import (checked_importance, checked_joint_names, color_importance, joint_importance, joint_weight,
                          parse_color_mask)
 from .joints import joint_notes, joint_options, kept_joint_names
@@ -42,6 +43,16 @@ from .seams import corner_groups, uv_charts
 PRICED_COST_WEIGHTS = {"TEXCOORD_0": 1.0, "COLOR_0": 1.0}
 # Attributes whose seams a priced run prices (the others, and material borders, stay walls).
 PRICED_PREFIXES = ("TEXCOORD_", "COLOR_")
+# Creases (a creased mesh's split normals) are priced like UV seams: a collapse may cross or move one,
+# paying the normal attribute error of the wedges on both sides (NORMAL in the cost at this weight,
+# units as TEXCOORD_0's: a unit of normal deviation like a move of w diagonals) and the seam-line
+# planes; the wedges keep their sides, so written normals stay hard where the input's are. Measured
+# (bench/creases.py, 10 % / 5 %): walls at creases sharper than 60 degrees, as first planned, cost the
+# Quaternius mech 0.82 % held-out RMS against 0.33 % with every crease priced (walls everywhere: 0.64 %),
+# the face planes keep sharp edges as it is; weights of 0.01 and up cost Male_Adult_08 12-30 % RMS.
+# Flat-shaded meshes have no creases to price (every edge is hard); ``hard_creases`` makes every crease
+# a wall (the rule before).
+PRICED_CREASE_WEIGHT = 0.001
 NORMAL_MODES = ("auto", "smooth", "recompute", "copy")
 
 
@@ -149,6 +160,7 @@ def simplify_asset(
     attributes: str = "auto",
     attribute_weights: float | dict[str, float] | None = None,
     hard_seams: bool = False,
+    hard_creases: bool = False,
     keep_seams: Sequence[str] | None = None,
     normals: str = "auto",
     error_floor: float | None = ERROR_FLOOR,
@@ -206,8 +218,10 @@ def simplify_asset(
     no seam there and not in the cost (gltfpack's rule; ``keep_seams`` names sets to count anyway).
     UV and colour seams in the cost are PRICED (``skinlod.simplify(wall_groups=)``): a collapse may
     cross or move them, paying their attribute error and the seam planes, at the weights of
-    :data:`PRICED_COST_WEIGHTS`; material borders, morph seams, creases and open borders stay walls.
-    ``hard_seams=True`` makes every seam a wall (the rule before). The report says which sets were seams.
+    :data:`PRICED_COST_WEIGHTS`; material borders, morph seams and open borders stay walls. A creased
+    mesh's creases are priced too (the normal attribute error at :data:`PRICED_CREASE_WEIGHT` and the
+    seam planes); ``hard_creases=True`` keeps every crease a wall. ``hard_seams=True`` makes every seam a wall (the rule before). The report says which
+    sets were seams.
 
     ``normals``: "auto" (default) reads each mesh's own normals (:func:`skinlod.normals.normal_style`):
     a flat-shaded mesh is written with face normals ("faceted"), a creased one keeps its creases as
@@ -288,7 +302,7 @@ def simplify_asset(
             run = _allocate_and_decimate(asset, jobs, ratios, pose_sets, method, max_influences, progress, options,
                                          seams, normal_crease_deg, importance, lock_joints, attributes,
                                          attribute_weights, color_mask, hard_seams, keep_seams, normals,
-                                         error_floor, joints)
+                                         error_floor, joints, hard_creases)
             break
         except _RigidFailure as failure:
             rigid.remove(failure.mesh)
@@ -303,6 +317,31 @@ def simplify_asset(
     run.report = notes + run.report
     run.seconds = {"poses": pose_seconds, "decimate": time.perf_counter() - t0}
     return run
+
+
+def _cost_unit(asset: Asset, mesh: SkinnedMesh, pose_sets: dict) -> float:
+    """The factor that makes a mesh's collapse costs comparable with the file's other meshes': per example
+    pose (a skinned mesh's costs sum over its poses; a rigid one has one, its rest pose), in world units
+    (a rigid mesh is simplified in its node's space: x its world scale^4, area x squared distance), once
+    per node that instances it."""
+    if mesh.is_skinned:
+        return 1.0 / len(pose_sets[mesh.skin_index].matrices)
+    worlds = posing.rest_world_matrices(asset, [int(n) for n in mesh.node_indices])
+    return float(sum(abs(np.linalg.det(w[:3, :3])) ** (4.0 / 3.0) for w in worlds))
+
+
+def _with_normal_weight(attribute_weights, priced_creases: bool):
+    """The attribute weights of one mesh: NORMAL at :data:`PRICED_CREASE_WEIGHT` where its creases are
+    priced (unless the caller weighed it), else out of the cost."""
+    if isinstance(attribute_weights, dict) or attribute_weights is None:
+        table = dict(attribute_weights or {})
+    else:  # a number weighs the UVs and colours (attribute_cost_inputs), morph targets stay out
+        table = {"TEXCOORD_0": attribute_weights, "COLOR_0": attribute_weights, "MORPH": 0.0}
+    if not priced_creases:
+        table["NORMAL"] = 0.0
+    elif not (isinstance(attribute_weights, dict) and "NORMAL" in attribute_weights):
+        table["NORMAL"] = PRICED_CREASE_WEIGHT
+    return table
 
 
 OWN_KEYWORDS = [name for name in inspect.signature(simplify_asset).parameters if name not in ("asset", "ratios",
@@ -323,7 +362,7 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
                            color_mask: tuple[str, int, float] | None = None, hard_seams: bool = False,
                            keep_seams: Sequence[str] | None = None, normals: str = "auto",
                            error_floor: float | None = None,
-                           joints: dict[int, dict] | None = None) -> LodRun:
+                           joints: dict[int, dict] | None = None, hard_creases: bool = False) -> LodRun:
     face_counts = np.array([len(m.faces) for m in jobs], dtype=np.int64)
     if len(jobs) == 0 or face_counts.sum() == 0:
         raise InputError(f"{asset.path.name}: no triangles to simplify")
@@ -343,18 +382,25 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
     per_mesh: list[dict] = []
     layouts: list[list[tuple[str, int]] | None] = []
     priced_names: set[str] = set()
+    crease_rule: str | None = None  # "priced" or "wall" when a mesh has creases
     for mesh, group in zip(jobs, groups):
         extra = dict(options, corner_groups=group) if seams else dict(options)
         n_poses = len(pose_sets[mesh.skin_index].matrices) if mesh.is_skinned else 1
-        cost = attribute_cost_inputs(mesh, attribute_weights, n_poses, ignored.get(mesh.mesh_index)) if seams else None
+        crease = creases[mesh.mesh_index]
+        priced_creases = (seams and not hard_seams and not hard_creases and crease is not None
+                          and styles[mesh.mesh_index] == "creased")
+        cost = attribute_cost_inputs(mesh, _with_normal_weight(attribute_weights, priced_creases), n_poses,
+                                     ignored.get(mesh.mesh_index)) if seams else None
         layouts.append(None if cost is None else cost[2])
         if cost is not None:
             extra["corner_attributes"], extra["attribute_weights"], _ = cost
             priced = [name for name, _ in cost[2] if name.startswith(PRICED_PREFIXES)]
-            if priced and not hard_seams:  # the other seams are walls
+            if (priced or priced_creases) and not hard_seams:  # the other seams are walls
                 priced_names.update(priced)
-                extra["wall_groups"] = corner_groups(mesh, creases[mesh.mesh_index], ignored.get(mesh.mesh_index),
-                                                     exclude=priced)
+                extra["wall_groups"] = corner_groups(mesh, None if priced_creases else crease,
+                                                     ignored.get(mesh.mesh_index), exclude=priced)
+        if seams and crease is not None and styles[mesh.mesh_index] == "creased":
+            crease_rule = "priced" if priced_creases and "wall_groups" in extra else crease_rule or "wall"
         if mesh.is_skinned and importance:
             extra["vertex_importance"] = joint_importance(asset, mesh, importance)
         if color_mask is not None and color_mask[0] in mesh.wedge_attributes:
@@ -368,7 +414,7 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
     def decimate(k: int, targets: np.ndarray, with_joints: bool = True) -> SimplifyResult:
         mesh = jobs[k]
         mesh_options = per_mesh[k]
-        if not with_joints:  # the floors' probe run, on its own grid of levels: measured with every joint
+        if not with_joints:  # a probe run (allocation, floors), on its own grid of levels: with every joint
             mesh_options = {key: value for key, value in mesh_options.items()
                             if key not in (joints or {}).get(mesh.mesh_index, {})}
         callback = None
@@ -388,6 +434,12 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
             raise _RigidFailure(mesh, exc) from None
 
     targets = initial_targets(face_counts, totals)
+    probes: list[SimplifyResult | None] = [None] * len(jobs)
+    if len(jobs) > 1:  # the budget goes where the collapses cost least (.allocation), read off one probe run each
+        probes = [decimate(k, np.array(probe_grid(len(mesh.faces))), with_joints=False) for k, mesh in enumerate(jobs)]
+        curves = [error_curve([lv.n_faces for lv in probe.levels], [lv.max_collapse_error for lv in probe.levels],
+                              len(mesh.faces), _cost_unit(asset, mesh, pose_sets)) for mesh, probe in zip(jobs, probes)]
+        targets = balanced_targets(curves, face_counts, totals)
     results: list[SimplifyResult] = [decimate(k, targets[k]) for k in range(len(jobs))]
     runs = np.ones(len(jobs), dtype=np.int64)
     reached = np.array([_reached(m, r) for m, r in zip(jobs, results)], dtype=np.int64).reshape(targets.shape)
@@ -405,13 +457,13 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
 
     floors = np.ones(len(jobs), dtype=np.int64)
     if error_floor is not None and len(jobs) > 1:  # the shared budget's guard (see .floors)
-        targets, reached = apply_floors(jobs, results, targets, reached, runs, floors, totals, face_counts,
-                                        # the probe run has its own grid of levels, which the joint budgets are not for
+        targets, reached = apply_floors(jobs, results, targets, reached, runs, floors, totals, face_counts, probes,
+                                        # a probe run has its own grid of levels, which joint budgets are not for
                                         lambda k, t: decimate(k, t, with_joints=len(t) == len(ratios)), _reached,
                                         error_floor)
         run.floors = {jobs[k].mesh_index: int(floors[k]) for k in range(len(jobs)) if floors[k] > 1}
     if seams:
-        run.report += seam_set_notes(jobs, ignored, sorted(priced_names), hard_seams)
+        run.report += seam_set_notes(jobs, ignored, sorted(priced_names), hard_seams, crease_rule)
 
     charts: dict[int, np.ndarray] = {}
     for k, (mesh, result) in enumerate(zip(jobs, results)):
