@@ -179,7 +179,7 @@ class LevelFit {
   LevelFit(const RefitOriginal& original, const std::vector<std::int64_t>& faces, const RefitConstraints& constraints,
            const RefitParams& params, const FitParams& fit, std::vector<double>& vertices,
            std::vector<Influences>& weights, WorkerPool* pool)
-      : o_(original), faces_(faces), freedom_(constraints.freedom), curve_(constraints.curve), params_(params), vertices_(vertices),
+      : o_(original), faces_(faces), freedom_(constraints.freedom), curve_(constraints.curve), original_face_(constraints.original_face), params_(params), vertices_(vertices),
         weights_(weights), pool_(pool), P_(original.poses.n_poses), n_(vertices.size() / 3), m_(faces.size() / 3) {
     FitParams weight_fit = fit;
     weight_fit.weights = WeightMode::Solve;
@@ -297,6 +297,7 @@ class LevelFit {
   const std::vector<std::int64_t>& faces_;
   const std::vector<std::uint8_t>& freedom_;
   const std::vector<std::int32_t>& curve_;
+  const std::vector<std::int64_t>& original_face_;
   const RefitParams& params_;
   std::vector<double>& vertices_;
   std::vector<Influences>& weights_;
@@ -533,6 +534,23 @@ std::size_t LevelFit::flipped_faces(const std::vector<int>& test, bool check_res
           flipped[item] = 1;
           continue;
         }
+      }
+      if (f < original_face_.size() && original_face_[f] >= 0) {
+        // Turned against the original face it is, in a pose where the level as given was not.
+        const std::int64_t* oc = &o_.faces[3 * original_face_[f]];
+        for (int j = 0; j < P_ && !flipped[item]; ++j) {
+          Vec3 o[3], r[3], a[3];
+          for (int k = 0; k < 3; ++k) {
+            const double* q = &o_.posed[(static_cast<std::size_t>(oc[k]) * P_ + j) * 3];
+            const float* q0 = &posed0_[(static_cast<std::size_t>(c[k]) * P_ + j) * 3];
+            const double* q1 = &posed_[(static_cast<std::size_t>(c[k]) * P_ + j) * 3];
+            o[k] = Vec3(q[0], q[1], q[2]), r[k] = Vec3(q0[0], q0[1], q0[2]), a[k] = Vec3(q1[0], q1[1], q1[2]);
+          }
+          const Vec3 n_original = (o[1] - o[0]) % (o[2] - o[0]);
+          if (((a[1] - a[0]) % (a[2] - a[0]) | n_original) <= 0.0 && ((r[1] - r[0]) % (r[2] - r[0]) | n_original) > 0.0)
+            flipped[item] = 1;
+        }
+        if (flipped[item]) continue;
       }
       for (int k = 0; k < 3; ++k)
         for (int r = 0; r < 3; ++r) {

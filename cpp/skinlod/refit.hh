@@ -98,6 +98,9 @@ struct RefitConstraints {
   // (w, channels, 5): per wedge and channel G0 G1 G2 D W of attribute_quadrics.hh, value (G.v + D) / W
   // (W <= 0 or a mixed wedge: NaN).
   std::vector<double> wedge_models;
+  // (m',): the row of RefitOriginal's faces each level face is (it keeps facing the way that face
+  // does, in every example pose where the level as given did), or empty.
+  std::vector<std::int64_t> original_face;
 };
 
 struct RefitReport {

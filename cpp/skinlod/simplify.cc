@@ -157,11 +157,15 @@ namespace {
 
 // Level `level`'s joint plan on the live mesh: vertices that lose a bone get new weights, their
 // posed positions follow, and the collapses around them are solved again.
-void reduce_joints(JointReducer& joints, std::size_t level, SimplifyContext& context, SimplifyReport& report) {
+void reduce_joints(JointReducer& joints, std::size_t level, SimplifyContext& context, SimplifyReport& report,
+                   bool carry) {
   const std::uint32_t step = ++context.step;
   report.joint_levels.push_back(joints.reduce(static_cast<int>(level), context.mesh, context.weights, context.state,
                                               [&](Mesh::VertexHandle v) {
-                                                context.update_posed(v);
+                                                if (carry)
+                                                  context.carry_posed(v);
+                                                else
+                                                  context.update_posed(v);
                                                 context.changed_at[v.idx()] = step;
                                               }));
   report.seconds_joints += report.joint_levels.back().seconds;
@@ -295,6 +299,8 @@ void refit_levels(const SkinnedMeshInput& input, const BuiltMesh& built, const S
   std::vector<Influences> target(input.n_vertices);
   for (std::size_t i = 0; i < input.n_vertices; ++i)
     if (used[i]) target[i] = read_influences(input, i, input.poses.n_bones);
+  std::vector<std::int64_t> row_of_input_face(input.n_faces, -1);  // input face -> row of `faces`
+  for (std::size_t r = 0; r < built.source_face.size(); ++r) row_of_input_face[built.source_face[r]] = static_cast<std::int64_t>(r);
   std::unique_ptr<RefitOriginal> original;
   for (std::size_t l = 0; l < levels.size(); ++l) {
     Level& level = levels[l];
@@ -308,8 +314,12 @@ void refit_levels(const SkinnedMeshInput& input, const BuiltMesh& built, const S
       for (int k = 0; k < level.width; ++k)
         if (level.weights[i * level.width + k] > 0.0)
           weights[i].push_back({static_cast<int>(level.joints[i * level.width + k]), level.weights[i * level.width + k]});
-    level.refit = refit_level(*original, level.faces, constraints[l], params.refit, params.fit, level.vertices, weights,
-                              pool);
+    RefitConstraints level_constraints = constraints[l];
+    level_constraints.original_face.resize(level.source_face.size());
+    for (std::size_t f = 0; f < level.source_face.size(); ++f)
+      level_constraints.original_face[f] = row_of_input_face[level.source_face[f]];
+    level.refit = refit_level(*original, level.faces, level_constraints, params.refit, params.fit, level.vertices,
+                              weights, pool);
     if (!level.refit.applied || level.refit.rounds == 0) continue;
     level.width = 0;
     for (const Influences& w : weights) level.width = std::max(level.width, static_cast<int>(w.size()));
@@ -430,7 +440,9 @@ std::vector<Level> decimate_levels(Host& host, Mesh& mesh, const BuiltMesh& buil
   for (const std::size_t target : face_targets) {
     // The first level's joints went before any collapse (simplify, below); each coarser level's
     // go before its collapses.
-    if (joints != nullptr && !levels.empty() && !observer.aborted()) reduce_joints(*joints, levels.size(), context, report);
+    // With the reduced target, the vertices whose weights change carry their planes along.
+    if (joints != nullptr && !levels.empty() && !observer.aborted())
+      reduce_joints(*joints, levels.size(), context, report, params.joints.retarget);
     if (!observer.aborted()) collapses += host.run_to(target);
     // Stalled above the target under the seam rules: relax them one step at a time.
     SeamState& strict = context.strict_seams();
@@ -567,8 +579,8 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
   context.changed_at.assign(mesh.n_vertices(), 0);
   std::optional<JointReducer> joints;
   if (params.joints.active()) {
-    joints.emplace(params.joints, poses, params.fit);
-    if (!face_targets.empty()) reduce_joints(*joints, 0, context, report);
+    joints.emplace(params.joints, poses, params.fit.max_influences);
+    if (!face_targets.empty()) reduce_joints(*joints, 0, context, report, false);
     if (!face_targets.empty() && params.joints.retarget) {
       // The collapses then keep the surface as the reduced skeleton deforms it (the new weights'),
       // not the original's: with random example poses the removed joints' motion is noise that the

@@ -187,7 +187,7 @@ def simplify_asset(
     remove_joints: Sequence[tuple[int, str]] | None = None,
     keep_joints: Sequence[str] | None = None,
     joint_removal: str = "solve",
-    joint_target: str = "auto",
+    joint_target: str = "reduced",
     refit: bool | None = None,
     **options,
 ) -> LodRun:
@@ -258,9 +258,8 @@ def simplify_asset(
     Bone LOD (skinned meshes; see :func:`skinlod.pipeline.joints.joint_options`): ``joint_budgets`` per
     level (a joint count, a fraction of the skin's joints, or None), ``remove_joints`` (level index,
     name or glob) pairs gone from that level on, ``keep_joints`` names or globs never removed,
-    ``joint_removal`` "solve" (default) or "reparent"; ``joint_target`` "auto" (default: "reduced" when
-    every example pose is random, else "original"; see :func:`skinlod.bone_lod.joint_plan`), "original"
-    or "reduced". Each mesh's levels then list their joints
+    ``joint_removal`` "solve" (default) or "reparent"; ``joint_target`` "reduced" (default) or
+    "original" (see :func:`skinlod.bone_lod.joint_plan`). Each mesh's levels then list their joints
     (``MeshLods.kept_joints``; :meth:`LodRun.level_joints` for the writer).
 
     ``refit`` (default None: on with ``method="skinlod"``, off for the baselines): every level of every mesh,
@@ -309,8 +308,6 @@ def simplify_asset(
             pose_labels[mesh.skin_index] = list(pose_sets[mesh.skin_index].labels)
     pose_seconds = time.perf_counter() - t0
 
-    if joint_target == "auto":  # random poses stand in for unknown motion: do not chase removed joints in them
-        joint_target = "reduced" if all(t.strip().startswith("random") for t in spec.split("+")) else "original"
     joints = joint_options(asset, asset.meshes, len(ratios), joint_budgets, remove_joints, keep_joints, joint_removal,
                            joint_target)
     t0 = time.perf_counter()
@@ -443,9 +440,12 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
     refit_wanted = bool(options.get("refit"))
     first_pass = True
 
-    def decimate(k: int, targets: np.ndarray, refit: bool | None = None) -> SimplifyResult:
+    def decimate(k: int, targets: np.ndarray, refit: bool | None = None, with_joints: bool = True) -> SimplifyResult:
         mesh = jobs[k]
         mesh_options = dict(per_mesh[k], refit=refit_wanted and first_pass if refit is None else refit)
+        if not with_joints:  # a probe run (allocation, floors), on its own grid of levels: with every joint
+            mesh_options = {key: value for key, value in mesh_options.items()
+                            if key not in (joints or {}).get(mesh.mesh_index, {})}
         callback = None
         if progress is not None:
             callback = lambda done, expected, name=mesh.name: progress(name, done, expected)  # noqa: E731
@@ -465,7 +465,8 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
     targets = initial_targets(face_counts, totals)
     probes: list[SimplifyResult | None] = [None] * len(jobs)
     if len(jobs) > 1:  # the budget goes where the collapses cost least (.allocation), read off one probe run each
-        probes = [decimate(k, np.array(probe_grid(len(mesh.faces))), refit=False) for k, mesh in enumerate(jobs)]
+        probes = [decimate(k, np.array(probe_grid(len(mesh.faces))), refit=False, with_joints=False)
+                  for k, mesh in enumerate(jobs)]
         curves = [error_curve([lv.n_faces for lv in probe.levels], [lv.max_collapse_error for lv in probe.levels],
                               len(mesh.faces), _cost_unit(asset, mesh, pose_sets)) for mesh, probe in zip(jobs, probes)]
         targets = balanced_targets(curves, face_counts, totals)
@@ -488,7 +489,9 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
     floors = np.ones(len(jobs), dtype=np.int64)
     if error_floor is not None and len(jobs) > 1:  # the shared budget's guard (see .floors)
         targets, reached = apply_floors(jobs, results, targets, reached, runs, floors, totals, face_counts, probes,
-                                        decimate, _reached, error_floor)
+                                        # a probe run has its own grid of levels, which joint budgets are not for
+                                        lambda k, t: decimate(k, t, with_joints=len(t) == len(ratios)), _reached,
+                                        error_floor)
         run.floors = {jobs[k].mesh_index: int(floors[k]) for k in range(len(jobs)) if floors[k] > 1}
     for k in range(len(jobs)):  # the final results of the later passes, refitted (the same faces)
         if refit_wanted and not results[k].stats.get("refit"):
