@@ -83,7 +83,7 @@ VARIANTS = {
     "static": {"method": "static"},
     "static-hard": {"method": "static", "hard_seams": True},  # --method static as it was (issue 10's reference)
     "smooth-normals": {"normals": "smooth"},
-    "no-refit": {"refit": False},  # the levels as the greedy run leaves them (issue 28's refit off)
+    "refit": {"refit": True},  # --refit: issue 28's refit of every level (off by default)
 }
 
 

@@ -99,7 +99,7 @@ def test_no_face_turns_over(poses, both):
 def scaled_run(c, poses, scale):
     p = poses.copy()
     p[:, :, :3, 3] *= scale  # M' = S M S^-1: the same motion in the scaled units
-    return skinlod.simplify(c.vertices * scale, c.faces, c.joints, c.weights, p, levels=RATIOS)
+    return skinlod.simplify(c.vertices * scale, c.faces, c.joints, c.weights, p, levels=RATIOS, refit=True)
 
 
 @pytest.mark.parametrize("scale", [2.0 ** -10, 2.0 ** 10])
@@ -140,8 +140,10 @@ def test_same_on_one_and_two_threads(creature, poses):
         assert a.refit.error_after == b.refit.error_after
 
 
-def test_baselines_not_refitted_unless_asked(creature, poses):
+def test_off_by_default_and_baselines_not_refitted_unless_asked(creature, poses):
     c = creature
+    default = skinlod.simplify(c.vertices, c.faces, c.joints, c.weights, poses, ratio=0.1)
+    assert default.levels[0].refit is None and default.stats["refit"] is False
     static = skinlod.simplify(c.vertices, c.faces, c.joints, c.weights, poses, ratio=0.1, method="static")
     assert static.levels[0].refit is None and static.stats["refit"] is False
     asked = skinlod.simplify(c.vertices, c.faces, c.joints, c.weights, poses, ratio=0.1, method="static", refit=True)
@@ -184,7 +186,7 @@ def test_borders_and_material_curves_kept():
     p = c.pose_matrices(c.swing_rotations(np.linspace(0, 1, 8, endpoint=False)))
     groups = np.repeat(material[:, None], 3, axis=1)  # one label per material: its border is a wall
     levels = [0.3, 0.15]
-    out = skinlod.simplify(c.vertices, faces, c.joints, c.weights, p, levels=levels, corner_groups=groups)
+    out = skinlod.simplify(c.vertices, faces, c.joints, c.weights, p, levels=levels, corner_groups=groups, refit=True)
     plain = skinlod.simplify(c.vertices, faces, c.joints, c.weights, p, levels=levels, corner_groups=groups,
                              refit=False)
     curve = curve_edges(faces, material)
@@ -207,7 +209,7 @@ def test_locked_vertices_stay(creature, poses):
     c = creature
     locked = c.vertices[:, 0] > 1.2  # the head and neck
     plain = skinlod.simplify(c.vertices, c.faces, c.joints, c.weights, poses, ratio=0.1, locked=locked, refit=False)
-    fitted = skinlod.simplify(c.vertices, c.faces, c.joints, c.weights, poses, ratio=0.1, locked=locked)
+    fitted = skinlod.simplify(c.vertices, c.faces, c.joints, c.weights, poses, ratio=0.1, locked=locked, refit=True)
     a, b = plain.levels[0], fitted.levels[0]
     keep = locked[a.source_vertex] & np.all(a.vertices == c.vertices[a.source_vertex], axis=1)
     assert keep.sum() > 10
@@ -245,7 +247,7 @@ def test_solved_attributes_follow_the_new_positions():
     values = vertices[faces][:, :, :1].copy()
     groups = np.zeros(faces.shape, dtype=np.int64)
     options = dict(ratio=0.1, corner_groups=groups, corner_attributes=values, attribute_weights=0.1)
-    lv = skinlod.simplify(vertices, faces, joints, weights, poses, **options).levels[0]
+    lv = skinlod.simplify(vertices, faces, joints, weights, poses, refit=True, **options).levels[0]
     plain = skinlod.simplify(vertices, faces, joints, weights, poses, refit=False, **options).levels[0]
     assert lv.refit is not None and lv.refit.rounds >= 1
     moved = np.linalg.norm(lv.vertices - plain.vertices, axis=1) > 1e-6
@@ -255,9 +257,9 @@ def test_solved_attributes_follow_the_new_positions():
     assert stale.max() > 1e-4, "the values at the greedy positions would have passed too"
 
 
-def test_cli_reports_the_refit_and_turns_it_off(tmp_path, capsys):
+def test_cli_refits_only_when_asked_and_reports_it(tmp_path, capsys):
     source = skinned_strip(tmp_path / "strip.glb", columns=12)
-    code, out, _ = run_cli(capsys, "simplify", source, "-o", tmp_path / "a.glb", "--ratio", "0.3")
+    code, out, _ = run_cli(capsys, "simplify", source, "-o", tmp_path / "a.glb", "--ratio", "0.3", "--refit")
     assert code == 0 and "example-pose error" in out and "by the refit" in out
-    code, out, _ = run_cli(capsys, "simplify", source, "-o", tmp_path / "b.glb", "--ratio", "0.3", "--no-refit")
+    code, out, _ = run_cli(capsys, "simplify", source, "-o", tmp_path / "b.glb", "--ratio", "0.3")
     assert code == 0 and "example-pose error" not in out

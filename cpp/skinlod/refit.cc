@@ -223,6 +223,15 @@ class LevelFit {
   // The largest sample distance in the rest pose (% of the diagonal), as of the last rms().
   double worst() const { return worst_; }
 
+  // Any face turned over (rest pose or an example pose) against the level as given (keep_reference).
+  bool any_flipped() {
+    if (!params_.check_flips) return false;
+    std::vector<int> all(m_);
+    for (std::size_t f = 0; f < m_; ++f) all[f] = static_cast<int>(f);
+    std::vector<char> flipped;
+    return flipped_faces(all, true, flipped) > 0;
+  }
+
   // The vertices this round changes: every one the constraints let change, or the RefitParams::max_active
   // of them whose terms' share of the error is the largest.
   void choose_active();
@@ -1081,7 +1090,21 @@ RefitReport refit_level(const RefitOriginal& original, const std::vector<std::in
     if (params.fit_positions) level.position_step();
     if (params.fit_weights) level.weight_step();
     level.find_terms();
-    const double error = level.rms();
+    double error = level.rms();
+    if (error < best && level.worst() > worst_bound) {
+      // The round moved a far point farther: its position moves are taken back part of the way (by
+      // halves) until the worst point is within bound. All or nothing would make the refit of nearly
+      // the same input (a float32 round trip) jump between applied and not.
+      const std::vector<double> moved = vertices;
+      for (double t = 0.5; t >= 0.125 && level.worst() > worst_bound; t *= 0.5) {
+        for (std::size_t i = 0; i < vertices.size(); ++i)
+          vertices[i] = best_vertices[i] + t * (moved[i] - best_vertices[i]);
+        level.pose_all();
+        level.find_terms();
+        error = level.rms();
+      }
+      if (level.any_flipped()) error = best;  // a blend of two unflipped states can still flip a face
+    }
     if (!(error < best) || level.worst() > worst_bound) {  // the round did not help: undone
       vertices = best_vertices;
       weights = best_weights;

@@ -240,9 +240,9 @@ class Skinning:
         Joints never removed, with their ancestors.
     joint_removal
         ``"solve"`` (weights re-solved over the remaining joints) or ``"reparent"``.
-    no_refit
-        Keep each level as the greedy collapses leave it: by default its positions and weights are
-        refitted to the original over the example poses afterwards (the same triangles).
+    refit
+        Refit each level's rest positions and weights to the original over the example poses after
+        the collapses (the same triangles). Off by default: it moves textures (see the README).
     """
 
     max_influences: int | None = 4
@@ -252,11 +252,11 @@ class Skinning:
     remove_joints: Sequence[str | tuple[int, str]] | None = None
     keep_joints: Sequence[str] | None = None
     joint_removal: str = "solve"
-    no_refit: bool = False
+    refit: bool = False
 
     def __post_init__(self) -> None:
         group = "Skinning"
-        _flag(group, "no_refit", self.no_refit)
+        _flag(group, "refit", self.refit)
         cap = self.max_influences
         if cap is not None and (isinstance(cap, bool) or not isinstance(cap, int) or not 1 <= cap <= 16):
             raise ArgumentError(f"Skinning.max_influences must be an integer from 1 to 16 or None (no cap), "
@@ -386,7 +386,7 @@ def pipeline_keywords(sampling: Sampling, seams: Seams, skinning: Skinning, limi
                 hard_creases=seams.hard_creases,
                 keep_seams=None if seams.keep_seams is None else list(seams.keep_seams), normals=seams.normals,
                 error_floor=None if limits.error_floor is None else limits.error_floor / 100.0,
-                max_memory=limits.max_memory, refit=False if skinning.no_refit else None,
+                max_memory=limits.max_memory, refit=skinning.refit,
                 **joint_keywords(skinning, n_levels, first_lod))
 
 

@@ -31,7 +31,7 @@ config (--config lods.toml): a [defaults] table, then [[assets]] tables with a '
 path under its source root; '*' crosses folders; without '/' it also matches the file name) and the
 settings they change. Keys are the options' names with '_': ratios, targets, max_error, layout,
 naming, screen_coverage, poses, method, max_influences, weights_type, normals, ignore_seams,
-crease_angle, free_borders, attributes, attribute_weight, no_relax_seams, no_refit, importance,
+crease_angle, free_borders, attributes, attribute_weight, no_relax_seams, refit, importance,
 importance_color, lock_joints, skinned_only, evaluate, validate. Precedence: [defaults] < options on
 the command line < [[assets]].
 """

@@ -19,6 +19,8 @@ from typing import Sequence
 
 import numpy as np
 
+from skinlod.io import Asset, SkinnedMesh, posing
+
 __all__ = ["ErrorCurve", "error_curve", "balanced_targets"]
 
 
@@ -86,3 +88,14 @@ def balanced_targets(curves: Sequence[ErrorCurve], face_counts: np.ndarray, tota
             share[k] += 1
         targets[:, i] = np.clip(share, 1, face_counts)
     return np.minimum.accumulate(targets, axis=1)
+
+
+def cost_unit(asset: Asset, mesh: SkinnedMesh, pose_sets: dict) -> float:
+    """The factor that makes a mesh's collapse costs comparable with the file's other meshes': per example
+    pose (a skinned mesh's costs sum over its poses; a rigid one has one, its rest pose), in world units
+    (a rigid mesh is simplified in its node's space: x its world scale^4, area x squared distance), once
+    per node that instances it."""
+    if mesh.is_skinned:
+        return 1.0 / len(pose_sets[mesh.skin_index].matrices)
+    worlds = posing.rest_world_matrices(asset, [int(n) for n in mesh.node_indices])
+    return float(sum(abs(np.linalg.det(w[:3, :3])) ** (4.0 / 3.0) for w in worlds))

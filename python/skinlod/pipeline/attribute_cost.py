@@ -27,7 +27,7 @@ ATTRIBUTE_MODES = ("interpolate", "copy", "solved")
 # MORPH: the POSITION deltas of every morph target, as extra example deformations: each target at
 # weight 1 costs what one more example pose costs (in length units, not range-relative).
 # NORMAL: the wedges' unit normals, in the cost only where a mesh's creases are priced
-# (skinlod.pipeline.run.PRICED_CREASE_WEIGHT); the writer recomputes the normals it writes.
+# (PRICED_CREASE_WEIGHT below); the writer recomputes the normals it writes.
 ATTRIBUTE_COST_WEIGHTS = {"TEXCOORD_0": 0.1, "COLOR_0": 0.1, "MORPH": 1.0, "NORMAL": 0.0}
 # The attribute cost when simplify_asset(attribute_weights=None): per attribute mode, overrides of
 # ATTRIBUTE_COST_WEIGHTS. Measured (bench/attributes.py): with interpolated (or copied) values the UV
@@ -122,3 +122,37 @@ def unused_weight_notes(jobs: Sequence[SkinnedMesh], attribute_weights) -> list[
             what = "morph targets" if name == "MORPH" else f"a {name} attribute"
             lines.append(f"attribute weight of {name} has no effect: no mesh has {what}")
     return lines
+
+
+# Priced seams (the default with solved attributes): the UV / colour weights of the cost, over
+# ATTRIBUTE_COST_WEIGHTS. Crossing a seam is paid in attribute error, so the weight sets the exchange rate
+# between texture and geometry; measured on CesiumMan and the Fox (bench/defaults.py): 1.0 lowered both
+# the held-out error (Fox 10 %: 1.18 -> 1.04 %) and the texture displacement (CesiumMan 10 %: 6.9 -> 2.4 %
+# of the surface over 4 texels, Fox 66.8 -> 62.9 %) against 0.1.
+PRICED_COST_WEIGHTS = {"TEXCOORD_0": 1.0, "COLOR_0": 1.0}
+# Attributes whose seams a priced run prices (the others, and material borders, stay walls).
+PRICED_PREFIXES = ("TEXCOORD_", "COLOR_")
+# Creases (a creased mesh's split normals) are priced like UV seams: a collapse may cross or move one,
+# paying the normal attribute error of the wedges on both sides (NORMAL in the cost at this weight,
+# units as TEXCOORD_0's: a unit of normal deviation like a move of w diagonals) and the seam-line
+# planes; the wedges keep their sides, so written normals stay hard where the input's are. Measured
+# (bench/creases.py, 10 % / 5 %): walls at creases sharper than 60 degrees, as first planned, cost the
+# Quaternius mech 0.82 % held-out RMS against 0.33 % with every crease priced (walls everywhere: 0.64 %),
+# the face planes keep sharp edges as it is; weights of 0.01 and up cost Male_Adult_08 12-30 % RMS.
+# Flat-shaded meshes have no creases to price (every edge is hard); ``hard_creases`` makes every crease
+# a wall (the rule before).
+PRICED_CREASE_WEIGHT = 0.001
+
+
+def crease_attribute_weights(attribute_weights, priced_creases: bool):
+    """The attribute weights of one mesh: NORMAL at :data:`PRICED_CREASE_WEIGHT` where its creases are
+    priced (unless the caller weighed it), else out of the cost."""
+    if isinstance(attribute_weights, dict) or attribute_weights is None:
+        table = dict(attribute_weights or {})
+    else:  # a number weighs the UVs and colours (attribute_cost_inputs), morph targets stay out
+        table = {"TEXCOORD_0": attribute_weights, "COLOR_0": attribute_weights, "MORPH": 0.0}
+    if not priced_creases:
+        table["NORMAL"] = 0.0
+    elif not (isinstance(attribute_weights, dict) and "NORMAL" in attribute_weights):
+        table["NORMAL"] = PRICED_CREASE_WEIGHT
+    return table

@@ -24,10 +24,10 @@ from skinlod.normals import CREASE_DEG, normal_style
 from skinlod.poses import parse_pose_spec
 
 from .arguments import check_run_arguments
-from .attribute_cost import (ATTRIBUTE_MODES, DEFAULT_COST_BY_MODE, any_weight, attribute_cost_inputs,
-                             unused_weight_notes)
+from .attribute_cost import (ATTRIBUTE_MODES, DEFAULT_COST_BY_MODE, PRICED_COST_WEIGHTS, PRICED_PREFIXES, any_weight,
+                             attribute_cost_inputs, crease_attribute_weights, unused_weight_notes)
 from .budget import MAX_PASSES, initial_targets, level_budgets, rebalance
-from .allocation import balanced_targets, error_curve
+from .allocation import balanced_targets, cost_unit, error_curve
 from .floors import ERROR_FLOOR, apply_floors, floor_note, probe_grid
 from .importance import (checked_importance, checked_joint_names, color_importance, joint_importance, joint_weight,
                          parse_color_mask)
@@ -36,24 +36,6 @@ from .levels import is_full_detail, level_geometry
 from .seam_sets import seam_set_notes, unread_texcoords
 from .seams import corner_groups, uv_charts
 
-# Priced seams (the default with solved attributes): the UV / colour weights of the cost, over
-# ATTRIBUTE_COST_WEIGHTS. Crossing a seam is paid in attribute error, so the weight sets the exchange rate
-# between texture and geometry; measured on CesiumMan and the Fox (bench/defaults.py): 1.0 lowered both
-# the held-out error (Fox 10 %: 1.18 -> 1.04 %) and the texture displacement (CesiumMan 10 %: 6.9 -> 2.4 %
-# of the surface over 4 texels, Fox 66.8 -> 62.9 %) against 0.1.
-PRICED_COST_WEIGHTS = {"TEXCOORD_0": 1.0, "COLOR_0": 1.0}
-# Attributes whose seams a priced run prices (the others, and material borders, stay walls).
-PRICED_PREFIXES = ("TEXCOORD_", "COLOR_")
-# Creases (a creased mesh's split normals) are priced like UV seams: a collapse may cross or move one,
-# paying the normal attribute error of the wedges on both sides (NORMAL in the cost at this weight,
-# units as TEXCOORD_0's: a unit of normal deviation like a move of w diagonals) and the seam-line
-# planes; the wedges keep their sides, so written normals stay hard where the input's are. Measured
-# (bench/creases.py, 10 % / 5 %): walls at creases sharper than 60 degrees, as first planned, cost the
-# Quaternius mech 0.82 % held-out RMS against 0.33 % with every crease priced (walls everywhere: 0.64 %),
-# the face planes keep sharp edges as it is; weights of 0.01 and up cost Male_Adult_08 12-30 % RMS.
-# Flat-shaded meshes have no creases to price (every edge is hard); ``hard_creases`` makes every crease
-# a wall (the rule before).
-PRICED_CREASE_WEIGHT = 0.001
 NORMAL_MODES = ("auto", "smooth", "recompute", "copy")
 
 
@@ -238,7 +220,7 @@ def simplify_asset(
     UV and colour seams in the cost are PRICED (``skinlod.simplify(wall_groups=)``): a collapse may
     cross or move them, paying their attribute error and the seam planes, at the weights of
     :data:`PRICED_COST_WEIGHTS`; material borders, morph seams and open borders stay walls. A creased
-    mesh's creases are priced too (the normal attribute error at :data:`PRICED_CREASE_WEIGHT` and the
+    mesh's creases are priced too (the normal attribute error at :data:`skinlod.pipeline.attribute_cost.PRICED_CREASE_WEIGHT` and the
     seam planes); ``hard_creases=True`` keeps every crease a wall. ``hard_seams=True`` makes every seam a wall (the rule before). The report says which
     sets were seams.
 
@@ -262,14 +244,14 @@ def simplify_asset(
     "original" (see :func:`skinlod.bone_lod.joint_plan`). Each mesh's levels then list their joints
     (``MeshLods.kept_joints``; :meth:`LodRun.level_joints` for the writer).
 
-    ``refit`` (default None: on with ``method="skinlod"``, off for the baselines): every level of every mesh,
+    ``refit`` (default off; with ``method="skinlod"`` only): every level of every mesh,
     rigid ones included, is refitted after its greedy run (see :func:`skinlod.simplify`); the example-pose
     error of each level before and after is in :meth:`LodRun.refit_errors`.
     """
     check_run_arguments(asset, ratios, options, OWN_KEYWORDS)
     importance = checked_importance(importance)
     lock_joints = checked_joint_names(lock_joints, "lock_joints")
-    options["refit"] = method in REFIT_METHODS if refit is None else bool(refit)
+    options["refit"] = bool(refit) and method in REFIT_METHODS
     if attributes == "auto":
         attributes = "solved" if seams else "interpolate"
     if attributes not in ATTRIBUTE_MODES:
@@ -343,31 +325,6 @@ def simplify_asset(
     return run
 
 
-def _cost_unit(asset: Asset, mesh: SkinnedMesh, pose_sets: dict) -> float:
-    """The factor that makes a mesh's collapse costs comparable with the file's other meshes': per example
-    pose (a skinned mesh's costs sum over its poses; a rigid one has one, its rest pose), in world units
-    (a rigid mesh is simplified in its node's space: x its world scale^4, area x squared distance), once
-    per node that instances it."""
-    if mesh.is_skinned:
-        return 1.0 / len(pose_sets[mesh.skin_index].matrices)
-    worlds = posing.rest_world_matrices(asset, [int(n) for n in mesh.node_indices])
-    return float(sum(abs(np.linalg.det(w[:3, :3])) ** (4.0 / 3.0) for w in worlds))
-
-
-def _with_normal_weight(attribute_weights, priced_creases: bool):
-    """The attribute weights of one mesh: NORMAL at :data:`PRICED_CREASE_WEIGHT` where its creases are
-    priced (unless the caller weighed it), else out of the cost."""
-    if isinstance(attribute_weights, dict) or attribute_weights is None:
-        table = dict(attribute_weights or {})
-    else:  # a number weighs the UVs and colours (attribute_cost_inputs), morph targets stay out
-        table = {"TEXCOORD_0": attribute_weights, "COLOR_0": attribute_weights, "MORPH": 0.0}
-    if not priced_creases:
-        table["NORMAL"] = 0.0
-    elif not (isinstance(attribute_weights, dict) and "NORMAL" in attribute_weights):
-        table["NORMAL"] = PRICED_CREASE_WEIGHT
-    return table
-
-
 OWN_KEYWORDS = [name for name in inspect.signature(simplify_asset).parameters if name not in ("asset", "ratios",
                                                                                             "options")]
 
@@ -413,7 +370,7 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
         crease = creases[mesh.mesh_index]
         priced_creases = (seams and not hard_seams and not hard_creases and crease is not None
                           and styles[mesh.mesh_index] == "creased")
-        cost = attribute_cost_inputs(mesh, _with_normal_weight(attribute_weights, priced_creases), n_poses,
+        cost = attribute_cost_inputs(mesh, crease_attribute_weights(attribute_weights, priced_creases), n_poses,
                                      ignored.get(mesh.mesh_index)) if seams else None
         layouts.append(None if cost is None else cost[2])
         if cost is not None:
@@ -468,7 +425,7 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
         probes = [decimate(k, np.array(probe_grid(len(mesh.faces))), refit=False, with_joints=False)
                   for k, mesh in enumerate(jobs)]
         curves = [error_curve([lv.n_faces for lv in probe.levels], [lv.max_collapse_error for lv in probe.levels],
-                              len(mesh.faces), _cost_unit(asset, mesh, pose_sets)) for mesh, probe in zip(jobs, probes)]
+                              len(mesh.faces), cost_unit(asset, mesh, pose_sets)) for mesh, probe in zip(jobs, probes)]
         targets = balanced_targets(curves, face_counts, totals)
     results: list[SimplifyResult] = [decimate(k, targets[k]) for k in range(len(jobs))]
     first_pass = False
