@@ -83,7 +83,7 @@ VARIANTS = {
     "static": {"method": "static"},
     "static-hard": {"method": "static", "hard_seams": True},  # --method static as it was (issue 10's reference)
     "smooth-normals": {"normals": "smooth"},
-    "refit": {"refit": True},  # --refit: issue 28's refit of every level (off by default)
+    "no-refit": {"refit": False},  # --no-refit: the levels as the greedy run leaves them
 }
 
 

@@ -336,8 +336,8 @@ def main() -> int:
         ratios = "0.5,0.25,0.1"
         runs: dict[str, list[dict]] = {"current": [], "no_refit": [], **({"baseline": []} if args.baseline_src else {})}
         for _ in range(repeat):  # alternating, so that the machine's load hits all alike
-            runs["current"].append(run_lod_command(MAKEHUMAN["subdiv2"], ratios, extra=("--refit",)))
-            runs["no_refit"].append(run_lod_command(MAKEHUMAN["subdiv2"], ratios))
+            runs["current"].append(run_lod_command(MAKEHUMAN["subdiv2"], ratios))
+            runs["no_refit"].append(run_lod_command(MAKEHUMAN["subdiv2"], ratios, extra=("--no-refit",)))
             if args.baseline_src:
                 runs["baseline"].append(run_lod_command(MAKEHUMAN["subdiv2"], ratios, args.baseline_src))
         command = lod_summary(runs["current"], ratios)

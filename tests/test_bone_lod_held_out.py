@@ -29,9 +29,10 @@ def test_re_solved_levels_of_a_procedural_creature_beat_reparenting_on_held_out_
     held_out = {"clip": c.pose_matrices(c.swing_rotations(phases[::2] + 0.25 / 16)),  # between the examples
                 "random": c.random_poses(8, 30.0, seed=7)}
     levels = [0.3, 0.15]
-    runs = {"kept": simplify(c.vertices, c.faces, c.joints, c.weights, examples, levels=levels)}
+    # The removal itself, with the refit that follows it by default off (see the next test's note).
+    runs = {"kept": simplify(c.vertices, c.faces, c.joints, c.weights, examples, levels=levels, refit=False)}
     for method in ("solve", "reparent"):
-        runs[method] = simplify(c.vertices, c.faces, c.joints, c.weights, examples, levels=levels,
+        runs[method] = simplify(c.vertices, c.faces, c.joints, c.weights, examples, levels=levels, refit=False,
                                 joint_parents=c.parents, joint_budgets=[12, 8], joint_removal=method,
                                 joint_probe_poses=c.random_poses(16, 45.0, seed=5))
     for i, _ in enumerate(levels):

@@ -57,8 +57,8 @@ def test_the_level_line_says_when_max_error_stopped_it(tmp_path, capsys):
     assert len(lines) == 4
     assert "stopped" not in lines[0] + lines[1]  # LOD1 at 50 % is under the bound
     # The two coarsest stop at the same level (the bound allows one): each says so on its line.
-    assert "--max-error stopped it above the" in lines[2] and not lines[2].endswith("the same as the level above)")
-    assert "--max-error stopped it above the" in lines[3] and lines[3].endswith("the same as the level above)")
+    assert "--max-error stopped it above the" in lines[2] and "the same as the level above" not in lines[2]
+    assert "--max-error stopped it above the" in lines[3] and "the same as the level above" in lines[3]
 
 
 def test_max_error_on_a_real_file_holds_by_an_independent_measure(tmp_path, capsys):

@@ -140,10 +140,10 @@ def test_same_on_one_and_two_threads(creature, poses):
         assert a.refit.error_after == b.refit.error_after
 
 
-def test_off_by_default_and_baselines_not_refitted_unless_asked(creature, poses):
+def test_on_by_default_and_baselines_not_refitted_unless_asked(creature, poses):
     c = creature
     default = skinlod.simplify(c.vertices, c.faces, c.joints, c.weights, poses, ratio=0.1)
-    assert default.levels[0].refit is None and default.stats["refit"] is False
+    assert default.levels[0].refit is not None and default.stats["refit"] is True
     static = skinlod.simplify(c.vertices, c.faces, c.joints, c.weights, poses, ratio=0.1, method="static")
     assert static.levels[0].refit is None and static.stats["refit"] is False
     asked = skinlod.simplify(c.vertices, c.faces, c.joints, c.weights, poses, ratio=0.1, method="static", refit=True)
@@ -257,9 +257,9 @@ def test_solved_attributes_follow_the_new_positions():
     assert stale.max() > 1e-4, "the values at the greedy positions would have passed too"
 
 
-def test_cli_refits_only_when_asked_and_reports_it(tmp_path, capsys):
+def test_cli_reports_the_refit_and_turns_it_off(tmp_path, capsys):
     source = skinned_strip(tmp_path / "strip.glb", columns=12)
-    code, out, _ = run_cli(capsys, "simplify", source, "-o", tmp_path / "a.glb", "--ratio", "0.3", "--refit")
+    code, out, _ = run_cli(capsys, "simplify", source, "-o", tmp_path / "a.glb", "--ratio", "0.3")
     assert code == 0 and "example-pose error" in out and "by the refit" in out
-    code, out, _ = run_cli(capsys, "simplify", source, "-o", tmp_path / "b.glb", "--ratio", "0.3")
+    code, out, _ = run_cli(capsys, "simplify", source, "-o", tmp_path / "b.glb", "--ratio", "0.3", "--no-refit")
     assert code == 0 and "example-pose error" not in out

@@ -1078,8 +1078,10 @@ RefitReport refit_level(const RefitOriginal& original, const std::vector<std::in
   level.find_terms();
   double best = level.rms();
   // A round must not buy its RMS with a farther worst point (a coarse part's tip pulled in): the
-  // greedy level's rest-pose Hausdorff distance, plus a margin for the re-found samples, bounds every round.
-  const double worst_bound = level.worst() * (1.0 + params.max_worst_growth);
+  // greedy level's rest-pose Hausdorff distance, plus a margin, bounds every round.
+  // The margin is at least the level's RMS: the worst point is one sample of thousands, and a bound
+  // that close fluctuations cross would turn the refit on and off between nearly equal inputs.
+  const double worst_bound = level.worst() + std::max(params.max_worst_growth * level.worst(), best);
   report.applied = true;
   report.error_before = report.error_after = best;
   report.samples = level.n_terms();
@@ -1104,7 +1106,7 @@ RefitReport refit_level(const RefitOriginal& original, const std::vector<std::in
         error = level.rms();
       }
       if (level.any_flipped()) error = best;  // a blend of two unflipped states can still flip a face
-    }
+      }
     if (!(error < best) || level.worst() > worst_bound) {  // the round did not help: undone
       vertices = best_vertices;
       weights = best_weights;

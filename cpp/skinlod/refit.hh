@@ -49,7 +49,8 @@ struct RefitParams {
   bool slide_curves = true;   // kRefitCurve vertices slide along their curve (false: they stay)
   double min_gain = 0.015;    // stop when a round lowers the error by less than this fraction
   // A round is undone when it moves the largest sample distance in the rest pose out by more than this
-  // fraction of the greedy level's: the fit lowers the RMS without trading the farthest point for it.
+  // fraction of the greedy level's, or by more than the level's RMS if that is more: the fit lowers the
+  // RMS without trading the farthest point for it.
   double max_worst_growth = 0.05;
   // Area samples per direction: this many per level face, within [min_samples, max_samples].
   double samples_per_face = 16.0;

@@ -39,10 +39,9 @@ METHODS: dict[str, dict[str, str]] = {
     "decoro": {"poses": "examples", "placement": "optimal", "weights": "interpolate"},
 }
 
-# Methods the refit is for (``refit=True``; the pipeline refits a skinlod run's rigid meshes, made with
-# static-optimal, too). Off by default: it moves textured surfaces under their texture (CesiumMan 10 %:
-# surface displaced > 4 texels 2.4 -> 5.4 %), and a float32 round trip of the input can turn a level's
-# refit on or off (CesiumMan 25 %: held-out 0.0228 vs 0.0277 %).
+# Methods refitted by default (``simplify(refit=None)``): skinlod's own; the baselines stay as published
+# (:func:`skinlod.pipeline.simplify_asset` refits the rigid meshes of a skinlod run, made with
+# static-optimal, too).
 REFIT_METHODS = ("skinlod",)
 
 # Influence slots when the cap is lifted (max_influences=None): the solver's half-width.
@@ -339,8 +338,8 @@ def simplify(
         joints are then in ``level.kept_joints``.
     refit : after the greedy run, fit every level's rest positions and weights (connectivity fixed) so that
         its surface lies close to the original's over the example poses (see :data:`REFIT_METHODS`; the
-        C++ ``refit.hh``). Off by default (None or False; see :data:`REFIT_METHODS` for why). Each
-        refitted level's ``refit`` holds its example-pose error before and after.
+        C++ ``refit.hh``). None (default): on for the methods of :data:`REFIT_METHODS`, off for the
+        baselines. Each refitted level's ``refit`` holds its example-pose error before and after.
 
     Returns
     -------
@@ -418,7 +417,7 @@ def simplify(
         if kept.size:  # else: no attribute cost at all, exactly the attribute-blind cost
             attributes = np.ascontiguousarray((values[:, :, kept] - offsets[kept]) * scales[kept])
 
-    refit = bool(refit)  # None: off (see REFIT_METHODS)
+    refit = method in REFIT_METHODS if refit is None else bool(refit)
     need = check_core_memory(v, f, example_poses, attributes, max_memory)
     try:
         raw_levels, stats = _core.simplify(

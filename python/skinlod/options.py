@@ -242,7 +242,7 @@ class Skinning:
         ``"solve"`` (weights re-solved over the remaining joints) or ``"reparent"``.
     refit
         Refit each level's rest positions and weights to the original over the example poses after
-        the collapses (the same triangles). Off by default: it moves textures (see the README).
+        the collapses, the same triangles (default); False keeps the levels as the collapses leave them.
     """
 
     max_influences: int | None = 4
@@ -252,7 +252,7 @@ class Skinning:
     remove_joints: Sequence[str | tuple[int, str]] | None = None
     keep_joints: Sequence[str] | None = None
     joint_removal: str = "solve"
-    refit: bool = False
+    refit: bool = True
 
     def __post_init__(self) -> None:
         group = "Skinning"
@@ -386,7 +386,7 @@ def pipeline_keywords(sampling: Sampling, seams: Seams, skinning: Skinning, limi
                 hard_creases=seams.hard_creases,
                 keep_seams=None if seams.keep_seams is None else list(seams.keep_seams), normals=seams.normals,
                 error_floor=None if limits.error_floor is None else limits.error_floor / 100.0,
-                max_memory=limits.max_memory, refit=skinning.refit,
+                max_memory=limits.max_memory, refit=None if skinning.refit else False,
                 **joint_keywords(skinning, n_levels, first_lod))
 
 

@@ -207,7 +207,7 @@ SETTINGS: dict[str, tuple[Callable[[Any], Any], Any]] = {
                                         f"ATTR = W with ATTR one of {', '.join(ATTRIBUTE_COST_WEIGHTS)}, W >= 0"),
                          None),
     "no_relax_seams": (_flag, False),
-    "refit": (_flag, False),
+    "refit": (_flag, True),
     "importance": (_named_numbers(lambda _, f: f > 0, "JOINT = FACTOR with FACTOR > 0"), None),
     "importance_color": (_color_mask, None),
     "lock_joints": (_names, None),

@@ -21,7 +21,7 @@ GLTF_ONLY_OPTIONS = {"weights_type": "float", "attributes": "auto", "attribute_w
                      "report": None, "validate": False, "naming": "plain", "screen_coverage": None, "max_error": None,
                      "max_joints": None, "remove_joints": None, "keep_joints": None, "joint_removal": "solve",
                      "strict": False, "allow_path": [], "max_memory": DEFAULT_MAX_MEMORY,
-                     "refit": False}
+                     "refit": True}
 
 
 def wants_fbx(args) -> bool:

@@ -255,10 +255,10 @@ def add_simplify_options(p: argparse.ArgumentParser) -> None:
                         "crease, as TEXCOORD_0's; default 0.001 on creased meshes)")
     p.add_argument("--no-relax-seams", action="store_true",
                    help="stop at the face count where the seam rules stall instead of relaxing them")
-    p.add_argument("--refit", action="store_true",
-                   help="expert: after the collapses, refit every level's rest positions and weights to the original "
-                        "over the example poses (connectivity fixed). Lowers the example-pose error; off by default "
-                        "because it moves textured surfaces under their texture")
+    p.add_argument("--no-refit", dest="refit", action="store_false",
+                   help="keep each level as the greedy collapses left it (default: every level's rest positions and "
+                        "weights are refitted to the original over the example poses, connectivity fixed; vertices "
+                        "on texture seams keep their positions)")
     p.add_argument("--importance", type=importance_option, metavar="JOINT=F,...",
                    help="scale the cost around these joints and their children, e.g. head=4,hand_L=2")
     p.add_argument("--importance-color", type=color_mask, metavar="ATTR[:CH][=F]",

@@ -244,14 +244,14 @@ def simplify_asset(
     "original" (see :func:`skinlod.bone_lod.joint_plan`). Each mesh's levels then list their joints
     (``MeshLods.kept_joints``; :meth:`LodRun.level_joints` for the writer).
 
-    ``refit`` (default off; with ``method="skinlod"`` only): every level of every mesh,
+    ``refit`` (default None: on with ``method="skinlod"``, never for the baselines): every level of every mesh,
     rigid ones included, is refitted after its greedy run (see :func:`skinlod.simplify`); the example-pose
     error of each level before and after is in :meth:`LodRun.refit_errors`.
     """
     check_run_arguments(asset, ratios, options, OWN_KEYWORDS)
     importance = checked_importance(importance)
     lock_joints = checked_joint_names(lock_joints, "lock_joints")
-    options["refit"] = bool(refit) and method in REFIT_METHODS
+    options["refit"] = method in REFIT_METHODS if refit is None else bool(refit) and method in REFIT_METHODS
     if attributes == "auto":
         attributes = "solved" if seams else "interpolate"
     if attributes not in ATTRIBUTE_MODES:
