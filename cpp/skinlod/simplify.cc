@@ -252,10 +252,15 @@ RefitConstraints refit_constraints(const Mesh& mesh, SimplifyContext& context, c
       if (kind == SeamKind::Seam && strict.is_seam_edge(mesh, e) && along < 2)
         c.curve[2 * o + along++] = static_cast<std::int32_t>(out_index[mesh.to_vertex_handle(h).idx()]);
     }
-    // A vertex on a priced seam (not a wall) keeps its rest position: there two charts of the texture meet, and
-    // moving it moves both (bench/defaults.py --part texture, CesiumMan 10 %: 5.4 % of the surface
-    // over 4 texels when it moves, 2.6 % held; 2.5 % without the refit).
-    held |= context.priced && kind == SeamKind::Interior && context.seams.kind(mesh, vh) != SeamKind::Interior;
+    // A vertex on a priced seam (not a wall), or next to one, keeps its rest position: there two charts
+    // of the texture meet, and moving it drags both (bench/defaults.py --part texture, share of the
+    // surface over 4 texels: CesiumMan 10 % 5.4 % when every vertex moves, 2.6 % with the seam
+    // vertices held, 2.4 % with their neighbours too, as without the refit; Fox 25 % 24.9 / 21.2 / 20.5 %).
+    if (context.priced && kind == SeamKind::Interior) {
+      held |= context.seams.kind(mesh, vh) != SeamKind::Interior;
+      for (const auto nb : mesh.vv_range(vh))
+        held |= context.seams.kind(mesh, nb) != SeamKind::Interior && strict.kind(mesh, nb) == SeamKind::Interior;
+    }
     if (held || (kind == SeamKind::Seam && along != 2))
       c.freedom[o] = kRefitWeightsOnly;
     else if (kind == SeamKind::Seam)
