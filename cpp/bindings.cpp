@@ -235,7 +235,7 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
                       int progress_interval, const std::string& host,
                       std::optional<CArray<std::int64_t>> corner_groups, bool keep_borders, double seam_weight,
                       bool relax_seams, std::optional<CArray<double>> vertex_importance,
-                      std::optional<CArray<std::uint8_t>> locked,
+                      std::optional<CArray<std::uint8_t>> locked, std::optional<CArray<std::uint8_t>> refit_held,
                       std::optional<CArray<double>> corner_attributes, bool attributes_move_position,
                       std::optional<CArray<std::int64_t>> wall_groups,
                       std::optional<CArray<std::int64_t>> joint_parents,
@@ -261,6 +261,10 @@ py::tuple simplify_py(const CArray<double>& vertices, const CArray<std::int64_t>
   if (locked) {
     require_shape(*locked, "locked", {vertices.shape(0)});
     in.locked = locked->data();
+  }
+  if (refit_held) {
+    require_shape(*refit_held, "refit_held", {vertices.shape(0)});
+    in.refit_held = refit_held->data();
   }
   if (corner_attributes) {
     require_shape(*corner_attributes, "corner_attributes", {faces.shape(0), 3, -1});
@@ -480,7 +484,7 @@ PYBIND11_MODULE(_core, m) {
         py::arg("min_quality") = 0.1, py::arg("max_valence") = 12, py::arg("progress") = py::none(),
         py::arg("progress_interval") = 2000, py::arg("host") = "edge", py::arg("corner_groups") = py::none(),
         py::arg("keep_borders") = true, py::arg("seam_weight") = 1.0, py::arg("relax_seams") = true,
-        py::arg("vertex_importance") = py::none(), py::arg("locked") = py::none(),
+        py::arg("vertex_importance") = py::none(), py::arg("locked") = py::none(), py::arg("refit_held") = py::none(),
         py::arg("corner_attributes") = py::none(), py::arg("attributes_move_position") = true, py::arg("wall_groups") = py::none(),
         py::arg("joint_parents") = py::none(), py::arg("joint_removable") = py::none(),
         py::arg("level_max_joints") = std::vector<int>(), py::arg("level_removed_joints") = py::none(),

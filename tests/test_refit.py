@@ -263,3 +263,27 @@ def test_cli_reports_the_refit_and_turns_it_off(tmp_path, capsys):
     assert code == 0 and "example-pose error" in out and "by the refit" in out
     code, out, _ = run_cli(capsys, "simplify", source, "-o", tmp_path / "b.glb", "--ratio", "0.3", "--no-refit")
     assert code == 0 and "example-pose error" not in out
+
+
+def test_texture_seam_vertices_and_their_neighbours_keep_their_rest_positions(creature, poses):
+    """refit_held (the pipeline's UV-seam vertices): a level vertex whose survivor, or a neighbour's, is
+    flagged stays where the greedy run put it; the others still move."""
+    c = creature
+    held = np.abs(c.vertices[:, 0] - np.median(c.vertices[:, 0])) < 0.02 * np.ptp(c.vertices[:, 0])
+    plain, fitted = run(c, poses, False), run(c, poses, True, refit_held=held)
+    for a, b in zip(plain.levels, fitted.levels):
+        np.testing.assert_array_equal(a.faces, b.faces)
+        keep = held[b.source_vertex]
+        ring = keep.copy()
+        ring[b.faces[keep[b.faces].any(axis=1)].ravel()] = True
+        assert keep.any() and (~ring).any()
+        np.testing.assert_array_equal(b.vertices[ring], a.vertices[ring])
+        assert not np.array_equal(b.vertices[~ring], a.vertices[~ring])
+
+
+def test_seam_vertices_are_the_corners_of_one_vertex_with_two_labels():
+    from skinlod.pipeline.seams import seam_vertices
+
+    faces = np.array([[0, 1, 2], [2, 1, 3], [3, 1, 4]])
+    groups = np.array([[0, 1, 2], [2, 1, 3], [4, 1, 5]])  # vertex 3 has labels 3 and 4
+    assert seam_vertices(faces, groups, 6).tolist() == [False, False, False, True, False, False]

@@ -230,7 +230,7 @@ struct OpenMeshHost {
 // What the refit may change at each of a level's vertices and the attribute model of each corner's
 // wedge, read from the decimation's state when the level is made (refit.hh).
 RefitConstraints refit_constraints(const Mesh& mesh, SimplifyContext& context, const std::vector<std::int64_t>& out_index,
-                                   std::int64_t n_out) {
+                                   std::int64_t n_out, const std::vector<int>& source_vertex, const std::uint8_t* held_input) {
   RefitConstraints c;
   c.freedom.assign(n_out, kRefitFree);
   c.curve.assign(2 * n_out, -1);
@@ -252,14 +252,14 @@ RefitConstraints refit_constraints(const Mesh& mesh, SimplifyContext& context, c
       if (kind == SeamKind::Seam && strict.is_seam_edge(mesh, e) && along < 2)
         c.curve[2 * o + along++] = static_cast<std::int32_t>(out_index[mesh.to_vertex_handle(h).idx()]);
     }
-    // A vertex on a priced seam (not a wall), or next to one, keeps its rest position: there two charts
-    // of the texture meet, and moving it drags both (bench/defaults.py --part texture, share of the
-    // surface over 4 texels: CesiumMan 10 % 5.4 % when every vertex moves, 2.6 % with the seam
-    // vertices held, 2.4 % with their neighbours too, as without the refit; Fox 25 % 24.9 / 21.2 / 20.5 %).
-    if (context.priced && kind == SeamKind::Interior) {
-      held |= context.seams.kind(mesh, vh) != SeamKind::Interior;
-      for (const auto nb : mesh.vv_range(vh))
-        held |= context.seams.kind(mesh, nb) != SeamKind::Interior && strict.kind(mesh, nb) == SeamKind::Interior;
+    // A vertex on a texture seam (SkinnedMeshInput::refit_held, its survivor's flag) or next to one on
+    // this level keeps its rest position: moving it drags the texture of the charts that meet there
+    // (bench/defaults.py --part texture, CesiumMan 10 %: 5.4 % of the surface over 4 texels when every
+    // vertex moves, 2.6 % with the seam vertices held, 2.4 % with their neighbours too, as without the
+    // refit; the Fox at 25 %: 24.9 / 21.2 / 20.5 %). Creases are no texture seams: their vertices move.
+    if (held_input != nullptr) {
+      held |= held_input[source_vertex[vh.idx()]] != 0;
+      for (const auto nb : mesh.vv_range(vh)) held |= held_input[source_vertex[nb.idx()]] != 0;
     }
     if (held || (kind == SeamKind::Seam && along != 2))
       c.freedom[o] = kRefitWeightsOnly;
@@ -349,7 +349,7 @@ std::vector<Level> decimate_levels(Host& host, Mesh& mesh, const BuiltMesh& buil
                                    std::size_t n_input_vertices, std::vector<std::size_t> face_targets,
                                    const SimplifyParams& params, const ProgressCallback& progress,
                                    SimplifyReport& report, JointReducer* joints,
-                                   std::vector<RefitConstraints>* refit) {
+                                   std::vector<RefitConstraints>* refit, const std::uint8_t* refit_held) {
   auto& decimater = host.decimater;
   ModSkinnedQuadricT<Mesh>::Handle quadric;
   ModCollapseRecordT<Mesh>::Handle record;
@@ -440,7 +440,8 @@ std::vector<Level> decimate_levels(Host& host, Mesh& mesh, const BuiltMesh& buil
     }
     level.max_collapse_error = decimater.module(quadric).max_cost_done();
     level.collapses = collapses;
-    if (refit != nullptr) refit->push_back(refit_constraints(mesh, context, out_index, n_out));
+    if (refit != nullptr)
+      refit->push_back(refit_constraints(mesh, context, out_index, n_out, built.source_vertex, refit_held));
     return level;
   };
 
@@ -630,12 +631,12 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
     OpenMeshHost host(mesh, context);
     setup_done();
     levels = decimate_levels(host, mesh, built, context, input.n_vertices, face_targets, params, progress, report,
-                             joints ? &*joints : nullptr, refit_on ? &refit : nullptr);
+                             joints ? &*joints : nullptr, refit_on ? &refit : nullptr, input.refit_held);
   } else {
     EdgeHost host(mesh, context);
     setup_done();
     levels = decimate_levels(host, mesh, built, context, input.n_vertices, face_targets, params, progress, report,
-                             joints ? &*joints : nullptr, refit_on ? &refit : nullptr);
+                             joints ? &*joints : nullptr, refit_on ? &refit : nullptr, input.refit_held);
   }
   report.seconds_decimate = seconds_since(t1);
   // The refit, once the run is over (it changes copies: the run's later levels never see it), after

@@ -68,6 +68,9 @@ struct SkinnedMeshInput {
   const double* vertex_importance = nullptr;
   // (n,) or null: non-zero for vertices that never move (collapses onto them keep their place).
   const std::uint8_t* locked = nullptr;
+  // (n,) or null: non-zero for the vertices on a texture seam; the refit keeps a level vertex whose
+  // survivor, or a neighbour's, is one (moving it drags the texture).
+  const std::uint8_t* refit_held = nullptr;
   // (m, 3, c) or null (needs corner_groups): per face corner, c attribute values (UVs, colours...)
   // in LENGTH units, already multiplied by their weights (NaN: no value; that face then adds nothing
   // for that channel). The attribute error of every wedge (attribute_quadrics.hh: area x squared

@@ -16,7 +16,7 @@ import numpy as np
 
 from skinlod import _core  # the compiled core (skinlod.io and skinlod.poses import without it)
 from skinlod.bone_lod import joint_plan
-from skinlod.checks import as_array, as_number as _number
+from skinlod.checks import as_array, as_number as _number, vertex_flags
 from skinlod.errors import InputError
 from skinlod.cost_units import attribute_scales, bounding_diagonal, channel_ranges, pose_length_scale
 from skinlod.limits import DEFAULT_MAX_MEMORY, MAX_LEVELS, check_core_memory, out_of_memory
@@ -260,6 +260,7 @@ def simplify(
     relax_seams: bool = True,
     vertex_importance=None,
     locked=None,
+    refit_held=None,
     corner_attributes=None,
     attribute_weights=None,
     attributes_move_position: bool = True,
@@ -316,6 +317,8 @@ def simplify(
         lets a region go first. See :func:`skinlod.pipeline.joint_importance` for masks from joints.
     locked : (n,) bool, optional -- vertices that never move: a collapse onto one keeps it in place,
         two locked vertices never merge (never relaxed, unlike the seam rules).
+    refit_held : (n,) bool, optional -- texture-seam vertices: the refit keeps every level vertex whose
+        survivor, or a neighbour's, is one (the pipeline gives the vertices on UV seams).
     corner_attributes : (m, 3, c) or (m, 3) float, optional (needs ``corner_groups``) -- attribute values
         per face corner, aligned with ``corner_groups`` (e.g. UVs, colours); NaN: no value (the face
         then adds nothing for that channel). The collapse cost then includes ATTRIBUTE ERROR (Garland &
@@ -379,12 +382,7 @@ def simplify(
             raise InputError(f"vertex_importance must have shape ({len(v)},), got {importance.shape}")
         if (importance < 0).any():
             raise InputError(f"vertex_importance[{int(np.argmax(importance < 0))}] is negative")
-    lock = None
-    if locked is not None:
-        lock = np.asarray(locked)
-        if lock.shape != (len(v),):
-            raise InputError(f"locked must have shape ({len(v)},), got {lock.shape}")
-        lock = np.ascontiguousarray(lock.astype(bool), dtype=np.uint8)
+    lock, held = (vertex_flags(name, value, len(v)) for name, value in (("locked", locked), ("refit_held", refit_held)))
     groups = None
     if corner_groups is not None:
         groups = _array("corner_groups", corner_groups, np.int64, 2)
@@ -440,6 +438,7 @@ def simplify(
             relax_seams=bool(relax_seams),
             vertex_importance=importance,
             locked=lock,
+            refit_held=held,
             corner_attributes=attributes,
             attributes_move_position=bool(attributes_move_position),
             wall_groups=walls,

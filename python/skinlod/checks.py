@@ -44,3 +44,13 @@ def as_number(name: str, value, *, minimum: float, strict: bool = False, allow_i
         bound = f"{'above' if strict else 'at least'} {minimum:g}"
         raise InputError(f"{name} must be a {'' if allow_inf else 'finite '}number {bound}, got {value!r}")
     return x
+
+
+def vertex_flags(name: str, value, n: int) -> np.ndarray | None:
+    """An optional (n,) mask as the core's uint8 flags."""
+    if value is None:
+        return None
+    flags = np.asarray(value)
+    if flags.shape != (n,):
+        raise InputError(f"{name} must have shape ({n},), got {flags.shape}")
+    return np.ascontiguousarray(flags.astype(bool), dtype=np.uint8)

@@ -34,7 +34,7 @@ from .importance import (checked_importance, checked_joint_names, color_importan
 from .joints import joint_notes, joint_options, kept_joint_names
 from .levels import is_full_detail, level_geometry
 from .seam_sets import seam_set_notes, unread_texcoords
-from .seams import corner_groups, uv_charts
+from .seams import corner_groups, seam_vertices, uv_charts
 
 NORMAL_MODES = ("auto", "smooth", "recompute", "copy")
 
@@ -378,6 +378,9 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
             priced = [name for name, _ in cost[2] if name.startswith(PRICED_PREFIXES)]
             if (priced or priced_creases) and not hard_seams:  # the other seams are walls
                 priced_names.update(priced)
+                if priced:  # the refit keeps the texture seams and their neighbours (not the creases)
+                    extra["refit_held"] = seam_vertices(mesh.faces, corner_groups(
+                        mesh, None, ignored.get(mesh.mesh_index)), len(mesh.vertices))
                 extra["wall_groups"] = corner_groups(mesh, None if priced_creases else crease,
                                                      ignored.get(mesh.mesh_index), exclude=priced)
         if seams and crease is not None and styles[mesh.mesh_index] == "creased":

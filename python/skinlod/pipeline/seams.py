@@ -168,3 +168,15 @@ def chart_neighbours(mesh: SkinnedMesh, groups: np.ndarray) -> tuple[np.ndarray,
     same = (e_sorted[1:] == e_sorted[:-1]) & (f_sorted[1:] != f_sorted[:-1])
     a, b = f_sorted[:-1][same], f_sorted[1:][same]
     return np.concatenate([a, b]), np.concatenate([b, a])
+
+
+def seam_vertices(faces: np.ndarray, groups: np.ndarray, n_vertices: int) -> np.ndarray:
+    """(n,) bool: the vertices on a seam of ``groups`` (corners of one vertex with different labels).
+    With the texture's groups, the refit keeps them and their neighbours on each level where they are:
+    moving one drags the texture of the charts that meet there."""
+    first = np.full(n_vertices, -1, dtype=np.int64)
+    flat_v, flat_g = faces.ravel(), groups.ravel()
+    first[flat_v[::-1]] = flat_g[::-1]  # one label per vertex (its first corner's)
+    on_seam = np.zeros(n_vertices, dtype=bool)
+    on_seam[flat_v[flat_g != first[flat_v]]] = True
+    return on_seam
