@@ -222,6 +222,22 @@ class LevelFit {
   double rms() const;
   // The largest sample distance in the rest pose (% of the diagonal), as of the last rms().
   double worst() const { return worst_; }
+  // The level faces of the terms farther than `bound` (% of the diagonal) in the rest pose.
+  std::vector<int> far_faces(double bound) const {
+    const double limit = bound * o_.diagonal / 100.0;
+    std::vector<int> out;
+    for (const Term& t : terms_) {
+      Vec3 x(0, 0, 0), y(0, 0, 0);
+      for (int k = 0; k < 3; ++k) {
+        x += t.beta[k] * point(vertices_, faces_[3 * t.level_face + k]);
+        y += t.gamma[k] * point(o_.rest, o_.faces[3 * t.original_face + k]);
+      }
+      if ((x - y).norm() > limit) out.push_back(t.level_face);
+    }
+    std::sort(out.begin(), out.end());
+    out.erase(std::unique(out.begin(), out.end()), out.end());
+    return out;
+  }
 
   // Any face turned over (rest pose or an example pose) against the level as given (keep_reference).
   bool any_flipped() {
@@ -1094,19 +1110,22 @@ RefitReport refit_level(const RefitOriginal& original, const std::vector<std::in
     level.find_terms();
     double error = level.rms();
     if (error < best && level.worst() > worst_bound) {
-      // The round moved a far point farther: its position moves are taken back part of the way (by
-      // halves) until the worst point is within bound. All or nothing would make the refit of nearly
-      // the same input (a float32 round trip) jump between applied and not.
-      const std::vector<double> moved = vertices;
-      for (double t = 0.5; t >= 0.125 && level.worst() > worst_bound; t *= 0.5) {
-        for (std::size_t i = 0; i < vertices.size(); ++i)
-          vertices[i] = best_vertices[i] + t * (moved[i] - best_vertices[i]);
+      // The round moved a far point farther: the vertices of the level faces past the bound go back
+      // to where they were (a few passes), the rest of the round stays. Undoing the whole round would
+      // make nearly equal inputs (a float32 round trip) differ by the whole refit.
+      for (int pass = 0; pass < 4 && level.worst() > worst_bound; ++pass) {
+        for (const int f : level.far_faces(worst_bound))
+          for (int k = 0; k < 3; ++k) {
+            const std::size_t v = static_cast<std::size_t>(faces[3 * static_cast<std::size_t>(f) + k]);
+            std::copy(&best_vertices[3 * v], &best_vertices[3 * v] + 3, &vertices[3 * v]);
+            weights[v] = best_weights[v];
+          }
         level.pose_all();
         level.find_terms();
         error = level.rms();
       }
-      if (level.any_flipped()) error = best;  // a blend of two unflipped states can still flip a face
-      }
+      if (level.any_flipped()) error = best;  // a mix of two unflipped states can still flip a face
+    }
     if (!(error < best) || level.worst() > worst_bound) {  // the round did not help: undone
       vertices = best_vertices;
       weights = best_weights;
