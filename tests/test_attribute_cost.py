@@ -327,10 +327,11 @@ def test_pipeline_attribute_weight_zero_is_the_geometric_run_bit_for_bit():
     from skinlod.pipeline import simplify_asset
 
     asset = read_gltf(data_file("khronos/Fox.glb"))
-    default = simplify_asset(asset, [0.25, 0.1], attributes="interpolate")
+    # Without the refit: its UV fit (the default attributes' last step) is no attribute weight.
+    default = simplify_asset(asset, [0.25, 0.1], attributes="interpolate", refit=False)
     assert default.meshes[0].result.stats["attribute_channels"] == 0  # off with interpolated values
     for options in ({"attribute_weights": 0.0}, {"attributes": "solved", "attribute_weights": 0.0}):
-        other = simplify_asset(asset, [0.25, 0.1], **options)
+        other = simplify_asset(asset, [0.25, 0.1], refit=False, **options)
         for a, b in zip(default.meshes[0].result.levels, other.meshes[0].result.levels):
             assert level_arrays(a) == level_arrays(b)
         for a, b in zip(default.meshes[0].geometries, other.meshes[0].geometries):

@@ -246,7 +246,8 @@ def add_simplify_options(p: argparse.ArgumentParser) -> None:
                    help="UVs, colours and morph deltas at each new corner. solved: UVs and colours in the "
                         "collapse cost, each corner's least-squares best value; interpolate: the original "
                         "surface's values at the corner, in its own chart; copy: one input vertex's values. "
-                        "auto (default): solved, or interpolate with --ignore-seams")
+                        "auto (default): solved, then the UVs fitted to where the original's texture lands "
+                        "on the level (with the refit), or interpolate with --ignore-seams")
     p.add_argument("--attribute-weight", type=attribute_weights, metavar="ATTR=W,...",
                    help="weights of attribute error in the collapse cost: TEXCOORD_0, COLOR_0 (a shift of one "
                         "UV / colour unit weighs like moving the surface by W bounding-box diagonals; default "

@@ -16,6 +16,7 @@ from skinlod.io import MeshGeometry, SkinnedMesh
 from .attribute_cost import ATTRIBUTE_MODES
 from .seams import SHADING_ATTRIBUTES, corner_groups, corner_wedges
 from .surface import interpolate_corner_attributes
+from .uv_fit import fit_corner_uvs
 
 
 def is_full_detail(mesh: SkinnedMesh, level: Level) -> bool:
@@ -24,7 +25,8 @@ def is_full_detail(mesh: SkinnedMesh, level: Level) -> bool:
 
 
 def level_geometry(mesh: SkinnedMesh, level: Level, charts: np.ndarray, groups: np.ndarray | None = None,
-                   attributes: str = "interpolate", layout: Sequence[tuple[str, int]] | None = None) -> MeshGeometry:
+                   attributes: str = "interpolate", layout: Sequence[tuple[str, int]] | None = None,
+                   fit_uvs: bool = False) -> MeshGeometry:
     """The writer's geometry of one level.
 
     When the level was simplified with corner groups it says itself which input corner's wedge each
@@ -38,7 +40,9 @@ def level_geometry(mesh: SkinnedMesh, level: Level, charts: np.ndarray, groups: 
     attribute-quadric optimum at its vertex, clipped to the input's range of each channel) wherever
     those are defined; wedges of vertices that a
     relaxed seam rule let move or merge (a seam corner slid, a seam crossed: off their own chart, or
-    across a discontinuity) have none and keep their interpolated values.
+    across a discontinuity) have none and keep their interpolated values. ``fit_uvs`` then fits the
+    ``TEXCOORD_n`` values to where the input's texture lands on the level (:func:`fit_corner_uvs`; part
+    of the refit).
 
     A full-detail level (ratio 1) is the input's own faces, vertices and wedges, with the level's
     (capped) weights: the decimater drops degenerate and duplicate faces (e.g. the back faces of
@@ -75,6 +79,10 @@ def level_geometry(mesh: SkinnedMesh, level: Level, charts: np.ndarray, groups: 
                     table = mesh.wedge_attributes[name][:, :width]
                     solved = np.clip(solved, np.nanmin(table, axis=0), np.nanmax(table, axis=0))
                     values[name] = np.where(np.isfinite(solved), solved, values[name])
+        if fit_uvs and values:
+            groups_used = corner_groups(mesh) if groups is None else groups
+            values = fit_corner_uvs(mesh, level.vertices, level.faces, level.source_face, face_wedges, charts,
+                                    groups_used, values)
         geometry.corner_attributes = values or None
         geometry.corner_morph_deltas = morph
     return geometry

@@ -198,7 +198,8 @@ def simplify_asset(
 
     ``attributes``: "auto" (default) is "solved" with ``seams``, else "interpolate" (measured in
     bench/attributes.py: solved UVs render CesiumMan 21-29 % and the Fox at 10 % 19 % closer to the
-    original for 0-10 % more geometric error). "interpolate" gives every output corner the UVs, colours
+    original for 0-10 % more geometric error); with the refit on, "auto" then fits the levels' UVs to
+    where the input's texture lands on them (:func:`skinlod.pipeline.uv_fit.fit_corner_uvs`). "interpolate" gives every output corner the UVs, colours
     and morph deltas of the input surface at its place (:func:`interpolate_corner_attributes`); "copy"
     the values of the one input wedge it maps to (the behaviour before interpolation).
 
@@ -252,6 +253,8 @@ def simplify_asset(
     importance = checked_importance(importance)
     lock_joints = checked_joint_names(lock_joints, "lock_joints")
     options["refit"] = method in REFIT_METHODS if refit is None else bool(refit) and method in REFIT_METHODS
+    # The default attributes of a refitted run fit their UVs too (uv_fit); a mode asked for is kept as it is.
+    fit_uvs = attributes == "auto" and seams and options["refit"]
     if attributes == "auto":
         attributes = "solved" if seams else "interpolate"
     if attributes not in ATTRIBUTE_MODES:
@@ -308,7 +311,7 @@ def simplify_asset(
             run = _allocate_and_decimate(asset, jobs, ratios, pose_sets, method, max_influences, progress, options,
                                          seams, normal_crease_deg, importance, lock_joints, attributes,
                                          attribute_weights, color_mask, hard_seams, keep_seams, normals,
-                                         error_floor, joints, hard_creases)
+                                         error_floor, joints, hard_creases, fit_uvs)
             break
         except _RigidFailure as failure:
             rigid.remove(failure.mesh)
@@ -343,7 +346,8 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
                            color_mask: tuple[str, int, float] | None = None, hard_seams: bool = False,
                            keep_seams: Sequence[str] | None = None, normals: str = "auto",
                            error_floor: float | None = None,
-                           joints: dict[int, dict] | None = None, hard_creases: bool = False) -> LodRun:
+                           joints: dict[int, dict] | None = None, hard_creases: bool = False,
+                           fit_uvs: bool = False) -> LodRun:
     face_counts = np.array([len(m.faces) for m in jobs], dtype=np.int64)
     if len(jobs) == 0 or face_counts.sum() == 0:
         raise InputError(f"{asset.path.name}: no triangles to simplify")
@@ -463,8 +467,8 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
     for k, (mesh, result) in enumerate(zip(jobs, results)):
         if mesh.mesh_index not in charts:
             charts[mesh.mesh_index] = uv_charts(mesh, groups[k])
-        geometries = [level_geometry(mesh, lv, charts[mesh.mesh_index], groups[k], attributes, layouts[k])
-                      for lv in result.levels]
+        geometries = [level_geometry(mesh, lv, charts[mesh.mesh_index], groups[k], attributes, layouts[k],
+                                     fit_uvs=fit_uvs) for lv in result.levels]
         lods = MeshLods(mesh=mesh, result=result, geometries=geometries, targets=[int(t) for t in targets[k]],
                         runs=int(runs[k]), kept_joints=kept_joint_names(asset, mesh, result),
                         skin_joints=asset.skeletons[mesh.skin_index].bone_count if mesh.is_skinned else 0)

@@ -28,6 +28,22 @@ def interpolated_attribute_names(mesh: SkinnedMesh) -> list[str]:
     return sorted(n for n in mesh.wedge_attributes if n.startswith(INTERPOLATED_PREFIXES))
 
 
+def closest_in_charts(tri: np.ndarray, face_chart: np.ndarray, points: np.ndarray, point_chart: np.ndarray):
+    """Each point's closest point among the triangles ``tri`` (m, 3, 3) of its own chart:
+    ``(squared distance, face, barycentrics)`` as ``skinlod._core.closest_points``. One tree for every
+    chart: chart k's faces and points are moved k x a spacing of three times the scene's extent along
+    x, so that no point can reach another chart."""
+    lo = np.minimum(tri.reshape(-1, 3).min(axis=0), points.min(axis=0))
+    hi = np.maximum(tri.reshape(-1, 3).max(axis=0), points.max(axis=0))
+    extent = float(np.linalg.norm(hi - lo))
+    spacing = 3.0 * extent if extent > 0 else 1.0
+    soup = tri - lo
+    soup[:, :, 0] += (np.asarray(face_chart) * spacing)[:, None]
+    query = points - lo
+    query[:, 0] += np.asarray(point_chart) * spacing
+    return _core.closest_points(soup.reshape(-1, 3), np.arange(3 * len(tri), dtype=np.int64).reshape(-1, 3), query)
+
+
 def interpolate_corner_attributes(mesh: SkinnedMesh, vertices: np.ndarray, faces: np.ndarray,
                                   source_face: np.ndarray, face_wedges: np.ndarray, charts: np.ndarray,
                                   groups: np.ndarray, vertex_map: np.ndarray | None = None
@@ -84,18 +100,8 @@ def interpolate_corner_attributes(mesh: SkinnedMesh, vertices: np.ndarray, faces
     key_of_corner = key_of_corner.ravel()
     points = vertices[key_rows[:, 0]]
 
-    # The chart's closest point. One tree for all charts: chart k's faces and queries moved k * spacing along x.
     tri = mesh.vertices[mesh.faces]  # (m, 3, 3)
-    lo = np.minimum(tri.reshape(-1, 3).min(axis=0), points.min(axis=0))
-    hi = np.maximum(tri.reshape(-1, 3).max(axis=0), points.max(axis=0))
-    extent = float(np.linalg.norm(hi - lo))
-    spacing = 3.0 * extent if extent > 0 else 1.0
-    soup = tri - lo
-    soup[:, :, 0] += (charts * spacing)[:, None]
-    query = points - lo
-    query[:, 0] += key_rows[:, 1] * spacing
-    sq, face, bary = _core.closest_points(soup.reshape(-1, 3), np.arange(3 * len(tri), dtype=np.int64).reshape(-1, 3),
-                                          query)
+    sq, face, bary = closest_in_charts(tri, charts, points, key_rows[:, 1])
 
     # The sector's closest point, where it is not much farther than the chart's.
     if vertex_map is not None:
