@@ -1,7 +1,7 @@
 """The defaults on real assets (issue 10): what `skinlod simplify IN -o OUT --ratio R` gives with no flag.
 
     python bench/defaults.py --part geometry      # held-out RMS and worst-pose Hausdorff: default vs the peers
-    python bench/defaults.py --part texture       # share of the surface displaced > 4 texels (CesiumMan, Fox)
+    python bench/defaults.py --part texture       # share of the surface displaced > 4 texels (CesiumMan, Fox and the low-poly game characters)
     python bench/defaults.py --part shading       # RobotExpressive: faceting and per-mesh Hausdorff per level
     python bench/defaults.py --part geometry --files Fox --variants default,hard-seams
 
@@ -74,7 +74,7 @@ FILES = {
 }
 GEOMETRY_FILES = ["CesiumMan", "Fox", "Male_Adult_08", "male_base_mesh", "MakeHuman", "Knight", "Mech_George",
                   "Kenney_female_a"]
-TEXTURE_FILES = ["CesiumMan", "Fox"]
+TEXTURE_FILES = ["CesiumMan", "Fox", "Knight", "Mech_George", "Kenney_female_a"]
 # simplify_asset options of the variants a run can compare ("default" is no option at all).
 VARIANTS = {
     "default": {},

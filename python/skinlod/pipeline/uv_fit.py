@@ -160,4 +160,6 @@ def _chart_boxes(table: np.ndarray, face_wedges: np.ndarray, charts: np.ndarray,
     finite = np.isfinite(values).all(axis=1)
     np.minimum.at(lo, chart_of[finite], values[finite])
     np.maximum.at(hi, chart_of[finite], values[finite])
+    empty = ~(lo <= hi)  # a chart without a finite value: no box
+    lo[empty], hi[empty] = -np.inf, np.inf
     return lo[key_chart], hi[key_chart]
