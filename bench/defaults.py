@@ -214,13 +214,14 @@ def markdown(results: dict) -> str:
     if "geometry" in results:
         lines += defaults_geometry.markdown(results)
     if "texture" in results:
-        lines += ["## Texture: surface displaced > 4 texels (median, p95 in texels)", "",
-                  "| file | ratio | method | > 4 texels | median | p95 |", "|---|---:|---|---:|---:|---:|"]
+        lines += ["## Texture: surface displaced > 4 texels (median, mean, p95 in texels)", "",
+                  "| file | ratio | method | > 4 texels | median | mean | p95 |", "|---|---:|---|---:|---:|---:|---:|"]
         for name, entry in results["texture"].items():
             for method, row in entry.items():
                 for r, v in row.items():
+                    mean = f"{v['mean']:.2f}" if "mean" in v else "-"  # runs before the mean was kept
                     lines.append(f"| {name} | {float(r):g} | {method} | {100 * v['share_above_4']:.1f} % | "
-                                 f"{v['median']:.2f} | {v['p95']:.1f} |")
+                                 f"{v['median']:.2f} | {mean} | {v['p95']:.1f} |")
         lines.append("")
     if "shading" in results:
         lines += ["## RobotExpressive: faceting (deg) and Hausdorff (% of own diagonal), worst mesh per level", "",

@@ -8,7 +8,7 @@ rest pose, so files that store the mesh in another space, as gltfpack does, comp
 the distance between the UV the original has at the sample and the UV the level has at that closest
 point, in texels of the texture the original face's material reads (baseColorTexture, else any texture
 of the material; 1024 x 1024 when it has none). Reported: the share of the surface displaced by more
-than 4 texels, the median and the 95th percentile. Only TEXCOORD_0 and skinned meshes are measured (the
+than 4 texels, the median, the mean and the 95th percentile. Only TEXCOORD_0 and skinned meshes are measured (the
 files of the texture benchmark are skinned characters); faces without UVs are left out.
 
 :func:`texture_displacement` is what bench/defaults.py calls.
@@ -131,6 +131,7 @@ def texture_displacement(original_path: Path, level_path: Path, samples: int = S
     landed = np.einsum("sk,skd->sd", hit_bary, level_uv[hit])
     texels = np.linalg.norm((landed - reference) * texel[face], axis=1)
     return {"share_above_4": float(np.mean(texels > THRESHOLD_TEXELS)), "median": float(np.median(texels)),
+            "mean": float(np.mean(texels)),
             "p95": float(np.percentile(texels, 95)), "texture": [int(x) for x in texel[face[0]]],
             "level_triangles": int(len(level_tri))}
 

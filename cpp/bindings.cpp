@@ -81,7 +81,6 @@ py::dict level_to_dict(const Level& l) {
   refit["samples"] = l.refit.samples;
   refit["backed_off"] = l.refit.backed_off;
   refit["held"] = l.refit.held;
-  refit["along_normal"] = l.refit.along_normal;
   refit["seconds"] = l.refit.seconds;
   d["refit"] = refit;
   return d;

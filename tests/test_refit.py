@@ -265,38 +265,20 @@ def test_cli_reports_the_refit_and_turns_it_off(tmp_path, capsys):
     assert code == 0 and "example-pose error" not in out
 
 
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """(n, 3) unit area-weighted normals (zero where a vertex has no face)."""
-    area_normals = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
-    normals = np.zeros_like(vertices)
-    for k in range(3):
-        np.add.at(normals, faces[:, k], area_normals)
-    length = np.linalg.norm(normals, axis=1, keepdims=True)
-    return np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
-
-
-def test_texture_seam_vertices_move_along_their_normals_only(creature, poses):
-    """refit_held (the pipeline's UV-seam vertices): a level vertex whose survivor is flagged moves along
-    its normal only (a step across the surface would drag the texture); its neighbours and the others
-    move freely."""
+def test_texture_seam_vertices_and_their_neighbours_keep_their_rest_positions(creature, poses):
+    """refit_held (the pipeline's UV-seam vertices): a level vertex whose survivor, or a neighbour's, is
+    flagged stays where the greedy run put it; the others still move."""
     c = creature
     held = np.abs(c.vertices[:, 0] - np.median(c.vertices[:, 0])) < 0.02 * np.ptp(c.vertices[:, 0])
     plain, fitted = run(c, poses, False), run(c, poses, True, refit_held=held)
-    moved_along_normals = 0
     for a, b in zip(plain.levels, fitted.levels):
         np.testing.assert_array_equal(a.faces, b.faces)
         keep = held[b.source_vertex]
-        assert keep.any() and (~keep).any()
-        step = b.vertices - a.vertices
-        normal = vertex_normals(a.vertices, a.faces)
-        along = np.einsum("ij,ij->i", step, normal)
-        across = np.linalg.norm(step - along[:, None] * normal, axis=1)
-        size = np.linalg.norm(step, axis=1)
-        # The normal is re-taken every round, so a few rounds' steps are not exactly parallel to the first's.
-        assert (across[keep] <= 0.25 * size[keep] + 1e-12 * np.ptp(c.vertices)).all(), across[keep].max()
-        moved_along_normals += int((size[keep] > 0).sum())
-        assert (across[~keep] > 0.5 * size[~keep]).any()  # the free ones do slide across the surface
-    assert moved_along_normals > 0
+        ring = keep.copy()
+        ring[b.faces[keep[b.faces].any(axis=1)].ravel()] = True
+        assert keep.any() and (~ring).any()
+        np.testing.assert_array_equal(b.vertices[ring], a.vertices[ring])
+        assert not np.array_equal(b.vertices[~ring], a.vertices[~ring])
 
 
 def test_seam_vertices_are_the_corners_of_one_vertex_with_two_labels():

@@ -44,10 +44,11 @@ def test_fitted_uvs_land_the_texture_closer_than_the_solved_ones(fitted_and_solv
     for f, s in zip(fitted.geometries, solved.geometries):
         np.testing.assert_array_equal(f.vertices, s.vertices)  # the same level: only its UVs differ
         a, b = texture_misses(mesh, f), texture_misses(mesh, s)
+        near = 4.0 / 1024  # 4 texels of a 1024 texture
         print(f"{name} {len(f.faces)} triangles: UV miss median {np.median(a):.5f} vs {np.median(b):.5f}, "
-              f"p90 {np.percentile(a, 90):.5f} vs {np.percentile(b, 90):.5f}")
+              f"mean {a.mean():.5f} vs {b.mean():.5f}, within 4 texels {np.mean(a < near):.3f} vs {np.mean(b < near):.3f}")
         assert np.median(a) < 0.8 * np.median(b)
-        assert np.percentile(a, 90) < np.percentile(b, 90)
+        assert a.mean() < b.mean() and np.mean(a < near) >= np.mean(b < near)
 
 
 def test_fitted_uvs_keep_the_seams_closed_and_stay_on_their_charts(fitted_and_solved):

@@ -27,7 +27,6 @@ constexpr double kPriorShare = 0.01;
 constexpr double kCurveSnap = 0.25;
 // The weight across the curve of a vertex that slides along one, relative to its data.
 constexpr double kStiff = 1e6;
-constexpr double kNormalRoom = 0.25;  // a kRefitAlongNormal step: at most this x the vertex's shortest edge
 // Halvings of a vertex's step before it is undone, when a face around it would flip.
 constexpr int kHalvings = 4;
 
@@ -622,9 +621,8 @@ std::size_t LevelFit::flipped_faces(const std::vector<int>& test, bool check_res
 }
 
 void LevelFit::position_step() {
-  // Unknowns: the displacement of every free vertex, of every vertex on a curve (along it: a stiff
-  // term across the curve's direction there, the level's chord through its two neighbours) and of
-  // every kRefitAlongNormal vertex (the same along its area-weighted normal in the level's rest pose).
+  // Unknowns: the displacement of every free vertex and of every vertex on a curve (along it: a
+  // stiff term across the curve's direction there, the level's chord through its two neighbours).
   std::vector<int> unknown(n_, -1);
   std::vector<Vec3> along(n_, Vec3(0, 0, 0));
   int n_free = 0;
@@ -636,14 +634,6 @@ void LevelFit::position_step() {
       const Vec3 d = point(vertices_, b) - point(vertices_, a);
       if (!(d.norm() > 0.0)) continue;
       along[i] = d / d.norm();
-    } else if (freedom_[i] == kRefitAlongNormal) {
-      Vec3 normal(0, 0, 0);
-      for (std::size_t k = vf_start_[i]; k < vf_start_[i + 1]; ++k) {
-        const std::int64_t* c = &faces_[3 * vf_[k]];
-        normal += (point(vertices_, c[1]) - point(vertices_, c[0])) % (point(vertices_, c[2]) - point(vertices_, c[0]));
-      }
-      if (!(normal.norm() > 0.0)) continue;
-      along[i] = normal / normal.norm();
     } else if (freedom_[i] != kRefitFree) {
       continue;
     }
@@ -826,23 +816,13 @@ void LevelFit::position_step() {
   cg.preconditioner().inverse = &inverse;
   Eigen::VectorXd delta = cg.solve(g);
   if (!delta.allFinite()) return;
-  // A vertex on a curve: the step along it, at most half way to either neighbour. One along its
-  // normal: at most kNormalRoom x its shortest edge (a vertex on a seam of a coarse, flat chart must
-  // not become a spike the terms of a thin neighbourhood ask for).
+  // A vertex on a curve: the step along it, at most half way to either neighbour.
   for (std::size_t i = 0; i < n_; ++i) {
     const Vec3& d = along[i];
     if (unknown[i] < 0 || !(d.sqrnorm() > 0.0)) continue;
     double step = d[0] * delta[3 * unknown[i]] + d[1] * delta[3 * unknown[i] + 1] + d[2] * delta[3 * unknown[i] + 2];
     const Vec3 v = point(vertices_, i);
-    double room = 0.0;
-    if (freedom_[i] == kRefitCurve) {
-      room = 0.5 * std::min((point(vertices_, curve_[2 * i]) - v).norm(), (point(vertices_, curve_[2 * i + 1]) - v).norm());
-    } else {
-      room = std::numeric_limits<double>::infinity();
-      for (std::size_t k = nb_start_[i]; k < nb_start_[i + 1]; ++k)
-        if (static_cast<std::size_t>(nb_[k]) != i) room = std::min(room, (point(vertices_, nb_[k]) - v).norm());
-      room = std::isfinite(room) ? kNormalRoom * room : 0.0;
-    }
+    const double room = 0.5 * std::min((point(vertices_, curve_[2 * i]) - v).norm(), (point(vertices_, curve_[2 * i + 1]) - v).norm());
     step = std::clamp(step, -room, room);
     for (int a = 0; a < 3; ++a) delta[3 * unknown[i] + a] = step * d[a];
   }
@@ -863,7 +843,7 @@ void LevelFit::position_step() {
   std::vector<char> backed(n_, 0);
   std::vector<int> on_curve;
   for (std::size_t i = 0; i < n_; ++i)
-    if (unknown[i] >= 0 && freedom_[i] == kRefitCurve && along[i].sqrnorm() > 0.0) on_curve.push_back(static_cast<int>(i));
+    if (unknown[i] >= 0 && along[i].sqrnorm() > 0.0) on_curve.push_back(static_cast<int>(i));
   std::vector<double> query(3 * on_curve.size()), sq(on_curve.size()), bary(3 * on_curve.size());
   std::vector<std::int64_t> segment(on_curve.size());
   // Each pass moves (and tests the faces around) only the vertices whose step changed since the last.
@@ -1103,10 +1083,7 @@ RefitReport refit_level(const RefitOriginal& original, const std::vector<std::in
                         std::vector<double>& vertices, std::vector<Influences>& weights, WorkerPool* pool) {
   const auto t0 = std::chrono::steady_clock::now();
   RefitReport report;
-  for (const std::uint8_t f : constraints.freedom) {
-    report.held += f == kRefitWeightsOnly || f == kRefitNone;
-    report.along_normal += f == kRefitAlongNormal;
-  }
+  for (const std::uint8_t f : constraints.freedom) report.held += f == kRefitWeightsOnly || f == kRefitNone;
   if (!params.enabled || params.max_rounds < 1 || original.n_faces() == 0 || faces.empty() ||
       constraints.freedom.size() != vertices.size() / 3)
     return report;
@@ -1172,17 +1149,10 @@ void refit_corner_attributes(const RefitConstraints& constraints, const std::vec
                              const std::vector<double>& vertices, std::vector<double>& corner_attributes) {
   const int c = constraints.channels;
   if (c == 0) return;
-  // A vertex that moved along its normal keeps its corners' values (its texture goes with it, as it
-  // did not move across the surface: the models' gradients are not all tangent on a coarse level).
-  const bool keep = corner_attributes.size() == faces.size() * c;
-  if (!keep) corner_attributes.assign(faces.size() * c, kNaN);
+  corner_attributes.assign(faces.size() * c, kNaN);
   for (std::size_t k = 0; k < faces.size(); ++k) {
     const int wedge = constraints.corner_wedge[k];
-    if (keep && constraints.freedom[faces[k]] == kRefitAlongNormal) continue;
-    if (wedge < 0) {
-      if (keep) std::fill_n(&corner_attributes[k * c], c, kNaN);
-      continue;
-    }
+    if (wedge < 0) continue;
     const Vec3 v = point(vertices, faces[k]);
     for (int j = 0; j < c; ++j) {
       const double* q = &constraints.wedge_models[(static_cast<std::size_t>(wedge) * c + j) * 5];

@@ -87,9 +87,6 @@ enum RefitFreedom : std::uint8_t {
                            // border, crease: RefitConstraints::curve), projected back onto the original's
   kRefitWeightsOnly = 2,   // weights only (where wall curves meet or end, and copies of a split vertex)
   kRefitNone = 3,          // nothing (locked)
-  kRefitAlongNormal = 4,   // weights, and its rest position along the level's normal there only (on or
-                           // next to a texture seam: a step across the surface drags the texture, one
-                           // along the normal does not, to first order)
 };
 
 // What the refit needs of a level beyond its arrays, saved when the level is made (the decimation's
@@ -115,7 +112,6 @@ struct RefitReport {
   std::size_t samples = 0;    // terms of the last round (both directions)
   std::size_t backed_off = 0; // vertex steps shortened or undone to keep every face unflipped
   std::size_t held = 0;       // vertices whose rest position the constraints hold (kRefitWeightsOnly, kRefitNone)
-  std::size_t along_normal = 0;  // vertices that may only move along their normal (kRefitAlongNormal)
   std::size_t on_curves = 0;  // vertices that may only slide along a wall curve (kRefitCurve)
   double seconds = 0.0;
 };
@@ -157,8 +153,7 @@ RefitReport refit_level(const RefitOriginal& original, const std::vector<std::in
                         const RefitConstraints& constraints, const RefitParams& params, const FitParams& fit,
                         std::vector<double>& vertices, std::vector<Influences>& weights, WorkerPool* pool);
 
-// Every corner's solved attribute values at its vertex (m', 3, channels), from the saved wedge models;
-// the corners of kRefitAlongNormal vertices keep the values corner_attributes has (the greedy run's).
+// Every corner's solved attribute values at its vertex (m', 3, channels), from the saved wedge models.
 void refit_corner_attributes(const RefitConstraints& constraints, const std::vector<std::int64_t>& faces,
                              const std::vector<double>& vertices, std::vector<double>& corner_attributes);
 

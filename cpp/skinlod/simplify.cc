@@ -12,7 +12,6 @@
 #include <OpenMesh/Tools/Decimater/Observer.hh>
 
 #include <algorithm>
-#include <cstdlib>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -253,19 +252,19 @@ RefitConstraints refit_constraints(const Mesh& mesh, SimplifyContext& context, c
       if (kind == SeamKind::Seam && strict.is_seam_edge(mesh, e) && along < 2)
         c.curve[2 * o + along++] = static_cast<std::int32_t>(out_index[mesh.to_vertex_handle(h).idx()]);
     }
-    // A vertex on a texture seam (SkinnedMeshInput::refit_held, its survivor's flag) may move along its
-    // normal only: a step across the surface drags the texture of the charts that meet there, and the
-    // strip between the original's seam and the level's then shows the other chart (bench/defaults.py
-    // --part texture, with the UVs fitted after: CesiumMan 25 %: 0.56 % of the surface over 4 texels
-    // when seam vertices move freely, 0.30 % along their normals, as without the refit). Its neighbours
-    // move freely: the UV fit (skinlod.pipeline.uv_fit) follows them. On a wall, it stays.
-    const bool on_texture_seam = held_input != nullptr && held_input[source_vertex[vh.idx()]] != 0;
-    if (held || (kind == SeamKind::Seam && (along != 2 || on_texture_seam)))
+    // A vertex on a texture seam (SkinnedMeshInput::refit_held, its survivor's flag) or next to one on
+    // this level keeps its rest position: moving it drags the texture of the charts that meet there
+    // (bench/defaults.py --part texture, CesiumMan 10 %: 5.4 % of the surface over 4 texels when every
+    // vertex moves, 2.6 % with the seam vertices held, 2.4 % with their neighbours too, as without the
+    // refit; the Fox at 25 %: 24.9 / 21.2 / 20.5 %). Creases are no texture seams: their vertices move.
+    if (held_input != nullptr) {
+      held |= held_input[source_vertex[vh.idx()]] != 0;
+      for (const auto nb : mesh.vv_range(vh)) held |= held_input[source_vertex[nb.idx()]] != 0;
+    }
+    if (held || (kind == SeamKind::Seam && along != 2))
       c.freedom[o] = kRefitWeightsOnly;
     else if (kind == SeamKind::Seam)
       c.freedom[o] = kRefitCurve;
-    else if (on_texture_seam)
-      c.freedom[o] = kRefitAlongNormal;
   }
   const AttributeQuadrics& attributes = context.attributes;
   if (!attributes.active()) return c;
