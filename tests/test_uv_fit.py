@@ -52,16 +52,24 @@ def test_fitted_uvs_land_the_texture_closer_than_the_solved_ones(fitted_and_solv
 
 
 def test_fitted_uvs_keep_the_seams_closed_and_stay_on_their_charts(fitted_and_solved):
-    _, mesh, fitted, _ = fitted_and_solved
+    _, mesh, fitted, solved = fitted_and_solved
     charts = uv_charts(mesh, corner_groups(mesh))
     table = mesh.wedge_attributes["TEXCOORD_0"][:, :2]
-    for level, geometry in zip(fitted.result.levels, fitted.geometries):
+    for level, geometry, unfitted in zip(fitted.result.levels, fitted.geometries, solved.geometries):
         uv = geometry.corner_attributes["TEXCOORD_0"][:, :, :2].reshape(-1, 2)
         assert np.isfinite(uv).all()
         # Corners of one vertex with one input wedge: one value (the writer makes one glTF vertex of them).
         key = geometry.faces.ravel().astype(np.int64) * len(table) + geometry.face_wedges.ravel()
         order = np.argsort(key, kind="stable")
         same = key[order][1:] == key[order][:-1]
+        np.testing.assert_array_equal(uv[order][1:][same], uv[order][:-1][same])
+        # Corners of one vertex that had one value keep one value: no crack where the UVs were continuous
+        # (across a crease that splits the charts, or input vertices merged into one).
+        before = unfitted.corner_attributes["TEXCOORD_0"][:, :, :2].reshape(-1, 2)
+        rows = np.column_stack([geometry.faces.ravel(), np.ascontiguousarray(before).view(np.int64)])
+        _, group = np.unique(rows, axis=0, return_inverse=True)
+        order = np.argsort(group.ravel(), kind="stable")
+        same = group.ravel()[order][1:] == group.ravel()[order][:-1]
         np.testing.assert_array_equal(uv[order][1:][same], uv[order][:-1][same])
         # Inside the box of its chart's UVs in the input.
         chart = np.repeat(charts[level.source_face], 3)
@@ -91,3 +99,23 @@ def test_an_asked_for_mode_and_no_refit_keep_their_own_values():
     no_refit = simplify_asset(asset, [0.1], refit=False).meshes[0].geometries[0]
     solved = simplify_asset(asset, [0.1], refit=False, attributes="solved").meshes[0].geometries[0]
     np.testing.assert_array_equal(no_refit.corner_attributes["TEXCOORD_0"], solved.corner_attributes["TEXCOORD_0"])
+
+
+def test_a_missing_uv_leaves_the_fit_on_and_its_corners_missing(fitted_and_solved):
+    """NaN UVs in the input: their samples are left out, the rest is fitted; a vertex given NaN stays NaN."""
+    _, mesh, _, solved = fitted_and_solved
+    uv = mesh.wedge_attributes["TEXCOORD_0"].copy()
+    uv[::50] = np.nan
+    broken = replace(mesh, wedge_attributes={**mesh.wedge_attributes, "TEXCOORD_0": uv})
+    groups = corner_groups(mesh)
+    charts = uv_charts(mesh, groups)
+    level, geometry = solved.result.levels[-1], solved.geometries[-1]
+    given = geometry.corner_attributes["TEXCOORD_0"].copy()
+    missing = level.faces == level.faces[0, 0]  # every corner of one vertex
+    given[missing] = np.nan
+    out = fit_corner_uvs(broken, level.vertices, level.faces, level.source_face, geometry.face_wedges, charts, groups,
+                         {"TEXCOORD_0": given})["TEXCOORD_0"]
+    assert np.isnan(out[missing]).all()
+    finite = np.isfinite(given).all(axis=-1)
+    assert np.isfinite(out[finite]).all()
+    assert (np.abs(out[finite] - given[finite]).max(axis=-1) > 1e-6).mean() > 0.5  # still fitted

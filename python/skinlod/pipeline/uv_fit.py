@@ -32,7 +32,7 @@ CG_ITERATIONS = 100
 CG_TOLERANCE = 1e-10         # relative squared residual
 SEED = 11
 # A sample is left out where the level's UV at its landing point misses the input's by more than this x
-# the median miss and OUTLIER_FLOOR (UV units: 1 % of the atlas) together.
+# the median miss and OUTLIER_FLOOR x the extent of the input's UVs of that set, together.
 OUTLIER_FACTOR = 8.0
 OUTLIER_FLOOR = 0.01
 
@@ -69,18 +69,41 @@ def fit_corner_uvs(mesh: SkinnedMesh, vertices: np.ndarray, faces: np.ndarray, s
         table = np.asarray(mesh.wedge_attributes[name], dtype=np.float64)
         target = np.einsum("sk,skc->sc", sample_bary, table[mesh.face_wedges[sample_face]])
         given = np.asarray(corner_attributes[name], dtype=np.float64)
-        start = np.zeros((len(key_rows), given.shape[2]))
-        start[key_of_corner.ravel()] = given.reshape(-1, given.shape[2])
+        channels = given.shape[2]
+        start = np.full((len(key_rows), channels), np.nan)
+        start[key_of_corner.ravel()] = given.reshape(-1, channels)
         ok = np.isfinite(start).all(axis=1)
-        start = np.where(ok[:, None], start, 0.0)
+        # One unknown per level vertex and value given: keys of one vertex whose values agree (a crease
+        # that splits the charts, input vertices merged into one) stay one value, so no crack opens
+        # where the UVs were continuous; keys without a value are never merged and keep theirs.
+        ident = np.column_stack([key_rows[:, 0], np.ascontiguousarray(np.where(ok[:, None], start, 0.0)).view(np.int64)])
+        ident[~ok, 1] = -1 - np.nonzero(~ok)[0]
+        merged_rows, merged_of_key = unique_rows(ident, return_inverse=True)
+        merged_of_key = merged_of_key.ravel()
+        merged_start = np.zeros((len(merged_rows), channels))
+        merged_start[merged_of_key] = np.where(ok[:, None], start, 0.0)
+        merged_ok = np.zeros(len(merged_rows), dtype=bool)
+        merged_ok[merged_of_key] = ok
+        merged_keys = merged_of_key[keys]
         # A chart can meet itself along a seam (a sleeve cut open): a sample near it can land across, on
-        # the other side's UVs. Such samples miss by far more than the others and are left out.
-        miss = np.linalg.norm(np.einsum("sk,skc->sc", hit_bary, start[keys]) - target, axis=1)
-        near = miss <= max(OUTLIER_FACTOR * float(np.median(miss)) if len(miss) else 0.0, OUTLIER_FLOOR)
-        fitted = _solve(keys[near], hit_bary[near], target[near], start, ok)
-        lo, hi = _chart_boxes(table, mesh.face_wedges, charts, key_rows[:, 1])
-        fitted = np.where(ok[:, None], np.clip(fitted, lo, hi), start)
-        out[name] = fitted[key_of_corner]
+        # the other side's UVs. Such samples miss by far more than the others and are left out, as are
+        # samples of faces without UVs.
+        miss = np.linalg.norm(np.einsum("sk,skc->sc", hit_bary, merged_start[merged_keys]) - target, axis=1)
+        miss[~merged_ok[merged_keys].all(axis=1)] = np.nan
+        finite = np.isfinite(miss)
+        typical = float(np.median(miss[finite])) if finite.any() else 0.0
+        values = table[np.isfinite(table).all(axis=1)]
+        extent = float(np.ptp(values, axis=0).max()) if len(values) else 0.0
+        floor = OUTLIER_FLOOR * (extent if extent > 0.0 else 1.0)
+        near = finite & (miss <= max(OUTLIER_FACTOR * typical, floor))
+        fitted = _solve(merged_keys[near], hit_bary[near], target[near], merged_start, merged_ok)
+        key_lo, key_hi = _chart_boxes(table, mesh.face_wedges, charts, key_rows[:, 1])
+        lo = np.full_like(merged_start, np.inf)
+        hi = np.full_like(merged_start, -np.inf)
+        np.minimum.at(lo, merged_of_key, key_lo)  # a merged unknown: the union of its charts' boxes
+        np.maximum.at(hi, merged_of_key, key_hi)
+        fitted = np.clip(fitted, lo, hi)[merged_of_key]
+        out[name] = np.where(ok[:, None], fitted, start)[key_of_corner]
     return out
 
 
