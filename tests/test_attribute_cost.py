@@ -512,3 +512,20 @@ def test_attribute_units_are_isotropic_and_offsets_and_noise_do_not_matter():
     assert shifted.final.max_collapse_error == pytest.approx(plain.final.max_collapse_error, rel=1e-6, abs=0)
     if np.array_equal(shifted.final.faces, plain.final.faces):
         np.testing.assert_allclose(shifted.final.corner_attributes - 1e4, plain.final.corner_attributes, atol=1e-7)
+
+
+def test_an_infinite_uv_is_refused_in_one_line_naming_the_attribute():
+    from dataclasses import replace
+
+    from conftest import data_file
+
+    from skinlod.io import read_gltf
+    from skinlod.pipeline import simplify_asset
+
+    asset = read_gltf(data_file("khronos/Fox.glb"))
+    mesh = asset.meshes[0]
+    uv = mesh.wedge_attributes["TEXCOORD_0"].copy()
+    uv[3, 0] = np.inf
+    asset.meshes[0] = replace(mesh, wedge_attributes={**mesh.wedge_attributes, "TEXCOORD_0": uv})
+    with pytest.raises(InputError, match=r"^fox1: TEXCOORD_0 has infinite values$"):
+        simplify_asset(asset, [0.25])

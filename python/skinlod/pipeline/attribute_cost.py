@@ -78,6 +78,8 @@ def attribute_cost_inputs(mesh: SkinnedMesh, weights: float | dict[str, float] |
             continue
         if unused is not None:
             values = np.where(unused[:, None], np.nan, values)
+        if np.isinf(values).any():  # NaN is a missing value; an infinity is no value glTF allows
+            raise InputError(f"{mesh.name}: {name} has infinite values")
         corner_values = values[mesh.face_wedges]
         if name == "MORPH":
             # Deltas are lengths already and the core counts a wedge's attribute error once per pose
