@@ -2,6 +2,7 @@
 
 #include "skinlod/mesh_build.hh"
 #include "skinlod/simplify.hh"
+#include "skinlod/vertex_fit.hh"
 
 #include <algorithm>
 #include <chrono>
@@ -237,12 +238,7 @@ WeightTrial JointReducer::trial(const PosedState& state, int v, const Vec3& p, c
     return out;
   }
   auto influences = [&](const BoneVector& a) {
-    Influences x;
-    double sum = 0.0;
-    for (int k = 0; k < n; ++k)
-      if (a[k] > 1e-12) sum += a[k];
-    for (int k = 0; k < n; ++k)
-      if (a[k] > 1e-12) x.push_back({bones[k], a[k] / sum});
+    Influences x = influences_of(a, bones.data(), n);
     std::sort(x.begin(), x.end(), [](const Influence& l, const Influence& r) { return l.bone < r.bone; });
     return x;
   };

@@ -226,14 +226,8 @@ class LevelFit {
   std::vector<int> far_faces(double bound) const {
     const double limit = bound * o_.diagonal / 100.0;
     std::vector<int> out;
-    for (const Term& t : terms_) {
-      Vec3 x(0, 0, 0), y(0, 0, 0);
-      for (int k = 0; k < 3; ++k) {
-        x += t.beta[k] * point(vertices_, faces_[3 * t.level_face + k]);
-        y += t.gamma[k] * point(o_.rest, o_.faces[3 * t.original_face + k]);
-      }
-      if ((x - y).norm() > limit) out.push_back(t.level_face);
-    }
+    for (const Term& t : terms_)
+      if (rest_distance2(t) > limit * limit) out.push_back(t.level_face);
     std::sort(out.begin(), out.end());
     out.erase(std::unique(out.begin(), out.end()), out.end());
     return out;
@@ -286,6 +280,15 @@ class LevelFit {
     const Vec3 n = (p[1] - p[0]) % (p[2] - p[0]);
     const double len = n.norm();
     return len > 0.0 ? n / len : Vec3(0, 0, 0);
+  }
+  // The term's squared distance in the rest pose, level point to original point.
+  double rest_distance2(const Term& t) const {
+    Vec3 x(0, 0, 0), y(0, 0, 0);
+    for (int k = 0; k < 3; ++k) {
+      x += t.beta[k] * point(vertices_, faces_[3 * t.level_face + k]);
+      y += t.gamma[k] * point(o_.rest, o_.faces[3 * t.original_face + k]);
+    }
+    return (x - y).sqrnorm();
   }
   // The term's squared distance in pose j, weighted as the fit weighs it: point_weight |r|^2 + (n . r)^2.
   double residual2(const Term& t, int j, const Vec3& r) const {
@@ -509,12 +512,7 @@ double LevelFit::rms() const {
       }
       // The rest pose's distance: there the correspondences are true closest points, so their largest
       // is the two-sided Hausdorff distance (posed, a rest-pose pairing can straddle a joint).
-      Vec3 x(0, 0, 0), y(0, 0, 0);
-      for (int k = 0; k < 3; ++k) {
-        x += t.beta[k] * point(vertices_, faces_[3 * t.level_face + k]);
-        y += t.gamma[k] * point(o_.rest, o_.faces[3 * t.original_face + k]);
-      }
-      far2 = std::max(far2, (x - y).sqrnorm());
+      far2 = std::max(far2, rest_distance2(t));
       sum += t.weight * s;
       w += t.weight;
     }

@@ -324,14 +324,18 @@ double VertexFitter::alternate(const Vec3& pa, const Influences& wa, const Vec3&
   return best;
 }
 
-Influences VertexFitter::support_influences(const BoneVector& alpha) const {
+Influences influences_of(const BoneVector& alpha, const int* bones, int n) {
   Influences out;
   double sum = 0.0;
-  for (int k = 0; k < support_size_; ++k)
+  for (int k = 0; k < n; ++k)
     if (alpha[k] > 1e-12) sum += alpha[k];
-  for (int k = 0; k < support_size_; ++k)
-    if (alpha[k] > 1e-12) out.push_back({support_bones_[k], alpha[k] / sum});
+  for (int k = 0; k < n; ++k)
+    if (alpha[k] > 1e-12) out.push_back({bones[k], alpha[k] / sum});
   return out;
+}
+
+Influences VertexFitter::support_influences(const BoneVector& alpha) const {
+  return influences_of(alpha, support_bones_, support_size_);
 }
 
 void VertexFitter::zero_all_but_largest(BoneVector& alpha, int n) {

@@ -131,4 +131,8 @@ class VertexFitter {
   mutable std::vector<double> posed_scratch_, product_scratch_, sums_scratch_;
 };
 
+// The non-zero entries of `alpha` (alpha[k] is bone bones[k]'s weight, k < n) as influences summing to
+// one, in the order of `bones`.
+Influences influences_of(const BoneVector& alpha, const int* bones, int n);
+
 }  // namespace skinlod

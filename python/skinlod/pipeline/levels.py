@@ -65,9 +65,9 @@ def level_geometry(mesh: SkinnedMesh, level: Level, charts: np.ndarray, groups: 
         face_wedges=face_wedges,
     )
     if attributes in ("interpolate", "solved"):
+        groups = corner_groups(mesh) if groups is None else groups
         values, morph = interpolate_corner_attributes(
-            mesh, level.vertices, level.faces, level.source_face, face_wedges, charts,
-            corner_groups(mesh) if groups is None else groups, level.vertex_map)
+            mesh, level.vertices, level.faces, level.source_face, face_wedges, charts, groups, level.vertex_map)
         if attributes == "solved" and level.corner_attributes is not None and layout:
             start = 0
             for name, width in layout:
@@ -80,9 +80,8 @@ def level_geometry(mesh: SkinnedMesh, level: Level, charts: np.ndarray, groups: 
                     solved = np.clip(solved, np.nanmin(table, axis=0), np.nanmax(table, axis=0))
                     values[name] = np.where(np.isfinite(solved), solved, values[name])
         if fit_uvs and values:
-            groups_used = corner_groups(mesh) if groups is None else groups
             values = fit_corner_uvs(mesh, level.vertices, level.faces, level.source_face, face_wedges, charts,
-                                    groups_used, values)
+                                    groups, values)
         geometry.corner_attributes = values or None
         geometry.corner_morph_deltas = morph
     return geometry

@@ -28,6 +28,20 @@ def interpolated_attribute_names(mesh: SkinnedMesh) -> list[str]:
     return sorted(n for n in mesh.wedge_attributes if n.startswith(INTERPOLATED_PREFIXES))
 
 
+def corner_keys(mesh: SkinnedMesh, faces: np.ndarray, source_face: np.ndarray, face_wedges: np.ndarray,
+                charts: np.ndarray, groups: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The (output vertex, chart of its face, wedge group of its input wedge) of every output corner:
+    ``(key_rows (k, 3), key_of_corner (m' * 3,))``. Corners with one key are one attribute value (the
+    same vertex in the same seam sector), so seams stay closed."""
+    wedge_group = np.full(len(mesh.wedge_vertex), -1, dtype=np.int64)
+    wedge_group[mesh.face_wedges.ravel()] = np.asarray(groups, dtype=np.int64).ravel()
+    corner_rows = np.stack([np.asarray(faces, dtype=np.int64).ravel(),
+                            np.repeat(np.asarray(charts, dtype=np.int64)[np.asarray(source_face, dtype=np.int64)], 3),
+                            wedge_group[np.asarray(face_wedges, dtype=np.int64).ravel()]], axis=1)
+    key_rows, key_of_corner = unique_rows(corner_rows, return_inverse=True)
+    return key_rows, key_of_corner.ravel()
+
+
 def closest_in_charts(tri: np.ndarray, face_chart: np.ndarray, points: np.ndarray, point_chart: np.ndarray):
     """Each point's closest point among the triangles ``tri`` (m, 3, 3) of its own chart:
     ``(squared distance, face, barycentrics)`` as ``skinlod._core.closest_points``. One tree for every
@@ -92,12 +106,7 @@ def interpolate_corner_attributes(mesh: SkinnedMesh, vertices: np.ndarray, faces
     groups = np.asarray(groups, dtype=np.int64)
     m_out = len(faces)
 
-    wedge_group = np.full(len(mesh.wedge_vertex), -1, dtype=np.int64)
-    wedge_group[mesh.face_wedges.ravel()] = groups.ravel()
-    corner_rows = np.stack([faces.ravel(), np.repeat(charts[source_face], 3),
-                            wedge_group[np.asarray(face_wedges).ravel()]], axis=1)
-    key_rows, key_of_corner = unique_rows(corner_rows, return_inverse=True)
-    key_of_corner = key_of_corner.ravel()
+    key_rows, key_of_corner = corner_keys(mesh, faces, source_face, face_wedges, charts, groups)
     points = vertices[key_rows[:, 0]]
 
     tri = mesh.vertices[mesh.faces]  # (m, 3, 3)

@@ -22,7 +22,7 @@ import numpy as np
 from skinlod.io import SkinnedMesh
 from skinlod.rows import unique_rows
 
-from .surface import closest_in_charts
+from .surface import closest_in_charts, corner_keys
 
 SAMPLES_PER_FACE = 16        # input samples per level face
 MAX_SAMPLES = 200_000        # per level: fine levels are close already; it bounds their cost
@@ -54,11 +54,7 @@ def fit_corner_uvs(mesh: SkinnedMesh, vertices: np.ndarray, faces: np.ndarray, s
         return dict(corner_attributes)
     charts = np.asarray(charts, dtype=np.int64)
     level_chart = charts[np.asarray(source_face, dtype=np.int64)]
-    wedge_group = np.full(len(mesh.wedge_vertex), -1, dtype=np.int64)
-    wedge_group[mesh.face_wedges.ravel()] = np.asarray(groups, dtype=np.int64).ravel()
-    corner_rows = np.stack([faces.ravel(), np.repeat(level_chart, 3),
-                            wedge_group[np.asarray(face_wedges, dtype=np.int64).ravel()]], axis=1)
-    key_rows, key_of_corner = unique_rows(corner_rows, return_inverse=True)
+    key_rows, key_of_corner = corner_keys(mesh, faces, source_face, face_wedges, charts, groups)
     key_of_corner = key_of_corner.reshape(-1, 3)
 
     sample_face, sample_bary, hit_face, hit_bary = _correspondences(mesh, np.asarray(vertices, np.float64), faces,
