@@ -80,3 +80,34 @@ def test_re_solved_male_adult_08_is_never_worse_than_reparenting_on_held_out_pos
             for m in summed:
                 summed[m] += up[m]
     assert summed["solve"] <= summed["reparent"] + 0.001, summed
+
+
+def test_with_every_default_male_adult_08_re_solved_is_never_worse_than_reparenting():
+    """As above with the refit on (the default): of the re-solved, reparented and every-joint-then-
+    reparented levels, the probe poses pick one per level (skinlod.joint_choice), so that the default
+    removal does not lose to the engines' rule on poses nothing was fitted to."""
+    from skinlod.io import posing, read_gltf
+    from skinlod.pipeline import simplify_asset
+    from skinlod.poses import held_out_split, random_poses
+
+    asset = read_gltf(data_file(MALE))
+    mesh = asset.meshes[0]
+    skin = mesh.skin_index
+    poses = np.concatenate([held_out_split(asset, skin, 16, 6)[1].matrices,
+                            random_poses(asset, skin, 6, 30.0, seed=7).matrices])
+    ratios = [1.0, 0.25, 0.1]
+    runs = {"kept": simplify_asset(asset, ratios)}
+    for method in ("solve", "reparent"):
+        runs[method] = simplify_asset(asset, ratios, joint_budgets=[None, 40, 20], joint_removal=method)
+    assert sum("probe-pose error" in line for line in runs["solve"].report) == 2
+    rest = posing.bone_matrices(asset, skin)
+    original = (mesh.vertices, mesh.faces, mesh.joints, mesh.weights)
+    summed = {"solve": 0.0, "reparent": 0.0}
+    for i, tolerance in ((1, 0.0005), (2, 0.001)):
+        errors = {m: pose_errors(original, surface(r.meshes[0].geometries[i]), poses, samples_per_pose=2000,
+                                 seed=1, rest_pose=rest).mean_rms for m, r in runs.items()}
+        up = increases(errors)
+        assert up["solve"] <= up["reparent"] + tolerance, (i, errors)
+        for m in summed:
+            summed[m] += up[m]
+    assert summed["solve"] <= summed["reparent"], summed

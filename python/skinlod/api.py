@@ -15,11 +15,13 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from skinlod import _core  # the compiled core (skinlod.io and skinlod.poses import without it)
-from skinlod.bone_lod import joint_plan
+from skinlod.bone_lod import JointPlan, joint_plan
 from skinlod.checks import as_array, as_number as _number, vertex_flags
 from skinlod.errors import InputError
+from skinlod.joint_choice import best_per_level
 from skinlod.cost_units import attribute_scales, bounding_diagonal, channel_ranges, pose_length_scale
 from skinlod.limits import DEFAULT_MAX_MEMORY, MAX_LEVELS, check_core_memory, out_of_memory
+from skinlod.notes import core_notes
 
 __all__ = ["simplify", "SimplifyResult", "Level", "LevelRefit", "METHODS", "REFIT_METHODS", "prepare_skin", "prepare_poses", "attribute_scales",
            "pose_length_scale",
@@ -417,50 +419,46 @@ def simplify(
 
     refit = method in REFIT_METHODS if refit is None else bool(refit)
     need = check_core_memory(v, f, example_poses, attributes, max_memory)
-    try:
-        raw_levels, stats = _core.simplify(
-            v, f, j, w, example_poses, targets,
-            max_influences=cap,
-            placement=preset["placement"],
-            weight_mode=preset["weights"],
-            weight_regularization=float(weight_regularization),
-            boundary_weight=float(boundary_weight),
-            max_error=math.inf if max_error is None else float(max_error),
-            check_flips=bool(check_flips),
-            guard_slivers=bool(guard_slivers),
-            min_quality=float(min_quality),
-            max_valence=int(max_valence),
-            progress=progress,
-            host=host,
-            corner_groups=groups,
-            keep_borders=bool(keep_borders),
-            seam_weight=float(seam_weight),
-            relax_seams=bool(relax_seams),
-            vertex_importance=importance,
-            locked=lock,
-            refit_held=held,
-            corner_attributes=attributes,
-            attributes_move_position=bool(attributes_move_position),
-            wall_groups=walls,
-            refit=bool(refit),
-            **({} if plan is None else plan.core_arguments()),
-        )
-    except ValueError as exc:  # the core's own input checks (e.g. no usable face left)
-        raise InputError(str(exc)) from None
-    except MemoryError:  # std::bad_alloc in the core (pybind11 turns it into MemoryError)
-        raise out_of_memory(need) from None
+
+    def run_core(joint_plan_used: JointPlan | None, progress=progress) -> tuple[list[dict], dict]:
+        try:
+            return _core.simplify(
+                v, f, j, w, example_poses, targets,
+                max_influences=cap,
+                placement=preset["placement"],
+                weight_mode=preset["weights"],
+                weight_regularization=float(weight_regularization),
+                boundary_weight=float(boundary_weight),
+                max_error=math.inf if max_error is None else float(max_error),
+                check_flips=bool(check_flips),
+                guard_slivers=bool(guard_slivers),
+                min_quality=float(min_quality),
+                max_valence=int(max_valence),
+                progress=progress,
+                host=host,
+                corner_groups=groups,
+                keep_borders=bool(keep_borders),
+                seam_weight=float(seam_weight),
+                relax_seams=bool(relax_seams),
+                vertex_importance=importance,
+                locked=lock,
+                refit_held=held,
+                corner_attributes=attributes,
+                attributes_move_position=bool(attributes_move_position),
+                wall_groups=walls,
+                refit=bool(refit),
+                **({} if joint_plan_used is None else joint_plan_used.core_arguments()),
+            )
+        except ValueError as exc:  # the core's own input checks (e.g. no usable face left)
+            raise InputError(str(exc)) from None
+        except MemoryError:  # std::bad_alloc in the core (pybind11 turns it into MemoryError)
+            raise out_of_memory(need) from None
+    raw_levels, stats = run_core(plan)
+    if plan is not None and plan.removal == "solve":  # per level, the best of three ways (.joint_choice)
+        raw_levels, chosen = best_per_level(raw_levels, lambda other: run_core(other, progress=None)[0], plan, (v, f, j, w))
+        report.extend(chosen)
     stats = dict(stats)
-    for key, label in (
-        ("split_vertices", "duplicated {} vertices so that non-manifold faces could be kept"),
-        ("degenerate_faces", "removed {} degenerate faces (repeated corner or zero area)"),
-        ("duplicate_faces", "removed {} duplicate faces"),
-        ("unreferenced_vertices", "left out {} vertices used by no face"),
-        ("capped_input_vertices", f"reduced {{}} input vertices to {cap} influences"),
-        ("corners_released_at", "seam corners released at {} faces (no collapse left that kept them)"),
-        ("seams_released_at", "seam rules dropped at {} faces (no collapse left that kept the seams)"),
-    ):
-        if stats.get(key):
-            report.append(label.format(stats[key]))
+    report.extend(core_notes(stats, cap))
     width = cap if max_influences is not None else max(lv["joints"].shape[1] for lv in raw_levels)
     out_levels = []
     for lv in raw_levels:

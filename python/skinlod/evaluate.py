@@ -24,6 +24,7 @@ from skinlod.io.shading import face_corner_normals, recomputed_normals
 from skinlod.limits import MAX_SAMPLES, check_count
 
 __all__ = [
+    "area_samples",
     "SkinnedSurface",
     "PoseErrors",
     "skin",
@@ -136,8 +137,10 @@ def _face_areas(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     return 0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1)
 
 
-def _sample(v: np.ndarray, f: np.ndarray, areas: np.ndarray, count: int, rng: np.random.Generator,
-            stratified: bool) -> np.ndarray:
+def area_samples(areas: np.ndarray, count: int, rng: np.random.Generator,
+                 stratified: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """``count`` area-uniform points on faces of the given ``areas`` (m,): their faces (count,) int64
+    and barycentric coordinates (count, 3), so that the same points can be followed through poses."""
     total = areas.sum()
     if not total > 0:
         raise InputError("the surface has zero area: it cannot be sampled")
@@ -146,11 +149,17 @@ def _sample(v: np.ndarray, f: np.ndarray, areas: np.ndarray, count: int, rng: np
         u = (np.arange(count) + rng.random(count)) * (total / count)
     else:
         u = rng.random(count) * total
-    face = np.minimum(np.searchsorted(cum, u, side="right"), len(f) - 1)
+    face = np.minimum(np.searchsorted(cum, u, side="right"), len(areas) - 1)
     r1, r2 = rng.random(count), rng.random(count)
     s = np.sqrt(r1)
+    return face, np.stack([1.0 - s, s * (1.0 - r2), s * r2], axis=1)
+
+
+def _sample(v: np.ndarray, f: np.ndarray, areas: np.ndarray, count: int, rng: np.random.Generator,
+            stratified: bool) -> np.ndarray:
+    face, bary = area_samples(areas, count, rng, stratified)
     t = v[f[face]]
-    return (1.0 - s)[:, None] * t[:, 0] + (s * (1.0 - r2))[:, None] * t[:, 1] + (s * r2)[:, None] * t[:, 2]
+    return bary[:, 0, None] * t[:, 0] + bary[:, 1, None] * t[:, 1] + bary[:, 2, None] * t[:, 2]
 
 
 def sample_surface(vertices, faces, count: int, rng: np.random.Generator | int | None = None, *,

@@ -14,6 +14,16 @@ from typing import Sequence
 ROUTINE = (re.compile(r"^welded \d+ stored vertices into \d+$"),
            re.compile(r"^removed \d+ degenerate faces"),
            re.compile(r"^level \d+ removes \d+ joint"))  # bone LOD: the names (the counts stay shown)
+# The core's counts of what it repaired or gave up, as report lines (a zero count says nothing).
+_CORE_NOTES = (
+    ("split_vertices", "duplicated {} vertices so that non-manifold faces could be kept"),
+    ("degenerate_faces", "removed {} degenerate faces (repeated corner or zero area)"),
+    ("duplicate_faces", "removed {} duplicate faces"),
+    ("unreferenced_vertices", "left out {} vertices used by no face"),
+    ("capped_input_vertices", "reduced {} input vertices to {cap} influences"),
+    ("corners_released_at", "seam corners released at {} faces (no collapse left that kept them)"),
+    ("seams_released_at", "seam rules dropped at {} faces (no collapse left that kept the seams)"),
+)
 # A note made redundant by a stronger one about the same faces of the same mesh.
 _RELEASED = re.compile(r"^seam corners released at (\d+) faces")
 _DROPPED = re.compile(r"^seam rules dropped at (\d+) faces")
@@ -60,3 +70,8 @@ def note_lines(report: Sequence[str], mesh_names: Sequence[str], verbose: bool =
         if kept:
             lines.append(f"note: {name}: " + "; ".join(kept))
     return lines
+
+
+def core_notes(stats: dict, cap: int | None) -> list[str]:
+    """Report lines for the core's ``stats`` of one simplification (``cap``: its influence cap)."""
+    return [label.format(stats[key], cap=cap) for key, label in _CORE_NOTES if stats.get(key)]

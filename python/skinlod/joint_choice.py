@@ -1,0 +1,102 @@
+"""Bone LOD's last word, per level: of three ways to take joints away, the one that predicts unseen
+poses best.
+
+The candidates, each a whole core run with the same levels:
+  - "re-solved": the joint reduction's weights (strengths cross-validated per removed joint on the
+    example poses), the collapses made with the reduced skeleton;
+  - "reparented": the engines' rule (a removed joint's weight to its nearest kept ancestor) before the
+    collapses;
+  - "every joint, reparented after": the level made with every joint, the same joints then removed by
+    the engines' rule (what an engine does to a LOD it is given).
+The refit (on by default) fits each level's weights to every example pose, which undoes part of what the
+cross-validation chose, and a level made with fewer joints collapses differently: on a file whose
+examples say little about the removed joints (Male_Adult_08 at 10 % with 20 of its 80 joints) another
+candidate predicts unseen poses better (bench/bone_lod.py). The probe poses decide (random joint
+rotations, never fitted: :data:`skinlod.bone_lod.PROBE_POSES`): two-sided surface RMS over them, the
+same samples for every candidate; the re-solve stays unless another is better by PROBE_MARGIN.
+"""
+from __future__ import annotations
+
+from typing import Callable, Sequence
+
+import numpy as np
+
+from skinlod import _core
+from skinlod.bone_lod import JointPlan
+from skinlod.evaluate import area_samples, skin
+
+__all__ = ["CANDIDATES", "PROBE_MARGIN", "PROBE_SAMPLES", "probe_errors", "best_per_level"]
+
+CANDIDATES = ("re-solved", "reparented", "every joint, reparented after")
+# Area samples per surface (fixed in the rest pose, followed through the probe poses): enough that the
+# candidates' ranking is stable where they differ by more than ~1 % (evaluate.DEFAULT_SAMPLES' table).
+PROBE_SAMPLES = 4000
+# Another candidate replaces the re-solve only when its probe error is lower by more than this fraction:
+# between nearly equal candidates the probes' ranking is sampling noise (~0.3 % at 4,000 samples and 16
+# poses) or says more about random motion than about a clip's (Male_Adult_08 10 % without the refit:
+# 0.3 % apart on the probes, 2.5 % the other way on clip frames).
+PROBE_MARGIN = 0.01
+
+
+def _areas(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    t = v[f]
+    return 0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1)
+
+
+def _posed_points(posed: np.ndarray, faces: np.ndarray, face: np.ndarray, bary: np.ndarray) -> np.ndarray:
+    """(P, s, 3): the samples (face, barycentric) of a surface whose vertices are posed (P, n, 3)."""
+    corners = posed[:, faces[face]]  # (P, s, 3, 3)
+    return np.einsum("sk,pskd->psd", bary, corners)
+
+
+def probe_errors(original: Sequence[np.ndarray], levels: Sequence[dict], probes: np.ndarray,
+                 samples: int = PROBE_SAMPLES, seed: int = 0) -> np.ndarray:
+    """(L,) float: per level (a core level: ``vertices``, ``faces``, ``joints``, ``weights``), the two-sided
+    RMS distance to ``original`` (vertices (n, 3), faces (m, 3), joints (n, k), weights (n, k)) over the
+    probe poses ``probes`` (P, B, 3 or 4, 4), in % of the original's rest bounding-box diagonal."""
+    v, f, j, w = original
+    rng = np.random.default_rng(seed)
+    posed_a = skin(v, j, w, probes)
+    points_a = _posed_points(posed_a, f, *area_samples(_areas(v, f), samples, rng))
+    diagonal = float(np.linalg.norm(np.ptp(v[np.unique(f)], axis=0)))
+    out = np.empty(len(levels))
+    for i, level in enumerate(levels):
+        vb, fb = level["vertices"], level["faces"]
+        posed_b = skin(vb, level["joints"], level["weights"], probes)
+        points_b = _posed_points(posed_b, fb, *area_samples(_areas(vb, fb), samples, np.random.default_rng(seed + 1)))
+        total = 0.0
+        for p in range(len(probes)):
+            to_level = _core.closest_points(np.ascontiguousarray(posed_b[p]), fb, np.ascontiguousarray(points_a[p]))[0]
+            to_original = _core.closest_points(np.ascontiguousarray(posed_a[p]), f, np.ascontiguousarray(points_b[p]))[0]
+            total += 0.5 * (np.maximum(to_level, 0.0).mean() + np.maximum(to_original, 0.0).mean())
+        out[i] = 100.0 * np.sqrt(total / len(probes)) / diagonal
+    return out
+
+
+def best_per_level(solved: list[dict], run_core: Callable[[JointPlan | None], list[dict]], plan: JointPlan,
+                   original: Sequence[np.ndarray]) -> tuple[list[dict], list[str]]:
+    """The core levels to keep (one candidate's per level) and a report line per level that removes
+    joints. ``solved``: the re-solve's levels; ``run_core(plan)`` makes another run's levels (None: every
+    joint kept). Runs the other candidates only when some level removes a joint."""
+    reduced = [i for i, lv in enumerate(solved) if lv["kept_joints"] is not None
+               and len(lv["kept_joints"]) < len(plan.parents)]
+    if not reduced or plan.probe_poses is None:
+        return solved, []
+    reparented = run_core(JointPlan(**{**plan.__dict__, "removal": "reparent"}))
+    after = []
+    for i, level in enumerate(run_core(None)):
+        level = dict(level, kept_joints=solved[i]["kept_joints"])
+        level["joints"], level["weights"] = plan.on_kept_joints(level, [])  # the engines' rule, after the fact
+        after.append(level)
+    candidates = (solved, reparented, after)
+    chosen, notes = list(solved), []
+    for i in reduced:
+        errors = probe_errors(original, [c[i] for c in candidates], plan.probe_poses)
+        best = int(np.argmin(errors))
+        if not errors[best] < (1.0 - PROBE_MARGIN) * errors[0]:
+            best = 0  # nearly equal: the re-solve
+        chosen[i] = candidates[best][i]
+        others = ", ".join(f"{name} {e:.4f}" for k, (name, e) in enumerate(zip(CANDIDATES, errors)) if k != best)
+        notes.append(f"level {i}: {CANDIDATES[best]} weights kept (probe-pose error {errors[best]:.4f} % of the "
+                     f"diagonal; {others})")
+    return chosen, notes

@@ -1,0 +1,103 @@
+"""skinlod.joint_choice: per level, the best of the re-solved, the reparented and the every-joint-then-
+reparented weights on the probe poses (never fitted), and the measure that decides."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from skinlod import simplify
+from skinlod.characters import creature
+from skinlod.joint_choice import CANDIDATES, best_per_level, probe_errors
+
+
+@pytest.fixture(scope="module")
+def rig():
+    c = creature(0.6)
+    phases = (np.arange(16) + 0.5) / 16
+    return c, c.pose_matrices(c.swing_rotations(phases)), c.random_poses(16, 45.0, seed=5)
+
+
+def as_level(vertices, faces, joints, weights) -> dict:
+    return {"vertices": vertices, "faces": faces, "joints": joints, "weights": weights}
+
+
+def test_probe_error_is_zero_for_the_original_and_grows_with_wrong_weights(rig):
+    c, _, probes = rig
+    original = (c.vertices, c.faces, c.joints, c.weights)
+    rigid = np.zeros_like(c.joints), np.zeros_like(c.weights)
+    rigid[1][:, 0] = 1.0  # every vertex on the root: the legs no longer move
+    same, stiff = probe_errors(original, [as_level(*original), as_level(c.vertices, c.faces, *rigid)], probes)
+    assert same < 1e-6
+    assert stiff > 1.0  # % of the diagonal
+
+
+def test_probe_error_does_not_depend_on_the_units(rig):
+    c, _, probes = rig
+    scaled = probes.copy()
+    scaled[:, :, :3, 3] *= 1e3  # the same motion with positions in millimetres
+    half = simplify(c.vertices, c.faces, c.joints, c.weights, probes[:4], ratio=0.3, refit=False).levels[0]
+    level = as_level(half.vertices, half.faces, half.joints, half.weights)
+    original = (c.vertices, c.faces, c.joints, c.weights)
+    metres = probe_errors(original, [level], probes)[0]
+    millimetres = probe_errors((c.vertices * 1e3, *original[1:]), [dict(level, vertices=half.vertices * 1e3)], scaled)[0]
+    assert metres > 0 and millimetres == pytest.approx(metres, rel=1e-6)
+
+
+def test_simplify_keeps_per_level_the_candidate_best_on_the_probe_poses(rig):
+    c, examples, probes = rig
+    options = dict(levels=[0.3, 0.15], joint_parents=c.parents, joint_budgets=[12, 8], joint_probe_poses=probes)
+    runs = {m: simplify(c.vertices, c.faces, c.joints, c.weights, examples, joint_removal=m, **options)
+            for m in ("solve", "reparent")}
+    original = (c.vertices, c.faces, c.joints, c.weights)
+    lines = [line for line in runs["solve"].report if "probe-pose error" in line]
+    assert len(lines) == 2 and all(any(name + " weights kept" in line for name in CANDIDATES) for line in lines)
+    for i in range(2):
+        solve, reparent = (runs[m].levels[i] for m in ("solve", "reparent"))
+        assert len(solve.kept_joints) == [12, 8][i]
+        errors = probe_errors(original, [as_level(lv.vertices, lv.faces, lv.joints, lv.weights)
+                                         for lv in (solve, reparent)], probes)
+        assert errors[0] <= errors[1] + 1e-12, (i, errors)
+        assert not np.isin(solve.joints[solve.weights > 0], np.setdiff1d(np.arange(len(c.parents)), solve.kept_joints)).any()
+
+
+def test_no_other_run_when_no_level_removes_a_joint(rig):
+    c, examples, probes = rig
+    from skinlod.bone_lod import joint_plan
+
+    plan = joint_plan(1, len(c.parents), [0], c.parents, joint_budgets=[len(c.parents)], joint_probe_poses=probes)
+    levels = [{"kept_joints": np.arange(len(c.parents))}]
+
+    def no_run(_plan):
+        raise AssertionError("a candidate run where no level removes a joint")
+
+    chosen, notes = best_per_level(levels, no_run, plan, (c.vertices, c.faces, c.joints, c.weights))
+    assert chosen == levels and notes == []
+
+
+def test_a_re_solve_that_predicts_the_probes_worse_gives_way(rig):
+    """The re-solve's levels made to lose (every vertex on the root): another candidate is kept."""
+    c, examples, probes = rig
+    from skinlod import _core
+    from skinlod.bone_lod import joint_plan
+
+    plan = joint_plan(2, len(c.parents), [0, 1], c.parents, joint_budgets=[12, 8], joint_probe_poses=probes)
+    core = dict(max_influences=4, refit=False)
+
+    def run_core(other):
+        extra = {} if other is None else other.core_arguments()
+        return _core.simplify(c.vertices, c.faces, c.joints.astype(np.int64), c.weights,
+                              np.ascontiguousarray(examples[:, :, :3, :]), [2083, 1041], **core, **extra)[0]
+
+    solved = run_core(plan)
+    stiff = []
+    for level in solved:
+        joints, weights = np.zeros_like(level["joints"]), np.zeros_like(level["weights"])
+        weights[:, 0] = 1.0
+        stiff.append(dict(level, joints=joints, weights=weights))
+    calls = []
+    chosen, notes = best_per_level(stiff, lambda other: calls.append(other) or run_core(other), plan,
+                                   (c.vertices, c.faces, c.joints, c.weights))
+    assert len(calls) == 2 and calls[0].removal == "reparent" and calls[1] is None
+    for i in range(2):
+        assert chosen[i] is not stiff[i], notes
+        assert any(notes[i].startswith(f"level {i}: {name} weights kept") for name in CANDIDATES[1:]), notes
