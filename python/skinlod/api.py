@@ -343,7 +343,9 @@ def simplify(
     max_memory : bytes the core may need (None: no limit); see :func:`skinlod.limits.check_core_memory`.
     joint_parents, joint_budgets, removable_joints, remove_joints, joint_removal, joint_target,
     joint_probe_poses, joint_solver : bone LOD, see :func:`skinlod.bone_lod.joint_plan`; each level's
-        joints are then in ``level.kept_joints``.
+        joints are then in ``level.kept_joints``. With ``joint_removal="solve"`` and probe poses, each
+        level that removes joints keeps the best on the probe poses of the re-solved, the reparented and
+        the every-joint-then-reparented levels (:mod:`skinlod.joint_choice`: up to three core runs).
     refit : after the greedy run, fit every level's rest positions and weights (connectivity fixed) so that
         its surface lies close to the original's over the example poses (see :data:`REFIT_METHODS`; the
         C++ ``refit.hh``). None (default): on for the methods of :data:`REFIT_METHODS`, off for the
