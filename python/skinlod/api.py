@@ -19,7 +19,8 @@ from skinlod.bone_lod import JointPlan, joint_plan
 from skinlod.checks import as_array, as_number as _number, vertex_flags
 from skinlod.errors import InputError
 from skinlod.joint_choice import best_per_level
-from skinlod.cost_units import attribute_scales, bounding_diagonal, channel_ranges, pose_length_scale
+from skinlod.cost_units import (DEFAULT_ATTRIBUTE_WEIGHT, attribute_scales, attribute_weights as _attribute_weights,
+                                bounding_diagonal, channel_ranges, pose_length_scale)
 from skinlod.limits import DEFAULT_MAX_MEMORY, MAX_LEVELS, check_core_memory, out_of_memory
 from skinlod.notes import core_notes
 
@@ -49,9 +50,6 @@ REFIT_METHODS = ("skinlod",)
 # Influence slots when the cap is lifted (max_influences=None): the solver's half-width.
 UNCAPPED_INFLUENCES = 32
 
-# The weight of every corner attribute channel when ``corner_attributes`` are given without
-# ``attribute_weights`` (units: see :func:`attribute_scales`; chosen by measurement, see README).
-DEFAULT_ATTRIBUTE_WEIGHT = 0.1
 
 
 @dataclass(frozen=True)
@@ -221,23 +219,6 @@ def _as_count(x) -> int:
     return int(x)
 
 
-def _attribute_weights(value, channels: int) -> np.ndarray:
-    if value is None:
-        return np.full(channels, DEFAULT_ATTRIBUTE_WEIGHT)
-    try:
-        w = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InputError(f"attribute_weights must be numbers, got {value!r}") from None
-    if w.ndim == 0:
-        w = np.full(channels, float(w))
-    if w.shape != (channels,):
-        raise InputError(f"attribute_weights must be a number or have shape ({channels},) (one per channel of "
-                         f"corner_attributes), got shape {w.shape}")
-    if not np.isfinite(w).all() or (w < 0).any():
-        raise InputError(f"attribute_weights must be finite numbers >= 0, got {w.tolist()}")
-    return w
-
-
 def simplify(
     vertices,
     faces,
@@ -273,7 +254,7 @@ def simplify(
     max_memory: int | None = DEFAULT_MAX_MEMORY,
     joint_parents=None, joint_budgets: Sequence[int | float | None] | None = None, removable_joints=None,
     remove_joints=None, joint_removal: str = "solve", joint_target: str = "reduced", joint_probe_poses=None,
-    joint_solver: Mapping[str, Any] | None = None,
+    joint_solver: Mapping[str, Any] | None = None, joint_choice: bool = True,
     refit: bool | None = None,
 ) -> SimplifyResult:
     """Simplify a skinned mesh so that it stays close to the original in the example poses.
@@ -345,7 +326,8 @@ def simplify(
     joint_probe_poses, joint_solver : bone LOD, see :func:`skinlod.bone_lod.joint_plan`; each level's
         joints are then in ``level.kept_joints``. With ``joint_removal="solve"`` and probe poses, each
         level that removes joints keeps the best on the probe poses of the re-solved, the reparented and
-        the every-joint-then-reparented levels (:mod:`skinlod.joint_choice`: up to three core runs).
+        the every-joint-then-reparented levels (:mod:`skinlod.joint_choice`: up to three core runs;
+        ``joint_choice=False``: the re-solve's, as for a run whose result is not final).
     refit : after the greedy run, fit every level's rest positions and weights (connectivity fixed) so that
         its surface lies close to the original's over the example poses (see :data:`REFIT_METHODS`; the
         C++ ``refit.hh``). None (default): on for the methods of :data:`REFIT_METHODS`, off for the
@@ -459,8 +441,10 @@ def simplify(
         except MemoryError:  # std::bad_alloc in the core (pybind11 turns it into MemoryError)
             raise out_of_memory(need) from None
     raw_levels, stats = run_core(plan)
-    if plan is not None and plan.removal == "solve":  # per level, the best of three ways (.joint_choice)
-        raw_levels, chosen = best_per_level(raw_levels, lambda other: run_core(other, progress=None)[0], plan, (v, f, j, w))
+    if joint_choice and plan is not None and plan.removal == "solve":  # per level, the best of three (.joint_choice)
+        changed = sum(level["changed_vertices"] for level in stats["joint_levels"])
+        raw_levels, chosen = best_per_level(raw_levels, lambda other: run_core(other, progress=None)[0], plan, (v, f, j, w),
+                                            changed)
         report.extend(chosen)
     stats = dict(stats)
     report.extend(core_notes(stats, cap))
@@ -495,6 +479,7 @@ def simplify(
     report.extend(plan.report(stats["joint_levels"]) if plan is not None else [])
     stats["n_poses"] = int(example_poses.shape[0])
     stats["refit"] = bool(refit)
+    stats["joint_choice"] = bool(joint_choice)
     stats["attribute_channels"] = 0 if attributes is None else int(attributes.shape[2])
     stats["input_faces"] = int(len(f))
     return SimplifyResult(levels=out_levels, method=method, report=report, stats=stats)

@@ -11,7 +11,33 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["attribute_scales", "pose_length_scale", "bounding_diagonal", "channel_ranges"]
+from skinlod.errors import InputError
+
+__all__ = ["DEFAULT_ATTRIBUTE_WEIGHT", "attribute_weights", "attribute_scales", "pose_length_scale", "bounding_diagonal",
+           "channel_ranges"]
+
+# The weight of every corner attribute channel when ``corner_attributes`` are given without
+# ``attribute_weights`` (units: see :func:`attribute_scales`; chosen by measurement, see README).
+DEFAULT_ATTRIBUTE_WEIGHT = 0.1
+
+
+def attribute_weights(value, channels: int) -> np.ndarray:
+    """(channels,) the weight of each corner attribute channel: ``value`` (None, a number or one per channel),
+    checked (finite, >= 0)."""
+    if value is None:
+        return np.full(channels, DEFAULT_ATTRIBUTE_WEIGHT)
+    try:
+        w = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"attribute_weights must be numbers, got {value!r}") from None
+    if w.ndim == 0:
+        w = np.full(channels, float(w))
+    if w.shape != (channels,):
+        raise InputError(f"attribute_weights must be a number or have shape ({channels},) (one per channel of "
+                         f"corner_attributes), got shape {w.shape}")
+    if not np.isfinite(w).all() or (w < 0).any():
+        raise InputError(f"attribute_weights must be finite numbers >= 0, got {w.tolist()}")
+    return w
 
 
 def attribute_scales(vertices, faces, corner_attributes, attribute_weights, length_scale: float = 1.0) -> np.ndarray:

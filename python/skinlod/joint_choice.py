@@ -55,32 +55,41 @@ def probe_errors(original: Sequence[np.ndarray], levels: Sequence[dict], probes:
     RMS distance to ``original`` (vertices (n, 3), faces (m, 3), joints (n, k), weights (n, k)) over the
     probe poses ``probes`` (P, B, 3 or 4, 4), in % of the original's rest bounding-box diagonal."""
     v, f, j, w = original
-    rng = np.random.default_rng(seed)
     posed_a = skin(v, j, w, probes)
-    points_a = _posed_points(posed_a, f, *area_samples(_areas(v, f), samples, rng))
+    points_a = _posed_points(posed_a, f, *area_samples(_areas(v, f), samples, np.random.default_rng(seed)))
     diagonal = float(np.linalg.norm(np.ptp(v[np.unique(f)], axis=0)))
-    out = np.empty(len(levels))
-    for i, level in enumerate(levels):
+    posed_b, points_b = [], []
+    for level in levels:
         vb, fb = level["vertices"], level["faces"]
-        posed_b = skin(vb, level["joints"], level["weights"], probes)
-        points_b = _posed_points(posed_b, fb, *area_samples(_areas(vb, fb), samples, np.random.default_rng(seed + 1)))
-        total = 0.0
-        for p in range(len(probes)):
-            to_level = _core.closest_points(np.ascontiguousarray(posed_b[p]), fb, np.ascontiguousarray(points_a[p]))[0]
-            to_original = _core.closest_points(np.ascontiguousarray(posed_a[p]), f, np.ascontiguousarray(points_b[p]))[0]
-            total += 0.5 * (np.maximum(to_level, 0.0).mean() + np.maximum(to_original, 0.0).mean())
-        out[i] = 100.0 * np.sqrt(total / len(probes)) / diagonal
-    return out
+        posed_b.append(skin(vb, level["joints"], level["weights"], probes))
+        points_b.append(_posed_points(posed_b[-1], fb, *area_samples(_areas(vb, fb), samples,
+                                                                     np.random.default_rng(seed + 1))))
+    total = np.zeros(len(levels))
+    for p in range(len(probes)):
+        # Every level's samples against the posed original in one query (one tree).
+        to_original = _core.closest_points(np.ascontiguousarray(posed_a[p]), f,
+                                           np.ascontiguousarray(np.concatenate([q[p] for q in points_b])))[0]
+        for i, level in enumerate(levels):
+            to_level = _core.closest_points(np.ascontiguousarray(posed_b[i][p]), level["faces"],
+                                            np.ascontiguousarray(points_a[p]))[0]
+            back = to_original[i * samples:(i + 1) * samples]
+            total[i] += 0.5 * (np.maximum(to_level, 0.0).mean() + np.maximum(back, 0.0).mean())
+    return 100.0 * np.sqrt(total / len(probes)) / diagonal
+
+
+def _same(a: dict, b: dict) -> bool:
+    return all(np.array_equal(a[key], b[key]) for key in ("vertices", "faces", "joints", "weights"))
 
 
 def best_per_level(solved: list[dict], run_core: Callable[[JointPlan | None], list[dict]], plan: JointPlan,
-                   original: Sequence[np.ndarray]) -> tuple[list[dict], list[str]]:
+                   original: Sequence[np.ndarray], changed_vertices: int = 1) -> tuple[list[dict], list[str]]:
     """The core levels to keep (one candidate's per level) and a report line per level that removes
     joints. ``solved``: the re-solve's levels; ``run_core(plan)`` makes another run's levels (None: every
-    joint kept). Runs the other candidates only when some level removes a joint."""
+    joint kept); ``changed_vertices``: how many vertices the removals gave new weights, over the levels.
+    Runs the other candidates only when some level removes a joint that moves a vertex."""
     reduced = [i for i, lv in enumerate(solved) if lv["kept_joints"] is not None
                and len(lv["kept_joints"]) < len(plan.parents)]
-    if not reduced or plan.probe_poses is None:
+    if not reduced or plan.probe_poses is None or changed_vertices == 0:
         return solved, []
     reparented = run_core(JointPlan(**{**plan.__dict__, "removal": "reparent"}))
     after = []
@@ -91,6 +100,8 @@ def best_per_level(solved: list[dict], run_core: Callable[[JointPlan | None], li
     candidates = (solved, reparented, after)
     chosen, notes = list(solved), []
     for i in reduced:
+        if _same(solved[i], reparented[i]) and _same(solved[i], after[i]):
+            continue  # nothing to choose (the joints removed carry none of this mesh's vertices)
         errors = probe_errors(original, [c[i] for c in candidates], plan.probe_poses)
         best = int(np.argmin(errors))
         if not errors[best] < (1.0 - PROBE_MARGIN) * errors[0]:

@@ -401,13 +401,16 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
         per_mesh.append(extra)
 
     # The refit (options["refit"]) runs on the first pass and on the final results only: the allocation's
-    # probe runs, the passes that rebalance the budget and the error floors' probes go without it.
+    # probe runs, the passes that rebalance the budget and the error floors' probes go without it. A mesh
+    # with bone LOD gets both it and the choice of skinlod.joint_choice (three runs) on its final result
+    # only, made again once the passes are over.
     refit_wanted = bool(options.get("refit"))
     first_pass = True
 
     def decimate(k: int, targets: np.ndarray, refit: bool | None = None, with_joints: bool = True) -> SimplifyResult:
         mesh = jobs[k]
-        mesh_options = dict(per_mesh[k], refit=refit_wanted and first_pass if refit is None else refit)
+        final = (first_pass and "joint_parents" not in per_mesh[k]) if refit is None else refit
+        mesh_options = dict(per_mesh[k], refit=refit_wanted and final, joint_choice=final)
         if not with_joints:  # a probe run (allocation, floors), on its own grid of levels: with every joint
             mesh_options = {key: value for key, value in mesh_options.items()
                             if key not in (joints or {}).get(mesh.mesh_index, {})}
@@ -458,8 +461,8 @@ def _allocate_and_decimate(asset: Asset, jobs: list[SkinnedMesh], ratios, pose_s
                                         lambda k, t: decimate(k, t, with_joints=len(t) == len(ratios)), _reached,
                                         error_floor)
         run.floors = {jobs[k].mesh_index: int(floors[k]) for k in range(len(jobs)) if floors[k] > 1}
-    for k in range(len(jobs)):  # the final results of the later passes, refitted (the same faces)
-        if refit_wanted and not results[k].stats.get("refit"):
+    for k in range(len(jobs)):  # the final results of the later passes, refitted and chosen (the same faces)
+        if (refit_wanted or "joint_parents" in per_mesh[k]) and not results[k].stats.get("joint_choice"):
             results[k] = decimate(k, targets[k], refit=True)
     if seams:
         run.report += seam_set_notes(jobs, ignored, sorted(priced_names), hard_seams, crease_rule)
