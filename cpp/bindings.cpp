@@ -76,7 +76,6 @@ py::dict level_to_dict(const Level& l) {
   py::dict refit;
   refit["applied"] = l.refit.applied;
   refit["error_before"] = l.refit.error_before;
-  refit["floor"] = l.refit.floor;
   refit["error_after"] = l.refit.error_after;
   refit["rounds"] = l.refit.rounds;
   refit["samples"] = l.refit.samples;

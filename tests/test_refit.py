@@ -287,22 +287,3 @@ def test_seam_vertices_are_the_corners_of_one_vertex_with_two_labels():
     faces = np.array([[0, 1, 2], [2, 1, 3], [3, 1, 4]])
     groups = np.array([[0, 1, 2], [2, 1, 3], [4, 1, 5]])  # vertex 3 has labels 3 and 4
     assert seam_vertices(faces, groups, 6).tolist() == [False, False, False, True, False, False]
-
-
-def test_a_level_at_the_floor_of_the_influence_cap_is_left_as_it_is(creature, poses):
-    """Eight influences per vertex capped to two: the capped weights alone leave an error (the floor) that
-    no refit of a fine level can go below, so the refit stops there; a coarse level is still refitted."""
-    c = creature
-    rng = np.random.default_rng(3)
-    extra = rng.integers(0, len(c.parents), size=(len(c.vertices), 8 - c.joints.shape[1]))
-    joints = np.concatenate([c.joints, extra], axis=1)
-    weights = np.concatenate([0.6 * c.weights, rng.dirichlet(np.ones(extra.shape[1]), len(c.vertices)) * 0.4], axis=1)
-    result = skinlod.simplify(c.vertices, c.faces, joints, weights, poses, levels=[0.99, 0.1], max_influences=2)
-    fine, coarse = (lv.refit for lv in result.levels)
-    assert fine.floor > 0.0 and coarse.floor == pytest.approx(fine.floor)  # one original, one floor
-    assert fine.rounds == 0 and fine.error_after == fine.error_before and fine.backed_off == 0  # no round ran
-    assert fine.error_before - fine.floor < 0.015 * fine.error_before  # RefitParams::min_gain
-    assert coarse.error_before > 1.05 * coarse.floor
-    # Without capping there is no floor.
-    plain = skinlod.simplify(c.vertices, c.faces, c.joints, c.weights, poses, levels=[0.99]).levels[0].refit
-    assert plain.floor == 0.0

@@ -113,9 +113,8 @@ struct BlockJacobi {
 RefitOriginal::RefitOriginal(const double* vertices, std::size_t n_vertices, std::vector<std::int64_t> faces_in,
                              const std::vector<Influences>& weights, const BonePoses& poses_in,
                              const double* importance, const std::vector<std::int64_t>& wall_edges,
-                             std::vector<Influences> capped_in, WorkerPool* pool)
-    : poses(poses_in), rest(vertices, vertices + 3 * n_vertices), faces(std::move(faces_in)), weights(weights),
-      capped(std::move(capped_in)) {
+                             WorkerPool* pool)
+    : poses(poses_in), rest(vertices, vertices + 3 * n_vertices), faces(std::move(faces_in)), weights(weights) {
   const int P = poses.n_poses;
   const std::size_t m = n_faces();
   posed.assign(n_vertices * P * 3, 0.0);
@@ -221,8 +220,6 @@ class LevelFit {
 
   // RMS distance over the terms and poses, in % of the original's diagonal.
   double rms() const;
-  // RefitReport::floor, measured as rms() measures the terms, over the original's samples.
-  double cap_floor() const;
   // The largest sample distance in the rest pose (% of the diagonal), as of the last rms().
   double worst() const { return worst_; }
   // The level faces of the terms farther than `bound` (% of the diagonal) in the rest pose.
@@ -526,40 +523,6 @@ double LevelFit::rms() const {
   double e = 0.0, w = 0.0, far2 = 0.0;
   for (std::size_t c = 0; c < chunks; ++c) e += error[c], w += weight[c], far2 = std::max(far2, worst[c]);
   worst_ = 100.0 * std::sqrt(far2) / o_.diagonal;
-  if (!(w > 0.0)) return 0.0;
-  return 100.0 * std::sqrt(e / ((point_ + (plane_ ? 1.0 : 0.0)) * w * P_)) / o_.diagonal;
-}
-
-double LevelFit::cap_floor() const {
-  if (o_.capped.size() != o_.rest.size() / 3) return 0.0;
-  constexpr std::size_t kChunk = 1024;
-  const std::size_t chunks = (forward_.size() + kChunk - 1) / kChunk;
-  std::vector<double> error(chunks, 0.0), weight(chunks, 0.0);
-  parallel_chunks(pool_, forward_.size(), kChunk, [&](int, std::size_t b, std::size_t e) {
-    for (std::size_t s = b; s < e; ++s) {
-      const FacePoint& p = forward_[s];
-      const double w = o_.face_weight[p.face] / density_;
-      weight[b / kChunk] += w;
-      const std::int64_t* corners = &o_.faces[3 * p.face];
-      if (o_.capped[corners[0]].empty() && o_.capped[corners[1]].empty() && o_.capped[corners[2]].empty()) continue;
-      Term t{};
-      t.original_face = p.face;
-      double sum = 0.0;
-      for (int j = 0; j < P_; ++j) {
-        Vec3 d(0, 0, 0);
-        for (int k = 0; k < 3; ++k) {
-          const Influences& c = o_.capped[corners[k]];
-          if (c.empty()) continue;
-          const double* x = &o_.posed[(static_cast<std::size_t>(corners[k]) * P_ + j) * 3];
-          d += p.bary[k] * (skin_point(o_.poses, j, c, point(o_.rest, corners[k])) - Vec3(x[0], x[1], x[2]));
-        }
-        sum += residual2(t, j, d);
-      }
-      error[b / kChunk] += w * sum;
-    }
-  });
-  double e = 0.0, w = 0.0;
-  for (std::size_t c = 0; c < chunks; ++c) e += error[c], w += weight[c];
   if (!(w > 0.0)) return 0.0;
   return 100.0 * std::sqrt(e / ((point_ + (plane_ ? 1.0 : 0.0)) * w * P_)) / o_.diagonal;
 }
@@ -1136,11 +1099,6 @@ RefitReport refit_level(const RefitOriginal& original, const std::vector<std::in
   report.applied = true;
   report.error_before = report.error_after = best;
   report.samples = level.n_terms();
-  report.floor = level.cap_floor();
-  if (best - report.floor < params.min_gain * best) {  // at the cap's floor: no round could gain enough
-    report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    return report;
-  }
   std::vector<double> best_vertices = vertices;
   std::vector<Influences> best_weights = weights;
   for (int round = 1; round <= params.max_rounds && best > 0.0; ++round) {

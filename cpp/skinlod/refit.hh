@@ -108,10 +108,6 @@ struct RefitReport {
   bool applied = false;       // false: nothing to fit (no faces, no poses) or disabled
   double error_before = 0.0;  // example-pose RMS distance (both ways), % of the original's rest diagonal
   double error_after = 0.0;
-  // The error the influence cap alone gives: the original posed with its capped weights against itself
-  // (0 when no input vertex had more influences than the cap). A level within min_gain of it is left
-  // as it is: no round can gain more than the error above it.
-  double floor = 0.0;
   int rounds = 0;             // rounds kept
   std::size_t samples = 0;    // terms of the last round (both directions)
   std::size_t backed_off = 0; // vertex steps shortened or undone to keep every face unflipped
@@ -127,11 +123,9 @@ struct RefitOriginal {
   // empty row for a vertex no face uses); importance (n,) or null: a factor on the area it stands for.
   // wall_edges: (k, 2) vertex pairs, the edges of the wall curves (open borders, material borders,
   // creases: what the seam rules keep), which kRefitCurve vertices are projected back onto.
-  // capped: (n,) the weights the decimation used for each vertex it capped to the influence cap (empty
-  // rows: as `weights`), or empty.
   RefitOriginal(const double* vertices, std::size_t n_vertices, std::vector<std::int64_t> faces,
                 const std::vector<Influences>& weights, const BonePoses& poses, const double* importance,
-                const std::vector<std::int64_t>& wall_edges, std::vector<Influences> capped, WorkerPool* pool);
+                const std::vector<std::int64_t>& wall_edges, WorkerPool* pool);
 
   std::size_t n_faces() const { return faces.size() / 3; }
 
@@ -140,7 +134,6 @@ struct RefitOriginal {
   std::vector<std::int64_t> faces;   // (m, 3)
   std::vector<double> posed;         // (n, P, 3)
   const std::vector<Influences>& weights;  // (n,) the original's skin weights
-  std::vector<Influences> capped;          // (n,) or empty: see the constructor
   std::vector<double> face_area;     // (m,) rest area
   std::vector<double> face_normal;   // (m, 3) rest normal, unit (zero for a degenerate face)
   std::vector<double> face_weight;   // (m,) importance (mean of its corners'; 1 without)

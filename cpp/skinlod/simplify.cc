@@ -296,7 +296,7 @@ RefitConstraints refit_constraints(const Mesh& mesh, SimplifyContext& context, c
 // The refit of every level made by collapses, against the input surface with its own weights.
 void refit_levels(const SkinnedMeshInput& input, const BuiltMesh& built, const SimplifyParams& params, WorkerPool* pool,
                   const std::vector<std::int64_t>& wall_edges, const std::vector<RefitConstraints>& constraints,
-                  std::vector<Influences> capped, std::vector<Level>& levels) {
+                  std::vector<Level>& levels) {
   std::vector<std::int64_t> faces;
   faces.reserve(3 * built.source_face.size());
   std::vector<char> used(input.n_vertices, 0);
@@ -316,7 +316,7 @@ void refit_levels(const SkinnedMeshInput& input, const BuiltMesh& built, const S
     if (level.collapses == 0 || level.faces.empty()) continue;  // the input itself
     if (!original)
       original = std::make_unique<RefitOriginal>(input.vertices, input.n_vertices, faces, target, input.poses,
-                                                 input.vertex_importance, wall_edges, std::move(capped), pool);
+                                                 input.vertex_importance, wall_edges, pool);
     const std::size_t n = level.source_vertex.size();
     std::vector<Influences> weights(n);
     for (std::size_t i = 0; i < n; ++i)
@@ -568,8 +568,6 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
   // point quadric per pose, |x_j - x_j(original weights)|^2, rather than to its face planes
   // (which leave sliding along the surface free).
   std::vector<double> point_quadrics(static_cast<std::size_t>(poses.n_poses) * 10);
-  const bool refit_on = params.refit.enabled && params.refit.max_rounds > 0;
-  std::vector<Influences> capped;  // per input vertex, the weights capping gave it (the refit's floor)
   for (const auto vh : mesh.vertices()) {
     Influences& w = weights[vh.idx()];
     if (static_cast<int>(w.size()) <= params.fit.max_influences) continue;
@@ -581,10 +579,6 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
     }
     w = context.fitter.cap_weights(point_quadrics.data(), mesh.point(vh), w);
     ++report.capped_input_vertices;
-    if (refit_on) {  // the refit's floor (RefitReport::floor)
-      capped.resize(input.n_vertices);
-      capped[built.source_vertex[vh.idx()]] = w;
-    }
   }
   mesh.add_property(context.weights, "skinlod:weights");
   for (const auto vh : mesh.vertices()) {
@@ -616,6 +610,7 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
 
   // The hosts' first ranking of every edge (first keys, or solves) is set-up too.
   std::vector<Level> levels;
+  const bool refit_on = params.refit.enabled && params.refit.max_rounds > 0;
   std::vector<RefitConstraints> refit;  // per level, saved by its snapshot
   // The input's wall curves (the seam rules' edges: open borders, material borders, creases), as input
   // vertex pairs: vertices that slide along one in the refit go back onto them.
@@ -650,7 +645,7 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
     const auto t2 = Clock::now();
     context.state = PosedState();
     std::vector<CollapseCandidate>().swap(context.candidates);
-    refit_levels(input, built, params, context.pool.get(), wall_edges, refit, std::move(capped), levels);
+    refit_levels(input, built, params, context.pool.get(), wall_edges, refit, levels);
     report.seconds_refit = seconds_since(t2);
   }
   report.solves = context.solves;

@@ -65,9 +65,6 @@ class LevelRefit:
     backed_off: int  # vertex steps shortened or undone so that no face flips in any example pose
     held: int  # vertices whose rest position stays (on open borders, walls, material borders; locked)
     seconds: float
-    # The error that capping the input to ``max_influences`` alone gives (the original with its capped
-    # weights against itself); a level within the refit's least gain of it is left as it is.
-    floor: float = 0.0
 
 
 @dataclass
@@ -471,7 +468,7 @@ def simplify(
                 corner_source=lv["corner_source"],
                 corner_attributes=solved,
                 kept_joints=lv["kept_joints"],
-                refit=LevelRefit(**{k: lv["refit"][k] for k in ("error_before", "error_after", "floor", "rounds", "samples",
+                refit=LevelRefit(**{k: lv["refit"][k] for k in ("error_before", "error_after", "rounds", "samples",
                                                                 "backed_off", "held", "seconds")})
                 if lv["refit"]["applied"] else None,
             )

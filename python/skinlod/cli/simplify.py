@@ -216,8 +216,6 @@ def _print_report(run, paths: Sequence[Path | str], quiet: bool, verbose: bool =
             why += f"; --max-error stopped it above the {run.error_stops[i]} asked for{same}"
         if fits[i] is not None:  # the refit's example-pose RMS, % of the diagonal
             why += f"; example-pose error {fits[i][0]:.3g} -> {fits[i][1]:.3g} % by the refit"
-            if fits[i][2] > 0 and fits[i][0] == fits[i][1]:
-                why += f", the influence cap's floor {fits[i][2]:.3g} %"
         say(f"{path}: {count} triangles (ratio {ratio:g}, budget {budget + run.untouched_triangles}{untouched}{why})")
     stalled = sum(any(m.stalled) for m in run.meshes)
     shared = f"; {stalled} stopped above their share, the others took it over" if stalled else ""
@@ -244,7 +242,7 @@ def _timings(args, run, paths: Sequence[Path], layout: str) -> dict:
         "floors": {str(k): v for k, v in run.floors.items()},
         "meshes": run.mesh_table(),
         # per level: the example-pose RMS (% of the diagonal) before and after the refit; null: not refitted
-        "refit": [None if e is None else {"before": round(e[0], 5), "after": round(e[1], 5), "floor": round(e[2], 5)} for e in run.refit_errors()],
+        "refit": [None if e is None else {"before": round(e[0], 5), "after": round(e[1], 5)} for e in run.refit_errors()],
         "refit_seconds": round(run.refit_seconds(), 4),  # inside "decimate"
         "notes": list(run.report),
     }

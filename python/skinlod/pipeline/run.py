@@ -105,10 +105,9 @@ class LodRun:
                 for lv, g in zip(m.result.levels, m.geometries)]
         return out
 
-    def refit_errors(self) -> list[tuple[float, float, float] | None]:
-        """Per level: the example-pose error (RMS, % of each mesh's posed diagonal) before and after the refit
-        and the floor the influence cap sets (LevelRefit.floor), over the meshes refitted (their squares
-        weighted by their input triangles); None where no mesh was."""
+    def refit_errors(self) -> list[tuple[float, float] | None]:
+        """Per level: the example-pose error (RMS, % of each mesh's posed diagonal) before and after the refit,
+        over the meshes refitted (their squares weighted by their input triangles); None where no mesh was."""
         out: list[tuple[float, float] | None] = []
         for i in range(len(self.ratios)):
             fits = [(len(m.mesh.faces), m.result.levels[i].refit) for m in self.meshes
@@ -116,7 +115,7 @@ class LodRun:
             total = sum(n for n, _ in fits)
             out.append(None if not total else tuple(
                 math.sqrt(sum(n * getattr(r, key) ** 2 for n, r in fits) / total)
-                for key in ("error_before", "error_after", "floor")))
+                for key in ("error_before", "error_after")))
         return out
 
     def refit_seconds(self) -> float:
