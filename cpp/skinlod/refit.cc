@@ -233,14 +233,22 @@ class LevelFit {
     return out;
   }
 
-  // Any face turned over (rest pose or an example pose) against the level as given (keep_reference).
-  bool any_flipped() {
-    if (!params_.check_flips) return false;
+  // The faces turned over (rest pose or an example pose) against the level as given (keep_reference).
+  std::vector<int> flipped_now() {
+    std::vector<int> out;
+    if (!params_.check_flips) return out;
     std::vector<int> all(m_);
     for (std::size_t f = 0; f < m_; ++f) all[f] = static_cast<int>(f);
     std::vector<char> flipped;
-    return flipped_faces(all, true, flipped) > 0;
+    if (flipped_faces(all, true, flipped) > 0)
+      for (std::size_t f = 0; f < m_; ++f)
+        if (flipped[f]) out.push_back(static_cast<int>(f));
+    return out;
   }
+
+  // The round's bound on the worst rest-pose distance (% of the diagonal): the position step keeps
+  // each vertex within it of the original rest surface (or where it was, if farther). 0: none.
+  void set_rest_bound(double percent) { rest_bound_ = percent * o_.diagonal / 100.0; }
 
   // The vertices this round changes: every one the constraints let change, or the RefitParams::max_active
   // of them whose terms' share of the error is the largest.
@@ -350,6 +358,8 @@ class LevelFit {
   std::vector<Influences> weights0_;
   std::vector<float> posed0_;
   std::size_t backed_off_ = 0;
+  double rest_bound_ = 0.0;                // set_rest_bound, in the mesh's units
+  std::vector<double> start_distance2_;    // (n,) squared distance to the original before the step
   mutable double worst_ = 0.0;
   double point_ = 1.0;   // weight of the squared distance (RefitParams::point_weight)
   bool plane_ = false;   // the distance along the original's posed normal (RefitParams::plane_terms)
@@ -761,15 +771,26 @@ void LevelFit::position_step() {
     }
   }
   const auto ta1 = std::chrono::steady_clock::now();
-  // Tikhonov on every diagonal block, relative to the vertex's own data; a vertex without data stays.
-  // A vertex on a curve: kStiff x that across the curve.
+  // Tikhonov on every diagonal block, relative to the vertex's data: what its samples give, or what
+  // the area around it would give at the sampling density if that is more (P x the distance's weight x
+  // a third of its faces' area, per direction a sixth): on a level of more faces than samples, a vertex
+  // few samples reach is not free to wander. A vertex on a curve: kStiff x that across the curve.
+  std::vector<double> vertex_area(n_, 0.0);
+  for (std::size_t f = 0; f < m_; ++f) {
+    const Vec3 a = point(vertices_, faces_[3 * f]), b = point(vertices_, faces_[3 * f + 1]),
+               c = point(vertices_, faces_[3 * f + 2]);
+    const double third = ((b - a) % (c - a)).norm() / 6.0;
+    for (int k = 0; k < 3; ++k) vertex_area[faces_[3 * f + k]] += third;
+  }
+  const double per_area = P_ * (point_ + (plane_ ? 1.0 / 3.0 : 0.0));
   std::vector<double> inverse(9 * static_cast<std::size_t>(n_free));  // of each diagonal block: block Jacobi
   std::vector<int> vertex_of(n_free);
   for (std::size_t i = 0; i < n_; ++i)
     if (unknown[i] >= 0) vertex_of[unknown[i]] = static_cast<int>(i);
   for (int r = 0; r < n_free; ++r) {
     double* D = &blocks[9 * block_start[r]];  // its own block comes first
-    const double data = (D[0] + D[4] + D[8]) / 3.0;
+    const double own = (D[0] + D[4] + D[8]) / 3.0;
+    const double data = own > 0.0 ? std::max(own, per_area * vertex_area[vertex_of[r]]) : 0.0;
     const double lambda = data > 0.0 ? params_.position_regularization * data : 1.0;
     D[0] += lambda, D[4] += lambda, D[8] += lambda;
     const Vec3& d = along[vertex_of[r]];
@@ -844,6 +865,19 @@ void LevelFit::position_step() {
     if (unknown[i] >= 0 && along[i].sqrnorm() > 0.0) on_curve.push_back(static_cast<int>(i));
   std::vector<double> query(3 * on_curve.size()), sq(on_curve.size()), bary(3 * on_curve.size());
   std::vector<std::int64_t> segment(on_curve.size());
+  if (rest_bound_ > 0.0) {  // each moving vertex's distance to the original rest surface before the step
+    std::vector<int> free_vertices;
+    for (std::size_t i = 0; i < n_; ++i)
+      if (unknown[i] >= 0) free_vertices.push_back(static_cast<int>(i));
+    std::vector<double> q(3 * free_vertices.size()), sq(free_vertices.size()), bary(3 * free_vertices.size());
+    std::vector<std::int64_t> face(free_vertices.size());
+    for (std::size_t k = 0; k < free_vertices.size(); ++k)
+      std::copy(&rest_before[3 * free_vertices[k]], &rest_before[3 * free_vertices[k]] + 3, &q[3 * k]);
+    if (!free_vertices.empty())
+      o_.tree->closest(q.data(), free_vertices.size(), sq.data(), face.data(), bary.data(), pool_ ? pool_->size() : 1u);
+    start_distance2_.assign(n_, 0.0);
+    for (std::size_t k = 0; k < free_vertices.size(); ++k) start_distance2_[free_vertices[k]] = sq[k];
+  }
   // Each pass moves (and tests the faces around) only the vertices whose step changed since the last.
   std::vector<char> redo(n_, 0);
   std::vector<int> moving;
@@ -881,21 +915,54 @@ void LevelFit::position_step() {
     parallel_chunks(pool_, moving.size(), 256, [&](int, std::size_t b, std::size_t e) {
       for (std::size_t k = b; k < e; ++k) pose_vertex(moving[k], posed_.data());
     });
-    if (!params_.check_flips) break;
-    test.clear();
-    for (const int f : around) {
-      const std::int64_t* c = &faces_[3 * f];
-      if (redo[c[0]] || redo[c[1]] || redo[c[2]]) test.push_back(f);
+    // A vertex that the step takes farther from the original rest surface than the round's bound
+    // (and than it was) backs off as a flip does: the bound would otherwise take back its faces after
+    // the round, and with them what the round gained around them.
+    std::vector<int> too_far;
+    if (rest_bound_ > 0.0) {
+      std::vector<int> probe;
+      for (const int i : moving)
+        if (t[i] > 0.0) probe.push_back(i);
+      std::vector<double> q(3 * probe.size()), sq(probe.size()), bary(3 * probe.size());
+      std::vector<std::int64_t> face(probe.size());
+      for (std::size_t k = 0; k < probe.size(); ++k) std::copy(&vertices_[3 * probe[k]], &vertices_[3 * probe[k]] + 3, &q[3 * k]);
+      if (!probe.empty()) o_.tree->closest(q.data(), probe.size(), sq.data(), face.data(), bary.data(), pool_ ? pool_->size() : 1u);
+      for (std::size_t k = 0; k < probe.size(); ++k)
+        if (sq[k] > rest_bound_ * rest_bound_ && sq[k] > start_distance2_[probe[k]]) too_far.push_back(probe[k]);
     }
+    test.clear();
+    if (params_.check_flips)
+      for (const int f : around) {
+        const std::int64_t* c = &faces_[3 * f];
+        if (redo[c[0]] || redo[c[1]] || redo[c[2]]) test.push_back(f);
+      }
     std::fill(redo.begin(), redo.end(), 0);
-    if (flipped_faces(test, true, flipped) == 0) break;
     const bool last = pass >= 4 * (kHalvings + 1);
+    for (const int v : too_far) {
+      backed[v] = 1;
+      redo[v] = 1;
+      t[v] = (last || ++halvings[v] > kHalvings) ? 0.0 : 0.5 * t[v];
+    }
+    if (test.empty() || flipped_faces(test, true, flipped) == 0) {
+      if (too_far.empty()) break;
+      continue;
+    }
+    // A face the test sees turned over with none of its corners moving is not this step's doing (one
+    // that a pose crushes to a sliver, whose normal the reference's float positions do not fix): it
+    // neither backs a step off nor, left over, undoes the whole step.
+    std::size_t caused = 0;
+    for (std::size_t item = 0; item < test.size(); ++item) {
+      const std::int64_t* c = &faces_[3 * test[item]];
+      if (flipped[item] && !(t[c[0]] > 0.0 || t[c[1]] > 0.0 || t[c[2]] > 0.0)) flipped[item] = 0;
+      caused += flipped[item];
+    }
+    if (caused == 0 && too_far.empty()) break;
     for (std::size_t item = 0; item < test.size(); ++item) {
       if (!flipped[item]) continue;
       const int f = test[item];
       for (int k = 0; k < 3; ++k) {
         const std::int64_t v = faces_[3 * f + k];
-        if (t[v] <= 0.0 || redo[v]) continue;
+        if (t[v] <= 0.0 || redo[v]) continue;  // (redo: backed off this pass already)
         backed[v] = 1;
         redo[v] = 1;
         t[v] = (last || ++halvings[v] > kHalvings) ? 0.0 : 0.5 * t[v];
@@ -1096,6 +1163,7 @@ RefitReport refit_level(const RefitOriginal& original, const std::vector<std::in
   // The margin is at least the level's RMS: the worst point is one sample of thousands, and a bound
   // that close fluctuations cross would turn the refit on and off between nearly equal inputs.
   const double worst_bound = level.worst() + std::max(params.max_worst_growth * level.worst(), best);
+  level.set_rest_bound(worst_bound);
   report.applied = true;
   report.error_before = report.error_after = best;
   report.samples = level.n_terms();
@@ -1111,18 +1179,33 @@ RefitReport refit_level(const RefitOriginal& original, const std::vector<std::in
       // The round moved a far point farther: the vertices of the level faces past the bound go back
       // to where they were (a few passes), the rest of the round stays. Undoing the whole round would
       // make nearly equal inputs (a float32 round trip) differ by the whole refit.
-      for (int pass = 0; pass < 4 && level.worst() > worst_bound; ++pass) {
-        for (const int f : level.far_faces(worst_bound))
+      auto take_back = [&](const std::vector<int>& back) {
+        for (const int f : back)
           for (int k = 0; k < 3; ++k) {
             const std::size_t v = static_cast<std::size_t>(faces[3 * static_cast<std::size_t>(f) + k]);
             std::copy(&best_vertices[3 * v], &best_vertices[3 * v] + 3, &vertices[3 * v]);
             weights[v] = best_weights[v];
           }
         level.pose_all();
+      };
+      for (int pass = 0; pass < 4 && level.worst() > worst_bound; ++pass) {
+        take_back(level.far_faces(worst_bound));
+        error = level.rms();
+        if (level.worst() > worst_bound) continue;
         level.find_terms();
         error = level.rms();
       }
-      if (level.any_flipped()) error = best;  // a mix of two unflipped states can still flip a face
+      // A mix of two unflipped states can still flip a face: its corners go back too (a few passes;
+      // all of them back is the state before the round, which flips none).
+      std::vector<int> flipped = level.flipped_now();
+      if (!flipped.empty()) {
+        for (int pass = 0; pass < 4 && !flipped.empty(); ++pass) {
+          take_back(flipped);
+          flipped = level.flipped_now();
+        }
+        level.find_terms();
+        error = flipped.empty() ? level.rms() : best;
+      }
     }
     if (!(error < best) || level.worst() > worst_bound) {  // the round did not help: undone
       vertices = best_vertices;
