@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from common import DATA, REPO, write_results
-from defaults import held_out_poses, skin_levels
+from bone_lod import held_out
 from quality import union
 
 FILES = {
@@ -36,10 +36,22 @@ FILES = {
     "Male_Adult_08": "rocketbox/Male_Adult_08.glb",
     "male_base_mesh": "orange_juice_games/male_base_mesh.glb",
     "MakeHuman": "makehuman/MakeHuman_default_body.glb",
+    "MakeHuman_subdiv1": "makehuman/derived/MakeHuman_default_body_subdiv1.glb",  # the paper's scale (107k)
     "Knight": "kaykit/Knight.glb",
     "Mech_George": "quaternius/Mech_George.glb",
     "character-female-a": "kenney/mini_characters/character-female-a.glb",
 }
+
+
+def skin_levels(asset, run, n_levels: int) -> dict[int, list]:
+    """Per skin, per level: the union of the skin's simplified meshes (vertices, faces, joints, weights)."""
+    per_mesh = {m.mesh.mesh_index: m.geometries for m in run.meshes if m.mesh.is_skinned}
+    out: dict[int, list] = {}
+    for m in asset.meshes:
+        if m.is_skinned and m.mesh_index in per_mesh:
+            out.setdefault(m.skin_index, []).append(per_mesh[m.mesh_index])
+    return {s: [union([(g[i].vertices, g[i].faces, g[i].joints, g[i].weights) for g in meshes]) for i in range(n_levels)]
+            for s, meshes in out.items()}
 
 
 def measure(asset, originals, levels, poses, rest, samples: int) -> tuple[float, float]:
@@ -63,12 +75,13 @@ def run_file(name: str, ratios: list[float], samples: int) -> dict:
     from skinlod.poses import parse_pose_spec
 
     asset = read_gltf(DATA / FILES[name])
-    skins = sorted({m.skin_index for m in asset.meshes})
-    originals = {s: union([(m.vertices, m.faces, m.joints, m.weights) for m in asset.meshes if m.skin_index == s])
+    skinned = [m for m in asset.meshes if m.is_skinned]  # rigid parts are not refitted against poses here
+    skins = sorted({m.skin_index for m in skinned})
+    originals = {s: union([(m.vertices, m.faces, m.joints, m.weights) for m in skinned if m.skin_index == s])
                  for s in skins}
     spec = "anim:16" if asset.animations else "random:16:45"
     example = {s: parse_pose_spec(spec, asset, s).matrices for s in skins}
-    held = {s: held_out_poses(asset, s) for s in skins}
+    held = {s: held_out(asset, s)["all"] for s in skins}  # bench/bone_lod.py's: clip frames between the examples, random
     rest = {s: posing.bone_matrices(asset, s) for s in skins}
     entry: dict = {"input_triangles": int(sum(len(m.faces) for m in asset.meshes)), "ratios": {}}
     runs = {}

@@ -287,3 +287,19 @@ def test_seam_vertices_are_the_corners_of_one_vertex_with_two_labels():
     faces = np.array([[0, 1, 2], [2, 1, 3], [3, 1, 4]])
     groups = np.array([[0, 1, 2], [2, 1, 3], [4, 1, 5]])  # vertex 3 has labels 3 and 4
     assert seam_vertices(faces, groups, 6).tolist() == [False, False, False, True, False, False]
+
+
+def test_every_level_of_a_chain_is_refitted_as_a_level_made_alone():
+    """Each level of a `lod` chain gains as the same level made by itself. A round whose far-point
+    take-back left one face turned over used to be undone whole, and on MakeHuman subdiv1 the first
+    level of [12 %, 10 %] gained nothing (0.0409 -> 0.0409 %) where the 12 % level alone gains 11 %."""
+    from conftest import data_file
+    from skinlod.io import read_gltf
+    from skinlod.poses import random_poses
+
+    asset = read_gltf(data_file("makehuman/derived/MakeHuman_default_body_subdiv1.glb"))
+    mesh = asset.meshes[0]
+    poses = random_poses(asset, mesh.skin_index, 16, seed=3).matrices
+    chain = skinlod.simplify(mesh.vertices, mesh.faces, mesh.joints, mesh.weights, poses, levels=[0.12, 0.1])
+    for level in chain.levels:
+        assert level.refit.rounds >= 1 and level.refit.error_after <= 0.95 * level.refit.error_before, level.refit

@@ -208,6 +208,13 @@ class LevelFit {
   std::size_t backed_off() const { return backed_off_; }
   std::size_t n_terms() const { return terms_.size(); }
 
+  // Posed positions of the vertices `which` from their rest positions and weights.
+  void pose_some(const std::vector<int>& which) {
+    parallel_chunks(pool_, which.size(), 512, [&](int, std::size_t b, std::size_t e) {
+      for (std::size_t k = b; k < e; ++k) pose_vertex(which[k], posed_.data());
+    });
+  }
+
   // Posed positions of every vertex from its rest position and weights.
   void pose_all() {
     parallel_chunks(pool_, n_, 512, [&](int, std::size_t b, std::size_t e) {
@@ -233,16 +240,15 @@ class LevelFit {
     return out;
   }
 
-  // The faces turned over (rest pose or an example pose) against the level as given (keep_reference).
-  std::vector<int> flipped_now() {
+  // The faces among `test` turned over (rest pose or an example pose) against the level as given
+  // (keep_reference).
+  std::vector<int> flipped_now(const std::vector<int>& test) {
     std::vector<int> out;
     if (!params_.check_flips) return out;
-    std::vector<int> all(m_);
-    for (std::size_t f = 0; f < m_; ++f) all[f] = static_cast<int>(f);
     std::vector<char> flipped;
-    if (flipped_faces(all, true, flipped) > 0)
-      for (std::size_t f = 0; f < m_; ++f)
-        if (flipped[f]) out.push_back(static_cast<int>(f));
+    if (flipped_faces(test, true, flipped) > 0)
+      for (std::size_t k = 0; k < test.size(); ++k)
+        if (flipped[k]) out.push_back(test[k]);
     return out;
   }
 
@@ -1179,14 +1185,28 @@ RefitReport refit_level(const RefitOriginal& original, const std::vector<std::in
       // The round moved a far point farther: the vertices of the level faces past the bound go back
       // to where they were (a few passes), the rest of the round stays. Undoing the whole round would
       // make nearly equal inputs (a float32 round trip) differ by the whole refit.
+      std::vector<char> restored(vertices.size() / 3, 0);
       auto take_back = [&](const std::vector<int>& back) {
+        std::vector<int> now;
         for (const int f : back)
           for (int k = 0; k < 3; ++k) {
             const std::size_t v = static_cast<std::size_t>(faces[3 * static_cast<std::size_t>(f) + k]);
             std::copy(&best_vertices[3 * v], &best_vertices[3 * v] + 3, &vertices[3 * v]);
             weights[v] = best_weights[v];
+            restored[v] = 1;
+            now.push_back(static_cast<int>(v));
           }
-        level.pose_all();
+        std::sort(now.begin(), now.end());
+        now.erase(std::unique(now.begin(), now.end()), now.end());  // each vertex posed by one thread
+        level.pose_some(now);
+      };
+      // Only a face with a corner taken back can have turned over since the steps' own tests.
+      auto around_restored = [&] {
+        std::vector<int> out;
+        for (std::size_t f = 0; 3 * f < faces.size(); ++f)
+          if (restored[faces[3 * f]] || restored[faces[3 * f + 1]] || restored[faces[3 * f + 2]])
+            out.push_back(static_cast<int>(f));
+        return out;
       };
       for (int pass = 0; pass < 4 && level.worst() > worst_bound; ++pass) {
         take_back(level.far_faces(worst_bound));
@@ -1197,11 +1217,11 @@ RefitReport refit_level(const RefitOriginal& original, const std::vector<std::in
       }
       // A mix of two unflipped states can still flip a face: its corners go back too (a few passes;
       // all of them back is the state before the round, which flips none).
-      std::vector<int> flipped = level.flipped_now();
+      std::vector<int> flipped = level.flipped_now(around_restored());
       if (!flipped.empty()) {
         for (int pass = 0; pass < 4 && !flipped.empty(); ++pass) {
           take_back(flipped);
-          flipped = level.flipped_now();
+          flipped = level.flipped_now(around_restored());
         }
         level.find_terms();
         error = flipped.empty() ? level.rms() : best;
