@@ -64,14 +64,17 @@ def test_no_other_run_when_no_level_removes_a_joint(rig):
     c, examples, probes = rig
     from skinlod.bone_lod import joint_plan
 
-    plan = joint_plan(1, len(c.parents), [0], c.parents, joint_budgets=[len(c.parents)], joint_probe_poses=probes)
-    levels = [{"kept_joints": np.arange(len(c.parents))}]
+    plan = joint_plan(2, len(c.parents), [0, 1], c.parents, joint_budgets=[len(c.parents), 8], joint_probe_poses=probes)
+    levels = [{"kept_joints": np.arange(len(c.parents))}, {"kept_joints": np.arange(8)}]
+    reports = [{"changed_vertices": 0}, {"changed_vertices": 0}]
 
     def no_run(_plan):
-        raise AssertionError("a candidate run where no level removes a joint")
+        raise AssertionError("a candidate run where no removal gives a vertex new weights")
 
-    chosen, notes = best_per_level(levels, no_run, plan, (c.vertices, c.faces, c.joints, c.weights))
-    assert chosen == levels and notes == []
+    original = (c.vertices, c.faces, c.joints, c.weights)
+    assert best_per_level(levels[:1], reports[:1], no_run, plan, original) == (levels[:1], reports[:1], [])
+    # A joint removed that no vertex of this mesh is weighted to: nothing to choose either.
+    assert best_per_level(levels, reports, no_run, plan, original) == (levels, reports, [])
 
 
 def test_a_re_solve_that_predicts_the_probes_worse_gives_way(rig):
@@ -81,23 +84,34 @@ def test_a_re_solve_that_predicts_the_probes_worse_gives_way(rig):
     from skinlod.bone_lod import joint_plan
 
     plan = joint_plan(2, len(c.parents), [0, 1], c.parents, joint_budgets=[12, 8], joint_probe_poses=probes)
-    core = dict(max_influences=4, refit=False)
+    core = dict(max_influences=4, refit=True)
 
     def run_core(other):
         extra = {} if other is None else other.core_arguments()
         return _core.simplify(c.vertices, c.faces, c.joints.astype(np.int64), c.weights,
-                              np.ascontiguousarray(examples[:, :, :3, :]), [2083, 1041], **core, **extra)[0]
+                              np.ascontiguousarray(examples[:, :, :3, :]), [2083, 1041], **core, **extra)
 
-    solved = run_core(plan)
+    solved, solved_stats = run_core(plan)
     stiff = []
     for level in solved:
         joints, weights = np.zeros_like(level["joints"]), np.zeros_like(level["weights"])
         weights[:, 0] = 1.0
         stiff.append(dict(level, joints=joints, weights=weights))
     calls = []
-    chosen, notes = best_per_level(stiff, lambda other: calls.append(other) or run_core(other), plan,
-                                   (c.vertices, c.faces, c.joints, c.weights))
+    chosen, reports, notes = best_per_level(stiff, solved_stats["joint_levels"],
+                                            lambda other: calls.append(other) or run_core(other), plan,
+                                            (c.vertices, c.faces, c.joints, c.weights))
     assert len(calls) == 2 and calls[0].removal == "reparent" and calls[1] is None
+    reparent_reports = run_core(calls[0])[1]["joint_levels"]
     for i in range(2):
         assert chosen[i] is not stiff[i], notes
-        assert any(notes[i].startswith(f"level {i}: {name} weights kept") for name in CANDIDATES[1:]), notes
+        kept = [name for name in CANDIDATES[1:] if notes[i].startswith(f"level {i}: {name} weights kept")]
+        assert kept, notes
+        # The level written carries its own run's reports: the reparent run's joint report, and no refit
+        # report for the level made with every joint (its refit was of that level, not of this one).
+        if kept[0] == "reparented":
+            assert reports[i]["kept"] == reparent_reports[i]["kept"]
+            assert list(chosen[i]["kept_joints"]) == list(reparent_reports[i]["kept"])
+        else:
+            assert not chosen[i]["refit"]["applied"]
+            assert list(chosen[i]["kept_joints"]) == list(solved[i]["kept_joints"])

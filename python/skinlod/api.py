@@ -439,9 +439,9 @@ def simplify(
             raise out_of_memory(need) from None
     raw_levels, stats = run_core(plan)
     if joint_choice and plan is not None and plan.removal == "solve":  # per level, the best of three (.joint_choice)
-        changed = sum(level["changed_vertices"] for level in stats["joint_levels"])
-        raw_levels, chosen = best_per_level(raw_levels, lambda other: run_core(other, progress=None)[0], plan, (v, f, j, w),
-                                            changed)
+        raw_levels, joint_levels, chosen = best_per_level(raw_levels, stats["joint_levels"],
+                                                          lambda other: run_core(other, progress=None), plan, (v, f, j, w))
+        stats = dict(stats, joint_levels=joint_levels)
         report.extend(chosen)
     stats = dict(stats)
     report.extend(core_notes(stats, cap))

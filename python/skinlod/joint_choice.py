@@ -81,24 +81,29 @@ def _same(a: dict, b: dict) -> bool:
     return all(np.array_equal(a[key], b[key]) for key in ("vertices", "faces", "joints", "weights"))
 
 
-def best_per_level(solved: list[dict], run_core: Callable[[JointPlan | None], list[dict]], plan: JointPlan,
-                   original: Sequence[np.ndarray], changed_vertices: int = 1) -> tuple[list[dict], list[str]]:
-    """The core levels to keep (one candidate's per level) and a report line per level that removes
-    joints. ``solved``: the re-solve's levels; ``run_core(plan)`` makes another run's levels (None: every
-    joint kept); ``changed_vertices``: how many vertices the removals gave new weights, over the levels.
-    Runs the other candidates only when some level removes a joint that moves a vertex."""
+def best_per_level(solved: list[dict], joint_levels: list[dict],
+                   run_core: Callable[[JointPlan | None], tuple[list[dict], dict]], plan: JointPlan,
+                   original: Sequence[np.ndarray]) -> tuple[list[dict], list[dict], list[str]]:
+    """The core levels to keep (one candidate's per level), the joint report of each (the core's
+    ``stats["joint_levels"]`` entry of the run it came from) and a report line per level that removes
+    joints. ``solved``, ``joint_levels``: the re-solve's levels and joint report; ``run_core(plan)`` makes
+    another run's (levels, stats) (None: every joint kept). Runs the other candidates only when some
+    removal gave a vertex new weights."""
     reduced = [i for i, lv in enumerate(solved) if lv["kept_joints"] is not None
                and len(lv["kept_joints"]) < len(plan.parents)]
-    if not reduced or plan.probe_poses is None or changed_vertices == 0:
-        return solved, []
-    reparented = run_core(JointPlan(**{**plan.__dict__, "removal": "reparent"}))
+    if not reduced or plan.probe_poses is None or not any(j["changed_vertices"] for j in joint_levels):
+        return solved, joint_levels, []
+    reparented, reparent_stats = run_core(JointPlan(**{**plan.__dict__, "removal": "reparent"}))
     after = []
-    for i, level in enumerate(run_core(None)):
+    for i, level in enumerate(run_core(None)[0]):
         level = dict(level, kept_joints=solved[i]["kept_joints"])
         level["joints"], level["weights"] = plan.on_kept_joints(level, [])  # the engines' rule, after the fact
+        # Its refit was of the level with every joint: no report of it stands for the level written.
+        level["refit"] = dict(level["refit"], applied=False)
         after.append(level)
     candidates = (solved, reparented, after)
-    chosen, notes = list(solved), []
+    reports = (joint_levels, reparent_stats["joint_levels"], joint_levels)
+    chosen, chosen_reports, notes = list(solved), list(joint_levels), []
     for i in reduced:
         if _same(solved[i], reparented[i]) and _same(solved[i], after[i]):
             continue  # nothing to choose (the joints removed carry none of this mesh's vertices)
@@ -107,7 +112,9 @@ def best_per_level(solved: list[dict], run_core: Callable[[JointPlan | None], li
         if not errors[best] < (1.0 - PROBE_MARGIN) * errors[0]:
             best = 0  # nearly equal: the re-solve
         chosen[i] = candidates[best][i]
+        if i < len(chosen_reports):
+            chosen_reports[i] = reports[best][i]
         others = ", ".join(f"{name} {e:.4f}" for k, (name, e) in enumerate(zip(CANDIDATES, errors)) if k != best)
         notes.append(f"level {i}: {CANDIDATES[best]} weights kept (probe-pose error {errors[best]:.4f} % of the "
                      f"diagonal; {others})")
-    return chosen, notes
+    return chosen, chosen_reports, notes
