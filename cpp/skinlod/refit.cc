@@ -1210,9 +1210,7 @@ RefitReport refit_level(const RefitOriginal& original, const std::vector<std::in
       };
       for (int pass = 0; pass < 4 && level.worst() > worst_bound; ++pass) {
         take_back(level.far_faces(worst_bound));
-        error = level.rms();
-        if (level.worst() > worst_bound) continue;
-        level.find_terms();
+        level.find_terms();  // fresh pairs: those of the round's state need not describe the state taken back
         error = level.rms();
       }
       // A mix of two unflipped states can still flip a face: its corners go back too (a few passes;
