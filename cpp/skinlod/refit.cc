@@ -777,26 +777,15 @@ void LevelFit::position_step() {
     }
   }
   const auto ta1 = std::chrono::steady_clock::now();
-  // Tikhonov on every diagonal block, relative to the vertex's data: what its samples give, or what
-  // the area around it would give at the sampling density if that is more (P x the distance's weight x
-  // a third of its faces' area, per direction a sixth): on a level of more faces than samples, a vertex
-  // few samples reach is not free to wander. A vertex on a curve: kStiff x that across the curve.
-  std::vector<double> vertex_area(n_, 0.0);
-  for (std::size_t f = 0; f < m_; ++f) {
-    const Vec3 a = point(vertices_, faces_[3 * f]), b = point(vertices_, faces_[3 * f + 1]),
-               c = point(vertices_, faces_[3 * f + 2]);
-    const double third = ((b - a) % (c - a)).norm() / 6.0;
-    for (int k = 0; k < 3; ++k) vertex_area[faces_[3 * f + k]] += third;
-  }
-  const double per_area = P_ * (point_ + (plane_ ? 1.0 / 3.0 : 0.0));
+  // Tikhonov on every diagonal block, relative to the vertex's own data; a vertex without data stays.
+  // A vertex on a curve: kStiff x that across the curve.
   std::vector<double> inverse(9 * static_cast<std::size_t>(n_free));  // of each diagonal block: block Jacobi
   std::vector<int> vertex_of(n_free);
   for (std::size_t i = 0; i < n_; ++i)
     if (unknown[i] >= 0) vertex_of[unknown[i]] = static_cast<int>(i);
   for (int r = 0; r < n_free; ++r) {
     double* D = &blocks[9 * block_start[r]];  // its own block comes first
-    const double own = (D[0] + D[4] + D[8]) / 3.0;
-    const double data = own > 0.0 ? std::max(own, per_area * vertex_area[vertex_of[r]]) : 0.0;
+    const double data = (D[0] + D[4] + D[8]) / 3.0;
     const double lambda = data > 0.0 ? params_.position_regularization * data : 1.0;
     D[0] += lambda, D[4] += lambda, D[8] += lambda;
     const Vec3& d = along[vertex_of[r]];
