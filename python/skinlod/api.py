@@ -404,7 +404,7 @@ def simplify(
     refit = method in REFIT_METHODS if refit is None else bool(refit)
     need = check_core_memory(v, f, example_poses, attributes, max_memory)
 
-    def run_core(joint_plan_used: JointPlan | None, progress=progress) -> tuple[list[dict], dict]:
+    def run_core(joint_plan_used: JointPlan | None) -> tuple[list[dict], dict]:
         try:
             return _core.simplify(
                 v, f, j, w, example_poses, targets,
@@ -440,7 +440,7 @@ def simplify(
     raw_levels, stats = run_core(plan)
     if joint_choice and plan is not None and plan.removal == "solve":  # per level, the best of three (.joint_choice)
         raw_levels, joint_levels, chosen = best_per_level(raw_levels, stats["joint_levels"],
-                                                          lambda other: run_core(other, progress=None), plan, (v, f, j, w))
+                                                          run_core, plan, (v, f, j, w))  # each run reports progress
         stats = dict(stats, joint_levels=joint_levels)
         report.extend(chosen)
     stats = dict(stats)
