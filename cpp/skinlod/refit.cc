@@ -295,6 +295,17 @@ class LevelFit {
     const double len = n.norm();
     return len > 0.0 ? n / len : Vec3(0, 0, 0);
   }
+  // The squared distance of each vertex `which[k]`, at its place in `positions` (n, 3), to the
+  // original rest surface.
+  std::vector<double> distance2_to_original(const std::vector<int>& which, const std::vector<double>& positions) const {
+    std::vector<double> q(3 * which.size()), sq(which.size()), bary(3 * which.size());
+    std::vector<std::int64_t> face(which.size());
+    for (std::size_t k = 0; k < which.size(); ++k)
+      std::copy(&positions[3 * which[k]], &positions[3 * which[k]] + 3, &q[3 * k]);
+    if (!which.empty())
+      o_.tree->closest(q.data(), which.size(), sq.data(), face.data(), bary.data(), pool_ ? pool_->size() : 1u);
+    return sq;
+  }
   // The term's squared distance in the rest pose, level point to original point.
   double rest_distance2(const Term& t) const {
     Vec3 x(0, 0, 0), y(0, 0, 0);
@@ -864,12 +875,7 @@ void LevelFit::position_step() {
     std::vector<int> free_vertices;
     for (std::size_t i = 0; i < n_; ++i)
       if (unknown[i] >= 0) free_vertices.push_back(static_cast<int>(i));
-    std::vector<double> q(3 * free_vertices.size()), sq(free_vertices.size()), bary(3 * free_vertices.size());
-    std::vector<std::int64_t> face(free_vertices.size());
-    for (std::size_t k = 0; k < free_vertices.size(); ++k)
-      std::copy(&rest_before[3 * free_vertices[k]], &rest_before[3 * free_vertices[k]] + 3, &q[3 * k]);
-    if (!free_vertices.empty())
-      o_.tree->closest(q.data(), free_vertices.size(), sq.data(), face.data(), bary.data(), pool_ ? pool_->size() : 1u);
+    const std::vector<double> sq = distance2_to_original(free_vertices, rest_before);
     start_distance2_.assign(n_, 0.0);
     for (std::size_t k = 0; k < free_vertices.size(); ++k) start_distance2_[free_vertices[k]] = sq[k];
   }
@@ -918,10 +924,7 @@ void LevelFit::position_step() {
       std::vector<int> probe;
       for (const int i : moving)
         if (t[i] > 0.0) probe.push_back(i);
-      std::vector<double> q(3 * probe.size()), sq(probe.size()), bary(3 * probe.size());
-      std::vector<std::int64_t> face(probe.size());
-      for (std::size_t k = 0; k < probe.size(); ++k) std::copy(&vertices_[3 * probe[k]], &vertices_[3 * probe[k]] + 3, &q[3 * k]);
-      if (!probe.empty()) o_.tree->closest(q.data(), probe.size(), sq.data(), face.data(), bary.data(), pool_ ? pool_->size() : 1u);
+      const std::vector<double> sq = distance2_to_original(probe, vertices_);
       for (std::size_t k = 0; k < probe.size(); ++k)
         if (sq[k] > rest_bound_ * rest_bound_ && sq[k] > start_distance2_[probe[k]]) too_far.push_back(probe[k]);
     }

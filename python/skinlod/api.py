@@ -51,7 +51,6 @@ REFIT_METHODS = ("skinlod",)
 UNCAPPED_INFLUENCES = 32
 
 
-
 @dataclass(frozen=True)
 class LevelRefit:
     """What the refit did to one level: the example-pose error (two-sided RMS over the example poses, in % of
@@ -438,12 +437,11 @@ def simplify(
         except MemoryError:  # std::bad_alloc in the core (pybind11 turns it into MemoryError)
             raise out_of_memory(need) from None
     raw_levels, stats = run_core(plan)
-    if joint_choice and plan is not None and plan.removal == "solve":  # per level, the best of three (.joint_choice)
-        raw_levels, joint_levels, chosen = best_per_level(raw_levels, stats["joint_levels"],
-                                                          run_core, plan, (v, f, j, w))  # each run reports progress
-        stats = dict(stats, joint_levels=joint_levels)
-        report.extend(chosen)
     stats = dict(stats)
+    if joint_choice and plan is not None and plan.removal == "solve":  # per level, the best of three (.joint_choice)
+        raw_levels, stats["joint_levels"], chosen = best_per_level(raw_levels, stats["joint_levels"], run_core, plan,
+                                                                   (v, f, j, w))  # each run reports progress
+        report.extend(chosen)
     report.extend(core_notes(stats, cap))
     width = cap if max_influences is not None else max(lv["joints"].shape[1] for lv in raw_levels)
     out_levels = []

@@ -104,10 +104,12 @@ def best_per_level(solved: list[dict], joint_levels: list[dict],
     candidates = (solved, reparented, after)
     reports = (joint_levels, reparent_stats["joint_levels"], joint_levels)
     chosen, chosen_reports, notes = list(solved), list(joint_levels), []
-    for i in reduced:
-        if _same(solved[i], reparented[i]) and _same(solved[i], after[i]):
-            continue  # nothing to choose (the joints removed carry none of this mesh's vertices)
-        errors = probe_errors(original, [c[i] for c in candidates], plan.probe_poses)
+    # Nothing to choose where the joints removed carry none of this mesh's vertices.
+    pending = [i for i in reduced if not (_same(solved[i], reparented[i]) and _same(solved[i], after[i]))]
+    # One evaluation for every level (the original posed and sampled once).
+    all_errors = (probe_errors(original, [c[i] for i in pending for c in candidates], plan.probe_poses)
+                  if pending else np.zeros(0))
+    for i, errors in zip(pending, all_errors.reshape(len(pending), len(candidates))):
         best = int(np.argmin(errors))
         if not errors[best] < (1.0 - PROBE_MARGIN) * errors[0]:
             best = 0  # nearly equal: the re-solve
