@@ -13,6 +13,7 @@
 #include <pybind11/stl.h>
 
 #include <initializer_list>
+#include <memory>
 #include <optional>
 #include <utility>
 
@@ -446,10 +447,7 @@ py::dict stock_decimate_py(const CArray<double>& vertices, const CArray<std::int
 
 // ---- closest points on a triangle mesh (skinlod.evaluate, skinlod.baselines) ----
 
-py::tuple closest_points_py(const CArray<double>& vertices, const CArray<std::int64_t>& faces,
-                            const CArray<double>& queries) {
-  require_shape(vertices, "vertices", {-1, 3});
-  require_shape(faces, "faces", {-1, 3});
+py::tuple tree_closest(const TriangleTree& tree, const CArray<double>& queries) {
   require_shape(queries, "queries", {-1, 3});
   const py::ssize_t nq = queries.shape(0);
   const double* q = queries.data();
@@ -463,11 +461,43 @@ py::tuple closest_points_py(const CArray<double>& vertices, const CArray<std::in
   double* bary_out = bary.mutable_data();
   {
     py::gil_scoped_release release;
-    const TriangleTree tree(vertices.data(), static_cast<std::size_t>(vertices.shape(0)), faces.data(),
-                            static_cast<std::size_t>(faces.shape(0)));
     tree.closest(q, static_cast<std::size_t>(nq), sq_out, face_out, bary_out);
   }
   return py::make_tuple(sq_dist, face, bary);
+}
+
+// A closest-point tree kept between queries: for one mesh posed many ways (move_vertices).
+struct ClosestPointTreePy {
+  ClosestPointTreePy(const CArray<double>& vertices, const CArray<std::int64_t>& faces_in) {
+    require_shape(vertices, "vertices", {-1, 3});
+    require_shape(faces_in, "faces", {-1, 3});
+    n_vertices = static_cast<std::size_t>(vertices.shape(0));
+    faces.assign(faces_in.data(), faces_in.data() + faces_in.size());
+    py::gil_scoped_release release;
+    tree = std::make_unique<TriangleTree>(vertices.data(), n_vertices, faces.data(), faces.size() / 3);
+  }
+  void move_vertices(const CArray<double>& vertices) {
+    require_shape(vertices, "vertices", {static_cast<py::ssize_t>(n_vertices), 3});
+    py::gil_scoped_release release;
+    tree->move_vertices(vertices.data(), n_vertices, faces.data());
+  }
+  std::size_t n_vertices = 0;
+  std::vector<std::int64_t> faces;
+  std::unique_ptr<TriangleTree> tree;
+};
+
+py::tuple closest_points_py(const CArray<double>& vertices, const CArray<std::int64_t>& faces,
+                            const CArray<double>& queries) {
+  require_shape(vertices, "vertices", {-1, 3});
+  require_shape(faces, "faces", {-1, 3});
+  require_shape(queries, "queries", {-1, 3});
+  std::unique_ptr<TriangleTree> tree;
+  {
+    py::gil_scoped_release release;
+    tree = std::make_unique<TriangleTree>(vertices.data(), static_cast<std::size_t>(vertices.shape(0)), faces.data(),
+                                          static_cast<std::size_t>(faces.shape(0)));
+  }
+  return tree_closest(*tree, queries);
 }
 
 }  // namespace
@@ -509,6 +539,15 @@ PYBIND11_MODULE(_core, m) {
   m.def("set_threads", &set_default_threads, py::arg("n"),
         "Threads of every later simplify() in this process (0: every hardware thread, the default).");
   m.def("threads", &default_threads, "Threads a simplify() uses now.");
+  py::class_<ClosestPointTreePy>(m, "ClosestPointTree",
+                                 "The closest-point tree of one triangle mesh, kept for many queries; "
+                                 "move_vertices(vertices) follows the same faces to new positions (a pose) "
+                                 "for less than a rebuild costs.")
+      .def(py::init<const CArray<double>&, const CArray<std::int64_t>&>(), py::arg("vertices"), py::arg("faces"))
+      .def("closest", [](const ClosestPointTreePy& t, const CArray<double>& q) { return tree_closest(*t.tree, q); },
+           py::arg("queries"), "As closest_points(vertices, faces, queries) for the tree's current vertices.")
+      .def("move_vertices", &ClosestPointTreePy::move_vertices, py::arg("vertices"),
+           "New positions (n_vertices, 3) of the same vertices; the faces stay.");
   m.def("closest_points", &closest_points_py, py::arg("vertices"), py::arg("faces"), py::arg("queries"),
         "Exact closest points on the triangle mesh (AABB tree): returns (sq_dist (q,), face (q,), barycentric (q, 3)).");
 }

@@ -198,6 +198,50 @@ TriangleTree::TriangleTree(const double* V, std::size_t nv, const std::int64_t* 
   for (std::size_t i = 0; i < nf; ++i) tris_[i] = tris[prims[i].id];
 }
 
+void TriangleTree::move_vertices(const double* V, std::size_t nv, const std::int64_t* F) {
+  for (std::size_t i = 0; i < 3 * nv; ++i)
+    if (!std::isfinite(V[i]))
+      throw InputError("vertices[" + std::to_string(i / 3) + "] has a NaN or infinite coordinate");
+  for (Tri& t : tris_) {
+    const std::int64_t* row = &F[3 * t.id];
+    for (int c = 0; c < 3; ++c)
+      if (row[c] < 0 || static_cast<std::uint64_t>(row[c]) >= nv)
+        throw InputError("faces[" + std::to_string(t.id) + "] refers to vertex " + std::to_string(row[c]) +
+                         ", outside 0.." + std::to_string(nv - 1));
+    for (int k = 0; k < 3; ++k) {
+      t.a[k] = V[3 * row[0] + k];
+      t.b[k] = V[3 * row[1] + k];
+      t.c[k] = V[3 * row[2] + k];
+    }
+    t.degenerate = triangle_is_degenerate(t.a, t.b, t.c);
+  }
+  // Children come after their parent (node 1 is the root's pad): one backward sweep sets every box.
+  for (std::size_t i = nodes_.size(); i-- > 0;) {
+    if (i == 1) continue;
+    Node& node = nodes_[i];
+    float lo[3] = {std::numeric_limits<float>::infinity(), std::numeric_limits<float>::infinity(),
+                   std::numeric_limits<float>::infinity()};
+    float hi[3] = {-lo[0], -lo[1], -lo[2]};
+    if (node.count > 0) {
+      for (std::uint32_t s = node.first; s < node.first + node.count; ++s) {
+        const Tri& t = tris_[s];
+        for (int k = 0; k < 3; ++k) {
+          lo[k] = std::min(lo[k], round_down(std::min({t.a[k], t.b[k], t.c[k]})));
+          hi[k] = std::max(hi[k], round_up(std::max({t.a[k], t.b[k], t.c[k]})));
+        }
+      }
+    } else {
+      for (std::uint32_t child = node.first; child < node.first + 2; ++child)
+        for (int k = 0; k < 3; ++k) {
+          lo[k] = std::min(lo[k], nodes_[child].lo[k]);
+          hi[k] = std::max(hi[k], nodes_[child].hi[k]);
+        }
+    }
+    std::copy(lo, lo + 3, node.lo);
+    std::copy(hi, hi + 3, node.hi);
+  }
+}
+
 namespace {
 constexpr float kInfF = std::numeric_limits<float>::infinity();
 
@@ -219,6 +263,10 @@ struct Box {
 
 constexpr int kMaxBinnedDepth = 40;
 constexpr int kBins = 16;
+// Nodes of at most this many triangles split at the median (no binning): the bins' fixed cost per node
+// made most of the build time near the leaves, for little better queries (subdiv2: build 0.18 -> 0.13 s,
+// 200k queries 0.32 -> 0.35 s).
+constexpr std::uint32_t kBinnedMin = 64;
 
 // Bin of a centre coordinate; the SSE binning below computes exactly the same float expression.
 inline int bin_of(float c, float lo, float scale) {
@@ -295,8 +343,8 @@ constexpr std::uint32_t kParallelMin = 1u << 15;  // subtrees smaller than this 
 // Splits prims[begin, end) (more than kLeafSize) in two and returns the split index with the
 // children's bounds (left box, left centres, right box, right centres): binned surface-area
 // heuristic over the triangles' box centres (one pass bins all three axes); the median along the
-// longest centre extent when the SAH finds no split or the tree gets deep, which bounds the depth by
-// kMaxBinnedDepth + log2(nf).
+// longest centre extent for small nodes (kBinnedMin), when the SAH finds no split or when the tree
+// gets deep, which bounds the depth by kMaxBinnedDepth + log2(nf).
 template <class P>
 std::uint32_t split(std::vector<P>& prims, std::uint32_t begin, std::uint32_t end, int depth, const float* clo,
                     const float* chi, Box (&out)[4]) {
@@ -304,7 +352,7 @@ std::uint32_t split(std::vector<P>& prims, std::uint32_t begin, std::uint32_t en
   int best_axis = -1, best_bin = 0;
   float scale[3] = {0.0f, 0.0f, 0.0f};
   Bins bins;
-  if (depth < kMaxBinnedDepth) {
+  if (depth < kMaxBinnedDepth && count > kBinnedMin) {
     for (int k = 0; k < 3; ++k) {
       const float extent = chi[k] - clo[k];
       scale[k] = extent > 0.0f ? kBins / extent : 0.0f;

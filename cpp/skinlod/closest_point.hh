@@ -37,6 +37,12 @@ class TriangleTree {
   void closest(const double* q, std::size_t nq, double* sq_dist, std::int64_t* face, double* bary,
                unsigned threads = 0) const;
 
+  // The same mesh with its vertices moved: V (nv, 3) the new positions, F the rows given to the
+  // constructor. The triangles and every box follow; the splits stay, so queries stay exact and slow
+  // down only as far as the moves spoil the splits (a fraction of a rebuild's cost for small moves).
+  // Throws InputError as the constructor does.
+  void move_vertices(const double* V, std::size_t nv, const std::int64_t* F);
+
   std::size_t n_faces() const { return tris_.size(); }
   std::size_t n_nodes() const { return nodes_.size(); }
   int depth() const { return depth_; }

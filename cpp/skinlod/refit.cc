@@ -368,6 +368,7 @@ class LevelFit {
   std::vector<FacePoint> forward_;
   std::vector<double> forward_points_;
   std::vector<Term> terms_;
+  std::unique_ptr<TriangleTree> level_tree_;  // of the level's faces at its current positions (find_terms)
   std::vector<std::size_t> face_terms_;  // (m + 1): terms_ of face f are [face_terms_[f], face_terms_[f + 1])
   std::vector<double> posed_;            // (n, P, 3)
   std::vector<char> active_;             // (n,) changed by this round (choose_active)
@@ -440,11 +441,16 @@ void LevelFit::find_terms() {
   std::vector<Term> terms;
   // The original's samples to the level.
   {
-    const TriangleTree tree(vertices_.data(), n_, faces_.data(), m_);
+    // Built once: later rounds move the vertices, not the connectivity (a rebuild cost most of the
+    // refit on large levels).
+    if (level_tree_)
+      level_tree_->move_vertices(vertices_.data(), n_, faces_.data());
+    else
+      level_tree_ = std::make_unique<TriangleTree>(vertices_.data(), n_, faces_.data(), m_);
     const std::size_t N = forward_.size();
     std::vector<double> sq(N), bary(3 * N);
     std::vector<std::int64_t> face(N);
-    tree.closest(forward_points_.data(), N, sq.data(), face.data(), bary.data(), threads);
+    level_tree_->closest(forward_points_.data(), N, sq.data(), face.data(), bary.data(), threads);
     for (std::size_t s = 0; s < N; ++s) {
       const FacePoint& p = forward_[s];
       if (face[s] < 0 || !facing(face[s], p.face)) continue;
