@@ -99,3 +99,32 @@ def test_the_input_arrays_are_not_modified(cyl):
     run(c, poses, weights=w, ratio=0.3)
     for a, b in zip(arrays, before):
         np.testing.assert_array_equal(a, b)
+
+
+def _carried_far(poses: np.ndarray, distance: float) -> np.ndarray:
+    far = np.array(poses, dtype=np.float64)
+    far[1, :, :3, 3] += distance
+    return far
+
+
+@pytest.mark.parametrize("distance", [1e300, 1e12])
+def test_a_pose_that_carries_the_mesh_absurdly_far_is_refused(cyl, distance):
+    """A pose 1e300 (finite) or 1e12 x the mesh's size away decided the result in silence (its quadrics
+    and distances lose every digit): one line naming the pose."""
+    c, poses = cyl
+    with pytest.raises(ValueError, match=r"poses\[1\] carries bone .* not a pose of this mesh"):
+        run(c, poses, poses=_carried_far(poses, distance))
+    with pytest.raises(ValueError, match=r"joint_probe_poses\[1\] carries bone .* not a pose of this mesh"):
+        run(c, poses, joint_parents=c.parents, joint_budgets=[1], joint_probe_poses=_carried_far(poses, distance))
+
+
+def test_a_pose_far_in_the_mesh_own_units_is_kept(cyl):
+    """The limit is relative to the mesh: the same mesh and poses in units 1e6 times smaller, and a
+    pose 1,000 x the mesh's size away, still simplify."""
+    c, poses = cyl
+    small = np.array(poses, dtype=np.float64)
+    small[:, :, :3, 3] *= 1e-6
+    level = run(c, small, vertices=c.vertices * 1e-6).levels[0]
+    assert len(level.faces) > 0
+    size = float(np.linalg.norm(np.ptp(c.vertices, axis=0)))
+    assert len(run(c, poses, poses=_carried_far(poses, 1e3 * size)).levels[0].faces) > 0

@@ -16,7 +16,7 @@ import numpy as np
 
 from skinlod import _core  # the compiled core (skinlod.io and skinlod.poses import without it)
 from skinlod.bone_lod import JointPlan, joint_plan
-from skinlod.checks import as_array, as_number as _number, vertex_flags
+from skinlod.checks import as_array, as_number as _number, check_pose_reach, vertex_flags
 from skinlod.errors import InputError
 from skinlod.joint_choice import best_per_level
 from skinlod.cost_units import (DEFAULT_ATTRIBUTE_WEIGHT, attribute_scales, attribute_weights as _attribute_weights,
@@ -352,10 +352,13 @@ def simplify(
     v, f, j, w, report = prepare_skin(vertices, faces, joints, weights)
     used_bones = int(j[w > 0].max()) + 1
     example_poses = prepare_poses(poses, used_bones)
+    check_pose_reach("poses", v, j, w, example_poses)
     targets = _face_targets(len(f), target_faces, ratio, levels)
     order = sorted(range(len(targets)), key=lambda i: -targets[i])  # the core's level order, stable
     plan = joint_plan(len(targets), example_poses.shape[1], order, joint_parents, joint_budgets, removable_joints,
                       remove_joints, joint_removal, joint_target, joint_probe_poses, joint_solver)
+    if plan is not None and plan.probe_poses is not None:
+        check_pose_reach("joint_probe_poses", v, j, w, plan.probe_poses)
     preset = METHODS[method]
     if preset["poses"] == "rest":
         example_poses = np.ascontiguousarray(np.broadcast_to(np.eye(4)[:3], (1, example_poses.shape[1], 3, 4)))

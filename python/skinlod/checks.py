@@ -54,3 +54,29 @@ def vertex_flags(name: str, value, n: int) -> np.ndarray | None:
     if flags.shape != (n,):
         raise InputError(f"{name} must have shape ({n},), got {flags.shape}")
     return np.ascontiguousarray(flags.astype(bool), dtype=np.uint8)
+
+
+# A pose that carries a bone farther than this many times the mesh's own size (its farthest vertex from
+# the origin plus its bounding diagonal) is not a pose of that mesh: the pose quadrics and the distances
+# of such a pose lose every digit (or overflow) and would decide the result in silence.
+POSE_REACH = 1e6
+
+
+def check_pose_reach(name: str, vertices: np.ndarray, joints: np.ndarray, weights: np.ndarray,
+                     poses: np.ndarray) -> None:
+    """InputError when a pose ``poses`` (P, B, 3, 4) moves a bone that weights a vertex farther than
+    :data:`POSE_REACH` x the mesh's size (``vertices`` (n, 3), ``joints`` / ``weights`` (n, k))."""
+    used = np.unique(joints[weights > 0])
+    if used.size == 0 or len(vertices) == 0:
+        return
+    reach = float(np.linalg.norm(vertices, axis=1).max())
+    size = reach + float(np.linalg.norm(np.ptp(vertices, axis=0)))
+    m = poses[:, used]  # (P, U, 3, 4)
+    with np.errstate(over="ignore", invalid="ignore"):
+        # |M x| <= |R|_F |x| + |t|: a bound of how far the bone carries any vertex of the mesh.
+        bound = np.linalg.norm(m[..., :3], axis=(2, 3)) * reach + np.linalg.norm(m[..., 3], axis=2)
+    bad = ~(bound <= POSE_REACH * size) if size > 0 else ~np.isfinite(bound)
+    if bad.any():
+        p, b = np.argwhere(bad)[0]
+        raise InputError(f"{name}[{p}] carries bone {int(used[b])} {float(bound[p, b]):.3g} from the origin, over "
+                         f"{POSE_REACH:.0e} x the mesh's size ({size:.3g}): not a pose of this mesh")
