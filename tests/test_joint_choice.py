@@ -7,7 +7,7 @@ import pytest
 
 from skinlod import simplify
 from skinlod.characters import creature
-from skinlod.joint_choice import CANDIDATES, best_per_level, probe_errors
+from skinlod.joint_choice import CANDIDATES, best_per_level, probe_errors, relative_score
 
 
 @pytest.fixture(scope="module")
@@ -115,3 +115,36 @@ def test_a_re_solve_that_predicts_the_probes_worse_gives_way(rig):
         else:
             assert not chosen[i]["refit"]["applied"]
             assert list(chosen[i]["kept_joints"]) == list(solved[i]["kept_joints"])
+
+
+def test_the_score_weighs_each_probe_set_alike():
+    """relative_score: errors over the re-solve's per set, averaged. Random rotations move the surface
+    more than clip frames: a candidate 2 % better on them and 3 % worse on the clips does not win
+    (Male_Adult_08 at 10 %: what random rotations alone chose)."""
+    errors = np.array([[0.2095, 0.2050, 0.2005],   # random rotations
+                       [0.1075, 0.1043, 0.1087]])  # clip frames
+    score = relative_score(errors)
+    assert score[0] == 1.0 and int(np.argmin(score)) == 1
+    assert int(np.argmin(errors[0])) == 2  # the random set alone
+    np.testing.assert_allclose(relative_score(errors * 1e3), score)  # no unit enters
+    # A re-solve with no error at all: another candidate with some error cannot beat it.
+    assert list(relative_score(np.array([[0.0, 0.1, 0.0]]))) == [1.0, np.inf, 1.0]
+
+
+def test_probe_frames_take_part_in_the_choice(rig):
+    """With probe frames, every level's line gives both sets' errors, and a candidate wins on the
+    score of both (here the clip-like swing frames)."""
+    c, examples, probes = rig
+    frames = c.pose_matrices(c.swing_rotations((np.arange(8) + 0.25) / 8))
+    options = dict(levels=[0.3, 0.15], joint_parents=c.parents, joint_budgets=[12, 8], joint_probe_poses=probes)
+    with_frames = simplify(c.vertices, c.faces, c.joints, c.weights, examples, joint_probe_frames=frames, **options)
+    lines = [line for line in with_frames.report if "probe-pose error" in line]
+    assert len(lines) == 2 and all("over random poses and clip frames" in line for line in lines)
+    runs = {m: simplify(c.vertices, c.faces, c.joints, c.weights, examples, joint_removal=m, **options)
+            for m in ("solve", "reparent")}
+    original = (c.vertices, c.faces, c.joints, c.weights)
+    for i in range(2):
+        kept, reparent = with_frames.levels[i], runs["reparent"].levels[i]
+        both = [probe_errors(original, [as_level(lv.vertices, lv.faces, lv.joints, lv.weights)
+                                        for lv in (kept, reparent)], poses) for poses in (probes, frames)]
+        assert relative_score(np.array(both))[0] <= 1.0 + 1e-12, (i, both)

@@ -100,6 +100,28 @@ def test_held_out_frames_lie_strictly_between_examples(fox):
     assert distances.min() > 1e-6
 
 
+@pytest.mark.parametrize("n_examples", [16, 24])
+def test_probe_frames_are_never_the_uniform_examples(fox, n_examples):
+    """skinlod.poses.probe_frames: clip frames shared out by duration, none equal to a frame that
+    anim:N takes as an example or to one held_out_split puts between them; None without animation."""
+    probes = poses.probe_frames(fox, 0, 8, n_examples=n_examples)
+    examples, held_out = poses.held_out_split(fox, 0, n_examples, 10)
+    assert examples.labels == poses.animation_frames(fox, 0, n_examples).labels
+    assert len(probes) == 8 and len(set(probes.labels)) == 8
+    for other in (examples, held_out):
+        assert not set(probes.labels) & set(other.labels)
+        distances = np.abs(probes.matrices[:, None] - other.matrices[None]).max(axis=(2, 3, 4))
+        assert distances.min() > 1e-6
+    durations = {c.name: c.duration for c in fox.animations}
+    per_clip = {name: sum(label.startswith(name + "@") for label in probes.labels) for name in durations}
+    longest = max(durations, key=durations.get)
+    assert per_clip[longest] == max(per_clip.values())  # shares by duration
+
+
+def test_probe_frames_without_animation_are_none(unanimated):
+    assert poses.probe_frames(unanimated, 0, 8) is None
+
+
 def test_held_out_with_distinct_examples(fox):
     examples, held_out = poses.held_out_split(fox, 0, 6, 12, strategy="distinct")
     assert len(examples) == 6 and len(held_out) == 12

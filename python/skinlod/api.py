@@ -250,6 +250,7 @@ def simplify(
     max_memory: int | None = DEFAULT_MAX_MEMORY,
     joint_parents=None, joint_budgets: Sequence[int | float | None] | None = None, removable_joints=None,
     remove_joints=None, joint_removal: str = "solve", joint_target: str = "reduced", joint_probe_poses=None,
+    joint_probe_frames=None,
     joint_solver: Mapping[str, Any] | None = None, joint_choice: bool = True,
     refit: bool | None = None,
 ) -> SimplifyResult:
@@ -319,10 +320,10 @@ def simplify(
         keeps v* from the geometry alone and only adds the attribute error to the cost.
     max_memory : bytes the core may need (None: no limit); see :func:`skinlod.limits.check_core_memory`.
     joint_parents, joint_budgets, removable_joints, remove_joints, joint_removal, joint_target,
-    joint_probe_poses, joint_solver : bone LOD, see :func:`skinlod.bone_lod.joint_plan`; each level's
-        joints are then in ``level.kept_joints``. With ``joint_removal="solve"`` and probe poses, each
-        level that removes joints keeps the best on the probe poses of the re-solved, the reparented and
-        the every-joint-then-reparented levels (:mod:`skinlod.joint_choice`: up to three core runs;
+    joint_probe_poses, joint_probe_frames, joint_solver : bone LOD, see :func:`skinlod.bone_lod.joint_plan`;
+        each level's joints are then in ``level.kept_joints``. With ``joint_removal="solve"`` and probe
+        poses, each level that removes joints keeps the best on the probe poses (and probe frames) of
+        the re-solved, the reparented and the every-joint-then-reparented levels (:mod:`skinlod.joint_choice`: up to three core runs;
         ``joint_choice=False``: the re-solve's, as for a run whose result is not final).
     refit : after the greedy run, fit every level's rest positions and weights (connectivity fixed) so that
         its surface lies close to the original's over the example poses (see :data:`REFIT_METHODS`; the
@@ -356,9 +357,10 @@ def simplify(
     targets = _face_targets(len(f), target_faces, ratio, levels)
     order = sorted(range(len(targets)), key=lambda i: -targets[i])  # the core's level order, stable
     plan = joint_plan(len(targets), example_poses.shape[1], order, joint_parents, joint_budgets, removable_joints,
-                      remove_joints, joint_removal, joint_target, joint_probe_poses, joint_solver)
-    if plan is not None and plan.probe_poses is not None:
-        check_pose_reach("joint_probe_poses", v, j, w, plan.probe_poses)
+                      remove_joints, joint_removal, joint_target, joint_probe_poses, joint_solver, joint_probe_frames)
+    for name in ("probe_poses", "probe_frames"):
+        if plan is not None and getattr(plan, name) is not None:
+            check_pose_reach("joint_" + name, v, j, w, getattr(plan, name))
     preset = METHODS[method]
     if preset["poses"] == "rest":
         example_poses = np.ascontiguousarray(np.broadcast_to(np.eye(4)[:3], (1, example_poses.shape[1], 3, 4)))

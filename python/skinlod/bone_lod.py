@@ -22,7 +22,7 @@ import numpy as np
 from skinlod.checks import as_array
 from skinlod.errors import InputError
 
-__all__ = ["JOINT_REMOVALS", "JOINT_SOLVER_KEYS", "JOINT_TARGETS", "PROBE_POSES", "JointPlan", "joint_plan", "descendants",
+__all__ = ["JOINT_REMOVALS", "JOINT_SOLVER_KEYS", "JOINT_TARGETS", "PROBE_POSES", "PROBE_FRAMES", "JointPlan", "joint_plan", "descendants",
            "skinning_cost"]
 
 JOINT_REMOVALS = ("solve", "reparent")
@@ -34,6 +34,9 @@ JOINT_SOLVER_KEYS = ("folds", "strengths", "chain_links", "neighbour_bones", "or
 # The probe poses files get (skinlod.pipeline.joints): count, largest joint rotation (degrees; as the
 # default random example poses), seed (apart from the example and benchmark seeds).
 PROBE_POSES = (16, 45.0, 2609)
+# Clip frames files with animation also get (skinlod.poses.probe_frames), for skinlod.joint_choice only:
+# random rotations alone do not tell which candidate follows the file's own kind of motion.
+PROBE_FRAMES = 8
 
 
 @dataclass
@@ -48,6 +51,7 @@ class JointPlan:
     notes: list[str]             # conflicts resolved (a protected joint kept its ancestors)
     target: str = "original"
     probe_poses: np.ndarray | None = None  # (P', B, 3, 4) float64: checked, never fitted
+    probe_frames: np.ndarray | None = None  # (P'', B, 3, 4) float64: clip frames never fitted (the choice's)
     solver: dict = field(default_factory=dict)  # the re-solve's settings (JOINT_SOLVER_KEYS)
 
     def core_arguments(self) -> dict:
@@ -118,7 +122,7 @@ def _ancestors(parents: np.ndarray, of: np.ndarray) -> np.ndarray:
 def joint_plan(n_levels: int, n_bones: int, order: Sequence[int], joint_parents, joint_budgets=None,
                removable_joints=None, remove_joints=None, joint_removal: str = "solve",
                joint_target: str = "reduced", joint_probe_poses=None,
-               joint_solver: Mapping[str, Any] | None = None) -> JointPlan | None:
+               joint_solver: Mapping[str, Any] | None = None, joint_probe_frames=None) -> JointPlan | None:
     """Checks the joint options of :func:`skinlod.simplify`; None when no joint is to be removed.
 
     ``order``: the caller's level indices in decreasing face count. ``joint_parents``: (B,) int, each
@@ -135,6 +139,8 @@ def joint_plan(n_levels: int, n_bones: int, order: Sequence[int], joint_parents,
     cost is also measured on but nothing is fitted to, e.g. random joint rotations (the files'
     pipeline passes :data:`PROBE_POSES`); with them budgets may also remove links between two kept
     joints. Without them a joint that the example poses never move costs nothing to remove.
+    ``joint_probe_frames``: like them, animation frames that are not example poses (the files' pipeline
+    passes :func:`skinlod.poses.probe_frames`): only :mod:`skinlod.joint_choice` measures them.
     ``joint_solver``: expert settings of the re-solve (:data:`JOINT_SOLVER_KEYS`; bench/bone_lod.py
     compares them). ``joint_target``: what the collapses after a removal keep around the vertices it changed:
     "reduced" (default: the surface as the new weights deform it; after the first level's removal the
@@ -166,6 +172,7 @@ def joint_plan(n_levels: int, n_bones: int, order: Sequence[int], joint_parents,
     if removable_joints is not None:
         removable = _flags("removable_joints", removable_joints, (n_bones,))
     probes = None if joint_probe_poses is None else _poses("joint_probe_poses", joint_probe_poses, n_bones)
+    frames = None if joint_probe_frames is None else _poses("joint_probe_frames", joint_probe_frames, n_bones)
     solver = dict(joint_solver or {})
     unknown = sorted(set(solver) - set(JOINT_SOLVER_KEYS))
     if unknown:
@@ -189,7 +196,7 @@ def joint_plan(n_levels: int, n_bones: int, order: Sequence[int], joint_parents,
     removable &= ~_ancestors(parents, ~removable)
     return JointPlan(parents=parents, removable=removable.astype(np.uint8), max_joints=budgets,
                      removed=removed.astype(np.uint8), removal=joint_removal, notes=notes, target=joint_target,
-                     probe_poses=probes, solver=solver)
+                     probe_poses=probes, probe_frames=frames, solver=solver)
 
 
 def _poses(name: str, value, n_bones: int) -> np.ndarray:

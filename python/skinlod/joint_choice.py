@@ -11,9 +11,12 @@ The candidates, each a whole core run with the same levels:
 The refit (on by default) fits each level's weights to every example pose, which undoes part of what the
 cross-validation chose, and a level made with fewer joints collapses differently: on a file whose
 examples say little about the removed joints (Male_Adult_08 at 10 % with 20 of its 80 joints) another
-candidate predicts unseen poses better (bench/bone_lod.py). The probe poses decide (random joint
-rotations, never fitted: :data:`skinlod.bone_lod.PROBE_POSES`): two-sided surface RMS over them, the
-same samples for every candidate; the re-solve stays unless another is better by PROBE_MARGIN.
+candidate predicts unseen poses better (bench/bone_lod.py). The probes decide, never fitted: random
+joint rotations (:data:`skinlod.bone_lod.PROBE_POSES`) and, for a file with animation, clip frames that
+are not example poses (:func:`skinlod.poses.probe_frames`); random rotations alone preferred on
+Male_Adult_08 at 10 % a candidate that the file's own clips show worse. Per set the two-sided surface
+RMS, the same samples for every candidate; the score (:func:`relative_score`) weighs the sets alike; the
+re-solve stays unless another scores better by PROBE_MARGIN.
 """
 from __future__ import annotations
 
@@ -25,7 +28,7 @@ from skinlod import _core
 from skinlod.bone_lod import JointPlan
 from skinlod.evaluate import area_samples, skin
 
-__all__ = ["CANDIDATES", "PROBE_MARGIN", "PROBE_SAMPLES", "probe_errors", "best_per_level"]
+__all__ = ["CANDIDATES", "PROBE_MARGIN", "PROBE_SAMPLES", "probe_errors", "relative_score", "best_per_level"]
 
 CANDIDATES = ("re-solved", "reparented", "every joint, reparented after")
 # Area samples per surface (fixed in the rest pose, followed through the probe poses): enough that the
@@ -106,17 +109,32 @@ def best_per_level(solved: list[dict], joint_levels: list[dict],
     chosen, chosen_reports, notes = list(solved), list(joint_levels), []
     # Nothing to choose where the joints removed carry none of this mesh's vertices.
     pending = [i for i in reduced if not (_same(solved[i], reparented[i]) and _same(solved[i], after[i]))]
-    # One evaluation for every level (the original posed and sampled once).
-    all_errors = (probe_errors(original, [c[i] for i in pending for c in candidates], plan.probe_poses)
-                  if pending else np.zeros(0))
-    for i, errors in zip(pending, all_errors.reshape(len(pending), len(candidates))):
-        best = int(np.argmin(errors))
-        if not errors[best] < (1.0 - PROBE_MARGIN) * errors[0]:
+    # One evaluation per probe set for every level (the original posed and sampled once): (levels, sets,
+    # candidates).
+    sets = [poses for poses in (plan.probe_poses, plan.probe_frames) if poses is not None]
+    errors = np.stack([probe_errors(original, [c[i] for i in pending for c in candidates], poses)
+                       .reshape(len(pending), len(candidates)) for poses in sets], axis=1) if pending else np.zeros(0)
+    for i, level_errors in zip(pending, errors):
+        score = relative_score(level_errors)
+        best = int(np.argmin(score))
+        if not score[best] < 1.0 - PROBE_MARGIN:
             best = 0  # nearly equal: the re-solve
         chosen[i] = candidates[best][i]
         if i < len(chosen_reports):
             chosen_reports[i] = reports[best][i]
-        others = ", ".join(f"{name} {e:.4f}" for k, (name, e) in enumerate(zip(CANDIDATES, errors)) if k != best)
-        notes.append(f"level {i}: {CANDIDATES[best]} weights kept (probe-pose error {errors[best]:.4f} % of the "
-                     f"diagonal; {others})")
+        shown = [" and ".join(f"{e:.4f}" for e in level_errors[:, k]) for k in range(len(candidates))]
+        others = ", ".join(f"{name} {text}" for k, (name, text) in enumerate(zip(CANDIDATES, shown)) if k != best)
+        over = " over random poses and clip frames" if len(sets) > 1 else ""
+        notes.append(f"level {i}: {CANDIDATES[best]} weights kept (probe-pose error {shown[best]} % of the "
+                     f"diagonal{over}; {others})")
     return chosen, chosen_reports, notes
+
+
+def relative_score(errors: np.ndarray) -> np.ndarray:
+    """(C,) the candidates' mean over the probe sets of their error there over the re-solve's (the first
+    candidate's; ``errors`` (sets, C)): each set counts alike whatever its size of motion (random
+    rotations move the surface more than clip frames do), and no unit enters."""
+    first = errors[:, :1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(first > 0, errors / first, np.where(errors > 0, np.inf, 1.0))
+    return ratio.mean(axis=0)

@@ -1,7 +1,8 @@
 """Example and held-out poses: sets of per-bone skinning matrices ``M_b = global(joint_b) @ inverse_bind_b``.
 
 Sources: animation frames (uniform in time, or the most distinct ones), seeded random joint rotations,
-the rest pose, raw arrays; ``held_out_split`` gives test poses that are not example poses, and
+the rest pose, raw arrays; ``held_out_split`` gives test poses that are not example poses,
+``probe_frames`` clip frames apart from the uniform examples, and
 ``parse_pose_spec`` reads the CLI's ``anim:16+random:8`` syntax.
 """
 from __future__ import annotations
@@ -295,6 +296,25 @@ def held_out_split(asset: Asset, skin_index: int, n_examples: int, n_held_out: i
         extra = random_poses(asset, skin_index, n_held_out - len(held_out), max_angle_deg, seed + 1)
         held_out = union(held_out, extra) if len(held_out) else extra
     return examples, held_out
+
+
+def probe_frames(asset: Asset, skin_index: int, count: int, n_examples: int = 16) -> PoseSet | None:
+    """Up to ``count`` animation frames that are not example poses, for checks that must not be fitted
+    to: a quarter step after the frames ``anim:<n_examples>`` takes (uniform over the moving clips), never
+    on one of them nor half way to the next (where :func:`held_out_split` puts its frames), every
+    ``n_examples / count``-th of them. None when no clip moves the skin."""
+    _check_count(count)
+    _check_count(n_examples)
+    _skin(asset, skin_index)
+    clips = [c for c in _moving_clips(asset, skin_index, asset.animations) if c.duration > 0]
+    if not clips or count == 0 or n_examples == 0:
+        return None
+    examples = _uniform_times(clips, n_examples)
+    per_clip = {c.index: sum(1 for k, _ in examples if k == c.index) for c in clips}
+    duration = {c.index: c.duration for c in clips}
+    quarters = [(k, t + 0.25 * duration[k] / per_clip[k]) for k, t in examples]
+    picked = sorted({int((i + 0.5) * len(quarters) / count) for i in range(min(count, len(quarters)))})
+    return _frames(asset, skin_index, [quarters[i] for i in picked])
 
 
 def _example_pairs(asset: Asset, skin_index: int, count: int, strategy: str,

@@ -17,7 +17,7 @@ from skinlod.io import Asset
 SET_PER_MESH = ("target_faces", "ratio", "levels", "method", "max_influences", "progress", "corner_groups",
                 "corner_attributes", "attribute_weights", "wall_groups", "vertex_importance", "locked",
                 "joint_parents", "joint_budgets", "removable_joints", "remove_joints", "joint_removal", "joint_target",
-                "joint_probe_poses")
+                "joint_probe_poses", "joint_probe_frames")
 PASSED_ON = tuple(name for name, p in inspect.signature(simplify).parameters.items()
                   if p.kind is inspect.Parameter.KEYWORD_ONLY and name not in SET_PER_MESH)
 

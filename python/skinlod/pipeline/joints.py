@@ -8,10 +8,10 @@ from typing import Sequence
 import numpy as np
 
 from skinlod.api import SimplifyResult
-from skinlod.bone_lod import PROBE_POSES, joint_plan
+from skinlod.bone_lod import PROBE_FRAMES, PROBE_POSES, joint_plan
 from skinlod.errors import InputError
 from skinlod.io import Asset, SkinnedMesh
-from skinlod.poses import random_poses
+from skinlod.poses import probe_frames, random_poses
 from skinlod.skeleton import joint_parents, joints_matching
 
 __all__ = ["joint_options", "kept_joint_names", "joint_notes"]
@@ -27,7 +27,9 @@ def joint_options(asset: Asset, meshes: Sequence[SkinnedMesh], n_levels: int, jo
     from that level index on. ``keep_joints``: names or globs never removed. A pattern that matches no
     joint of any skinned mesh is an InputError (a typo would remove nothing). Each skin's removals
     are also measured on random joint rotations (:data:`skinlod.bone_lod.PROBE_POSES`), so that a
-    joint the example poses never move is not free to remove.
+    joint the example poses never move is not free to remove; a skin with animation also gets clip
+    frames that are not example poses (:func:`skinlod.poses.probe_frames`), for the choice of
+    :mod:`skinlod.joint_choice`.
     """
     if joint_budgets is None and not remove_joints:
         if keep_joints:
@@ -45,7 +47,7 @@ def joint_options(asset: Asset, meshes: Sequence[SkinnedMesh], n_levels: int, jo
             shown = ", ".join(names[:10]) + (", ..." if len(names) > 10 else "")
             raise InputError(f"{asset.path.name}: no joint matches {pattern!r} (joints: {shown})")
     out = {}
-    probes: dict[int, np.ndarray] = {}
+    probes: dict[int, tuple[np.ndarray, np.ndarray | None]] = {}
     for mesh in meshes:
         if not mesh.is_skinned:
             continue
@@ -60,9 +62,11 @@ def joint_options(asset: Asset, meshes: Sequence[SkinnedMesh], n_levels: int, jo
             _check_removals(asset, mesh, parents, removed, protected)
         if skin not in probes:
             count, angle, seed = PROBE_POSES
-            probes[skin] = random_poses(asset, skin, count, angle, seed).matrices
+            frames = probe_frames(asset, skin, PROBE_FRAMES)
+            probes[skin] = (random_poses(asset, skin, count, angle, seed).matrices,
+                            None if frames is None else frames.matrices)
         out[mesh.mesh_index] = {"joint_parents": parents, "joint_budgets": joint_budgets,
-                                "joint_probe_poses": probes[skin],
+                                "joint_probe_poses": probes[skin][0], "joint_probe_frames": probes[skin][1],
                                 "removable_joints": ~protected, "remove_joints": removed if remove_joints else None,
                                 "joint_removal": joint_removal, "joint_target": joint_target}
     return out
