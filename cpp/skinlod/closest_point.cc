@@ -195,7 +195,11 @@ TriangleTree::TriangleTree(const double* V, std::size_t nv, const std::int64_t* 
   }
   build(prims);
   tris_.resize(nf);
-  for (std::size_t i = 0; i < nf; ++i) tris_[i] = tris[prims[i].id];
+  slot_of_face_.resize(nf);
+  for (std::size_t i = 0; i < nf; ++i) {
+    tris_[i] = tris[prims[i].id];
+    slot_of_face_[prims[i].id] = static_cast<std::uint32_t>(i);
+  }
 }
 
 void TriangleTree::move_vertices(const double* V, std::size_t nv, const std::int64_t* F) {
@@ -521,7 +525,8 @@ inline double box_sq_dist(const float* lo, const float* hi, const double* q) {
 }
 }  // namespace
 
-std::uint32_t TriangleTree::query(const double q[3], std::uint32_t hint, double& best, double bary[3]) const {
+std::uint32_t TriangleTree::query(const double q[3], std::uint32_t hint, std::uint32_t other, double& best,
+                                  double bary[3]) const {
   std::uint32_t slot = kNone;
   best = kInf;
   double b[3];
@@ -535,6 +540,7 @@ std::uint32_t TriangleTree::query(const double q[3], std::uint32_t hint, double&
     }
   };
   if (hint != kNone) visit(hint);
+  if (other != kNone && other != hint) visit(other);
 
   struct Entry {
     std::uint32_t node;
@@ -616,7 +622,7 @@ void parallel_chunks(std::size_t n, std::size_t chunk, unsigned n_threads, F&& b
 }  // namespace
 
 void TriangleTree::closest(const double* q, std::size_t nq, double* sq_dist, std::int64_t* face, double* bary,
-                           unsigned threads) const {
+                           unsigned threads, const std::int64_t* hints) const {
   constexpr std::size_t kChunk = 1024;
   unsigned n_threads = threads ? threads : std::max(1u, std::thread::hardware_concurrency());
   n_threads = static_cast<unsigned>(std::min<std::size_t>(n_threads, (nq + 4 * kChunk - 1) / (4 * kChunk)));
@@ -652,7 +658,10 @@ void TriangleTree::closest(const double* q, std::size_t nq, double* sq_dist, std
         continue;
       }
       double d;
-      const std::uint32_t slot = query(p, hint, d, bc);
+      std::uint32_t own = kNone;
+      if (hints != nullptr && hints[i] >= 0 && static_cast<std::size_t>(hints[i]) < slot_of_face_.size())
+        own = slot_of_face_[hints[i]];
+      const std::uint32_t slot = query(p, own != kNone ? own : hint, own != kNone ? hint : kNone, d, bc);
       if (slot == kNone) {  // every distance overflowed (coordinates near 1e154 or beyond)
         sq_dist[i] = kInf;
         face[i] = -1;

@@ -34,8 +34,11 @@ class TriangleTree {
   // F's row). Ties between faces go to either. Non-finite queries give NaN distance and face -1
   // (infinite distance and face -1 if every squared distance overflows).
   // threads = 0: std::thread::hardware_concurrency(); small batches run on the calling thread.
+  // hints: none, or per query a face (row of F, -1 for none) near its answer, e.g. the answer for the
+  // same point before the vertices moved: its distance seeds the search (the answers are the same up to
+  // ties between faces).
   void closest(const double* q, std::size_t nq, double* sq_dist, std::int64_t* face, double* bary,
-               unsigned threads = 0) const;
+               unsigned threads = 0, const std::int64_t* hints = nullptr) const;
 
   // The same mesh with its vertices moved: V (nv, 3) the new positions, F the rows given to the
   // constructor. The triangles and every box follow; the splits stay, so queries stay exact and slow
@@ -76,11 +79,12 @@ class TriangleTree {
   static Subtree build_subtree(std::vector<Prim>& prims, std::uint32_t begin, std::uint32_t end, int depth,
                                const float* bounds, int par_levels);
   static void attach(std::vector<Node>& nodes, std::uint32_t slot, const Subtree& sub);
-  // One query; hint = a triangle slot whose distance seeds the bound (or UINT32_MAX). Returns the slot.
-  std::uint32_t query(const double q[3], std::uint32_t hint, double& best, double bary[3]) const;
+  // One query; hint, other = triangle slots whose distances seed the bound (or UINT32_MAX). Returns the slot.
+  std::uint32_t query(const double q[3], std::uint32_t hint, std::uint32_t other, double& best, double bary[3]) const;
 
   std::vector<Node> nodes_;
   std::vector<Tri> tris_;
+  std::vector<std::uint32_t> slot_of_face_;  // row of F -> its slot in tris_
   int depth_ = 0;
 };
 

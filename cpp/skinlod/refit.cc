@@ -210,6 +210,7 @@ class LevelFit {
 
   // Posed positions of the vertices `which` from their rest positions and weights.
   void pose_some(const std::vector<int>& which) {
+    ++state_;
     parallel_chunks(pool_, which.size(), 512, [&](int, std::size_t b, std::size_t e) {
       for (std::size_t k = b; k < e; ++k) pose_vertex(which[k], posed_.data());
     });
@@ -217,6 +218,7 @@ class LevelFit {
 
   // Posed positions of every vertex from its rest position and weights.
   void pose_all() {
+    ++state_;
     parallel_chunks(pool_, n_, 512, [&](int, std::size_t b, std::size_t e) {
       for (std::size_t i = b; i < e; ++i) pose_vertex(i, posed_.data());
     });
@@ -369,6 +371,10 @@ class LevelFit {
   std::vector<double> forward_points_;
   std::vector<Term> terms_;
   std::unique_ptr<TriangleTree> level_tree_;  // of the level's faces at its current positions (find_terms)
+  std::vector<std::int64_t> forward_face_;    // per forward sample, its level face at the last find_terms
+  std::uint64_t state_ = 0;                    // one more at every change of positions, weights or terms
+  mutable std::uint64_t errors_state_ = ~std::uint64_t{0};
+  mutable std::vector<double> term_error_;    // per term, weight x its error over the poses (rms(), at errors_state_)
   std::vector<std::size_t> face_terms_;  // (m + 1): terms_ of face f are [face_terms_[f], face_terms_[f + 1])
   std::vector<double> posed_;            // (n, P, 3)
   std::vector<char> active_;             // (n,) changed by this round (choose_active)
@@ -423,6 +429,7 @@ void LevelFit::build_adjacency() {
 }
 
 void LevelFit::find_terms() {
+  ++state_;
   const unsigned threads = pool_ ? static_cast<unsigned>(pool_->size()) : 1u;
   std::vector<double> level_area(m_), level_normal(3 * m_);
   for (std::size_t f = 0; f < m_; ++f) {
@@ -450,7 +457,10 @@ void LevelFit::find_terms() {
     const std::size_t N = forward_.size();
     std::vector<double> sq(N), bary(3 * N);
     std::vector<std::int64_t> face(N);
-    level_tree_->closest(forward_points_.data(), N, sq.data(), face.data(), bary.data(), threads);
+    // Each sample's face of the last call seeds its search (the vertices moved little since).
+    forward_face_.resize(N, -1);
+    level_tree_->closest(forward_points_.data(), N, sq.data(), face.data(), bary.data(), threads, forward_face_.data());
+    forward_face_ = face;
     for (std::size_t s = 0; s < N; ++s) {
       const FacePoint& p = forward_[s];
       if (face[s] < 0 || !facing(face[s], p.face)) continue;
@@ -505,20 +515,10 @@ void LevelFit::choose_active() {
     for (const int i : candidates) active_[i] = 1;
     return;
   }
-  // Each term's error, then every vertex's share: sum over the terms of its faces of beta_i x that.
-  std::vector<double> term_error(terms_.size());
-  parallel_chunks(pool_, terms_.size(), 2048, [&](int, std::size_t b, std::size_t e) {
-    for (std::size_t i = b; i < e; ++i) {
-      const Term& t = terms_[i];
-      double s = 0.0;
-      for (int j = 0; j < P_; ++j) {
-        Vec3 x(0, 0, 0);
-        for (int k = 0; k < 3; ++k) x += t.beta[k] * posed_corner(faces_[3 * t.level_face + k], j, posed_.data());
-        s += residual2(t, j, x - target(t, j));
-      }
-      term_error[i] = t.weight * s;
-    }
-  });
+  // Each term's error (as rms() left it, when nothing changed since), then every vertex's share: sum
+  // over the terms of its faces of beta_i x that.
+  if (errors_state_ != state_ || term_error_.size() != terms_.size()) rms();
+  const std::vector<double>& term_error = term_error_;
   std::vector<double> share(n_, 0.0);
   for (std::size_t f = 0; f < m_; ++f)
     for (std::size_t ti = face_terms_[f]; ti < face_terms_[f + 1]; ++ti)
@@ -533,6 +533,7 @@ double LevelFit::rms() const {
   constexpr std::size_t kChunk = 2048;
   const std::size_t chunks = (terms_.size() + kChunk - 1) / kChunk;
   std::vector<double> error(chunks, 0.0), weight(chunks, 0.0), worst(chunks, 0.0);
+  term_error_.resize(terms_.size());
   parallel_chunks(pool_, terms_.size(), kChunk, [&](int, std::size_t b, std::size_t e) {
     double sum = 0.0, w = 0.0, far2 = 0.0;
     for (std::size_t i = b; i < e; ++i) {
@@ -546,6 +547,7 @@ double LevelFit::rms() const {
       // The rest pose's distance: there the correspondences are true closest points, so their largest
       // is the two-sided Hausdorff distance (posed, a rest-pose pairing can straddle a joint).
       far2 = std::max(far2, rest_distance2(t));
+      term_error_[i] = t.weight * s;
       sum += t.weight * s;
       w += t.weight;
     }
@@ -556,6 +558,7 @@ double LevelFit::rms() const {
   double e = 0.0, w = 0.0, far2 = 0.0;
   for (std::size_t c = 0; c < chunks; ++c) e += error[c], w += weight[c], far2 = std::max(far2, worst[c]);
   worst_ = 100.0 * std::sqrt(far2) / o_.diagonal;
+  errors_state_ = state_;
   if (!(w > 0.0)) return 0.0;
   return 100.0 * std::sqrt(e / ((point_ + (plane_ ? 1.0 : 0.0)) * w * P_)) / o_.diagonal;
 }
@@ -652,6 +655,7 @@ std::size_t LevelFit::flipped_faces(const std::vector<int>& test, bool check_res
 }
 
 void LevelFit::position_step() {
+  ++state_;
   // Unknowns: the displacement of every free vertex and of every vertex on a curve (along it: a
   // stiff term across the curve's direction there, the level's chord through its two neighbours).
   std::vector<int> unknown(n_, -1);
@@ -986,6 +990,7 @@ void LevelFit::position_step() {
 }
 
 void LevelFit::weight_step() {
+  ++state_;
   const std::vector<Influences> weights_before = weights_;
   std::vector<char> changed(n_, 0);
   struct Scratch {
