@@ -2,6 +2,7 @@
 
     python bench/bone_lod.py                                   # the three files below
     python bench/bone_lod.py --files Knight --samples 2000     # quicker
+    python bench/bone_lod.py --files Male_Adult_08 --spread 4  # the ratios again on 4 jittered copies
 
 What a user types, and nothing else: per file ``skinlod lod FILE --ratios 0.25,0.1 --max-joints
 B1,B2`` with ``--joint-removal solve`` (the default) and ``reparent``, and without ``--max-joints``
@@ -91,6 +92,19 @@ def engines_levels(asset, kept_run, solve_run, n_levels: int) -> dict[int, list]
     return out
 
 
+def jittered_copy(path: str, seed: int):
+    """The file with every vertex moved by JITTER of its mesh's diagonal (seeded): what no user could see."""
+    from skinlod.io import read_gltf
+
+    copy = read_gltf(DATA / path)
+    rng = np.random.default_rng(seed)
+    for m in copy.meshes:  # one offset per position, so that the vertices a seam splits stay welded
+        scale = JITTER * float(np.linalg.norm(np.ptp(m.vertices, axis=0)))
+        _, at = np.unique(m.vertices, axis=0, return_inverse=True)
+        m.vertices[:] = m.vertices + rng.normal(size=(int(at.max()) + 1, 3))[at.ravel()] * scale
+    return copy
+
+
 def skin_levels(run, n_levels: int) -> dict[int, list]:
     return {m.mesh.mesh_index: [(g.vertices, g.faces, g.joints, g.weights) for g in m.geometries[:n_levels]]
             for m in run.meshes if m.mesh.is_skinned}
@@ -133,15 +147,8 @@ def measure_file(name: str, args) -> dict:
     surfaces = {m: skin_levels(r, len(levels)) for m, r in runs.items()}
     # The noise floor: the kept command on the file with every vertex moved by 1e-7 of the diagonal
     # (nothing a user could see) lands elsewhere by this much; increases below it are not measured.
-    jittered = []
-    for seed in range(1, args.jitter + 1):
-        copy = read_gltf(DATA / path)
-        rng = np.random.default_rng(seed)
-        for m in copy.meshes:  # one offset per position, so that the vertices a seam splits stay welded
-            scale = JITTER * float(np.linalg.norm(np.ptp(m.vertices, axis=0)))
-            _, at = np.unique(m.vertices, axis=0, return_inverse=True)
-            m.vertices[:] = m.vertices + rng.normal(size=(int(at.max()) + 1, 3))[at.ravel()] * scale
-        jittered.append(skin_levels(simplify_asset(copy, levels), len(levels)))
+    jittered = [skin_levels(simplify_asset(jittered_copy(path, seed), levels), len(levels))
+                for seed in range(1, args.jitter + 1)]
     surfaces["engines"] = engines_levels(asset, runs["kept"], runs["solve"], len(levels))
     kinds = list(held[skins[0]])
     out = {"file": path, "joints": int(asset.skeletons[skins[0]].bone_count), "budgets": budgets,
@@ -177,6 +184,19 @@ def measure_file(name: str, args) -> dict:
         print(f"{name} {ratio:.0%}: " + "; ".join(
             f"{k} kept {v['kept']:.4f} solve {v['solve']:.4f} reparent {v['reparent']:.4f} engines "
             f"{v['engines']:.4f}" for k, v in row["errors"].items()), flush=True)
+    # The ratios' spread: the whole comparison again on jittered copies (the same command; the held-out
+    # set "all"), seeds apart from the noise floor's.
+    for seed in range(101, 101 + args.spread):
+        copy = jittered_copy(path, seed)
+        spread = {m: skin_levels(simplify_asset(copy, levels, **({} if m == "kept" else {
+            "joint_budgets": [None, *budgets], "joint_removal": m})), len(levels)) for m in ("kept", *METHODS)}
+        ups = [{m: error(spread[m], i, "all") - error(spread["kept"], i, "all") for m in METHODS}
+               for i in range(1, len(levels))]
+        ratio = [u["solve"] / u["reparent"] if u["reparent"] > ZERO else None for u in ups]
+        summed = {m: sum(u[m] for u in ups) for m in METHODS}
+        out.setdefault("spread", []).append(
+            {"seed": seed, "levels": ratio,
+             "summed": summed["solve"] / summed["reparent"] if summed["reparent"] > ZERO else None})
     for kind in kinds:
         up = {m: sum(r["errors"][kind][m] - r["errors"][kind]["kept"] for r in out["levels"])
               for m in (*METHODS, "engines")}
@@ -223,6 +243,15 @@ def markdown(results: dict) -> str:
             up = s["increase"]
             lines.append(f"- {name}, {kind}: {up['solve']:+.4f} / {up['reparent']:+.4f} / {up['engines']:+.4f}: "
                          f"solve / reparent **{_r(s['solve/reparent'])}**, solve / engines {_r(s['solve/engines'])}")
+    spread = {name: f["spread"] for name, f in results["files"].items() if f.get("spread")}
+    if spread:
+        lines += ["", f"The ratios' spread: the same comparison (held-out set all) on copies of the file with every "
+                  f"vertex moved by {JITTER:g} of the diagonal, one run per seed:", ""]
+        for name, runs in spread.items():
+            per_level = [[r["levels"][i] for r in runs] for i in range(len(runs[0]["levels"]))]
+            shown = "; ".join(f"{ratio:.0%}: " + ", ".join(_r(x) for x in xs) for ratio, xs in zip(RATIOS, per_level))
+            lines.append(f"- {name} ({len(runs)} runs): solve / reparent {shown}; summed "
+                         + ", ".join(_r(r["summed"]) for r in runs))
     lines += ["", "| file | level | influences solve / reparent / kept | matrices | strengths chosen (index into "
               "the grid; -1 reparented) | joint seconds of the run, solve / reparent | run seconds kept / solve / "
               "reparent |",
@@ -243,6 +272,8 @@ def main() -> int:
     parser.add_argument("--files", default=",".join(FILES), help="comma-separated: " + ", ".join(FILES))
     parser.add_argument("--samples", type=int, default=5000, help="surface samples per pose")
     parser.add_argument("--jitter", type=int, default=2, help="jittered kept runs for the noise floor (0: none)")
+    parser.add_argument("--spread", type=int, default=0,
+                        help="jittered copies on which the whole comparison is run again (the ratios' spread)")
     parser.add_argument("--solver", type=json.loads, default=None,
                         help='the re-solve\'s settings as JSON, e.g. \'{"order": "chosen"}\' (skinlod.bone_lod.'
                              'JOINT_SOLVER_KEYS; default: none, the defaults)')

@@ -7,7 +7,8 @@ import pytest
 
 from skinlod import simplify
 from skinlod.characters import creature
-from skinlod.joint_choice import CANDIDATES, best_per_level, probe_errors, relative_score
+from skinlod.joint_choice import (CANDIDATES, PROBE_MARGIN, REFERENCE, best_per_level, pick, probe_errors,
+                                  relative_score)
 
 
 @pytest.fixture(scope="module")
@@ -118,17 +119,27 @@ def test_a_re_solve_that_predicts_the_probes_worse_gives_way(rig):
 
 
 def test_the_score_weighs_each_probe_set_alike():
-    """relative_score: errors over the re-solve's per set, averaged. Random rotations move the surface
-    more than clip frames: a candidate 2 % better on them and 3 % worse on the clips does not win
-    (Male_Adult_08 at 10 %: what random rotations alone chose)."""
-    errors = np.array([[0.2095, 0.2050, 0.2005],   # random rotations
+    """relative_score: errors over the reparented level's per set, averaged. Random rotations move the
+    surface more than clip frames: a candidate 2 % better on them and 4 % worse on the clips does not
+    win (Male_Adult_08 at 10 %: what random rotations alone chose)."""
+    errors = np.array([[0.2095, 0.2050, 0.2005],   # random rotations: re-solved, reparented, every joint
                        [0.1075, 0.1043, 0.1087]])  # clip frames
     score = relative_score(errors)
-    assert score[0] == 1.0 and int(np.argmin(score)) == 1
+    assert score[REFERENCE] == 1.0 and CANDIDATES[REFERENCE] == "reparented"
+    assert int(np.argmin(score)) == REFERENCE and pick(errors) == REFERENCE
     assert int(np.argmin(errors[0])) == 2  # the random set alone
     np.testing.assert_allclose(relative_score(errors * 1e3), score)  # no unit enters
-    # A re-solve with no error at all: another candidate with some error cannot beat it.
-    assert list(relative_score(np.array([[0.0, 0.1, 0.0]]))) == [1.0, np.inf, 1.0]
+    # A reference with no error at all: another candidate with some error cannot beat it.
+    assert list(relative_score(np.array([[0.1, 0.0, 0.0]]))) == [np.inf, 1.0, 1.0]
+
+
+@pytest.mark.parametrize("better, kept", [(0.003, "reparented"), (0.02, "re-solved")])
+def test_a_near_tie_keeps_the_engines_rule(better, kept):
+    """pick: another candidate replaces the reparented level only when it scores PROBE_MARGIN better;
+    a re-solve 0.3 % better on the probes (their sampling noise) gives the engines' rule."""
+    assert 0.003 < PROBE_MARGIN < 0.02
+    errors = np.array([[0.2 * (1 - better), 0.2, 0.21], [0.1 * (1 - better), 0.1, 0.11]])
+    assert CANDIDATES[pick(errors)] == kept
 
 
 def test_probe_frames_take_part_in_the_choice(rig):

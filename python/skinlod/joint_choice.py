@@ -15,8 +15,9 @@ candidate predicts unseen poses better (bench/bone_lod.py). The probes decide, n
 joint rotations (:data:`skinlod.bone_lod.PROBE_POSES`) and, for a file with animation, clip frames that
 are not example poses (:func:`skinlod.poses.probe_frames`); random rotations alone preferred on
 Male_Adult_08 at 10 % a candidate that the file's own clips show worse. Per set the two-sided surface
-RMS, the same samples for every candidate; the score (:func:`relative_score`) weighs the sets alike; the
-re-solve stays unless another scores better by PROBE_MARGIN.
+RMS, the same samples for every candidate; the score (:func:`relative_score`) weighs the sets alike. The
+reparented level, the engines' rule, stays unless another scores better by PROBE_MARGIN: between nearly
+equal candidates the probes cannot tell, and then the level a user gets is never worse than that rule.
 """
 from __future__ import annotations
 
@@ -28,17 +29,19 @@ from skinlod import _core
 from skinlod.bone_lod import JointPlan
 from skinlod.evaluate import area_samples, skin
 
-__all__ = ["CANDIDATES", "PROBE_MARGIN", "PROBE_SAMPLES", "probe_errors", "relative_score", "best_per_level"]
+__all__ = ["CANDIDATES", "PROBE_MARGIN", "PROBE_SAMPLES", "REFERENCE", "probe_errors", "pick", "relative_score",
+           "best_per_level"]
 
 CANDIDATES = ("re-solved", "reparented", "every joint, reparented after")
 # Area samples per surface (fixed in the rest pose, followed through the probe poses): enough that the
 # candidates' ranking is stable where they differ by more than ~1 % (evaluate.DEFAULT_SAMPLES' table).
 PROBE_SAMPLES = 4000
-# Another candidate replaces the re-solve only when its probe error is lower by more than this fraction:
-# between nearly equal candidates the probes' ranking is sampling noise (~0.3 % at 4,000 samples and 16
-# poses) or says more about random motion than about a clip's (Male_Adult_08 10 % without the refit:
-# 0.3 % apart on the probes, 2.5 % the other way on clip frames).
-PROBE_MARGIN = 0.01
+# Another candidate replaces the reparented level only when its score is lower by more than this
+# fraction: below it the probes' ranking is sampling noise (~0.3 % at 4,000 samples and 16 poses). With
+# the re-solve as the one that stays (before), Male_Adult_08 at 10 % kept it at 0.3-0.8 % worse than
+# reparenting on the probes and 1.7-1.8x reparenting's held-out increase in two of four jittered runs.
+PROBE_MARGIN = 0.005
+REFERENCE = 1  # the index in CANDIDATES of the level that stays: reparented
 
 
 def _areas(v: np.ndarray, f: np.ndarray) -> np.ndarray:
@@ -115,10 +118,7 @@ def best_per_level(solved: list[dict], joint_levels: list[dict],
     errors = np.stack([probe_errors(original, [c[i] for i in pending for c in candidates], poses)
                        .reshape(len(pending), len(candidates)) for poses in sets], axis=1) if pending else np.zeros(0)
     for i, level_errors in zip(pending, errors):
-        score = relative_score(level_errors)
-        best = int(np.argmin(score))
-        if not score[best] < 1.0 - PROBE_MARGIN:
-            best = 0  # nearly equal: the re-solve
+        best = pick(level_errors)
         chosen[i] = candidates[best][i]
         if i < len(chosen_reports):
             chosen_reports[i] = reports[best][i]
@@ -130,11 +130,19 @@ def best_per_level(solved: list[dict], joint_levels: list[dict],
     return chosen, chosen_reports, notes
 
 
-def relative_score(errors: np.ndarray) -> np.ndarray:
-    """(C,) the candidates' mean over the probe sets of their error there over the re-solve's (the first
-    candidate's; ``errors`` (sets, C)): each set counts alike whatever its size of motion (random
+def pick(errors: np.ndarray) -> int:
+    """The candidate kept, from its errors (sets, C) on the probe sets: the best score, if it beats the
+    reparented level's by PROBE_MARGIN, else the reparented level (:data:`REFERENCE`)."""
+    score = relative_score(errors, REFERENCE)
+    best = int(np.argmin(score))
+    return best if score[best] < 1.0 - PROBE_MARGIN else REFERENCE
+
+
+def relative_score(errors: np.ndarray, reference: int = REFERENCE) -> np.ndarray:
+    """(C,) the candidates' mean over the probe sets of their error there over the ``reference``
+    candidate's (``errors`` (sets, C)): each set counts alike whatever its size of motion (random
     rotations move the surface more than clip frames do), and no unit enters."""
-    first = errors[:, :1]
+    first = errors[:, reference:reference + 1]
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(first > 0, errors / first, np.where(errors > 0, np.inf, 1.0))
     return ratio.mean(axis=0)
