@@ -195,7 +195,7 @@ def measure_file(name: str, args) -> dict:
         ratio = [u["solve"] / u["reparent"] if u["reparent"] > ZERO else None for u in ups]
         summed = {m: sum(u[m] for u in ups) for m in METHODS}
         out.setdefault("spread", []).append(
-            {"seed": seed, "levels": ratio,
+            {"seed": seed, "levels": ratio, "increases": ups,
              "summed": summed["solve"] / summed["reparent"] if summed["reparent"] > ZERO else None})
     for kind in kinds:
         up = {m: sum(r["errors"][kind][m] - r["errors"][kind]["kept"] for r in out["levels"])
