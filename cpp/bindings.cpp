@@ -466,25 +466,23 @@ py::tuple tree_closest(const TriangleTree& tree, const CArray<double>& queries) 
   return py::make_tuple(sq_dist, face, bary);
 }
 
-// A closest-point tree kept between queries: for one mesh posed many ways (move_vertices).
-struct ClosestPointTreePy {
-  ClosestPointTreePy(const CArray<double>& vertices, const CArray<std::int64_t>& faces_in) {
-    require_shape(vertices, "vertices", {-1, 3});
-    require_shape(faces_in, "faces", {-1, 3});
-    n_vertices = static_cast<std::size_t>(vertices.shape(0));
-    faces.assign(faces_in.data(), faces_in.data() + faces_in.size());
-    py::gil_scoped_release release;
-    tree = std::make_unique<TriangleTree>(vertices.data(), n_vertices, faces.data(), faces.size() / 3);
-  }
-  void move_vertices(const CArray<double>& vertices) {
-    require_shape(vertices, "vertices", {static_cast<py::ssize_t>(n_vertices), 3});
-    py::gil_scoped_release release;
-    tree->move_vertices(vertices.data(), n_vertices, faces.data());
-  }
-  std::size_t n_vertices = 0;
-  std::vector<std::int64_t> faces;
+// The tree built at `built_at`, moved to `vertices` (TriangleTree::move_vertices), then queried: the
+// moved tree's answers, to compare with a fresh one's.
+py::tuple closest_points_moved_py(const CArray<double>& built_at, const CArray<double>& vertices,
+                                  const CArray<std::int64_t>& faces, const CArray<double>& queries) {
+  require_shape(built_at, "built_at", {-1, 3});
+  require_shape(vertices, "vertices", {built_at.shape(0), 3});
+  require_shape(faces, "faces", {-1, 3});
+  require_shape(queries, "queries", {-1, 3});
   std::unique_ptr<TriangleTree> tree;
-};
+  {
+    py::gil_scoped_release release;
+    const std::size_t nv = static_cast<std::size_t>(built_at.shape(0)), nf = static_cast<std::size_t>(faces.shape(0));
+    tree = std::make_unique<TriangleTree>(built_at.data(), nv, faces.data(), nf);
+    tree->move_vertices(vertices.data(), nv, faces.data());
+  }
+  return tree_closest(*tree, queries);
+}
 
 py::tuple closest_points_py(const CArray<double>& vertices, const CArray<std::int64_t>& faces,
                             const CArray<double>& queries) {
@@ -539,15 +537,10 @@ PYBIND11_MODULE(_core, m) {
   m.def("set_threads", &set_default_threads, py::arg("n"),
         "Threads of every later simplify() in this process (0: every hardware thread, the default).");
   m.def("threads", &default_threads, "Threads a simplify() uses now.");
-  py::class_<ClosestPointTreePy>(m, "ClosestPointTree",
-                                 "The closest-point tree of one triangle mesh, kept for many queries; "
-                                 "move_vertices(vertices) follows the same faces to new positions (a pose) "
-                                 "for less than a rebuild costs.")
-      .def(py::init<const CArray<double>&, const CArray<std::int64_t>&>(), py::arg("vertices"), py::arg("faces"))
-      .def("closest", [](const ClosestPointTreePy& t, const CArray<double>& q) { return tree_closest(*t.tree, q); },
-           py::arg("queries"), "As closest_points(vertices, faces, queries) for the tree's current vertices.")
-      .def("move_vertices", &ClosestPointTreePy::move_vertices, py::arg("vertices"),
-           "New positions (n_vertices, 3) of the same vertices; the faces stay.");
+  m.def("closest_points_moved", &closest_points_moved_py, py::arg("built_at"), py::arg("vertices"), py::arg("faces"),
+        py::arg("queries"),
+        "closest_points(vertices, faces, queries) from a tree built at `built_at` (the same vertices elsewhere) "
+        "and moved to `vertices` (the refit's way of following a level between rounds).");
   m.def("closest_points", &closest_points_py, py::arg("vertices"), py::arg("faces"), py::arg("queries"),
         "Exact closest points on the triangle mesh (AABB tree): returns (sq_dist (q,), face (q,), barycentric (q, 3)).");
 }

@@ -128,3 +128,18 @@ def test_a_pose_far_in_the_mesh_own_units_is_kept(cyl):
     assert len(level.faces) > 0
     size = float(np.linalg.norm(np.ptp(c.vertices, axis=0)))
     assert len(run(c, poses, poses=_carried_far(poses, 1e3 * size)).levels[0].faces) > 0
+
+
+def test_a_far_bone_that_a_joint_removal_would_hand_weight_to_is_refused(cyl):
+    """With bone LOD the bones that weigh nothing yet count too: removing a joint hands its weight to
+    its ancestors (a far root made the probe report 'inf %')."""
+    c, poses = cyl
+    root = int(np.flatnonzero(c.parents < 0)[0])
+    child = int(np.flatnonzero(c.parents == root)[0])
+    joints, weights = np.full_like(c.joints, child), np.zeros_like(c.weights)
+    weights[:, 0] = 1.0  # every vertex on the child: the root weighs nothing
+    far = np.array(poses, dtype=np.float64)
+    far[1, root, :3, 3] += 1e300
+    assert len(run(c, poses, joints=joints, weights=weights, poses=far).levels[0].faces) > 0  # unused: fine
+    with pytest.raises(ValueError, match=rf"poses\[1\] carries bone {root} "):
+        run(c, poses, joints=joints, weights=weights, poses=far, joint_parents=c.parents, joint_budgets=[1])

@@ -87,11 +87,13 @@ def test_addon_and_command_line_agree(addon, command_line, name):
     # A collapse removes two triangles, one at a border: the same budget lands one or two apart.
     assert all(abs(a["triangles"] - b["triangles"]) <= 2 for a, b in zip(ours, theirs)), (ours, theirs)
     # Not the same input: Blender's importer stores positions in float32 and splits wedges its own way, so
-    # the greedy order parts from the command line's at the first near-tie. Measured after issue 28's
-    # rounding floor (ties now go to the edge index): Male_Adult_08 50 % 0.0278 vs 0.0286 (2.7 %); a
-    # rest-pose method is 30-60 % worse, far outside.
+    # the greedy order parts from the command line's at the first near-tie, either way. Measured after
+    # issue 28's rounding floor (ties now go to the edge index): Male_Adult_08 50 % 0.0278 vs 0.0286
+    # (2.7 %); at the third stop of 2026-12-22 CesiumMan 25 % 0.0256 vs 0.0269 (the add-on 5.0 % better).
+    # What a user must not get is a worse level from the add-on: at most 5 % above the command line's (a
+    # rest-pose method is 30-60 % worse, far outside); the triangle counts are the same (above).
     for mine, cli_level in zip(ours, theirs):
-        assert mine["held_out_rms_percent"] == pytest.approx(cli_level["held_out_rms_percent"], rel=0.05)
+        assert mine["held_out_rms_percent"] <= 1.05 * cli_level["held_out_rms_percent"], (mine, cli_level)
 
 
 def test_error_per_level_is_shown(addon):

@@ -181,30 +181,31 @@ def test_no_queries():
 
 @pytest.mark.parametrize("size", [12, 140])  # one serial build, one with parallel upper levels
 def test_moved_tree_answers_as_a_fresh_one(size):
-    """ClosestPointTree.move_vertices: the tree built at one pose and moved to another (large moves,
-    faces crushed to degenerate ones) gives the brute-force distances there, as a fresh tree does."""
+    """TriangleTree::move_vertices (closest_points_moved): the tree built at one pose and moved to another
+    (large moves, faces crushed to degenerate ones) gives the brute-force distances there, as a fresh
+    tree does."""
     rng = np.random.default_rng(size)
     v, f = height_field(size)
-    tree = _core.ClosestPointTree(v, f)
     moved = v + rng.normal(scale=0.3, size=v.shape)
     moved[f[:5, 1]] = moved[f[:5, 0]]  # repeated corners
     q = np.vstack([rng.uniform(-0.5, 1.5, size=(300, 3)), moved[rng.integers(0, len(v), 20)]])
-    tree.move_vertices(moved)
-    sq, face, bary = tree.closest(q)
+    sq, face, bary = _core.closest_points_moved(v, moved, f, q)
     np.testing.assert_allclose(sq, brute_force(moved, f, q), rtol=1e-9, atol=1e-12)
     point = np.einsum("qk,qkd->qd", bary, moved[f[face]])
     np.testing.assert_allclose(np.sum((q - point) ** 2, axis=1), sq, rtol=1e-6, atol=1e-12)
     np.testing.assert_allclose(sq, _core.closest_points(moved, f, q)[0], rtol=1e-12, atol=1e-15)
-    tree.move_vertices(v)  # and back
-    np.testing.assert_allclose(tree.closest(q)[0], brute_force(v, f, q), rtol=1e-9, atol=1e-12)
+    back = _core.closest_points_moved(moved, v, f, q)[0]  # and back
+    np.testing.assert_allclose(back, brute_force(v, f, q), rtol=1e-9, atol=1e-12)
 
 
 def test_moved_tree_refuses_bad_positions():
     v, f = height_field(4)
-    tree = _core.ClosestPointTree(v, f)
-    with pytest.raises(ValueError, match="must have shape"):
-        tree.move_vertices(v[:-1])
+    q = np.zeros((1, 3))
+    with pytest.raises(ValueError, match="vertices must have shape"):
+        _core.closest_points_moved(v, v[:-1], f, q)
     bad = v.copy()
     bad[3, 1] = np.nan
     with pytest.raises(ValueError, match="NaN or infinite"):
-        tree.move_vertices(bad)
+        _core.closest_points_moved(v, bad, f, q)
+    with pytest.raises(ValueError, match="outside"):
+        _core.closest_points_moved(v, v, f + len(v), q)

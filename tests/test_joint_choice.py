@@ -8,7 +8,7 @@ import pytest
 from skinlod import simplify
 from skinlod.characters import creature
 from skinlod.joint_choice import (CANDIDATES, PROBE_MARGIN, REFERENCE, best_per_level, pick, probe_errors,
-                                  relative_score)
+                                  relative_score, unfitted)
 
 
 @pytest.fixture(scope="module")
@@ -146,7 +146,7 @@ def test_probe_frames_take_part_in_the_choice(rig):
     """With probe frames, every level's line gives both sets' errors, and a candidate wins on the
     score of both (here the clip-like swing frames)."""
     c, examples, probes = rig
-    frames = c.pose_matrices(c.swing_rotations((np.arange(8) + 0.25) / 8))
+    frames = c.pose_matrices(c.swing_rotations((np.arange(8) + 0.6) / 8))  # between the examples' phases
     options = dict(levels=[0.3, 0.15], joint_parents=c.parents, joint_budgets=[12, 8], joint_probe_poses=probes)
     with_frames = simplify(c.vertices, c.faces, c.joints, c.weights, examples, joint_probe_frames=frames, **options)
     lines = [line for line in with_frames.report if "probe-pose error" in line]
@@ -159,3 +159,18 @@ def test_probe_frames_take_part_in_the_choice(rig):
         both = [probe_errors(original, [as_level(lv.vertices, lv.faces, lv.joints, lv.weights)
                                         for lv in (kept, reparent)], poses) for poses in (probes, frames)]
         assert relative_score(np.array(both))[0] <= 1.0 + 1e-12, (i, both)
+
+
+def test_probe_frames_that_are_example_poses_are_left_out(rig):
+    """unfitted: a probe frame equal to an example pose is no probe (another pose spec than anim:16 can
+    take the same times); none left: None, and the choice then uses the probe poses alone."""
+    c, examples, probes = rig
+    examples = np.ascontiguousarray(examples[:, :, :3, :])
+    other = np.ascontiguousarray(c.pose_matrices(c.swing_rotations((np.arange(3) + 0.6) / 8))[:, :, :3, :])
+    kept = unfitted(np.concatenate([examples[:2], other]), examples)
+    np.testing.assert_array_equal(kept, other)
+    assert unfitted(examples[:4], examples) is None and unfitted(None, examples) is None
+    options = dict(levels=[0.3, 0.15], joint_parents=c.parents, joint_budgets=[12, 8], joint_probe_poses=probes)
+    fitted = simplify(c.vertices, c.faces, c.joints, c.weights, examples, joint_probe_frames=examples[:4], **options)
+    lines = [line for line in fitted.report if "probe-pose error" in line]
+    assert lines and not any("clip frames" in line for line in lines)

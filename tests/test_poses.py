@@ -100,18 +100,27 @@ def test_held_out_frames_lie_strictly_between_examples(fox):
     assert distances.min() > 1e-6
 
 
-@pytest.mark.parametrize("n_examples", [16, 24])
-def test_probe_frames_are_never_the_uniform_examples(fox, n_examples):
+@pytest.mark.parametrize("name", ["khronos/Fox.glb", "threejs/RobotExpressive.glb"])
+@pytest.mark.parametrize("n_examples, n_held_out", [(16, 10), (16, 16), (24, 10), (6, 40)])
+def test_probe_frames_are_never_the_examples_nor_the_held_out(name, n_examples, n_held_out):
     """skinlod.poses.probe_frames: clip frames shared out by duration, none equal to a frame that
-    anim:N takes as an example or to one held_out_split puts between them; None without animation."""
-    probes = poses.probe_frames(fox, 0, 8, n_examples=n_examples)
-    examples, held_out = poses.held_out_split(fox, 0, n_examples, 10)
-    assert examples.labels == poses.animation_frames(fox, 0, n_examples).labels
-    assert len(probes) == 8 and len(set(probes.labels)) == 8
+    anim:N takes as an example or to one held_out_split puts between them or at a clip's ends
+    (RobotExpressive: clips with a single example; 16 held-out frames put three in a gap)."""
+    asset = read_gltf(data_file(name))
+    probes = poses.probe_frames(asset, 0, 8, n_examples=n_examples)
+    examples, held_out = poses.held_out_split(asset, 0, n_examples, n_held_out)
+    assert examples.labels == poses.animation_frames(asset, 0, n_examples).labels
+    assert len(probes) == min(8, n_examples) and len(set(probes.labels)) == len(probes)
     for other in (examples, held_out):
-        assert not set(probes.labels) & set(other.labels)
         distances = np.abs(probes.matrices[:, None] - other.matrices[None]).max(axis=(2, 3, 4))
         assert distances.min() > 1e-6
+
+
+def test_probe_frames_count_above_the_examples(fox):
+    """More frames asked than there are examples: one after each example; shared by duration."""
+    assert len(poses.probe_frames(fox, 0, 24, n_examples=16)) == 16
+    assert len(poses.probe_frames(fox, 0, 100, n_examples=16)) == 16
+    probes = poses.probe_frames(fox, 0, 8)
     durations = {c.name: c.duration for c in fox.animations}
     per_clip = {name: sum(label.startswith(name + "@") for label in probes.labels) for name in durations}
     longest = max(durations, key=durations.get)

@@ -18,7 +18,7 @@ from skinlod import _core  # the compiled core (skinlod.io and skinlod.poses imp
 from skinlod.bone_lod import JointPlan, joint_plan
 from skinlod.checks import as_array, as_number as _number, check_pose_reach, vertex_flags
 from skinlod.errors import InputError
-from skinlod.joint_choice import best_per_level
+from skinlod.joint_choice import best_per_level, unfitted
 from skinlod.cost_units import (DEFAULT_ATTRIBUTE_WEIGHT, attribute_scales, attribute_weights as _attribute_weights,
                                 bounding_diagonal, channel_ranges, pose_length_scale)
 from skinlod.limits import DEFAULT_MAX_MEMORY, MAX_LEVELS, check_core_memory, out_of_memory
@@ -358,9 +358,12 @@ def simplify(
     order = sorted(range(len(targets)), key=lambda i: -targets[i])  # the core's level order, stable
     plan = joint_plan(len(targets), example_poses.shape[1], order, joint_parents, joint_budgets, removable_joints,
                       remove_joints, joint_removal, joint_target, joint_probe_poses, joint_solver, joint_probe_frames)
-    for name in ("probe_poses", "probe_frames"):
-        if plan is not None and getattr(plan, name) is not None:
-            check_pose_reach("joint_" + name, v, j, w, getattr(plan, name))
+    if plan is not None:  # the bones a removal hands weight to count too
+        check_pose_reach("poses", v, j, w, example_poses, plan.parents)
+        for name in ("probe_poses", "probe_frames"):
+            if getattr(plan, name) is not None:
+                check_pose_reach("joint_" + name, v, j, w, getattr(plan, name), plan.parents)
+        plan.probe_frames = unfitted(plan.probe_frames, example_poses)
     preset = METHODS[method]
     if preset["poses"] == "rest":
         example_poses = np.ascontiguousarray(np.broadcast_to(np.eye(4)[:3], (1, example_poses.shape[1], 3, 4)))

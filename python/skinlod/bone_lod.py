@@ -140,7 +140,9 @@ def joint_plan(n_levels: int, n_bones: int, order: Sequence[int], joint_parents,
     pipeline passes :data:`PROBE_POSES`); with them budgets may also remove links between two kept
     joints. Without them a joint that the example poses never move costs nothing to remove.
     ``joint_probe_frames``: like them, animation frames that are not example poses (the files' pipeline
-    passes :func:`skinlod.poses.probe_frames`): only :mod:`skinlod.joint_choice` measures them.
+    passes :func:`skinlod.poses.probe_frames`): only :mod:`skinlod.joint_choice` measures them, beside
+    the probe poses (without probe poses there is no choice), and :func:`skinlod.simplify` leaves out
+    any that equals an example pose.
     ``joint_solver``: expert settings of the re-solve (:data:`JOINT_SOLVER_KEYS`; bench/bone_lod.py
     compares them). ``joint_target``: what the collapses after a removal keep around the vertices it changed:
     "reduced" (default: the surface as the new weights deform it; after the first level's removal the

@@ -30,7 +30,7 @@ from skinlod.bone_lod import JointPlan
 from skinlod.evaluate import area_samples, skin
 
 __all__ = ["CANDIDATES", "PROBE_MARGIN", "PROBE_SAMPLES", "REFERENCE", "probe_errors", "pick", "relative_score",
-           "best_per_level"]
+           "unfitted", "best_per_level"]
 
 CANDIDATES = ("re-solved", "reparented", "every joint, reparented after")
 # Area samples per surface (fixed in the rest pose, followed through the probe poses): enough that the
@@ -136,6 +136,16 @@ def pick(errors: np.ndarray) -> int:
     score = relative_score(errors, REFERENCE)
     best = int(np.argmin(score))
     return best if score[best] < 1.0 - PROBE_MARGIN else REFERENCE
+
+
+def unfitted(frames: np.ndarray | None, examples: np.ndarray) -> np.ndarray | None:
+    """The probe frames (P'', B, 3, 4) that are not one of the example poses (P, B, 3, 4), or None if none
+    is left: a frame fitted to is no probe (a pose spec other than anim:16 can take the same times)."""
+    if frames is None:
+        return None
+    scale = 1.0 + np.abs(examples).max()
+    kept = frames[[np.abs(examples - frame).max(axis=(1, 2, 3)).min() > 1e-9 * scale for frame in frames]]
+    return kept if len(kept) else None
 
 
 def relative_score(errors: np.ndarray, reference: int = REFERENCE) -> np.ndarray:

@@ -298,11 +298,17 @@ def held_out_split(asset: Asset, skin_index: int, n_examples: int, n_held_out: i
     return examples, held_out
 
 
+# Where probe_frames puts its frames, in steps after an anim:N frame: irrational, so that no frame of
+# held_out_split (at rational fractions of the gaps between examples and clip ends) or of a uniform set
+# coincides with one.
+PROBE_OFFSET = (5 ** 0.5 - 1) / 4
+
+
 def probe_frames(asset: Asset, skin_index: int, count: int, n_examples: int = 16) -> PoseSet | None:
     """Up to ``count`` animation frames that are not example poses, for checks that must not be fitted
-    to: a quarter step after the frames ``anim:<n_examples>`` takes (uniform over the moving clips), never
-    on one of them nor half way to the next (where :func:`held_out_split` puts its frames), every
-    ``n_examples / count``-th of them. None when no clip moves the skin."""
+    to: :data:`PROBE_OFFSET` of a step after the frames ``anim:<n_examples>`` takes (uniform over the
+    moving clips), evenly picked among them; never on a frame of ``anim:<n_examples>`` nor on one of
+    :func:`held_out_split`. None when no clip moves the skin."""
     _check_count(count)
     _check_count(n_examples)
     _skin(asset, skin_index)
@@ -312,9 +318,9 @@ def probe_frames(asset: Asset, skin_index: int, count: int, n_examples: int = 16
     examples = _uniform_times(clips, n_examples)
     per_clip = {c.index: sum(1 for k, _ in examples if k == c.index) for c in clips}
     duration = {c.index: c.duration for c in clips}
-    quarters = [(k, t + 0.25 * duration[k] / per_clip[k]) for k, t in examples]
-    picked = sorted({int((i + 0.5) * len(quarters) / count) for i in range(min(count, len(quarters)))})
-    return _frames(asset, skin_index, [quarters[i] for i in picked])
+    after = [(k, t + PROBE_OFFSET * duration[k] / per_clip[k]) for k, t in examples]
+    n = min(count, len(after))
+    return _frames(asset, skin_index, [after[int((i + 0.5) * len(after) / n)] for i in range(n)])
 
 
 def _example_pairs(asset: Asset, skin_index: int, count: int, strategy: str,
