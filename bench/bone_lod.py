@@ -137,12 +137,14 @@ def measure_file(name: str, args) -> dict:
             area += a
         return math.sqrt(total / area)
 
+    def options(method: str) -> dict:  # what the command adds for each method
+        return {} if method == "kept" else {"joint_budgets": [None, *budgets], "joint_removal": method,
+                                            **({"joint_solver": args.solver} if args.solver else {})}
+
     runs, seconds = {}, {}
     for method in ("kept", *METHODS):
-        options = {} if method == "kept" else {"joint_budgets": [None, *budgets], "joint_removal": method,
-                                               **({"joint_solver": args.solver} if args.solver else {})}
         t0 = time.perf_counter()
-        runs[method] = simplify_asset(asset, levels, **options)
+        runs[method] = simplify_asset(asset, levels, **options(method))
         seconds[method] = time.perf_counter() - t0
     surfaces = {m: skin_levels(r, len(levels)) for m, r in runs.items()}
     # The noise floor: the kept command on the file with every vertex moved by 1e-7 of the diagonal
@@ -188,8 +190,7 @@ def measure_file(name: str, args) -> dict:
     # set "all"), seeds apart from the noise floor's.
     for seed in range(101, 101 + args.spread):
         copy = jittered_copy(path, seed)
-        spread = {m: skin_levels(simplify_asset(copy, levels, **({} if m == "kept" else {
-            "joint_budgets": [None, *budgets], "joint_removal": m})), len(levels)) for m in ("kept", *METHODS)}
+        spread = {m: skin_levels(simplify_asset(copy, levels, **options(m)), len(levels)) for m in ("kept", *METHODS)}
         ups = [{m: error(spread[m], i, "all") - error(spread["kept"], i, "all") for m in METHODS}
                for i in range(1, len(levels))]
         ratio = [u["solve"] / u["reparent"] if u["reparent"] > ZERO else None for u in ups]

@@ -383,7 +383,6 @@ class LevelFit {
   std::vector<float> posed0_;
   std::size_t backed_off_ = 0;
   double rest_bound_ = 0.0;                // set_rest_bound, in the mesh's units
-  std::vector<double> start_distance2_;    // (n,) squared distance to the original before the step
   mutable double worst_ = 0.0;
   double point_ = 1.0;   // weight of the squared distance (RefitParams::point_weight)
   bool plane_ = false;   // the distance along the original's posed normal (RefitParams::plane_terms)
@@ -881,13 +880,14 @@ void LevelFit::position_step() {
     if (unknown[i] >= 0 && along[i].sqrnorm() > 0.0) on_curve.push_back(static_cast<int>(i));
   std::vector<double> query(3 * on_curve.size()), sq(on_curve.size()), bary(3 * on_curve.size());
   std::vector<std::int64_t> segment(on_curve.size());
-  if (rest_bound_ > 0.0) {  // each moving vertex's distance to the original rest surface before the step
+  std::vector<double> start_distance2;  // (n,) each moving vertex's squared distance to the original before
+  if (rest_bound_ > 0.0) {
     std::vector<int> free_vertices;
     for (std::size_t i = 0; i < n_; ++i)
       if (unknown[i] >= 0) free_vertices.push_back(static_cast<int>(i));
     const std::vector<double> sq = distance2_to_original(free_vertices, rest_before);
-    start_distance2_.assign(n_, 0.0);
-    for (std::size_t k = 0; k < free_vertices.size(); ++k) start_distance2_[free_vertices[k]] = sq[k];
+    start_distance2.assign(n_, 0.0);
+    for (std::size_t k = 0; k < free_vertices.size(); ++k) start_distance2[free_vertices[k]] = sq[k];
   }
   // Each pass moves (and tests the faces around) only the vertices whose step changed since the last.
   std::vector<char> redo(n_, 0);
@@ -936,7 +936,7 @@ void LevelFit::position_step() {
         if (t[i] > 0.0) probe.push_back(i);
       const std::vector<double> sq = distance2_to_original(probe, vertices_);
       for (std::size_t k = 0; k < probe.size(); ++k)
-        if (sq[k] > rest_bound_ * rest_bound_ && sq[k] > start_distance2_[probe[k]]) too_far.push_back(probe[k]);
+        if (sq[k] > rest_bound_ * rest_bound_ && sq[k] > start_distance2[probe[k]]) too_far.push_back(probe[k]);
     }
     test.clear();
     if (params_.check_flips)

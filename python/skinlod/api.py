@@ -15,7 +15,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from skinlod import _core  # the compiled core (skinlod.io and skinlod.poses import without it)
-from skinlod.bone_lod import JointPlan, joint_plan
+from skinlod.bone_lod import JointPlan, ancestors, joint_plan
 from skinlod.checks import as_array, as_number as _number, check_pose_reach, vertex_flags
 from skinlod.errors import InputError
 from skinlod.joint_choice import best_per_level, unfitted
@@ -323,7 +323,8 @@ def simplify(
     joint_probe_poses, joint_probe_frames, joint_solver : bone LOD, see :func:`skinlod.bone_lod.joint_plan`;
         each level's joints are then in ``level.kept_joints``. With ``joint_removal="solve"`` and probe
         poses, each level that removes joints keeps the best on the probe poses (and probe frames) of
-        the re-solved, the reparented and the every-joint-then-reparented levels (:mod:`skinlod.joint_choice`: up to three core runs;
+        the re-solved, the reparented and the every-joint-then-reparented levels
+        (:mod:`skinlod.joint_choice`: up to three core runs;
         ``joint_choice=False``: the re-solve's, as for a run whose result is not final).
     refit : after the greedy run, fit every level's rest positions and weights (connectivity fixed) so that
         its surface lies close to the original's over the example poses (see :data:`REFIT_METHODS`; the
@@ -353,16 +354,19 @@ def simplify(
     v, f, j, w, report = prepare_skin(vertices, faces, joints, weights)
     used_bones = int(j[w > 0].max()) + 1
     example_poses = prepare_poses(poses, used_bones)
-    check_pose_reach("poses", v, j, w, example_poses)
     targets = _face_targets(len(f), target_faces, ratio, levels)
     order = sorted(range(len(targets)), key=lambda i: -targets[i])  # the core's level order, stable
     plan = joint_plan(len(targets), example_poses.shape[1], order, joint_parents, joint_budgets, removable_joints,
                       remove_joints, joint_removal, joint_target, joint_probe_poses, joint_solver, joint_probe_frames)
-    if plan is not None:  # the bones a removal hands weight to count too
-        check_pose_reach("poses", v, j, w, example_poses, plan.parents)
+    weighted = np.zeros(example_poses.shape[1], dtype=bool)
+    weighted[j[w > 0]] = True
+    if plan is not None:  # a joint removal hands weight to the ancestors
+        weighted |= ancestors(plan.parents, weighted)
+    check_pose_reach("poses", v, example_poses, weighted)
+    if plan is not None:
         for name in ("probe_poses", "probe_frames"):
             if getattr(plan, name) is not None:
-                check_pose_reach("joint_" + name, v, j, w, getattr(plan, name), plan.parents)
+                check_pose_reach("joint_" + name, v, getattr(plan, name), weighted)
         plan.probe_frames = unfitted(plan.probe_frames, example_poses)
     preset = METHODS[method]
     if preset["poses"] == "rest":

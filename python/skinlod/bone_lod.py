@@ -22,8 +22,8 @@ import numpy as np
 from skinlod.checks import as_array
 from skinlod.errors import InputError
 
-__all__ = ["JOINT_REMOVALS", "JOINT_SOLVER_KEYS", "JOINT_TARGETS", "PROBE_POSES", "PROBE_FRAMES", "JointPlan", "joint_plan", "descendants",
-           "skinning_cost"]
+__all__ = ["JOINT_REMOVALS", "JOINT_SOLVER_KEYS", "JOINT_TARGETS", "PROBE_POSES", "PROBE_FRAMES", "JointPlan",
+           "joint_plan", "ancestors", "descendants", "skinning_cost"]
 
 JOINT_REMOVALS = ("solve", "reparent")
 JOINT_TARGETS = ("original", "reduced")
@@ -108,7 +108,7 @@ def descendants(parents: np.ndarray, roots: np.ndarray) -> np.ndarray:
     return out
 
 
-def _ancestors(parents: np.ndarray, of: np.ndarray) -> np.ndarray:
+def ancestors(parents: np.ndarray, of: np.ndarray) -> np.ndarray:
     """(B,) bool: the strict ancestors of the bones in ``of``."""
     out = np.zeros(len(parents), dtype=bool)
     for b in np.flatnonzero(of):
@@ -189,13 +189,13 @@ def joint_plan(n_levels: int, n_bones: int, order: Sequence[int], joint_parents,
     for level in range(n_levels):
         wanted = descendants(parents, removed[level]) & removable
         # A protected joint keeps its ancestors (the skeleton stays connected above it).
-        kept_above = _ancestors(parents, ~wanted)
+        kept_above = ancestors(parents, ~wanted)
         if (wanted & kept_above).any():
             notes.append(f"{int((wanted & kept_above).sum())} joint(s) to remove kept at level {level} "
                          "(a protected joint is below them)")
         removed[level] = wanted & ~kept_above
     # A budget may remove links as well as leaves: a protected joint keeps the chain above it.
-    removable &= ~_ancestors(parents, ~removable)
+    removable &= ~ancestors(parents, ~removable)
     return JointPlan(parents=parents, removable=removable.astype(np.uint8), max_joints=budgets,
                      removed=removed.astype(np.uint8), removal=joint_removal, notes=notes, target=joint_target,
                      probe_poses=probes, probe_frames=frames, solver=solver)

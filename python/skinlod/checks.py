@@ -62,19 +62,10 @@ def vertex_flags(name: str, value, n: int) -> np.ndarray | None:
 POSE_REACH = 1e6
 
 
-def check_pose_reach(name: str, vertices: np.ndarray, joints: np.ndarray, weights: np.ndarray,
-                     poses: np.ndarray, parents: np.ndarray | None = None) -> None:
-    """InputError when a pose ``poses`` (P, B, 3, 4) moves a bone that weights a vertex farther than
-    :data:`POSE_REACH` x the mesh's size (``vertices`` (n, 3), ``joints`` / ``weights`` (n, k)). With
-    ``parents`` (B,) (bone LOD), the ancestors of those bones too: a joint removal hands weight to them."""
-    used = np.unique(joints[weights > 0])
-    if parents is not None:
-        with_ancestors = set(used.tolist())
-        for b in used.tolist():
-            while 0 <= parents[b] and int(parents[b]) not in with_ancestors:
-                b = int(parents[b])
-                with_ancestors.add(b)
-        used = np.array(sorted(with_ancestors), dtype=np.int64)
+def check_pose_reach(name: str, vertices: np.ndarray, poses: np.ndarray, bones: np.ndarray) -> None:
+    """InputError when a pose ``poses`` (P, B, 3, 4) moves one of ``bones`` (B,) bool (those that weight
+    a vertex, or may come to) farther than :data:`POSE_REACH` x the mesh's size (``vertices`` (n, 3))."""
+    used = np.flatnonzero(bones)
     if used.size == 0 or len(vertices) == 0:
         return
     reach = float(np.linalg.norm(vertices, axis=1).max())
