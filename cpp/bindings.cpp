@@ -174,6 +174,7 @@ RefitParams refit_params(bool enabled, const py::dict& options) {
     const std::string name = py::str(key);
     if (name == "max_rounds") p.max_rounds = value.cast<int>();
     else if (name == "min_gain") p.min_gain = value.cast<double>();
+    else if (name == "min_gain_of_diagonal") p.min_gain_of_diagonal = value.cast<double>();
     else if (name == "samples_per_face") p.samples_per_face = value.cast<double>();
     else if (name == "min_samples") p.min_samples = value.cast<std::size_t>();
     else if (name == "max_samples") p.max_samples = value.cast<std::size_t>();

@@ -303,3 +303,23 @@ def test_every_level_of_a_chain_is_refitted_as_a_level_made_alone():
     chain = skinlod.simplify(mesh.vertices, mesh.faces, mesh.joints, mesh.weights, poses, levels=[0.12, 0.1])
     for level in chain.levels:
         assert level.refit.rounds >= 1 and level.refit.error_after <= 0.95 * level.refit.error_before, level.refit
+
+
+
+def test_a_round_that_gains_what_no_one_can_measure_is_the_last(creature, poses):
+    """RefitParams::min_gain_of_diagonal (default 2.5e-5): a round that lowers the error by less than that
+    fraction of the diagonal ends the refit. On the fine levels of a large mesh the first round gains about
+    0.002 % and the second a sixth of that: one round instead of two (bench/speed.py's lod case). Tested
+    at a bound just above and just below what the first round gains here."""
+    args = (creature.vertices, creature.faces, creature.joints.astype(np.int64), creature.weights,
+            np.ascontiguousarray(poses[:, :, :3, :]), [len(creature.faces) // 10])
+
+    def level(**options):
+        return _core.simplify(*args, max_influences=4, refit=True, refit_options=options)[0][0]["refit"]
+
+    first = level(max_rounds=1)
+    gain = (first["error_before"] - first["error_after"]) / 100.0  # rms is in % of the diagonal
+    assert gain > 0.0, first
+    assert level(min_gain=0.0, min_gain_of_diagonal=1.01 * gain)["rounds"] == 1
+    going_on = level(min_gain=0.0, min_gain_of_diagonal=0.99 * gain)
+    assert going_on["rounds"] > 1 and going_on["error_after"] < first["error_after"], going_on

@@ -1234,10 +1234,13 @@ RefitReport refit_level(const RefitOriginal& original, const std::vector<std::in
       break;
     }
     const double gain = (best - error) / best;
+    const double best_before = best;
     best = error;
     report.rounds = round;
     report.samples = level.n_terms();
-    if (gain < params.min_gain || round == params.max_rounds) break;
+    // rms() is in % of the diagonal.
+    const bool invisible = (best_before - error) < 100.0 * params.min_gain_of_diagonal;
+    if (gain < params.min_gain || invisible || round == params.max_rounds) break;
     best_vertices = vertices;
     best_weights = weights;
   }

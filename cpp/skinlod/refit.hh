@@ -48,6 +48,11 @@ struct RefitParams {
   bool fit_weights = true;    // the weight step (false: positions only)
   bool slide_curves = true;   // kRefitCurve vertices slide along their curve (false: they stay)
   double min_gain = 0.015;    // stop when a round lowers the error by less than this fraction
+  // Stop too when a round lowers the error by less than this fraction of the rest diagonal: on the fine
+  // levels of large meshes the first round gains about 0.002 % of it and a second about a sixth of
+  // that (MakeHuman subdiv2), below the held-out scorer's noise floor (0.0003 %), for a third of the
+  // refit's time.
+  double min_gain_of_diagonal = 2.5e-5;
   // A round is undone when it moves the largest sample distance in the rest pose out by more than this
   // fraction of the greedy level's, or by more than the level's RMS if that is more: the fit lowers the
   // RMS without trading the farthest point for it.
