@@ -12,6 +12,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <cmath>
 #include <initializer_list>
 #include <memory>
 #include <optional>
@@ -175,6 +176,8 @@ RefitParams refit_params(bool enabled, const py::dict& options) {
     if (name == "max_rounds") p.max_rounds = value.cast<int>();
     else if (name == "min_gain") p.min_gain = value.cast<double>();
     else if (name == "min_gain_of_diagonal") p.min_gain_of_diagonal = value.cast<double>();
+    else if (name == "far_weight_scale") p.far_weight_scale = value.cast<double>();
+    else if (name == "far_weight_cap") p.far_weight_cap = value.cast<double>();
     else if (name == "samples_per_face") p.samples_per_face = value.cast<double>();
     else if (name == "min_samples") p.min_samples = value.cast<std::size_t>();
     else if (name == "max_samples") p.max_samples = value.cast<std::size_t>();
@@ -192,6 +195,12 @@ RefitParams refit_params(bool enabled, const py::dict& options) {
     else if (name == "cg_tolerance") p.cg_tolerance = value.cast<double>();
     else throw InputError("unknown refit option '" + name + "'");
   }
+  if (!std::isfinite(p.min_gain_of_diagonal) || p.min_gain_of_diagonal < 0.0)
+    throw InputError("refit option min_gain_of_diagonal must be a finite number >= 0");
+  if (!std::isfinite(p.far_weight_scale) || p.far_weight_scale < 0.0)
+    throw InputError("refit option far_weight_scale must be a finite number >= 0");
+  if (!std::isfinite(p.far_weight_cap) || p.far_weight_cap < 1.0)
+    throw InputError("refit option far_weight_cap must be a finite number >= 1");
   return p;
 }
 

@@ -305,7 +305,6 @@ def test_every_level_of_a_chain_is_refitted_as_a_level_made_alone():
         assert level.refit.rounds >= 1 and level.refit.error_after <= 0.95 * level.refit.error_before, level.refit
 
 
-
 def test_a_round_that_gains_what_no_one_can_measure_is_the_last(creature, poses):
     """RefitParams::min_gain_of_diagonal (default 2.5e-5): a round that lowers the error by less than that
     fraction of the diagonal ends the refit. On the fine levels of a large mesh the first round gains about
@@ -323,3 +322,49 @@ def test_a_round_that_gains_what_no_one_can_measure_is_the_last(creature, poses)
     assert level(min_gain=0.0, min_gain_of_diagonal=1.01 * gain)["rounds"] == 1
     going_on = level(min_gain=0.0, min_gain_of_diagonal=0.99 * gain)
     assert going_on["rounds"] > 1 and going_on["error_after"] < first["error_after"], going_on
+
+
+def test_far_samples_of_the_original_weigh_more_and_the_worst_point_falls():
+    """RefitParams::far_weight_scale (default 2): the steps weigh each original sample by 1 + its squared
+    distance over (2 x the RMS)^2, so the level is pulled toward the parts it cuts short. On
+    male_base_mesh at 10 and 5 % the worst example-pose distance falls by 14-15 % and the RMS falls
+    with it (bench/defaults.py: held-out worst-pose Hausdorff 4.18 -> 3.27 % at 10 %); asked for 0, the
+    steps are plain least squares."""
+    from conftest import data_file
+    from skinlod.io import read_gltf
+    from skinlod.poses import random_poses
+
+    asset = read_gltf(data_file("orange_juice_games/male_base_mesh.glb"))
+    mesh = asset.meshes[0]
+    examples = random_poses(asset, mesh.skin_index, 16, seed=0).matrices
+    args = (mesh.vertices, mesh.faces, mesh.joints.astype(np.int64), mesh.weights,
+            np.ascontiguousarray(examples[:, :, :3, :]), [len(mesh.faces) // 10, len(mesh.faces) // 20])
+
+    def errors(**options):
+        levels = _core.simplify(*args, max_influences=4, refit=True, refit_options=options)[0]
+        return [pose_errors(mesh, (lv["vertices"], lv["faces"], lv["joints"], lv["weights"]), examples,
+                            samples_per_pose=5000, seed=3) for lv in levels]
+
+    for plain, leaning in zip(errors(far_weight_scale=0.0), errors()):
+        assert leaning.worst_max < 0.92 * plain.worst_max, (plain.worst_max, leaning.worst_max)
+        assert leaning.mean_rms <= 1.01 * plain.mean_rms, (plain.mean_rms, leaning.mean_rms)
+
+
+def test_far_weights_wiring_and_the_plain_rounds_after_them(creature, poses):
+    """A cap of 1 gives every term its own weight: the same level as plain least squares, to the bit. A
+    reweighted round that gains less than min_gain is followed by a plain one (the one that stops the
+    refit when it gains as little); a plain refit stops at once. Bad values are one clear error each."""
+    args = (creature.vertices, creature.faces, creature.joints.astype(np.int64), creature.weights,
+            np.ascontiguousarray(poses[:, :, :3, :]), [len(creature.faces) // 10])
+
+    def level(**options):
+        return _core.simplify(*args, max_influences=4, refit=True, refit_options=options)[0][0]
+
+    capped, plain = level(far_weight_cap=1.0), level(far_weight_scale=0.0)
+    np.testing.assert_array_equal(capped["vertices"], plain["vertices"])
+    np.testing.assert_array_equal(capped["weights"], plain["weights"])
+    assert level(min_gain=1.0, far_weight_scale=0.0)["refit"]["rounds"] == 1
+    assert level(min_gain=1.0)["refit"]["rounds"] == 2
+    for bad in ({"far_weight_cap": 0.5}, {"far_weight_scale": float("nan")}, {"min_gain_of_diagonal": -1.0}):
+        with pytest.raises(ValueError, match=next(iter(bad))):  # the core's InputError
+            level(**bad)

@@ -171,6 +171,8 @@ struct Term {
   double beta[3];   // on the level face
   double gamma[3];  // on the original face
   double weight;
+  double fit = 0.0;     // the steps' weight: `weight`, x the far-term factor (LevelFit::weigh_terms)
+  bool forward = false;  // a sample of the original (its closest point on the level), not of the level
 };
 
 // The refit of one level: its state and the steps of refit_level.
@@ -206,6 +208,7 @@ class LevelFit {
 
   bool usable() const { return m_ > 0 && n_ > 0 && density_ > 0.0 && std::isfinite(density_) && o_.diagonal > 0.0; }
   std::size_t backed_off() const { return backed_off_; }
+  void set_backed_off(std::size_t n) { backed_off_ = n; }  // an undone attempt's back-offs are not reported
   std::size_t n_terms() const { return terms_.size(); }
 
   // Posed positions of the vertices `which` from their rest positions and weights.
@@ -257,6 +260,13 @@ class LevelFit {
   // The round's bound on the worst rest-pose distance (% of the diagonal): the position step keeps
   // each vertex within it of the original rest surface (or where it was, if farther). 0: none.
   void set_rest_bound(double percent) { rest_bound_ = percent * o_.diagonal / 100.0; }
+
+  // The steps' weight of every forward term (a sample of the original): its own, times 1 + its mean
+  // squared distance over the poses over (RefitParams::far_weight_scale x the level's RMS) squared, at
+  // most far_weight_cap. Only those: an original point far from the level is a tip or a fold the level
+  // cut short; pulling far level points harder instead drags the texture (bench/defaults.py --part
+  // texture, Kenney 25 %: 35.9 -> 37.1 % over 4 texels with every term; 35.7 % with these alone).
+  void weigh_terms();
 
   // The vertices this round changes: every one the constraints let change, or the RefitParams::max_active
   // of them whose terms' share of the error is the largest.
@@ -469,6 +479,8 @@ void LevelFit::find_terms() {
       std::copy(&bary[3 * s], &bary[3 * s] + 3, t.beta);
       std::copy(p.bary, p.bary + 3, t.gamma);
       t.weight = o_.face_weight[p.face] / density_;
+      t.fit = t.weight;
+      t.forward = true;
       terms.push_back(t);
     }
   }
@@ -493,6 +505,7 @@ void LevelFit::find_terms() {
       std::copy(p.bary, p.bary + 3, t.beta);
       std::copy(&bary[3 * s], &bary[3 * s] + 3, t.gamma);
       t.weight = o_.face_weight[face[s]] / density_;
+      t.fit = t.weight;
       terms.push_back(t);
     }
   }
@@ -503,6 +516,21 @@ void LevelFit::find_terms() {
   terms_.resize(terms.size());
   std::vector<std::size_t> fill(face_terms_.begin(), face_terms_.end() - 1);
   for (const Term& t : terms) terms_[fill[t.level_face]++] = t;
+}
+
+void LevelFit::weigh_terms() {
+  const double scale = params_.far_weight_scale;
+  if (errors_state_ != state_ || term_error_.size() != terms_.size()) rms();
+  double e = 0.0, w = 0.0;
+  for (std::size_t i = 0; i < terms_.size(); ++i) e += term_error_[i], w += terms_[i].weight;
+  if (!(e > 0.0) || !(w > 0.0)) return;
+  const double mean = e / w;  // per unit of term weight, as term_error_ / weight
+  for (std::size_t i = 0; i < terms_.size(); ++i) {
+    Term& t = terms_[i];
+    if (!t.forward) continue;
+    const double ratio = t.weight > 0.0 ? term_error_[i] / (t.weight * mean) : 0.0;
+    t.fit = t.weight * std::min(params_.far_weight_cap, 1.0 + ratio / (scale * scale));
+  }
 }
 
 void LevelFit::choose_active() {
@@ -725,13 +753,13 @@ void LevelFit::position_step() {
         for (std::size_t ti = face_terms_[f]; ti < face_terms_[f + 1]; ++ti) {
           const Term& t = terms_[ti];
           for (int p = 0; p < 3; ++p)
-            for (int q = 0; q < 3; ++q) s[p][q] += t.weight * t.beta[p] * t.beta[q];
+            for (int q = 0; q < 3; ++q) s[p][q] += t.fit * t.beta[p] * t.beta[q];
           for (int j = 0; j < P_; ++j) {
             Vec3 x(0, 0, 0);
             for (int q = 0; q < 3; ++q) x += t.beta[q] * posed_corner(corners[q], j, posed_.data());
             const Vec3 res = x - target(t, j);
             for (int p = 0; p < 3; ++p)
-              for (int k = 0; k < 3; ++k) sc.e[(p * P_ + j) * 3 + k] += t.weight * t.beta[p] * res[k];
+              for (int k = 0; k < 3; ++k) sc.e[(p * P_ + j) * 3 + k] += t.fit * t.beta[p] * res[k];
             if (!plane_) continue;
             const Vec3 n = target_normal(t, j);
             Vec3 u[3];
@@ -740,12 +768,12 @@ void LevelFit::position_step() {
               u[q] = Vec3(A[0] * n[0] + A[4] * n[1] + A[8] * n[2], A[1] * n[0] + A[5] * n[1] + A[9] * n[2],
                           A[2] * n[0] + A[6] * n[1] + A[10] * n[2]);
             }
-            const double along = t.weight * (n | res);
+            const double along = t.fit * (n | res);
             for (int p = 0; p < 3; ++p)
               for (int k = 0; k < 3; ++k) out[54 + 3 * p + k] -= along * t.beta[p] * u[p][k];
             for (int pair = 0; pair < 6; ++pair) {
               const int p = kPair[pair][0], q = kPair[pair][1];
-              const double scale = t.weight * t.beta[p] * t.beta[q];
+              const double scale = t.fit * t.beta[p] * t.beta[q];
               double* B = out + 9 * pair;
               for (int x3 = 0; x3 < 3; ++x3)
                 for (int y = 0; y < 3; ++y) B[3 * x3 + y] += scale * u[p][x3] * u[q][y];
@@ -1021,7 +1049,7 @@ void LevelFit::weight_step() {
           const int a = corners[0] == i ? 0 : corners[1] == i ? 1 : 2;
           for (std::size_t ti = face_terms_[f]; ti < face_terms_[f + 1]; ++ti) {
             const Term& t = terms_[ti];
-            const double wb = t.weight * t.beta[a];
+            const double wb = t.fit * t.beta[a];
             aa += wb * t.beta[a];
             for (int k = 0; k < 3; ++k)
               for (const Influence& inf : o_.weights[o_.faces[3 * t.original_face + k]]) {
@@ -1050,7 +1078,7 @@ void LevelFit::weight_step() {
               Qj[3] += wb * Wc[0];
               Qj[6] += wb * Wc[1];
               Qj[8] += wb * Wc[2];
-              Qj[9] += t.weight * (cvec | Wc);
+              Qj[9] += t.fit * (cvec | Wc);
             }
           }
         }
@@ -1178,7 +1206,10 @@ RefitReport refit_level(const RefitOriginal& original, const std::vector<std::in
   report.samples = level.n_terms();
   std::vector<double> best_vertices = vertices;
   std::vector<Influences> best_weights = weights;
+  bool reweigh = params.far_weight_scale > 0.0;
   for (int round = 1; round <= params.max_rounds && best > 0.0; ++round) {
+    const std::size_t backed_before = level.backed_off();
+    if (reweigh) level.weigh_terms();
     level.choose_active();
     if (params.fit_positions) level.position_step();
     if (params.fit_weights) level.weight_step();
@@ -1231,6 +1262,15 @@ RefitReport refit_level(const RefitOriginal& original, const std::vector<std::in
     if (!(error < best) || level.worst() > worst_bound) {  // the round did not help: undone
       vertices = best_vertices;
       weights = best_weights;
+      if (reweigh) {  // leaning on the far points can cost more RMS than it gains: the round again, plain
+        reweigh = false;
+        level.set_backed_off(backed_before);
+        level.pose_all();
+        level.find_terms();
+        level.rms();
+        --round;
+        continue;
+      }
       break;
     }
     const double gain = (best - error) / best;
@@ -1240,7 +1280,11 @@ RefitReport refit_level(const RefitOriginal& original, const std::vector<std::in
     report.samples = level.n_terms();
     // rms() is in % of the diagonal.
     const bool invisible = (best_before - error) < 100.0 * params.min_gain_of_diagonal;
-    if (gain < params.min_gain || invisible || round == params.max_rounds) break;
+    if (round == params.max_rounds) break;
+    if (reweigh && gain < params.min_gain)
+      reweigh = false;  // the reweighted rounds have settled: plain ones from there, while they gain
+    else if (gain < params.min_gain || invisible)
+      break;
     best_vertices = vertices;
     best_weights = weights;
   }

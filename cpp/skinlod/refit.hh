@@ -47,12 +47,25 @@ struct RefitParams {
   bool fit_positions = true;  // the position step (false: weights only)
   bool fit_weights = true;    // the weight step (false: positions only)
   bool slide_curves = true;   // kRefitCurve vertices slide along their curve (false: they stay)
-  double min_gain = 0.015;    // stop when a round lowers the error by less than this fraction
+  // Stop when a round lowers the error by less than this fraction (a reweighted round: the rounds
+  // after it are plain instead, see far_weight_scale).
+  double min_gain = 0.015;
   // Stop too when a round lowers the error by less than this fraction of the rest diagonal: on the fine
   // levels of large meshes the first round gains about 0.002 % of it and a second about a sixth of
   // that (MakeHuman subdiv2), below the held-out scorer's noise floor (0.0003 %), for a third of the
-  // refit's time.
+  // refit's time. Not after a reweighted round that gained less than min_gain: its RMS gain says
+  // little of what the plain round after it gains (the procedural creature at 5 %: 0.0002 then 0.009 %).
   double min_gain_of_diagonal = 2.5e-5;
+  // Far samples of the original weigh more in the steps (not in the error that decides whether a round
+  // stays): each by 1 + (its mean squared distance over the poses) / (far_weight_scale x the level's
+  // RMS)^2, at most far_weight_cap, re-weighed every round from the last one's distances. A reweighted
+  // least squares that leans toward the parts the level cuts short (tips, folds), so that the worst
+  // pose's Hausdorff distance falls with the RMS (bench/defaults.py, docs/quality.md). A reweighted round
+  // that is undone (its RMS did not fall, or its worst point passed the bound) is run again plain; once
+  // a reweighted round gains less than min_gain, the rounds after it are plain; and from either on, every
+  // round is. 0: plain least squares throughout. far_weight_cap: at least 1.
+  double far_weight_scale = 2.0;
+  double far_weight_cap = 16.0;
   // A round is undone when it moves the largest sample distance in the rest pose out by more than this
   // fraction of the greedy level's, or by more than the level's RMS if that is more: the fit lowers the
   // RMS without trading the farthest point for it.
