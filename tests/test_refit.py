@@ -325,11 +325,11 @@ def test_a_round_that_gains_what_no_one_can_measure_is_the_last(creature, poses)
 
 
 def test_far_samples_of_the_original_weigh_more_and_the_worst_point_falls():
-    """RefitParams::far_weight_scale (default 2): the steps weigh each original sample by 1 + its squared
-    distance over (2 x the RMS)^2, so the level is pulled toward the parts it cuts short. On
-    male_base_mesh at 10 and 5 % the worst example-pose distance falls by 14-15 % and the RMS falls
-    with it (bench/defaults.py: held-out worst-pose Hausdorff 4.18 -> 3.27 % at 10 %); asked for 0, the
-    steps are plain least squares."""
+    """RefitParams::far_weight_scale (an expert option, off by default: docs/quality.md item 4): at 2 the
+    steps weigh each original sample by 1 + its squared distance over (2 x the RMS)^2, so the level is
+    pulled toward the parts it cuts short. On male_base_mesh at 10 and 5 % the worst example-pose
+    distance falls by 14-15 % and the RMS falls with it (bench/defaults.py: held-out worst-pose
+    Hausdorff 4.18 -> 3.27 % at 10 %)."""
     from conftest import data_file
     from skinlod.io import read_gltf
     from skinlod.poses import random_poses
@@ -345,7 +345,7 @@ def test_far_samples_of_the_original_weigh_more_and_the_worst_point_falls():
         return [pose_errors(mesh, (lv["vertices"], lv["faces"], lv["joints"], lv["weights"]), examples,
                             samples_per_pose=5000, seed=3) for lv in levels]
 
-    for plain, leaning in zip(errors(far_weight_scale=0.0), errors()):
+    for plain, leaning in zip(errors(), errors(far_weight_scale=2.0)):
         assert leaning.worst_max < 0.92 * plain.worst_max, (plain.worst_max, leaning.worst_max)
         assert leaning.mean_rms <= 1.01 * plain.mean_rms, (plain.mean_rms, leaning.mean_rms)
 
@@ -360,11 +360,12 @@ def test_far_weights_wiring_and_the_plain_rounds_after_them(creature, poses):
     def level(**options):
         return _core.simplify(*args, max_influences=4, refit=True, refit_options=options)[0][0]
 
-    capped, plain = level(far_weight_cap=1.0), level(far_weight_scale=0.0)
+    capped, plain = level(far_weight_scale=2.0, far_weight_cap=1.0), level()
     np.testing.assert_array_equal(capped["vertices"], plain["vertices"])
     np.testing.assert_array_equal(capped["weights"], plain["weights"])
-    assert level(min_gain=1.0, far_weight_scale=0.0)["refit"]["rounds"] == 1
-    assert level(min_gain=1.0)["refit"]["rounds"] == 2
-    for bad in ({"far_weight_cap": 0.5}, {"far_weight_scale": float("nan")}, {"min_gain_of_diagonal": -1.0}):
+    assert level(min_gain=1.0)["refit"]["rounds"] == 1
+    assert level(min_gain=1.0, far_weight_scale=2.0)["refit"]["rounds"] == 2
+    for bad in ({"far_weight_cap": 0.5}, {"far_weight_scale": float("nan")}, {"min_gain_of_diagonal": -1.0},
+                {"rest_length_scale": 0.0}):
         with pytest.raises(ValueError, match=next(iter(bad))):  # the core's InputError
             level(**bad)

@@ -63,9 +63,16 @@ struct RefitParams {
   // pose's Hausdorff distance falls with the RMS (bench/defaults.py, docs/quality.md). A reweighted round
   // that is undone (its RMS did not fall, or its worst point passed the bound) is run again plain; once
   // a reweighted round gains less than min_gain, the rounds after it are plain; and from either on, every
-  // round is. 0: plain least squares throughout. far_weight_cap: at least 1.
-  double far_weight_scale = 2.0;
+  // round is. 0 (the default): plain least squares throughout. Measured at 2 and not the default: the
+  // worst-pose Hausdorff falls on most shared files but the rounds' path gets fragile (the same file in
+  // three units: 2.7 % apart held out, docs/quality.md). far_weight_cap: at least 1.
+  double far_weight_scale = 0.0;
   double far_weight_cap = 16.0;
+  // Posed length per rest length: the scale the example poses apply (skinlod.cost_units.
+  // pose_length_scale; 1 for rigid motion, 0.01 for a mesh in centimetres under a 0.01 node scale).
+  // The rest-pose distances (the worst point and its bound) are in % of the posed diagonal through it,
+  // as the RMS is: without it a file's units set how tight the worst-point bound is.
+  double rest_length_scale = 1.0;
   // A round is undone when it moves the largest sample distance in the rest pose out by more than this
   // fraction of the greedy level's, or by more than the level's RMS if that is more: the fit lowers the
   // RMS without trading the farthest point for it.
