@@ -64,6 +64,17 @@ def held_out(asset, skin: int) -> dict[str, np.ndarray]:
     return out
 
 
+def reparented(joints: np.ndarray, parents, kept) -> np.ndarray:
+    """``joints`` with each removed joint replaced by its nearest kept ancestor (LBS sums repeated joints)."""
+    keep = np.zeros(len(parents), dtype=bool)
+    keep[kept] = True
+    heir = np.arange(len(parents))
+    for b in range(len(parents)):
+        while not keep[heir[b]]:
+            heir[b] = parents[heir[b]]
+    return heir[joints]
+
+
 def engines_levels(asset, kept_run, solve_run, n_levels: int) -> dict[int, list]:
     """The engines' order, per mesh: its level made with every joint, then each joint that mesh's
     solve level removed handed to its nearest kept ancestor (LBS sums repeated joints)."""
@@ -78,15 +89,7 @@ def engines_levels(asset, kept_run, solve_run, n_levels: int) -> dict[int, list]
         for i in range(n_levels):
             g = full.geometries[i]
             kept = solved.result.levels[i].kept_joints
-            joints = g.joints
-            if kept is not None:
-                keep = np.zeros(len(parents), dtype=bool)
-                keep[kept] = True
-                heir = np.arange(len(parents))
-                for b in range(len(parents)):
-                    while not keep[heir[b]]:
-                        heir[b] = parents[heir[b]]
-                joints = heir[g.joints]
+            joints = g.joints if kept is None else reparented(g.joints, parents, kept)
             levels.append((g.vertices, g.faces, joints, g.weights))
         out[full.mesh.mesh_index] = levels
     return out

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bone_lod import FILES, RATIOS, held_out
+from bone_lod import FILES, RATIOS, held_out, reparented
 from common import DATA, REPO, write_results
 from skinlod.evaluate import pose_errors, skin
 from skinlod.io import posing, read_gltf
@@ -86,16 +86,6 @@ def oracle_weights(vertices, joints, weights, kept: np.ndarray, poses: np.ndarra
         x = nnls(np.vstack([a, np.full(len(kept), row)]), np.concatenate([target[:, v].ravel(), [row]]))
         out_w[v] = x / x.sum()
     return out_j, out_w
-
-
-def reparented(joints: np.ndarray, parents: np.ndarray, kept: np.ndarray) -> np.ndarray:
-    keep = np.zeros(len(parents), dtype=bool)
-    keep[kept] = True
-    heir = np.arange(len(parents))
-    for b in range(len(parents)):
-        while not keep[heir[b]]:
-            heir[b] = parents[heir[b]]
-    return heir[joints]
 
 
 def measure(name: str, samples: int) -> dict:

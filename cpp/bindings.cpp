@@ -178,7 +178,6 @@ RefitParams refit_params(bool enabled, const py::dict& options) {
     else if (name == "min_gain_of_diagonal") p.min_gain_of_diagonal = value.cast<double>();
     else if (name == "far_weight_scale") p.far_weight_scale = value.cast<double>();
     else if (name == "far_weight_cap") p.far_weight_cap = value.cast<double>();
-    else if (name == "rest_length_scale") p.rest_length_scale = value.cast<double>();
     else if (name == "samples_per_face") p.samples_per_face = value.cast<double>();
     else if (name == "min_samples") p.min_samples = value.cast<std::size_t>();
     else if (name == "max_samples") p.max_samples = value.cast<std::size_t>();
@@ -200,8 +199,6 @@ RefitParams refit_params(bool enabled, const py::dict& options) {
     throw InputError("refit option min_gain_of_diagonal must be a finite number >= 0");
   if (!std::isfinite(p.far_weight_scale) || p.far_weight_scale < 0.0)
     throw InputError("refit option far_weight_scale must be a finite number >= 0");
-  if (!std::isfinite(p.rest_length_scale) || p.rest_length_scale <= 0.0)
-    throw InputError("refit option rest_length_scale must be a finite number > 0");
   if (!std::isfinite(p.far_weight_cap) || p.far_weight_cap < 1.0)
     throw InputError("refit option far_weight_cap must be a finite number >= 1");
   return p;

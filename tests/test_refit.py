@@ -365,7 +365,6 @@ def test_far_weights_wiring_and_the_plain_rounds_after_them(creature, poses):
     np.testing.assert_array_equal(capped["weights"], plain["weights"])
     assert level(min_gain=1.0)["refit"]["rounds"] == 1
     assert level(min_gain=1.0, far_weight_scale=2.0)["refit"]["rounds"] == 2
-    for bad in ({"far_weight_cap": 0.5}, {"far_weight_scale": float("nan")}, {"min_gain_of_diagonal": -1.0},
-                {"rest_length_scale": 0.0}):
+    for bad in ({"far_weight_cap": 0.5}, {"far_weight_scale": float("nan")}, {"min_gain_of_diagonal": -1.0}):
         with pytest.raises(ValueError, match=next(iter(bad))):  # the core's InputError
             level(**bad)

@@ -113,8 +113,9 @@ struct BlockJacobi {
 RefitOriginal::RefitOriginal(const double* vertices, std::size_t n_vertices, std::vector<std::int64_t> faces_in,
                              const std::vector<Influences>& weights, const BonePoses& poses_in,
                              const double* importance, const std::vector<std::int64_t>& wall_edges,
-                             WorkerPool* pool)
-    : poses(poses_in), rest(vertices, vertices + 3 * n_vertices), faces(std::move(faces_in)), weights(weights) {
+                             double length_scale_in, WorkerPool* pool)
+    : poses(poses_in), rest(vertices, vertices + 3 * n_vertices), faces(std::move(faces_in)), weights(weights),
+      length_scale(length_scale_in) {
   const int P = poses.n_poses;
   const std::size_t m = n_faces();
   posed.assign(n_vertices * P * 3, 0.0);
@@ -236,7 +237,7 @@ class LevelFit {
   double worst() const { return worst_; }
   // The level faces of the terms farther than `bound` (% of the diagonal) in the rest pose.
   std::vector<int> far_faces(double bound) const {
-    const double limit = bound * o_.diagonal / (100.0 * params_.rest_length_scale);
+    const double limit = bound * o_.diagonal / (100.0 * o_.length_scale);
     std::vector<int> out;
     for (const Term& t : terms_)
       if (rest_distance2(t) > limit * limit) out.push_back(t.level_face);
@@ -259,7 +260,7 @@ class LevelFit {
 
   // The round's bound on the worst rest-pose distance (% of the diagonal): the position step keeps
   // each vertex within it of the original rest surface (or where it was, if farther). 0: none.
-  void set_rest_bound(double percent) { rest_bound_ = percent * o_.diagonal / (100.0 * params_.rest_length_scale); }
+  void set_rest_bound(double percent) { rest_bound_ = percent * o_.diagonal / (100.0 * o_.length_scale); }
 
   // The steps' weight of every forward term (a sample of the original): its own, times 1 + its mean
   // squared distance over the poses over (RefitParams::far_weight_scale x the level's RMS) squared, at
@@ -584,7 +585,7 @@ double LevelFit::rms() const {
   });
   double e = 0.0, w = 0.0, far2 = 0.0;
   for (std::size_t c = 0; c < chunks; ++c) e += error[c], w += weight[c], far2 = std::max(far2, worst[c]);
-  worst_ = 100.0 * params_.rest_length_scale * std::sqrt(far2) / o_.diagonal;
+  worst_ = 100.0 * o_.length_scale * std::sqrt(far2) / o_.diagonal;
   errors_state_ = state_;
   if (!(w > 0.0)) return 0.0;
   return 100.0 * std::sqrt(e / ((point_ + (plane_ ? 1.0 : 0.0)) * w * P_)) / o_.diagonal;

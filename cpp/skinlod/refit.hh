@@ -68,11 +68,6 @@ struct RefitParams {
   // three units: 2.7 % apart held out, docs/quality.md). far_weight_cap: at least 1.
   double far_weight_scale = 0.0;
   double far_weight_cap = 16.0;
-  // Posed length per rest length: the scale the example poses apply (skinlod.cost_units.
-  // pose_length_scale; 1 for rigid motion, 0.01 for a mesh in centimetres under a 0.01 node scale).
-  // The rest-pose distances (the worst point and its bound) are in % of the posed diagonal through it,
-  // as the RMS is: without it a file's units set how tight the worst-point bound is.
-  double rest_length_scale = 1.0;
   // A round is undone when it moves the largest sample distance in the rest pose out by more than this
   // fraction of the greedy level's, or by more than the level's RMS if that is more: the fit lowers the
   // RMS without trading the farthest point for it.
@@ -148,9 +143,10 @@ struct RefitOriginal {
   // empty row for a vertex no face uses); importance (n,) or null: a factor on the area it stands for.
   // wall_edges: (k, 2) vertex pairs, the edges of the wall curves (open borders, material borders,
   // creases: what the seam rules keep), which kRefitCurve vertices are projected back onto.
+  // length_scale: posed length per rest length (SimplifyContext::length_scale).
   RefitOriginal(const double* vertices, std::size_t n_vertices, std::vector<std::int64_t> faces,
                 const std::vector<Influences>& weights, const BonePoses& poses, const double* importance,
-                const std::vector<std::int64_t>& wall_edges, WorkerPool* pool);
+                const std::vector<std::int64_t>& wall_edges, double length_scale, WorkerPool* pool);
 
   std::size_t n_faces() const { return faces.size() / 3; }
 
@@ -170,6 +166,10 @@ struct RefitOriginal {
   // over the example poses (the units the poses produce, which a node scale may set apart from the
   // rest positions').
   double diagonal = 0.0;
+  // Posed length per rest length (pose_length_scale: 1 for rigid motion, 0.01 for a mesh in centimetres
+  // under a 0.01 node scale). The rest-pose distances (the worst point and its bound) are in % of the
+  // posed diagonal through it, as the RMS is: without it a file's units set how tight that bound is.
+  double length_scale = 1.0;
 };
 
 // Refits one level in place: `vertices` (n', 3) and `weights` (n') change, `faces` (m', 3) do not.

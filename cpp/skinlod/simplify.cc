@@ -294,7 +294,8 @@ RefitConstraints refit_constraints(const Mesh& mesh, SimplifyContext& context, c
 }
 
 // The refit of every level made by collapses, against the input surface with its own weights.
-void refit_levels(const SkinnedMeshInput& input, const BuiltMesh& built, const SimplifyParams& params, WorkerPool* pool,
+void refit_levels(const SkinnedMeshInput& input, const BuiltMesh& built, const SimplifyParams& params,
+                  double length_scale, WorkerPool* pool,
                   const std::vector<std::int64_t>& wall_edges, const std::vector<RefitConstraints>& constraints,
                   std::vector<Level>& levels) {
   std::vector<std::int64_t> faces;
@@ -316,7 +317,7 @@ void refit_levels(const SkinnedMeshInput& input, const BuiltMesh& built, const S
     if (level.collapses == 0 || level.faces.empty()) continue;  // the input itself
     if (!original)
       original = std::make_unique<RefitOriginal>(input.vertices, input.n_vertices, faces, target, input.poses,
-                                                 input.vertex_importance, wall_edges, pool);
+                                                 input.vertex_importance, wall_edges, length_scale, pool);
     const std::size_t n = level.source_vertex.size();
     std::vector<Influences> weights(n);
     for (std::size_t i = 0; i < n; ++i)
@@ -645,7 +646,7 @@ std::vector<Level> simplify(const SkinnedMeshInput& input, std::vector<std::size
     const auto t2 = Clock::now();
     context.state = PosedState();
     std::vector<CollapseCandidate>().swap(context.candidates);
-    refit_levels(input, built, params, context.pool.get(), wall_edges, refit, levels);
+    refit_levels(input, built, params, context.length_scale, context.pool.get(), wall_edges, refit, levels);
     report.seconds_refit = seconds_since(t2);
   }
   report.solves = context.solves;

@@ -388,8 +388,6 @@ def simplify(
     walls = None if wall_groups is None else _array("wall_groups", wall_groups, np.int64, 2)
     if walls is not None and (groups is None or walls.shape != f.shape):
         raise InputError(f"wall_groups need corner_groups (the seams they leave to the cost), shape {f.shape}")
-    # Posed length per rest length: the attributes' length unit and the refit's rest-pose distances.
-    length_scale = pose_length_scale(example_poses, j, w)
     attributes, scales = None, None
     if corner_attributes is not None:
         if groups is None:
@@ -406,7 +404,7 @@ def simplify(
         if np.isinf(values).any():
             raise InputError("corner_attributes must be finite (NaN for a missing value), not infinite")
         scales = attribute_scales(v, f, values, _attribute_weights(attribute_weights, values.shape[2]),
-                                  length_scale=length_scale)
+                                  length_scale=pose_length_scale(example_poses, j, w))
         kept = np.flatnonzero(scales > 0)
         # Centred on each channel's minimum: the core's quadrics subtract large products, which an
         # offset (UVs at 1e3 with a range of 1e-3) would cancel to nothing.
@@ -444,7 +442,6 @@ def simplify(
                 attributes_move_position=bool(attributes_move_position),
                 wall_groups=walls,
                 refit=bool(refit),
-                refit_options={"rest_length_scale": length_scale},
                 **({} if joint_plan_used is None else joint_plan_used.core_arguments()),
             )
         except ValueError as exc:  # the core's own input checks (e.g. no usable face left)
